@@ -1,0 +1,1 @@
+"""ffjax.baselines (see DESIGN.md)."""

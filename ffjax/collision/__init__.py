@@ -1,0 +1,1 @@
+"""ffjax.collision (see DESIGN.md)."""

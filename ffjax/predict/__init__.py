@@ -1,0 +1,1 @@
+"""ffjax.predict (see DESIGN.md)."""

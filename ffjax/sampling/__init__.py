@@ -1,0 +1,1 @@
+"""ffjax.sampling (see DESIGN.md)."""

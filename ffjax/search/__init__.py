@@ -1,0 +1,1 @@
+"""ffjax.search (see DESIGN.md)."""

@@ -1,0 +1,1 @@
+"""ffjax.sim (see DESIGN.md)."""

@@ -1,0 +1,1 @@
+"""ffjax.world (see DESIGN.md)."""

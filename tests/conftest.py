@@ -1,0 +1,41 @@
+"""Shared fixtures: where the evaluation data (../shared) lives.
+
+The data is never copied into the repository. Tests that need it ask for the
+``shared_dir`` fixture and are skipped with a clear message when the folder is
+absent (set FFJAX_SHARED to point elsewhere).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def find_shared_dir() -> Path | None:
+    """The shared data folder: $FFJAX_SHARED, else ``<repo>/../shared``."""
+    env = os.environ.get("FFJAX_SHARED")
+    candidates = [Path(env)] if env else []
+    candidates.append(REPO_ROOT.parent / "shared")
+    for path in candidates:
+        if (path / "scenarios").is_dir():
+            return path
+    return None
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    path = find_shared_dir()
+    if path is None:
+        pytest.skip("shared data folder not found: set FFJAX_SHARED or place it at ../shared "
+                    "(needs scenarios/, motion_primitives/)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def scenarios_dir(shared_dir: Path) -> Path:
+    return shared_dir / "scenarios"

@@ -1,1 +1,30 @@
-"""ffjax.world (see DESIGN.md)."""
+"""ffjax.world: CommonRoad scenarios -> what the planner consumes.
+
+Loading (with clear ``ScenarioError``s), reference paths on a uniform ds,
+Cartesian <-> Frenet conversion, neighbour lanes and intersection distances,
+obstacle tracks and histories, the built-in default maps and the paper's
+experiment set-ups.
+"""
+from ._errors import ScenarioError
+from ._frenet import CartesianState, FrenetState, project, to_cartesian, to_frenet
+from ._io import LoadedScenario, load_scenario, write_scenario
+from ._lanes import (LaneGeometry, distance_to_intersection, intersection_lanelets, lane_geometry,
+                     lane_sequence, lane_width, locate_lanelet, neighbour_sequence, path_crossing,
+                     reference_path, route_to)
+from ._maps import (HIGHWAY_RADIUS, HIGHWAY_START, INTERSECTION_START, LANE_WIDTH_HIGHWAY,
+                    LANE_WIDTH_INTERSECTION, TURN_RADIUS, builtin_highway, builtin_intersection)
+from ._obstacles import ObstacleHistory, ObstacleTrack, histories, obstacle_tracks
+from ._reference import ReferencePath, reference_path_from_polyline
+from ._setups import SETUP_NAMES, ObstacleSpec, PaperSetup, SpeedProfile, load_profile_csv, paper_setup
+
+__all__ = [
+    "ScenarioError", "LoadedScenario", "load_scenario", "write_scenario",
+    "ReferencePath", "reference_path_from_polyline", "reference_path", "lane_sequence", "route_to",
+    "neighbour_sequence", "lane_width", "lane_geometry", "LaneGeometry", "locate_lanelet",
+    "intersection_lanelets", "distance_to_intersection", "path_crossing",
+    "CartesianState", "FrenetState", "project", "to_frenet", "to_cartesian",
+    "ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories",
+    "builtin_intersection", "builtin_highway", "TURN_RADIUS", "HIGHWAY_RADIUS", "LANE_WIDTH_HIGHWAY",
+    "LANE_WIDTH_INTERSECTION", "INTERSECTION_START", "HIGHWAY_START",
+    "SETUP_NAMES", "PaperSetup", "ObstacleSpec", "SpeedProfile", "paper_setup", "load_profile_csv",
+]

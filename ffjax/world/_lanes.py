@@ -1,0 +1,207 @@
+"""Lanelet sequences, neighbour lanes, lane widths and intersection distances.
+
+Everything here reads a commonroad-io ``LaneletNetwork`` and returns plain
+numbers, lanelet ids and ``ReferencePath`` objects.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
+
+from ._errors import ScenarioError
+from ._frenet import project
+from ._reference import ReferencePath, reference_path_from_polyline
+
+__all__ = ["LaneGeometry", "lane_sequence", "route_to", "neighbour_sequence", "reference_path",
+           "lane_width", "intersection_lanelets", "distance_to_intersection", "path_crossing",
+           "lane_geometry", "locate_lanelet"]
+
+
+def _lanelet(network: LaneletNetwork, lanelet_id: int) -> Lanelet:
+    lanelet = network.find_lanelet_by_id(lanelet_id)
+    if lanelet is None:
+        raise ScenarioError("lanelet network", f"no lanelet with id {lanelet_id}")
+    return lanelet
+
+
+def _heading_change(a: Lanelet, b: Lanelet) -> float:
+    ta = a.center_vertices[-1] - a.center_vertices[-2]
+    tb = b.center_vertices[-1] - b.center_vertices[0]
+    ang = np.arctan2(tb[1], tb[0]) - np.arctan2(ta[1], ta[0])
+    return float(abs((ang + np.pi) % (2 * np.pi) - np.pi))
+
+
+def _length(lanelet: Lanelet) -> float:
+    return float(np.linalg.norm(np.diff(lanelet.center_vertices, axis=0), axis=1).sum())
+
+
+def lane_sequence(network: LaneletNetwork, start_id: int, *, max_length: float = 1000.0,
+                  prefer: tuple[int, ...] = ()) -> list[int]:
+    """Follow successors from ``start_id``: prefer ids in ``prefer``, else the straightest successor."""
+    seq = [start_id]
+    length = _length(_lanelet(network, start_id))
+    while length < max_length:
+        current = _lanelet(network, seq[-1])
+        succ = [i for i in current.successor if i not in seq]
+        if not succ:
+            break
+        chosen = [i for i in succ if i in prefer]
+        nxt = chosen[0] if chosen else min(succ, key=lambda i: _heading_change(current, _lanelet(network, i)))
+        seq.append(nxt)
+        length += _length(_lanelet(network, nxt))
+    return seq
+
+
+def route_to(network: LaneletNetwork, start_id: int, goal_ids) -> list[int]:
+    """Shortest (by lanelet length) successor route from ``start_id`` to any of ``goal_ids``; lane
+    changes are not part of a route. Raises ``ScenarioError`` when none exists."""
+    goals = set(goal_ids)
+    best = {start_id: 0.0}
+    parent: dict[int, int] = {}
+    queue = deque([start_id])
+    while queue:
+        cur = queue.popleft()
+        for nxt in _lanelet(network, cur).successor:
+            cost = best[cur] + _length(_lanelet(network, cur))
+            if cost < best.get(nxt, np.inf):
+                best[nxt], parent[nxt] = cost, cur
+                queue.append(nxt)
+    reached = [g for g in goals if g in best]
+    if not reached:
+        raise ScenarioError("lanelet network", f"no successor route from lanelet {start_id} to {sorted(goals)}")
+    node = min(reached, key=best.get)
+    route = [node]
+    while route[-1] != start_id:
+        route.append(parent[route[-1]])
+    return route[::-1]
+
+
+def _adjacent(lanelet: Lanelet, side: str) -> int | None:
+    if side == "left" and lanelet.adj_left is not None and lanelet.adj_left_same_direction:
+        return lanelet.adj_left
+    if side == "right" and lanelet.adj_right is not None and lanelet.adj_right_same_direction:
+        return lanelet.adj_right
+    return None
+
+
+def neighbour_sequence(network: LaneletNetwork, sequence: list[int], side: str) -> list[int]:
+    """The same-direction neighbour lane of ``sequence`` on ``side`` ("left"/"right"), as a lanelet
+    sequence starting beside the first lanelet that has such a neighbour; [] if there is none."""
+    if side not in ("left", "right"):
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+    for lanelet_id in sequence:
+        adj = _adjacent(_lanelet(network, lanelet_id), side)
+        if adj is not None:
+            beside = {a for i in sequence if (a := _adjacent(_lanelet(network, i), side)) is not None}
+            return lane_sequence(network, adj, prefer=tuple(beside))
+    return []
+
+
+def reference_path(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5,
+                   smoothing: float = 2.0) -> ReferencePath:
+    """``ReferencePath`` along the centre lines of a lanelet sequence."""
+    if not sequence:
+        raise ScenarioError("lanelet network", "empty lanelet sequence")
+    pts, ids = [], []
+    for lanelet_id in sequence:
+        centre = _lanelet(network, lanelet_id).center_vertices
+        pts.append(centre)
+        ids.append(np.full(len(centre), lanelet_id))
+    return reference_path_from_polyline(np.concatenate(pts), ds=ds, smoothing=smoothing,
+                                        lanelet_ids=np.concatenate(ids))
+
+
+def lane_width(network: LaneletNetwork, lanelet_id: int) -> float:
+    """Median distance between the left and right boundary vertices, m."""
+    lanelet = _lanelet(network, lanelet_id)
+    n = min(len(lanelet.left_vertices), len(lanelet.right_vertices))
+    return float(np.median(np.linalg.norm(lanelet.left_vertices[:n] - lanelet.right_vertices[:n], axis=1)))
+
+
+def intersection_lanelets(network: LaneletNetwork) -> set[int]:
+    """Lanelets inside intersections: the successors (left/straight/right) of every incoming."""
+    inside: set[int] = set()
+    for intersection in network.intersections:
+        for incoming in intersection.incomings:
+            for group in (incoming.successors_left, incoming.successors_straight, incoming.successors_right):
+                inside |= set(group or ())
+    return inside
+
+
+def distance_to_intersection(network: LaneletNetwork, path: ReferencePath, s: float) -> float:
+    """Arclength from ``s`` to the next intersection entry or stop line along ``path`` (inf if none)."""
+    inside = intersection_lanelets(network)
+    for lanelet_id, start, end in path.segments:
+        if end <= s:
+            continue
+        if lanelet_id in inside:
+            return max(start - s, 0.0)
+        stop = _lanelet(network, lanelet_id).stop_line
+        if stop is not None and stop.start is not None:
+            s_stop, _ = project(path, stop.start[0], stop.start[1])
+            if s_stop >= s:
+                return float(s_stop - s)
+    return float("inf")
+
+
+def path_crossing(a: ReferencePath, b: ReferencePath) -> tuple[float, float] | None:
+    """First crossing of two paths' centre lines: (s on a, s on b), or None."""
+    pa = np.stack([a.x, a.y], 1)
+    pb = np.stack([b.x, b.y], 1)
+    for i in range(len(pa) - 1):
+        p, r = pa[i], pa[i + 1] - pa[i]
+        q, sv = pb[:-1], pb[1:] - pb[:-1]
+        denom = r[0] * sv[:, 1] - r[1] * sv[:, 0]
+        ok = np.abs(denom) > 1e-12
+        qp = q - p
+        t = np.where(ok, (qp[:, 0] * sv[:, 1] - qp[:, 1] * sv[:, 0]) / np.where(ok, denom, 1), -1)
+        u = np.where(ok, (qp[:, 0] * r[1] - qp[:, 1] * r[0]) / np.where(ok, denom, 1), -1)
+        hit = np.flatnonzero(ok & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1))
+        if len(hit):
+            j = hit[0]
+            return float(a.s[i] + t[j] * a.ds), float(b.s[j] + u[j] * b.ds)
+    return None
+
+
+def locate_lanelet(network: LaneletNetwork, x: float, y: float, yaw: float | None = None) -> int:
+    """The lanelet containing (x, y), preferring the one whose direction best matches ``yaw``."""
+    ids = network.find_lanelet_by_position([np.array([x, y])])[0]
+    if not ids:
+        raise ScenarioError("lanelet network", f"position ({x:.2f}, {y:.2f}) is on no lanelet")
+    if yaw is None or len(ids) == 1:
+        return int(ids[0])
+
+    def misalignment(lid: int) -> float:
+        c = _lanelet(network, lid).center_vertices
+        k = int(np.argmin(np.linalg.norm(c - [x, y], axis=1)))
+        k = min(k, len(c) - 2)
+        d = c[k + 1] - c[k]
+        return float(abs((np.arctan2(d[1], d[0]) - yaw + np.pi) % (2 * np.pi) - np.pi))
+
+    return int(min(ids, key=misalignment))
+
+
+@dataclass(frozen=True)
+class LaneGeometry:
+    """The ego's lane and its neighbours, as the planner consumes them."""
+
+    sequence: list[int]
+    path: ReferencePath
+    width: float
+    left_sequence: list[int]
+    left: ReferencePath | None
+    right_sequence: list[int]
+    right: ReferencePath | None
+
+
+def lane_geometry(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5) -> LaneGeometry:
+    """Reference paths of a lane and of its same-direction neighbours."""
+    left_seq = neighbour_sequence(network, sequence, "left")
+    right_seq = neighbour_sequence(network, sequence, "right")
+    return LaneGeometry(
+        sequence=sequence, path=reference_path(network, sequence, ds=ds), width=lane_width(network, sequence[0]),
+        left_sequence=left_seq, left=reference_path(network, left_seq, ds=ds) if left_seq else None,
+        right_sequence=right_seq, right=reference_path(network, right_seq, ds=ds) if right_seq else None)

@@ -1,0 +1,124 @@
+"""What a planner consumes and returns: ``WorldView`` -> ``Plan``.
+
+Every planner of the project (FFStreams++ and the motion-primitive baseline)
+implements ``Planner.plan(view, prediction) -> Plan`` so the simulator and
+the experiment scripts can run either on the same episodes.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+__all__ = ["Decision", "FrontObstacle", "WorldView", "Action", "PlannedTrajectory", "Plan", "Planner"]
+
+
+class Decision(str, enum.Enum):
+    """The maneuver label of a plan's first action."""
+
+    FOLLOW = "FOLLOW"
+    YIELD = "YIELD"
+    LEFT_CHANGE = "LEFT_CHANGE"
+    RIGHT_CHANGE = "RIGHT_CHANGE"
+    OVERTAKE = "OVERTAKE"
+    STOP = "STOP"
+    FALLBACK = "FALLBACK"     # no plan at any level: strongest feasible braking
+
+
+@dataclass(frozen=True)
+class FrontObstacle:
+    """The nearest obstacle ahead in the ego lane: its row in the prediction, gap and speed."""
+
+    index: int            # row m of the Prediction
+    gap: float            # bumper-to-bumper arclength gap along the ego lane, m
+    speed: float          # m/s along the lane
+
+
+@dataclass(frozen=True)
+class WorldView:
+    """One planning cycle's view of the world (built by ``ffjax.sim`` from ``ffjax.world``).
+
+    Attributes:
+        time: current time, s (the prediction's t = 0).
+        ego: ``ffjax.world.CartesianState`` of the ego footprint centre.
+        lanes: ``ffjax.world.LaneGeometry``: reference path of the ego's route/lane and of its
+            same-direction neighbours (None where absent).
+        ego_length, ego_width: ego footprint, m.
+        front: the front obstacle in the ego lane, or None.
+        distance_to_intersection: arclength from the ego to the intersection entry / stop line, m (inf if none).
+        conflict_s: arclength range (start, end) on the ego path where it crosses other traffic, or None.
+        goal: the CommonRoad ``GoalRegion`` of the episode (used by the baseline's goal test).
+        goal_s: arclength on ``lanes.path`` where the goal region starts (for stream targets).
+        v_desired: desired cruise speed, m/s.
+        scenario: the ``ffjax.world.LoadedScenario`` (for lanelet network / road boundary), may be None.
+    """
+
+    time: float
+    ego: Any
+    lanes: Any
+    ego_length: float = 4.508
+    ego_width: float = 1.610
+    front: FrontObstacle | None = None
+    distance_to_intersection: float = float("inf")
+    conflict_s: tuple[float, float] | None = None
+    goal: Any = None
+    goal_s: float = float("inf")
+    v_desired: float = 13.9
+    scenario: Any = None
+
+
+@dataclass(frozen=True)
+class Action:
+    """One step of a plan: action name (e.g. "keep_speed") from configuration to configuration."""
+
+    name: str
+    q_from: str
+    q_to: str
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedTrajectory:
+    """The stitched trajectory of a plan, all ``[S']`` arrays on the planner's grid (t relative to ``WorldView.time``).
+
+    x, y (m, footprint centre), yaw (rad), v (m/s), a (m/s²), kappa (1/m); Frenet fields relative to
+    ``WorldView.lanes.path`` (s, ds, dds, l, dl, ddl; NaN where a planner does not provide them).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    kappa: np.ndarray
+    s: np.ndarray
+    ds: np.ndarray
+    dds: np.ndarray
+    l: np.ndarray
+    dl: np.ndarray
+    ddl: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planner's answer: actions, stitched trajectory, first decision, diagnostics (a flat dict)."""
+
+    actions: list[Action]
+    trajectory: PlannedTrajectory
+    decision: Decision
+    diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def is_fallback(self) -> bool:
+        return self.decision is Decision.FALLBACK
+
+
+class Planner(Protocol):
+    """Anything that turns a world view and a prediction into a plan."""
+
+    def plan(self, view: WorldView, prediction) -> Plan: ...

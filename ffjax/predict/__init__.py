@@ -1,1 +1,4 @@
-"""ffjax.predict (see DESIGN.md)."""
+"""ffjax.predict: predictors behind one interface, all returning a ``Prediction``."""
+from ._prediction import Prediction
+
+__all__ = ["Prediction"]

@@ -62,7 +62,12 @@ def load_scenario(path: str | Path, *, require_planning_problem: bool = False) -
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             scenario, problems = CommonRoadFileReader(str(path)).open()
-    except (ValueError, KeyError, AttributeError, TypeError, AssertionError, IndexError) as err:
+    except AssertionError as err:
+        # commonroad-io asserts on polylines with fewer than two vertices while reading.
+        if "polyline" in str(err):
+            raise ScenarioError(path, f"a lanelet bound has fewer than two vertices ({err})") from err
+        raise ScenarioError(path, f"commonroad-io cannot read it (AssertionError: {err})") from err
+    except (ValueError, KeyError, AttributeError, TypeError, IndexError) as err:
         raise ScenarioError(path, f"commonroad-io cannot read it ({type(err).__name__}: {err})") from err
     for lanelet in scenario.lanelet_network.lanelets:
         for side in ("left_vertices", "center_vertices", "right_vertices"):

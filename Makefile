@@ -1,0 +1,20 @@
+# Two entry points for a newcomer (see README): `make demo` and `make test`.
+# Both create ./.venv and install everything they need into it.
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --upgrade pip wheel setuptools
+	$(VENV)/bin/pip install -e '.[test]'
+	touch $(STAMP)
+
+.PHONY: install demo test
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/python experiments/demo.py
+
+test: $(STAMP)
+	JAX_PLATFORMS=cpu $(VENV)/bin/python -m pytest -q -p no:cacheprovider tests

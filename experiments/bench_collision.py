@@ -1,0 +1,135 @@
+"""Benchmark ffjax.collision.check_collisions against the drivability checker.
+
+Scene: a straight 3-lane highway (lanes at y = -3.5, 0, 3.5 m). Candidates
+are smooth lane-keep / lane-change trajectories of an ego starting at x = 0
+with 10..30 m/s target speeds; M obstacles drive on random lanes 40 m behind
+to 120 m ahead of the ego, K = 2 modes (keep lane 0.7 / change or brake 0.3).
+S = 25 steps of 0.2 s. All inputs come from one seeded numpy Generator.
+
+For each (N, M) the JAX checker (public API, broad phase on and off) is timed
+as the median of ``--repeats`` calls after a warm-up call; the drivability
+checker (``dc_collision_free``: a Python loop over candidates building
+TimeVariantCollisionObjects) is timed on the first ``--dc-candidates``
+candidates of the same inputs and reported per candidate. Timings on a shared
+CPU are noisy.
+
+JSON keys (flat): ``candidates_per_s_n{N}_m{M}``, ``box_pairs_per_s_n{N}_m{M}``,
+``candidates_per_s_nobroad_n{N}_m{M}``, ``dc_candidates_per_s_n{N}_m{M}``,
+``ratio_n{N}_m{M}`` (JAX / DC candidates per second), ``exact_pair_fraction_n{N}_m{M}``,
+``dc_mismatches_n{N}_m{M}`` (collision_free disagreements on the DC subset).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+
+import jax
+import numpy as np
+
+from ffjax.collision import CollisionConfig, check_collisions, dc_collision_free, heading_from_positions
+
+DT, NUM_STEPS, NUM_MODES, LANES = 0.2, 25, 2, np.array([-3.5, 0.0, 3.5])
+
+
+def make_scene(rng: np.random.Generator, num_cand: int, num_obs: int) -> tuple:
+    """Highway candidates ``[N,S]`` and predictions ``[M,K,S,...]`` (see module doc)."""
+    t = np.arange(NUM_STEPS) * DT
+    v_target = rng.uniform(10.0, 30.0, (num_cand, 1))
+    horizon = rng.uniform(2.0, 5.0, (num_cand, 1))
+    tau = np.minimum(t / horizon, 1.0)
+    smooth = tau**3 * (10 - 15 * tau + 6 * tau**2)  # quintic 0 -> 1 over the horizon
+    speed = 20.0 + (v_target - 20.0) * smooth
+    ego_x = np.concatenate([np.zeros((num_cand, 1)), np.cumsum(0.5 * (speed[:, 1:] + speed[:, :-1]) * DT, 1)], 1)
+    ego_y = rng.choice(LANES, (num_cand, 1)) * smooth + rng.normal(0, 0.3, (num_cand, 1)) * smooth
+    lane = rng.choice(LANES, (num_obs, 1))
+    x0 = rng.uniform(-40.0, 120.0, (num_obs, 1))
+    v = rng.uniform(15.0, 28.0, (num_obs, 1))
+    keep = np.stack([x0 + v * t, np.broadcast_to(lane, (num_obs, NUM_STEPS))], -1)
+    shift = np.where(lane > 0, -3.5, 3.5) * np.minimum(t / 3.0, 1.0)
+    other = np.stack([x0 + (v - 1.0) * t - 0.5 * np.minimum(t, 2.0) ** 2, lane + shift], -1)
+    pred_xy = np.stack([keep, other], 1).astype(np.float32)  # [M,K,S,2]
+    ego_xy = np.stack([ego_x, ego_y], -1)
+    ego_yaw = np.asarray(heading_from_positions(ego_xy))
+    pred_yaw = np.asarray(heading_from_positions(pred_xy))
+    prob = np.tile([0.7, 0.3], (num_obs, 1))
+    length = rng.uniform(4.0, 5.5, num_obs)
+    width = rng.uniform(1.7, 2.1, num_obs)
+    return tuple(np.asarray(a, np.float32) for a in
+                 (ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, prob, length, width))
+
+
+def _median_time(fn, repeats: int) -> float:
+    jax.block_until_ready(fn())
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def bench_one(config, num_cand: int, num_obs: int, *, repeats: int, dc_candidates: int, seed: int) -> dict:
+    scene = make_scene(np.random.default_rng(seed), num_cand, num_obs)
+    scene_dev = [jax.device_put(a) for a in scene]
+    t_broad = _median_time(lambda: check_collisions(config, *scene_dev), repeats)
+    t_dense = _median_time(lambda: check_collisions(config, *scene_dev, broad_phase=False), repeats)
+    result = check_collisions(config, *scene_dev)
+    sub = dc_candidates
+    dc_args = (scene[0][:sub], scene[1][:sub], scene[2][:sub]) + scene[3:]
+    start = time.perf_counter()
+    dc_free = dc_collision_free(config, *dc_args)
+    t_dc = (time.perf_counter() - start) / sub
+    mismatches = int(np.sum(dc_free != np.asarray(result.collision_free)[:sub]))
+    return {
+        "candidates_per_s": num_cand / t_broad,
+        "box_pairs_per_s": num_cand * num_obs * NUM_MODES * NUM_STEPS / t_broad,
+        "candidates_per_s_nobroad": num_cand / t_dense,
+        "dc_candidates_per_s": 1.0 / t_dc,
+        "ratio": num_cand / t_broad * t_dc,
+        "exact_pair_fraction": float(result.exact_pairs) / (num_cand * num_obs),
+        "dc_mismatches": mismatches,
+    }
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, nargs="+", default=[1024, 4096, 16384])
+    parser.add_argument("--m", type=int, nargs="+", default=[1, 4, 8, 16])
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--dc-candidates", type=int, default=64)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--csv", type=str, default=None, help="also write the table as CSV")
+    parser.add_argument("--json", type=str, default=None, help="write flat summary keys as JSON")
+    args = parser.parse_args(argv)
+    config = CollisionConfig(num_modes=NUM_MODES)
+    rows = []
+    for num_cand in args.n:
+        for num_obs in args.m:
+            stats = bench_one(config, num_cand, num_obs, repeats=args.repeats,
+                              dc_candidates=min(args.dc_candidates, num_cand), seed=args.seed)
+            rows.append({"N": num_cand, "M": num_obs, **stats})
+    header = ("N", "M", "cand/s", "box pairs/s", "cand/s nobroad", "DC cand/s", "ratio", "exact frac", "DC mism")
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}, K={NUM_MODES}, S={NUM_STEPS}, "
+          f"median of {args.repeats} (shared CPU: timings are noisy)")
+    print(" | ".join(f"{h:>14}" for h in header))
+    for r in rows:
+        print(" | ".join(f"{v:>14}" for v in (
+            r["N"], r["M"], f"{r['candidates_per_s']:.3e}", f"{r['box_pairs_per_s']:.3e}",
+            f"{r['candidates_per_s_nobroad']:.3e}", f"{r['dc_candidates_per_s']:.3e}", f"{r['ratio']:.0f}",
+            f"{r['exact_pair_fraction']:.3f}", r["dc_mismatches"])))
+    if args.csv:
+        with open(args.csv, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    summary = {f"{key}_n{r['N']}_m{r['M']}": r[key] for r in rows for key in r if key not in ("N", "M")}
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump(summary, handle, indent=1, sort_keys=True)
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,187 @@
+"""Batched ego-vs-prediction collision checking (the jitted kernel and its wrapper).
+
+Shapes (DESIGN.md letters): N candidates, S steps, M obstacles, K modes.
+The kernel works in an ``[M,K,S,N]`` layout internally (N innermost, so XLA
+vectorises over candidates) and returns ``[N,M]`` arrays.
+
+Broad phase: for each (candidate, obstacle) pair the minimum centre distance
+over steps and selected modes is compared with the sum of the bounding radii
+(half-diagonals) plus a slack. Pairs whose circles never touch cannot collide,
+so their exact test is skipped. Because masked work is not saved in XLA, the
+surviving pairs are *compacted* (up to ``pair_capacity * N * M`` of them) and
+only those are tested exactly; if more survive, the kernel runs the exact test
+on every pair instead, so the broad phase never changes the answer.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.typing import ArrayLike
+
+from ffjax.collision._geometry import select_modes
+from ffjax.collision._sat import CONTACT_TOLERANCE, separation_gap
+from ffjax.collision._types import CollisionConfig, CollisionResult
+from ffjax.collision._validate import validate_inputs
+
+#: Extra slack (m) of the broad-phase circle test, far above float32 error.
+_BROAD_SLACK = 1e-3
+
+
+class _Ego(NamedTuple):
+    """Ego poses in both layouts: ``[N,S]`` rows for gathers, ``[S,N]`` for broadcasts."""
+
+    x: jax.Array  # [N,S]
+    y: jax.Array  # [N,S]
+    cos: jax.Array  # [N,S]
+    sin: jax.Array  # [N,S]
+    half: tuple  # (half_length, half_width), m, scalars incl. margins and tolerance
+    radius: jax.Array  # [] bounding radius, m
+
+
+class _Obstacles(NamedTuple):
+    x: jax.Array  # [M,K,S]
+    y: jax.Array  # [M,K,S]
+    cos: jax.Array  # [M,K,S]
+    sin: jax.Array  # [M,K,S]
+    half: tuple  # (half_length [M], half_width [M]), m
+    radius: jax.Array  # [M] bounding radius, m
+    selected: jax.Array  # [M,K] bool
+
+
+def _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width):
+    half_a = (config.ego_length / 2 + config.margin_lon + CONTACT_TOLERANCE,
+              config.ego_width / 2 + config.margin_lat + CONTACT_TOLERANCE)
+    ego = _Ego(ego_x, ego_y, jnp.cos(ego_yaw), jnp.sin(ego_yaw), half_a,
+               jnp.hypot(half_a[0], half_a[1]))
+    half_b = (pred_length / 2, pred_width / 2)
+    obs = _Obstacles(pred_xy[..., 0], pred_xy[..., 1], jnp.cos(pred_yaw), jnp.sin(pred_yaw),
+                     half_b, jnp.hypot(half_b[0], half_b[1]),
+                     select_modes(pred_prob, config.num_modes))
+    # Materialise the per-pose trigonometry once instead of letting XLA fuse
+    # (and recompute) it inside the per-pair loops.
+    return jax.lax.optimization_barrier((ego, obs))
+
+
+def _min_center_dist2(ego: _Ego, obs: _Obstacles) -> jax.Array:
+    """``[M,N]`` min over steps and selected modes of the squared centre distance."""
+    dx = obs.x[..., None] - ego.x.T  # [M,K,S,N]
+    dy = obs.y[..., None] - ego.y.T
+    d2 = jnp.where(obs.selected[:, :, None, None], dx * dx + dy * dy, jnp.inf)
+    return jnp.min(d2, axis=(1, 2))
+
+
+def _first_step_dense(ego: _Ego, obs: _Obstacles) -> jax.Array:
+    """``[M,N]`` int32 first colliding step (S where none), exact test on all pairs."""
+    e = lambda a: a[..., None]  # noqa: E731  [M,K,S] -> [M,K,S,1]
+    m = lambda a: a[:, None, None, None]  # noqa: E731  [M] -> [M,1,1,1]
+    gap = separation_gap(e(obs.x) - ego.x.T, e(obs.y) - ego.y.T, ego.cos.T, ego.sin.T,
+                         e(obs.cos), e(obs.sin), ego.half, (m(obs.half[0]), m(obs.half[1])))
+    hit = (gap <= 0.0) & obs.selected[:, :, None, None]
+    num_steps = ego.x.shape[1]
+    steps = jnp.arange(num_steps, dtype=jnp.int32)[None, None, :, None]
+    return jnp.min(jnp.where(hit, steps, num_steps), axis=(1, 2))
+
+
+def _first_step_pairs(ego: _Ego, obs: _Obstacles, m_idx, n_idx, valid) -> jax.Array:
+    """``[P]`` int32 first colliding step for listed (obstacle, candidate) pairs."""
+    r = lambda a: a[n_idx][:, None, :]  # noqa: E731  [N,S] -> [P,1,S]
+    h = lambda a: a[m_idx][:, None, None]  # noqa: E731  [M] -> [P,1,1]
+    gap = separation_gap(obs.x[m_idx] - r(ego.x), obs.y[m_idx] - r(ego.y), r(ego.cos), r(ego.sin),
+                         obs.cos[m_idx], obs.sin[m_idx], ego.half, (h(obs.half[0]), h(obs.half[1])))
+    hit = (gap <= 0.0) & obs.selected[m_idx][:, :, None]  # [P,K,S]
+    num_steps = ego.x.shape[1]
+    first = jnp.min(jnp.where(hit, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=(1, 2))
+    return jnp.where(valid, first, num_steps)
+
+
+def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, capacity: int):
+    """Exact test only on the ``near`` [M,N] pairs (compacted), else on all pairs."""
+    count = jnp.sum(near, dtype=jnp.int32)
+    num_obs, num_cand = near.shape
+    num_steps = ego.x.shape[1]
+
+    def sparse(_):
+        m_idx, n_idx = jnp.nonzero(near, size=capacity, fill_value=0)
+        valid = jnp.arange(capacity) < count
+        first = _first_step_pairs(ego, obs, m_idx, n_idx, valid)
+        init = jnp.full((num_obs, num_cand), num_steps, jnp.int32)
+        return init.at[m_idx, n_idx].min(first), count
+
+    def dense(_):
+        return _first_step_dense(ego, obs), jnp.int32(num_obs * num_cand)
+
+    return jax.lax.cond(count > capacity, dense, sparse, None)
+
+
+@functools.partial(jax.jit, static_argnames=("broad_phase",))
+def _check_kernel(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
+                  pred_length, pred_width, broad_phase: bool) -> CollisionResult:
+    ego, obs = _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
+                        pred_length, pred_width)
+    d2 = _min_center_dist2(ego, obs)  # [M,N]
+    center_dist = jnp.sqrt(d2)
+    radii = ego.radius + obs.radius[:, None]  # [M,1]
+    if broad_phase:
+        capacity = max(1, math.ceil(config.pair_capacity * d2.size))
+        near = center_dist <= radii + _BROAD_SLACK
+        first, exact_pairs = _first_step_broad(ego, obs, near, capacity)
+    else:
+        first, exact_pairs = _first_step_dense(ego, obs), jnp.int32(d2.size)
+    # A non-finite ego pose counts as a collision from its first bad step on.
+    num_steps = ego_x.shape[1]
+    bad = ~(jnp.isfinite(ego_x) & jnp.isfinite(ego_y) & jnp.isfinite(ego_yaw))  # [N,S]
+    first_bad = jnp.min(jnp.where(bad, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=1)
+    first = jnp.minimum(first, first_bad[None, :])
+    min_distance = jnp.where(first_bad[None, :] < num_steps, 0.0, jnp.maximum(center_dist - radii, 0.0))
+    return CollisionResult(
+        collision_free=(first == num_steps).T,
+        first_collision_step=first.T,
+        min_distance=min_distance.T,
+        exact_pairs=exact_pairs)
+
+
+def check_collisions(config: CollisionConfig, ego_x: ArrayLike, ego_y: ArrayLike, ego_yaw: ArrayLike,
+                     pred_xy: ArrayLike, pred_yaw: ArrayLike, pred_prob: ArrayLike,
+                     pred_length: ArrayLike, pred_width: ArrayLike, *,
+                     broad_phase: bool = True) -> CollisionResult:
+    """Test every candidate footprint against every obstacle's selected modes.
+
+    The ego pose is the **centre** of its footprint (see
+    :func:`rear_axle_to_center`). Inputs are validated here, outside jit;
+    the kernel compiles once per shape (and ``broad_phase`` value).
+
+    Args:
+      config: :class:`CollisionConfig` (footprint, margins, ``num_modes``).
+      ego_x, ego_y: ``[N,S]`` footprint centre, m.
+      ego_yaw: ``[N,S]`` heading, rad. A candidate with NaN/inf in its poses
+        (e.g. an infeasible sample) is reported colliding from that step on.
+      pred_xy: ``[M,K,S,2]`` predicted obstacle centres, m.
+      pred_yaw: ``[M,K,S]`` predicted headings, rad (see
+        :func:`heading_from_positions` for predictors without yaw).
+      pred_prob: ``[M,K]`` mode probabilities.
+      pred_length, pred_width: ``[M]`` obstacle footprint, m (0 is allowed).
+      broad_phase: skip the exact test for pairs whose bounding circles never
+        touch (same answer either way).
+
+    Returns:
+      :class:`CollisionResult` with ``[N,M]`` arrays.
+
+    Raises:
+      ValueError: a wrong shape (naming the argument and its letters), a
+        non-finite prediction (naming the obstacle), or a bad config value.
+    """
+    args = validate_inputs(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
+                           pred_length, pred_width)
+    num_cand, num_obs = args[0].shape[0], args[3].shape[0]
+    if num_obs == 0 or num_cand == 0:
+        return CollisionResult(
+            collision_free=jnp.ones((num_cand, num_obs), bool),
+            first_collision_step=jnp.full((num_cand, num_obs), args[0].shape[1], jnp.int32),
+            min_distance=jnp.full((num_cand, num_obs), np.inf, jnp.float32),
+            exact_pairs=jnp.int32(0))
+    return _check_kernel(config, *args, broad_phase=broad_phase)

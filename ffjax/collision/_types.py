@@ -1,0 +1,69 @@
+"""Containers that cross ``jax.jit``: the checker's configuration and result.
+
+Ego reference point: every ego pose handed to the checker is the **centre of
+the footprint** (the middle of the rectangle, not the rear axle). Callers with
+rear-axle states convert them with :func:`ffjax.collision.rear_axle_to_center`.
+"""
+from __future__ import annotations
+
+import jax
+from flax import struct
+
+#: ``num_modes`` value meaning "every prediction mode counts" (clipped to K).
+ALL_MODES = 1 << 20
+
+
+@struct.dataclass
+class CollisionConfig:
+    """Ego footprint, safety margins and mode selection (all traced).
+
+    Changing any field keeps the compiled kernel: every field is a traced
+    leaf, so a sweep over margins or modes does not recompile.
+
+    Attributes:
+      ego_length: ego footprint length, m (default: the CommonRoad BMW 320i).
+      ego_width: ego footprint width, m.
+      margin_lon: longitudinal inflation **per side**, m: the ego box becomes
+        ``ego_length + 2 * margin_lon`` long.
+      margin_lat: lateral inflation **per side**, m: the ego box becomes
+        ``ego_width + 2 * margin_lat`` wide.
+      num_modes: how many of each obstacle's most probable modes count
+        (1 = top-1, 2 = top-2, ...; values >= K mean all K modes). Ties in
+        probability go to the lower mode index.
+      pair_capacity: broad-phase budget (static): the fraction of the N*M
+        (candidate, obstacle) pairs that the exact test is run on after the
+        broad phase; when more pairs survive the broad phase, the kernel falls
+        back to the exact test on all pairs (same answer, no saving).
+    """
+
+    ego_length: float = 4.508
+    ego_width: float = 1.610
+    margin_lon: float = 0.0
+    margin_lat: float = 0.0
+    num_modes: int = ALL_MODES
+    pair_capacity: float = struct.field(pytree_node=False, default=0.25)
+
+
+@struct.dataclass
+class CollisionResult:
+    """Per (candidate, obstacle) answers of :func:`check_collisions`.
+
+    Attributes:
+      collision_free: ``[N,M]`` bool, True when the candidate's footprint
+        overlaps none of the obstacle's selected modes at any step.
+      first_collision_step: ``[N,M]`` int32, the first step index at which
+        some selected mode overlaps the ego footprint; ``S`` where none does.
+      min_distance: ``[N,M]`` float32, m, a distance proxy for costs: the
+        minimum over steps and selected modes of (centre distance - ego
+        bounding radius - obstacle bounding radius), clipped at 0. Bounding
+        radii are half-diagonals of the (inflated) rectangles, so the proxy
+        is a lower bound of the true clearance and 0 whenever boxes touch.
+      exact_pairs: ``[]`` int32, how many (candidate, obstacle) pairs the
+        exact rectangle test ran on (N*M without the broad phase or when it
+        overflowed ``pair_capacity``).
+    """
+
+    collision_free: jax.Array  # [N,M] bool
+    first_collision_step: jax.Array  # [N,M] int32
+    min_distance: jax.Array  # [N,M] float32
+    exact_pairs: jax.Array  # [] int32

@@ -1,0 +1,100 @@
+"""The packaged driving domain and a generator of layered random driving problems (tests, benchmarks).
+
+The generator builds what the streams would certify: configurations in layers ahead of the ego, each
+trajectory ``qi → qj`` between consecutive layers typed by the lanes it connects, its cost J and
+duration, and ``checked_traj`` for each obstacle it clears (random coverage).
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from ffjax.search._model import Domain, Problem
+from ffjax.search._parse import parse_domain
+
+__all__ = ["MANEUVER_COST", "DrivingGraph", "driving_domain", "layered_driving_problem"]
+
+#: The paper's per-maneuver action costs (added to the trajectory cost J), as in driving.pddl.
+MANEUVER_COST = {"keep_speed": 5.0, "keep_lane_yield": 10.0, "left_change": 1.0, "right_change": 1.0,
+                 "overtake": 3.0, "stop": 20.0}
+_TYPE_FACT = {"keep_speed": "keep_speed_traj", "keep_lane_yield": "yield_traj", "left_change": "left_traj",
+              "right_change": "right_traj", "overtake": "overtake_traj", "stop": "stop_traj"}
+LANE_WIDTH = 3.5  # m
+
+
+@functools.lru_cache(maxsize=1)
+def driving_domain() -> Domain:
+    """The packaged ``domains/driving.pddl``, parsed on the first call and cached."""
+    path = resources.files("ffjax.search") / "domains" / "driving.pddl"
+    return parse_domain(path.read_text(), source="driving.pddl")
+
+
+@dataclass(frozen=True)
+class DrivingGraph:
+    """The generator's ground truth: ``edges[(qi, qj)] = (maneuver, J, clears_all_obstacles)``."""
+
+    problem: Problem
+    edges: dict[tuple[str, str], tuple[str, float, bool]]
+    lane: dict[str, int]  # conf -> 0 (initial lane) or 1 (second lane)
+    target: str | None  # conf the goal asks for, if any
+
+
+def _maneuver(rng: np.random.Generator, lane_from: int, lane_to: int, intersection: bool) -> str:
+    if lane_from != lane_to:
+        return "left_change" if lane_to == 1 else "right_change"
+    options = ["keep_speed", "keep_lane_yield"] + (["overtake"] if lane_from == 1 else []) \
+        + (["stop"] if intersection else [])
+    return str(rng.choice(options))
+
+
+def layered_driving_problem(n_confs: int, n_obstacles: int, *, seed: int, p_checked: float = 0.9,
+                            out_degree: int = 3, goal: str = "target", front_obs: bool = True,
+                            intersection: bool = False) -> DrivingGraph:
+    """A random layered configuration graph as a driving ``Problem`` (``n_confs`` includes ``q0``).
+
+    ``goal="target"`` asks for ``(ego_at q*)`` and ``(moved_forward)`` with ``q*`` a random last-layer conf
+    (multi-step plans); ``goal="moved"`` asks for ``(moved_forward)`` and ``(on_init_lane)`` as the
+    original planner does. Each edge clears each obstacle with probability ``p_checked``.
+    """
+    if n_confs < 2 or n_obstacles < 0 or out_degree < 1:
+        raise ValueError(f"need n_confs >= 2, n_obstacles >= 0, out_degree >= 1; got {n_confs}, {n_obstacles}, "
+                         f"{out_degree}")
+    if goal not in ("target", "moved"):
+        raise ValueError(f"goal must be 'target' or 'moved', got {goal!r}")
+    rng = np.random.default_rng(seed)
+    n_layers = max(1, int(round(np.sqrt(n_confs - 1) / 1.5)))
+    layer_of = np.sort(rng.integers(1, n_layers + 1, size=n_confs - 1))
+    layers = [["q0"]] + [[f"q{i + 1}" for i in np.flatnonzero(layer_of == k)] for k in range(1, n_layers + 1)]
+    layers = [lay for lay in layers if lay]
+    lane = {q: int(rng.random() < 0.5) for lay in layers[1:] for q in lay} | {"q0": 0}
+    confs = [q for lay in layers for q in lay]
+    obstacles = [f"o{k}" for k in range(n_obstacles)]
+    init = {("ego_at", "q0"), ("on_init_lane",), ("idle",)} | ({("there_is_front_obs",)} if front_obs else set()) \
+        | ({("before_intersection",)} if intersection else set())
+    numeric = {("cost",): 0.0, ("curr_time",): 0.0}
+    edges: dict[tuple[str, str], tuple[str, float, bool]] = {}
+    for depth, (src_layer, dst_layer) in enumerate(zip(layers, layers[1:]), start=1):
+        for qi in src_layer:
+            for qj in rng.choice(dst_layer, size=min(out_degree, len(dst_layer)), replace=False):
+                kind = _maneuver(rng, lane[qi], lane[str(qj)], intersection)
+                cleared = rng.random(n_obstacles) < p_checked
+                edges[(qi, str(qj))] = (kind, float(rng.uniform(0.0, 3.0)), bool(cleared.all()))
+                init |= {("traj", qi, str(qj)), (_TYPE_FACT[kind], qi, str(qj))}
+                init |= {("checked_traj", qi, str(qj), o) for o, ok in zip(obstacles, cleared) if ok}
+                numeric[("traj_cost", qi, str(qj))] = edges[(qi, str(qj))][1]
+                numeric[("time_of_traj", qi, str(qj))] = float(rng.uniform(2.0, 5.0))
+        for q in dst_layer:
+            numeric |= {("at_x", q): 20.0 * depth + float(rng.normal(0, 2)), ("at_y", q): -LANE_WIDTH * lane[q],
+                        ("at_time", q): 5.0 * depth}
+    numeric |= {("at_x", "q0"): 0.0, ("at_y", "q0"): 0.0, ("at_time", "q0"): 0.0}
+    for o in obstacles:
+        numeric |= {("obst_at_x", o): float(rng.uniform(0, 100)), ("obst_at_y", o): float(rng.uniform(-7, 0))}
+    target = str(rng.choice(layers[-1])) if goal == "target" else None
+    goal_facts = [("moved_forward",)] + ([("ego_at", target)] if target else [("on_init_lane",)])
+    objects = {q: "conf" for q in confs} | {o: "obstacles" for o in obstacles}
+    problem = Problem(driving_domain(), objects, frozenset(init), numeric, goal_facts,
+                      name=f"layered_c{n_confs}_o{n_obstacles}_s{seed}")
+    return DrivingGraph(problem, edges, lane, target)

@@ -1,0 +1,321 @@
+"""Ground a ``Problem`` into a ``Task``.
+
+- **Bindings by join**: action parameters are bound by joining the positive static preconditions over
+  the facts present (e.g. the ``(keep_speed_traj ?q1 ?q2)`` facts), not by the cross product of objects;
+  only parameters no static atom mentions are enumerated over their type.
+- **Static pruning**: static literals (predicates no action changes) are checked against ``init`` and
+  dropped; ``forall`` is expanded over the typed objects.
+- **Constant folding**: static functions (``traj_cost``, ``time_of_traj``) are replaced by their values; a
+  comparison over static functions only is decided now; an undefined value makes the instance inapplicable.
+- **Numerics** (Metric-FF restriction): after folding, numeric effects must be constants and comparisons
+  linear in the fluents. The metric's fluents (``cost``) become the operator cost; fluents read by some
+  condition or goal become state variables; other fluents (``curr_time`` here) only accumulate and are
+  not tracked (``validate_plan`` on a ``Problem`` still computes them).
+- **Reachability**: operators unreachable in the delete relaxation from ``init`` are removed.
+"""
+from __future__ import annotations
+
+import logging
+from itertools import product
+
+from ffjax.search._compile import Block, CExpr, Schema, compile_domain, compile_expr, Slots
+from ffjax.search._model import And, Atom, Compare, Not, Problem
+from ffjax.search._sexpr import PDDLError
+from ffjax.search._task import EPS, NumCondition, Operator, Task
+
+__all__ = ["ground"]
+
+log = logging.getLogger(__name__)
+Linear = tuple[dict, float]  # ({ground fluent term: coef}, const)
+
+
+class _Context:
+    """Per-problem tables shared by all schemas."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.info = compile_domain(problem.domain)
+        dom = problem.domain
+        self.static = frozenset(f for f in problem.init if f[0] not in self.info.fluent_preds)
+        self.numeric = problem.numeric
+        self.objs_by_type = {t: [o for o, ot in problem.objects.items() if dom.is_subtype(ot, t)]
+                             for t in (*dom.types, "object")}
+        self.type_sets = {t: frozenset(v) for t, v in self.objs_by_type.items()}
+        self.by_pred: dict[str, list[tuple]] = {}
+        for fact in self.static:
+            self.by_pred.setdefault(fact[0], []).append(fact[1:])
+        self._indexes: dict[tuple, dict] = {}
+        self.fact_ids: dict[tuple, int] = {}
+        self.var_ids: dict[tuple, int] = {}
+        self.cond_ids: dict[NumCondition, int] = {}
+        self.relevant = set(self.info.cond_funcs)
+        self.metric: dict[tuple, float] | None = None
+
+    def join_index(self, pred: str, key_pos: tuple[int, ...]) -> dict[tuple, list[tuple]]:
+        idx = self._indexes.get((pred, key_pos))
+        if idx is None:
+            idx = {}
+            for args in self.by_pred.get(pred, ()):
+                idx.setdefault(tuple(args[i] for i in key_pos), []).append(args)
+            self._indexes[(pred, key_pos)] = idx
+        return idx
+
+    def fact(self, fact: tuple) -> int:
+        i = self.fact_ids.get(fact)
+        if i is None:
+            i = self.fact_ids[fact] = len(self.fact_ids)
+        return i
+
+    def var(self, term: tuple) -> int:
+        i = self.var_ids.get(term)
+        if i is None:
+            i = self.var_ids[term] = len(self.var_ids)
+        return i
+
+    def condition(self, cond: NumCondition) -> int:
+        i = self.cond_ids.get(cond)
+        if i is None:
+            i = self.cond_ids[cond] = len(self.cond_ids)
+        return i
+
+
+def _linear(ce: CExpr, b: tuple, ctx: _Context) -> Linear | None:
+    """Fold a compiled expression to a linear form over fluent terms; ``None`` if a static value is undefined."""
+    kind = ce[0]
+    if kind == "n":
+        return {}, ce[1]
+    if kind == "f":
+        term = (ce[1],) + ce[2](b)
+        if ce[3]:
+            return {term: 1.0}, 0.0
+        value = ctx.numeric.get(term)
+        return None if value is None else ({}, value)
+    left, right = _linear(ce[2], b, ctx), _linear(ce[3], b, ctx)
+    if left is None or right is None:
+        return None
+    op = ce[1]
+    if op in "+-":
+        sign = 1.0 if op == "+" else -1.0
+        coefs = dict(left[0])
+        for t, c in right[0].items():
+            coefs[t] = coefs.get(t, 0.0) + sign * c
+        return coefs, left[1] + sign * right[1]
+    if op == "*" and (not left[0] or not right[0]):
+        k, (lin, c) = (left[1], right) if not left[0] else (right[1], left)
+        return {t: k * v for t, v in lin.items()}, k * c
+    if op == "/" and not right[0]:
+        return None if right[1] == 0 else ({t: v / right[1] for t, v in left[0].items()}, left[1] / right[1])
+    raise PDDLError(f"non-linear numeric expression ({op} ...) is not supported")
+
+
+def _compare(op: str, left: Linear | None, right: Linear | None, ctx: _Context) -> list[int] | None:
+    """Condition indices for ``left op right``; ``[]`` if it holds statically, ``None`` if it cannot hold."""
+    if left is None or right is None:
+        return None
+    coefs = dict(left[0])
+    for t, c in right[0].items():
+        coefs[t] = coefs.get(t, 0.0) - c
+    coefs = {t: c for t, c in coefs.items() if c != 0.0}
+    const = left[1] - right[1]
+    forms = {">=": [(1.0, False)], ">": [(1.0, True)], "<=": [(-1.0, False)], "<": [(-1.0, True)],
+             "=": [(1.0, False), (-1.0, False)]}[op]
+    out = []
+    for sign, strict in forms:
+        if not coefs:
+            if (sign * const <= EPS) if strict else (sign * const < -EPS):
+                return None
+            continue
+        ctx.relevant.update(t[0] for t in coefs)
+        key = tuple(sorted((ctx.var(t), sign * c) for t, c in coefs.items()))
+        out.append(ctx.condition(NumCondition(key, sign * const, strict)))
+    return out
+
+
+def _check(block: Block, b: tuple, ctx: _Context, pos: list, neg: list, nums: list) -> bool:
+    static = ctx.static
+    for lit in block.lits:
+        fact = (lit.pred,) + lit.get(b)
+        if lit.static:
+            if (fact in static) != lit.positive:
+                return False
+        else:
+            (pos if lit.positive else neg).append(fact)
+    for op, left, right in block.cmps:
+        ids = _compare(op, _linear(left, b, ctx), _linear(right, b, ctx), ctx)
+        if ids is None:
+            return False
+        nums += ids
+    return True
+
+
+def _bindings(sc: Schema, ctx: _Context):
+    """Yield parameter+constant tuples satisfying the positive static top-level preconditions."""
+    n = len(sc.param_types)
+    rows = [[None] * n + list(sc.consts)]
+    bound = set(range(n, n + len(sc.consts)))
+    atoms = list(sc.join)
+    while atoms and rows:
+        atom = min(atoms, key=lambda a: (not bound.intersection(a.slots), len(ctx.by_pred.get(a.pred, ()))))
+        atoms.remove(atom)
+        key_pos = tuple(i for i, s in enumerate(atom.slots) if s in bound)
+        key_slots = [atom.slots[i] for i in key_pos]
+        free = [(i, s) for i, s in enumerate(atom.slots) if s not in bound]
+        index = ctx.join_index(atom.pred, key_pos)
+        new_rows = []
+        for row in rows:
+            for args in index.get(tuple([row[s] for s in key_slots]), ()):
+                r = row.copy()
+                for i, s in free:
+                    if r[s] is None:
+                        r[s] = args[i]
+                    elif r[s] != args[i]:
+                        break
+                else:
+                    new_rows.append(r)
+        rows = new_rows
+        bound.update(s for _, s in free)
+    checks = [(p, ctx.type_sets[t]) for p, t in enumerate(sc.param_types) if p in bound]
+    rest = [p for p in range(n) if p not in bound]
+    for row in rows:
+        if all(row[p] in objs for p, objs in checks):
+            for combo in product(*(ctx.objs_by_type[sc.param_types[p]] for p in rest)):
+                for p, v in zip(rest, combo):
+                    row[p] = v
+                yield tuple(row)
+
+
+def _effects(sc: Schema, b: tuple, ctx: _Context):
+    """``(add, dele, cost, num_eff)`` of one instance, or ``None`` if a static value is undefined."""
+    add = dele = 0
+    cost, num_eff = 0.0, []
+    blocks = [(sc.eff, b)] + [(fe, b + combo) for fe in sc.eff_foralls
+                              for combo in product(*(ctx.objs_by_type[t] for t in fe.types))]
+    for block, bb in blocks:
+        for pred, get in block.adds:
+            add |= 1 << ctx.fact((pred,) + get(bb))
+        for pred, get in block.dels:
+            dele |= 1 << ctx.fact((pred,) + get(bb))
+        for op, fname, get, expr in block.numeffs:
+            lin = _linear(expr, bb, ctx)
+            if lin is None:
+                return None
+            if lin[0]:
+                raise PDDLError(f"action {sc.action.name!r}: ({op} ({fname} ...)) must be constant once static "
+                                f"functions are folded", line=sc.action.line)
+            term, value = (fname,) + get(bb), (-lin[1] if op == "decrease" else lin[1])
+            if term in ctx.metric:
+                if op == "assign":
+                    raise PDDLError(f"action {sc.action.name!r}: assign to metric fluent {term} is not supported",
+                                    line=sc.action.line)
+                cost += ctx.metric[term] * value
+            if fname in ctx.relevant:
+                num_eff.append((ctx.var(term), op == "assign", value))
+    return add, dele, cost, tuple(num_eff)
+
+
+def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operator | None:
+    pos, neg, nums = [], [], []
+    if not _check(sc.pre, b, ctx, pos, neg, nums):
+        return None
+    for fa in sc.pre_foralls:
+        for combo in product(*(ctx.objs_by_type[t] for t in fa.types)):
+            if not _check(fa, b + combo, ctx, pos, neg, nums):
+                return None
+    eff = _effects(sc, b, ctx)
+    if eff is None:
+        log.debug("dropping %s%s: undefined static function value", sc.action.name, b)
+        return None
+    pre = negm = 0
+    for f in pos:
+        pre |= 1 << ctx.fact(f)
+    for f in neg:
+        negm |= 1 << ctx.fact(f)
+    if pre & negm:
+        return None
+    add, dele, cost, num_eff = eff
+    if cost < -EPS:
+        raise PDDLError(f"action {sc.action.name!r} has negative cost {cost} for {b}", line=sc.action.line)
+    args = b[:len(sc.param_types)]
+    return Operator(sc.action.name, args, pre, negm, add, dele, 1.0 if unit_cost else max(cost, 0.0),
+                    tuple(sorted(set(nums))), num_eff)
+
+
+def _ground_goal(problem: Problem, ctx: _Context) -> tuple[int, int, tuple[int, ...]]:
+    goal = problem.goal
+    parts = goal.parts if isinstance(goal, And) else (goal,)
+    slots = Slots(())
+    fluents = ctx.info.fluent_funcs
+    cmps = [(c.op, compile_expr(c.left, slots, fluents), compile_expr(c.right, slots, fluents))
+            for c in parts if isinstance(c, Compare)]
+    pos, neg, nums = [], [], []
+    for op, left, right in cmps:
+        ids = _compare(op, _linear(left, tuple(slots.consts), ctx), _linear(right, tuple(slots.consts), ctx), ctx)
+        nums += [-1] if ids is None else ids
+    for c in parts:
+        if isinstance(c, (Atom, Not)):
+            atom = c if isinstance(c, Atom) else c.cond
+            fact = (atom.pred,) + atom.args
+            static = atom.pred not in ctx.info.fluent_preds
+            if static and (fact in ctx.static) == isinstance(c, Atom):
+                continue  # statically true
+            if static or isinstance(c, Atom):
+                pos.append(fact)  # a false static goal is a fact nothing adds: unsolvable
+            else:
+                neg.append(fact)
+    if -1 in nums:
+        pos.append(("<false numeric goal>",))
+        nums = [n for n in nums if n >= 0]
+    mask = lambda fs: sum(1 << i for i in {ctx.fact(f) for f in fs})  # noqa: E731
+    return mask(pos), mask(neg), tuple(sorted(set(nums)))
+
+
+def _metric(problem: Problem, ctx: _Context) -> bool:
+    """Fill ``ctx.metric`` (fluent term → coefficient); return True when plans are ranked by length."""
+    if problem.metric is None:
+        ctx.metric = {}
+        return True
+    slots = Slots(())
+    ce = compile_expr(problem.metric, slots, ctx.info.fluent_funcs)
+    lin = _linear(ce, tuple(slots.consts), ctx)
+    if lin is None:
+        raise PDDLError("the metric refers to an undefined static function value")
+    ctx.metric = lin[0]
+    return False
+
+
+def _reachable(ops: list[Operator], init: int) -> list[Operator]:
+    """Operators reachable in the delete relaxation (numeric and negative preconditions ignored)."""
+    reached, todo = init, list(ops)
+    while True:
+        keep = []
+        for op in todo:
+            if op.pre & reached == op.pre:
+                reached |= op.add
+            else:
+                keep.append(op)
+        if len(keep) == len(todo):
+            break
+        todo = keep
+    dead = {id(op) for op in todo}
+    return [op for op in ops if id(op) not in dead]
+
+
+def ground(problem: Problem, *, prune: bool = True) -> Task:
+    """Ground ``problem`` into an integer-indexed ``Task`` (see the module docstring for what is folded)."""
+    ctx = _Context(problem)
+    unit_cost = _metric(problem, ctx)
+    goal_pos, goal_neg, goal_num = _ground_goal(problem, ctx)
+    ops = [op for sc in ctx.info.schemas for b in _bindings(sc, ctx)
+           if (op := _instantiate(sc, b, ctx, unit_cost)) is not None]
+    init = 0
+    for fact in problem.init:
+        if fact[0] in ctx.info.fluent_preds:
+            init |= 1 << ctx.fact(fact)
+    missing = [t for t in ctx.var_ids if t not in problem.numeric]
+    if missing:
+        raise PDDLError(f"fluent {missing[0]} is read by a condition but has no initial value")
+    values = tuple(problem.numeric[t] for t in ctx.var_ids)
+    if prune:
+        ops = _reachable(ops, init)
+    return Task(tuple(ctx.fact_ids), tuple(ctx.var_ids), tuple(ctx.cond_ids), tuple(ops), (init, values),
+                goal_pos, goal_neg, goal_num, problem.name)

@@ -1,0 +1,104 @@
+; ffjax driving domain: FFStreams++ (Jamal & Panov) maneuver decisions, PDDL2.1 with numeric fluents.
+;
+; A configuration ?q is a sampled trajectory end state; streams certify (traj ?q1 ?q2) plus exactly one
+; maneuver-type fact per trajectory, its numeric attributes, and (checked_traj ?q1 ?q2 ?o) for every
+; obstacle ?o it clears. Collision checking is NOT done by PDDL actions.
+; Action costs (paper): keep_speed 5, keep_lane_yield 10, left/right change 1, overtake 3, stop 20; every
+; action also adds the trajectory's cost J, (traj_cost ?q1 ?q2), so a plan costs sum(c + J).
+;
+; Departures from the paper / the original general_domain.pddl (MaisJamal/ffstreams @d1f3987), and why:
+; - The 9 check_*/begin_check/end_check actions are gone: checked_traj is certified by the collision
+;   checker, and those actions only bloated grounding (numeric thresholds, 4-5 parameters).
+; - (traj_cost ?q1 ?q2) is new: the paper ranks plans by maneuver constants only; adding J makes the
+;   search pick the best trajectory within a maneuver as well.
+; - overtake needs on_second_lane and there_is_front_obs (the paper's version), not on_init_lane (the
+;   general domain's version); it does not change lanes.
+; - stop is the stop-at-intersection maneuver: it needs before_intersection, which the world view sets
+;   while the ego approaches an intersection (the original wrote it for 5 m < d < 20 m). The emergency
+;   fallback when no plan exists lives outside the search.
+; - idle stays a precondition as in the paper; it is static now (nothing deletes it), so grounding folds
+;   it away, but a problem must still state (idle).
+; - `next`, at_x/at_y/at_time and obst_at_x/obst_at_y are declared so problems carry the streams'
+;   certificates for inspection and other planners; no action reads them.
+; - Typed parameters everywhere, only requirements that are used, and no `(::action` typo.
+(define (domain driving)
+  (:requirements :strips :typing :universal-preconditions :fluents)
+  (:types conf obstacles)
+  (:predicates
+    (ego_at ?q - conf)
+    (traj ?q1 - conf ?q2 - conf)
+    (next ?q1 - conf ?q2 - conf ?q3 - conf)
+    (checked_traj ?q1 - conf ?q2 - conf ?o - obstacles)
+    (idle)
+    (moved_forward)
+    (there_is_front_obs)
+    (on_init_lane)
+    (on_second_lane)
+    (before_intersection)
+    (keep_speed_traj ?q1 - conf ?q2 - conf)
+    (yield_traj ?q1 - conf ?q2 - conf)
+    (left_traj ?q1 - conf ?q2 - conf)
+    (right_traj ?q1 - conf ?q2 - conf)
+    (overtake_traj ?q1 - conf ?q2 - conf)
+    (stop_traj ?q1 - conf ?q2 - conf))
+  (:functions
+    (cost)
+    (curr_time)
+    (time_of_traj ?q1 - conf ?q2 - conf)
+    (traj_cost ?q1 - conf ?q2 - conf)
+    (at_x ?q - conf)
+    (at_y ?q - conf)
+    (at_time ?q - conf)
+    (obst_at_x ?o - obstacles)
+    (obst_at_y ?o - obstacles))
+
+  (:action keep_speed
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (keep_speed_traj ?q1 ?q2) (idle)
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 5 (traj_cost ?q1 ?q2)))))
+
+  (:action keep_lane_yield
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (yield_traj ?q1 ?q2) (idle)
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 10 (traj_cost ?q1 ?q2)))))
+
+  (:action left_change
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (left_traj ?q1 ?q2) (idle) (on_init_lane)
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (not (on_init_lane)) (on_second_lane)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 1 (traj_cost ?q1 ?q2)))))
+
+  (:action right_change
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (right_traj ?q1 ?q2) (idle) (on_second_lane)
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (not (on_second_lane)) (on_init_lane)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 1 (traj_cost ?q1 ?q2)))))
+
+  (:action overtake
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (overtake_traj ?q1 ?q2) (idle) (on_second_lane)
+                       (there_is_front_obs)
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 3 (traj_cost ?q1 ?q2)))))
+
+  (:action stop
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (stop_traj ?q1 ?q2) (idle) (before_intersection)
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 20 (traj_cost ?q1 ?q2))))))

@@ -81,8 +81,8 @@ class _Reader:
             arg = self.sym(arg, "an argument")
             typ = scope.get(arg) if arg.startswith("?") else objects.get(arg)
             if typ is None:
-                what = "variable" if arg.startswith("?") else "object"
-                raise self.error(f"undeclared {what} {arg!r} in ({head} ...)", arg)
+                what = "undeclared variable" if arg.startswith("?") else "unknown object"
+                raise self.error(f"{what} {arg!r} in ({head} ...)", arg)
             if not (self.is_subtype(typ, want) or self.is_subtype(want, typ)):
                 raise self.error(f"argument {arg!r} of type {typ!r} does not fit {want!r} in ({head} ...)", arg)
             out.append(str(arg))

@@ -141,7 +141,7 @@ def boxes_collide_dc(ego_pose, obstacle_pose, obstacle_length, obstacle_width, *
         m, start, tv = runs[id(hit)]
         for s in range(start, tv.time_end_idx() + 1):
             if ego_boxes[s].collide(tv.obstacle_at_time(s)):
-                best = min(best or DCHit(s, m), DCHit(s, m))
+                best = DCHit(s, m) if best is None else min(best, DCHit(s, m))
                 break
     return best
 

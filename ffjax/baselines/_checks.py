@@ -1,0 +1,234 @@
+"""What the search tests per new segment: obstacles (time-variant), road boundary, goal region.
+
+All functions here take footprint-**centre** poses (CommonRoad's KS convention:
+centre = rear axle + b along the heading, b = 1.4227 m for the BMW 320i) as
+``[N,S]`` arrays, N successor segments of S = 5 new states at 0.1 s.
+
+Obstacles come from a ``Prediction`` resampled to the primitives' 0.1 s grid
+(linear in position, shortest-arc in yaw). Steps beyond the prediction
+horizon are not checked against obstacles (their future is unknown; in
+closed loop only the first 0.2 s of a plan is executed before replanning).
+"""
+from __future__ import annotations
+
+import copy
+import functools
+import logging
+from typing import Literal
+
+import numpy as np
+import commonroad_dc.pycrcc as pycrcc
+from commonroad.scenario.state import KSState
+
+log = logging.getLogger(__name__)
+
+__all__ = ["resample_prediction", "ObstacleChecker", "road_boundary", "boundary_free", "GoalTest"]
+
+_FAR = 1.0e6   # m, where padded (absent) obstacle poses are parked
+
+
+def resample_prediction(prediction, dt: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The prediction on a ``dt`` grid from t = 0 to its horizon.
+
+    Returns:
+        ``xy [M,K,T,2]`` m, ``yaw [M,K,T]`` rad, ``t [T]`` s.
+    """
+    t_src = np.asarray(prediction.t, dtype=np.float64)
+    t = np.arange(0.0, t_src[-1] + 1e-9, dt)
+    if len(t_src) == 1:
+        return (np.repeat(prediction.xy, len(t), axis=2), np.repeat(prediction.yaw, len(t), axis=2), t)
+    idx = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, len(t_src) - 2)
+    w = ((t - t_src[idx]) / (t_src[idx + 1] - t_src[idx]))[None, None, :]
+    xy = prediction.xy.astype(np.float64)
+    xy_f = xy[:, :, idx] * (1 - w[..., None]) + xy[:, :, idx + 1] * w[..., None]
+    yaw = prediction.yaw.astype(np.float64)
+    dyaw = (yaw[:, :, idx + 1] - yaw[:, :, idx] + np.pi) % (2 * np.pi) - np.pi
+    return xy_f, yaw[:, :, idx] + w * dyaw, t
+
+
+class ObstacleChecker:
+    """Time-variant collision test of ego segments against a prediction's selected modes.
+
+    ``backend="batched"`` tests all N segments of a node in one call of
+    ``ffjax.collision.check_collisions`` (N padded to a fixed size so it
+    compiles once per prediction shape); ``backend="dc"`` uses the
+    drivability checker (one ``pycrcc`` time-variant object per obstacle mode).
+    """
+
+    def __init__(self, prediction, *, ego_length: float, ego_width: float, num_modes: int = 1,
+                 backend: Literal["batched", "dc"] = "batched", pad_to: int = 32, dt: float = 0.1):
+        pred = prediction.top_modes(num_modes) if prediction.num_obstacles else prediction
+        self.xy, self.yaw, self.t = resample_prediction(pred, dt)
+        self.length, self.width = pred.length.astype(np.float64), pred.width.astype(np.float64)
+        self.ego_length, self.ego_width = float(ego_length), float(ego_width)
+        self.backend, self.pad_to = backend, int(pad_to)
+        self.num_obstacles = pred.num_obstacles
+        self._prob = pred.prob
+        self._cc = self._dc_checker() if backend == "dc" and self.num_obstacles else None
+        if backend == "batched" and self.num_obstacles:
+            from ffjax.collision import CollisionConfig  # noqa: PLC0415 (jax only where used)
+            self._config = CollisionConfig(ego_length=self.ego_length, ego_width=self.ego_width)
+
+    @property
+    def horizon_steps(self) -> int:
+        """Steps of the (resampled) prediction after t = 0."""
+        return len(self.t) - 1
+
+    def _dc_checker(self) -> pycrcc.CollisionChecker:
+        cc = pycrcc.CollisionChecker()
+        m_count, k_count, t_count, _ = self.xy.shape
+        for m in range(m_count):
+            for k in range(k_count):
+                tvo = pycrcc.TimeVariantCollisionObject(0)
+                for s in range(t_count):
+                    tvo.append_obstacle(pycrcc.RectOBB(0.5 * self.length[m], 0.5 * self.width[m], self.yaw[m, k, s],
+                                                       self.xy[m, k, s, 0], self.xy[m, k, s, 1]))
+                cc.add_collision_object(tvo)
+        return cc
+
+    def free(self, x, y, yaw, first_step: int) -> np.ndarray:
+        """``[N]`` bool: segments ``[N,S]`` (centre poses at steps first_step .. first_step+S-1,
+        relative to the prediction's t = 0) that touch no selected obstacle mode."""
+        x, y, yaw = (np.asarray(a, dtype=np.float64) for a in (x, y, yaw))
+        if self.num_obstacles == 0 or first_step > self.horizon_steps or len(x) == 0:
+            return np.ones(len(x), dtype=bool)
+        if self.backend == "dc":
+            return self._free_dc(x, y, yaw, first_step)
+        return self._free_batched(x, y, yaw, first_step)
+
+    def _free_dc(self, x, y, yaw, first_step: int) -> np.ndarray:
+        half_l, half_w = 0.5 * self.ego_length, 0.5 * self.ego_width
+        out = np.ones(len(x), dtype=bool)
+        for n in range(len(x)):
+            tvo = pycrcc.TimeVariantCollisionObject(first_step)
+            for s in range(x.shape[1]):
+                tvo.append_obstacle(pycrcc.RectOBB(half_l, half_w, yaw[n, s], x[n, s], y[n, s]))
+            out[n] = not self._cc.collide(tvo)
+        return out
+
+    def _free_batched(self, x, y, yaw, first_step: int) -> np.ndarray:
+        from ffjax.collision import check_collisions  # noqa: PLC0415
+        n, s = x.shape
+        steps = first_step + np.arange(s)
+        inside = steps <= self.horizon_steps
+        idx = np.minimum(steps, self.horizon_steps)
+        pred_xy = np.where(inside[None, None, :, None], self.xy[:, :, idx], _FAR)
+        size = max(self.pad_to, n)
+        pad = lambda a: np.concatenate([a, np.repeat(a[:1], size - n, axis=0)])  # noqa: E731
+        res = check_collisions(self._config, pad(x).astype(np.float32), pad(y).astype(np.float32),
+                               pad(yaw).astype(np.float32), pred_xy.astype(np.float32),
+                               self.yaw[:, :, idx].astype(np.float32), self._prob, self.length.astype(np.float32),
+                               self.width.astype(np.float32))
+        return np.asarray(res.collision_free)[:n].all(axis=1)
+
+
+def road_boundary(scenario, *, method: Literal["aligned_triangulation", "obb_rectangles"] = "aligned_triangulation"
+                  ) -> pycrcc.ShapeGroup:
+    """The drivability checker's road boundary of a commonroad-io ``Scenario`` (``aligned_triangulation``
+    as commonroad-search uses it), memoised per lanelet network (building it takes ~0.1 s).
+
+    Lanelet junctions whose shared vertices differ by less than ``_JUNCTION_SNAP`` are closed first
+    (on a copy): the DC boundary otherwise puts a wall across the road at such a junction.
+    """
+    network = getattr(scenario, "lanelet_network", None)
+    if network is None:
+        raise ValueError(f"scenario: expected a commonroad-io Scenario, got {type(scenario).__name__}")
+    return _network_boundary(network, method)
+
+
+_JUNCTION_SNAP = 0.05   # m
+
+
+def _close_junctions(network):
+    network = copy.deepcopy(network)
+    for lanelet in network.lanelets:
+        for succ_id in lanelet.successor:
+            succ = network.find_lanelet_by_id(succ_id)
+            if succ is None:
+                continue
+            for side in ("left_vertices", "center_vertices", "right_vertices"):
+                end, start = getattr(lanelet, side), getattr(succ, side)
+                if np.linalg.norm(end[-1] - start[0]) < _JUNCTION_SNAP:
+                    start[0] = end[-1]
+    return network
+
+
+@functools.lru_cache(maxsize=8)
+def _network_boundary(network, method: str) -> pycrcc.ShapeGroup:
+    from commonroad.scenario.scenario import Scenario  # noqa: PLC0415
+    from commonroad_dc.boundary.boundary import create_road_boundary_obstacle  # noqa: PLC0415
+    scenario = Scenario(0.1)
+    scenario.add_objects(_close_junctions(network))
+    kwargs = dict(axis=2) if method == "aligned_triangulation" else {}
+    _, shape_group = create_road_boundary_obstacle(scenario, method=method, **kwargs)
+    return shape_group
+
+
+def boundary_free(boundary: pycrcc.ShapeGroup | None, x, y, yaw, *, ego_length: float,
+                  ego_width: float) -> np.ndarray:
+    """``[N]`` bool: segments ``[N,S]`` whose footprints stay off the road boundary at every step."""
+    x = np.asarray(x, dtype=np.float64)
+    if boundary is None:
+        return np.ones(len(x), dtype=bool)
+    out = np.ones(len(x), dtype=bool)
+    for n in range(len(x)):
+        for s in range(x.shape[1]):
+            if boundary.collide(pycrcc.RectOBB(0.5 * ego_length, 0.5 * ego_width, float(yaw[n, s]),
+                                               float(x[n, s]), float(y[n, s]))):
+                out[n] = False
+                break
+    return out
+
+
+class GoalTest:
+    """CommonRoad's ``GoalRegion.is_reached`` on centre-referenced states, with a vectorised pre-filter.
+
+    The pre-filter keeps only states inside some goal state's time interval and
+    position bounding box; ``is_reached`` (position ``contains_point``,
+    velocity / orientation intervals) decides for those.
+    """
+
+    def __init__(self, goal):
+        if goal is None or not getattr(goal, "state_list", None):
+            raise ValueError("goal: a CommonRoad GoalRegion with at least one state is required")
+        self.goal = goal
+        boxes, times = [], []
+        for state in goal.state_list:
+            pos = getattr(state, "position", None)
+            boxes.append(pos.shapely_object.bounds if pos is not None else (-np.inf, -np.inf, np.inf, np.inf))
+            ts = getattr(state, "time_step", None)
+            times.append((ts.start, ts.end) if ts is not None else (-np.inf, np.inf))
+        self.boxes = np.asarray(boxes, dtype=np.float64)      # [G,4] xmin, ymin, xmax, ymax
+        self.times = np.asarray(times, dtype=np.float64)      # [G,2] time-step interval
+        self.has_position = bool(np.isfinite(self.boxes).all())
+
+    @property
+    def last_step(self) -> float:
+        """The latest time step at which the goal can still be reached."""
+        return float(self.times[:, 1].max())
+
+    def distance(self, x, y) -> np.ndarray:
+        """Distance from centre positions to the nearest goal bounding box (0 inside), m."""
+        x, y = np.asarray(x, dtype=np.float64)[..., None], np.asarray(y, dtype=np.float64)[..., None]
+        b = np.where(np.isfinite(self.boxes), self.boxes, 0.0)
+        dx = np.maximum(np.maximum(b[:, 0] - x, x - b[:, 2]), 0.0)
+        dy = np.maximum(np.maximum(b[:, 1] - y, y - b[:, 3]), 0.0)
+        return np.hypot(dx, dy).min(axis=-1)
+
+    def first_reached(self, x, y, yaw, v, steer, steps) -> np.ndarray:
+        """``[N]`` int: index of the first of S states (``[N,S]`` arrays, absolute integer ``steps [S]``)
+        that reaches the goal, -1 where none does."""
+        x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        steps = np.asarray(steps)
+        near = np.zeros(x.shape, dtype=bool)
+        for (x0, y0, x1, y1), (t0, t1) in zip(self.boxes, self.times):
+            near |= (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1) & (steps >= t0) & (steps <= t1)
+        out = np.full(len(x), -1, dtype=np.int64)
+        for n, s in zip(*np.nonzero(near)):
+            if out[n] >= 0:
+                continue
+            state = KSState(position=np.array([x[n, s], y[n, s]]), orientation=float(yaw[n, s]),
+                            velocity=float(v[n, s]), steering_angle=float(steer[n, s]), time_step=int(steps[s]))
+            if self.goal.is_reached(state):
+                out[n] = s
+        return out

@@ -1,0 +1,233 @@
+"""The closed-loop motion-primitive planner: ``plan(view, prediction) -> Plan``, like FFStreams++.
+
+Each cycle builds a search from the ego's current state to the episode's
+goal region against the given prediction and the road boundary, and returns
+the found trajectory at the primitives' 0.1 s grid.
+
+Replanning every 0.2 s cuts 0.5 s primitives in the middle, so the ego's
+speed and steering angle are generally off the primitive grid at a cycle
+start. The original snaps the speed to the nearest automaton speed and
+resets the steering angle to 0 (``snap="speed"``). By default this planner
+snaps (v, steering) jointly to the nearest initial state of the automaton
+(``snap="speed_steering"``, steering from the ego's path curvature), which
+removes the artificial steering resets; the position and heading are exact.
+The returned trajectory's t = 0 sample is the actual ego state; later
+samples are the primitives' states (so v may jump by at most half a grid
+step at t = 0.1 s).
+
+No goal within the budget: with ``accept_partial`` (default) the most
+promising collision-free branch of at least ``search.partial_depth``
+primitives is returned (``diagnostics["status"] == "partial"``); otherwise,
+or without such a branch, a braking fallback (``Decision.FALLBACK``).
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ffjax.planner import Action, Decision, Plan, PlannedTrajectory, WorldView
+from ffjax.predict import Prediction
+from ffjax.world import project
+
+from ._checks import GoalTest, ObstacleChecker, road_boundary
+from ._generate import BMW320I, PrimitiveGrid, generate_primitives
+from ._primitives import MotionPrimitives
+from ._search import SearchConfig, SearchProblem, SearchResult, search
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BaselineConfig", "MotionPrimitivePlanner"]
+
+
+@dataclass(frozen=True)
+class BaselineConfig:
+    """Configuration of :class:`MotionPrimitivePlanner` (override by keyword / ``dataclasses.replace``).
+
+    Attributes:
+        primitives: the automaton; None = the paper-like generated set (21 speeds x 17 angles).
+        search: algorithm and budgets (default GBFS, 2000 expansions, 0.5 s).
+        snap: how an off-grid start state maps onto the automaton (see module doc).
+        num_modes: prediction modes per obstacle that count (most probable first).
+        collision_backend: "batched" (``ffjax.collision``) or "dc" (drivability checker).
+        use_road_boundary: reject footprints touching the road boundary.
+        accept_partial: return the best branch when the goal is not reached within the budget.
+        fallback_decel: braking of the fallback trajectory, m/s².
+        fallback_horizon: its duration, s.
+        decision_horizon: part of the plan the decision label looks at, s.
+        lane_change_offset: lateral offset change (m) that labels a lane change; None = half the lane width.
+        speed_drop: speed loss (m/s) that labels YIELD; stop_speed: min speed (m/s) that labels STOP.
+    """
+
+    primitives: MotionPrimitives | None = None
+    search: SearchConfig = field(default_factory=SearchConfig)
+    snap: Literal["speed", "speed_steering"] = "speed_steering"
+    num_modes: int = 1
+    collision_backend: Literal["batched", "dc"] = "batched"
+    use_road_boundary: bool = True
+    accept_partial: bool = True
+    fallback_decel: float = 8.0
+    fallback_horizon: float = 5.0
+    decision_horizon: float = 5.0
+    lane_change_offset: float | None = None
+    speed_drop: float = 1.0
+    stop_speed: float = 0.5
+
+    def __post_init__(self):
+        if self.snap not in ("speed", "speed_steering"):
+            raise ValueError(f"BaselineConfig.snap: unknown {self.snap!r}")
+        if self.collision_backend not in ("batched", "dc"):
+            raise ValueError(f"BaselineConfig.collision_backend: unknown {self.collision_backend!r}")
+        if self.num_modes < 1 or self.fallback_decel <= 0 or self.fallback_horizon <= 0:
+            raise ValueError("BaselineConfig: num_modes, fallback_decel and fallback_horizon must be positive")
+
+
+def _snap(primitives: MotionPrimitives, v: float, steer: float, mode: str) -> tuple[float, float, np.ndarray]:
+    grid = primitives.initial_grid()                                        # [G,2] (v, steer)
+    if mode == "speed":
+        grid = grid[np.abs(grid[:, 1]) < 1e-6] if np.any(np.abs(grid[:, 1]) < 1e-6) else grid
+        i = int(np.argmin(np.abs(grid[:, 0] - v) + 1e3 * np.abs(grid[:, 1])))
+    else:
+        v_step = np.diff(np.unique(grid[:, 0])).min(initial=1.0)
+        s_step = np.diff(np.unique(grid[:, 1])).min(initial=1.0)
+        i = int(np.argmin(((grid[:, 0] - v) / v_step) ** 2 + ((grid[:, 1] - steer) / s_step) ** 2))
+    v0, s0 = float(grid[i, 0]), float(grid[i, 1])
+    return v0, s0, primitives.starting_with(v0, s0)
+
+
+def _network_scenario(scenario):
+    """The commonroad-io ``Scenario`` of a ``LoadedScenario`` (or the scenario itself), or None."""
+    return getattr(scenario, "scenario", scenario)
+
+
+def _frenet(view: WorldView, x, y, dt: float) -> dict:
+    nan = np.full(len(x), np.nan)
+    path = getattr(view.lanes, "path", None)
+    if path is None:
+        return dict(s=nan, ds=nan, dds=nan, l=nan, dl=nan, ddl=nan)
+    s, l = (np.asarray(a, dtype=np.float64) for a in project(path, x, y))
+    grad = (lambda a: np.gradient(a, dt)) if len(x) > 1 else (lambda a: np.zeros_like(a))
+    ds, dl = grad(s), grad(l)
+    return dict(s=s, ds=ds, dds=grad(ds), l=l, dl=dl, ddl=grad(dl))
+
+
+def _trajectory(view: WorldView, x, y, yaw, v, steer, dt: float) -> PlannedTrajectory:
+    x, y, yaw, v = (np.asarray(a, dtype=np.float64).copy() for a in (x, y, yaw, v))
+    ego = view.ego
+    x[0], y[0], yaw[0], v[0] = ego.x, ego.y, ego.yaw, ego.v
+    a = np.append(np.diff(v) / dt, 0.0) if len(v) > 1 else np.zeros(1)
+    if len(a) > 1:
+        a[-1] = a[-2]
+    kappa = np.tan(np.asarray(steer, dtype=np.float64)) / BMW320I.wheelbase
+    kappa[0] = ego.kappa
+    return PlannedTrajectory(t=np.arange(len(x)) * dt, x=x, y=y, yaw=yaw, v=v, a=a, kappa=kappa,
+                             **_frenet(view, x, y, dt))
+
+
+class MotionPrimitivePlanner:
+    """commonroad-search's motion-primitive planner behind the project's ``Planner`` protocol."""
+
+    def __init__(self, config: BaselineConfig = BaselineConfig()):
+        self.config = config
+        self.primitives = config.primitives if config.primitives is not None else \
+            generate_primitives(PrimitiveGrid())
+
+    def plan(self, view: WorldView, prediction: Prediction | None) -> Plan:
+        """One planning cycle: search from ``view.ego`` to ``view.goal`` against ``prediction``.
+
+        Args:
+            view: the world view; needs ``ego`` (footprint centre), ``goal`` (CommonRoad
+                ``GoalRegion``); uses ``scenario`` for the road boundary and ``lanes`` for the
+                Frenet fields and the decision label.
+            prediction: obstacle futures relative to ``view.time`` (None = no obstacles).
+
+        Returns:
+            ``Plan`` with the trajectory at dt = 0.1 s (t = 0 is the current state).
+
+        Raises:
+            ValueError: no goal in the view, or a prediction of the wrong type.
+        """
+        t_start = time.perf_counter()
+        problem = self._problem(view, prediction)
+        result = search(problem, self.config.search)
+        diag = self._diagnostics(result, problem)
+        usable = result.reached_goal or (self.config.accept_partial and len(result.primitives) > 0)
+        if not usable:
+            plan = self.fallback(view, diag)
+        else:
+            traj = _trajectory(view, result.x, result.y, result.yaw, result.v, result.steer, self.primitives.dt)
+            actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(result.primitives)]
+            diag["status"] = "goal" if result.reached_goal else "partial"
+            plan = Plan(actions, traj, self.decision(view, traj), diag)
+        plan.diagnostics["time_total"] = time.perf_counter() - t_start
+        return plan
+
+    def _problem(self, view: WorldView, prediction) -> SearchProblem:
+        cfg = self.config
+        if prediction is not None and not isinstance(prediction, Prediction):
+            raise ValueError(f"prediction: expected ffjax.predict.Prediction or None, got {type(prediction).__name__}")
+        goal = GoalTest(view.goal)
+        ego, b = view.ego, BMW320I.rear_to_center
+        steer = float(np.arctan(getattr(ego, "kappa", 0.0) * BMW320I.wheelbase))
+        v0, s0, first = _snap(self.primitives, float(ego.v), steer, cfg.snap)
+        scenario = _network_scenario(view.scenario)
+        dt = float(getattr(scenario, "dt", 0.1) or 0.1)
+        obstacles = None
+        if prediction is not None and prediction.num_obstacles:
+            obstacles = ObstacleChecker(prediction, ego_length=view.ego_length, ego_width=view.ego_width,
+                                        num_modes=cfg.num_modes, backend=cfg.collision_backend,
+                                        pad_to=self.primitives.max_successors, dt=self.primitives.dt)
+        boundary = road_boundary(scenario) if cfg.use_road_boundary and scenario is not None else None
+        return SearchProblem(self.primitives, (ego.x - b * np.cos(ego.yaw), ego.y - b * np.sin(ego.yaw), ego.yaw, v0, s0),
+                             first, goal, start_step=int(round(view.time / dt)), obstacles=obstacles,
+                             boundary=boundary, ego_length=view.ego_length, ego_width=view.ego_width,
+                             rear_to_center=b)
+
+    def _diagnostics(self, result: SearchResult, problem: SearchProblem) -> dict:
+        return dict(status=result.status, fallback=False, partial=not result.reached_goal,
+                    goal_reached=result.reached_goal, expansions=result.expansions, generated=result.generated,
+                    rejected=result.stats["rejected"], depth=result.stats["depth"], time_search=result.time,
+                    dt=self.primitives.dt, num_primitives=len(self.primitives),
+                    algorithm=self.config.search.algorithm, snapped_v=problem.start[3],
+                    snapped_steer=problem.start[4], start_step=problem.start_step)
+
+    def decision(self, view: WorldView, traj: PlannedTrajectory) -> Decision:
+        """Label a trajectory: lateral offset change -> LEFT/RIGHT_CHANGE, speed drop -> YIELD/STOP, else FOLLOW."""
+        cfg = self.config
+        n = max(int(np.searchsorted(traj.t, cfg.decision_horizon, side="right")), 1)
+        width = getattr(view.lanes, "width", None)
+        threshold = cfg.lane_change_offset if cfg.lane_change_offset is not None else \
+            0.5 * (width if width else 3.5)
+        dl = traj.l[n - 1] - traj.l[0]
+        if np.isfinite(dl) and abs(dl) > threshold:
+            return Decision.LEFT_CHANGE if dl > 0 else Decision.RIGHT_CHANGE
+        if traj.v[:n].min() < cfg.stop_speed and traj.v[0] >= cfg.stop_speed:
+            return Decision.STOP
+        if traj.v[n - 1] < traj.v[0] - cfg.speed_drop:
+            return Decision.YIELD
+        return Decision.FOLLOW
+
+    def fallback(self, view: WorldView, diagnostics: dict | None = None) -> Plan:
+        """Brake at ``fallback_decel`` along the current curvature until standstill (``Decision.FALLBACK``)."""
+        cfg, ego, dt = self.config, view.ego, self.primitives.dt
+        t = np.arange(int(round(cfg.fallback_horizon / dt)) + 1) * dt
+        v0 = max(float(ego.v), 0.0)
+        v = np.maximum(v0 - cfg.fallback_decel * t, 0.0)
+        dist = np.where(t < v0 / cfg.fallback_decel, v0 * t - 0.5 * cfg.fallback_decel * t ** 2,
+                        0.5 * v0 ** 2 / cfg.fallback_decel)
+        kappa = float(getattr(ego, "kappa", 0.0))
+        yaw = ego.yaw + kappa * dist
+        if abs(kappa) > 1e-9:
+            x = ego.x + (np.sin(yaw) - np.sin(ego.yaw)) / kappa
+            y = ego.y - (np.cos(yaw) - np.cos(ego.yaw)) / kappa
+        else:
+            x, y = ego.x + dist * np.cos(ego.yaw), ego.y + dist * np.sin(ego.yaw)
+        a = np.where(v > 0, -cfg.fallback_decel, 0.0)
+        traj = PlannedTrajectory(t=t, x=x, y=y, yaw=yaw, v=v, a=a, kappa=np.full(len(t), kappa),
+                                 **_frenet(view, x, y, dt))
+        diag = dict(diagnostics or {})
+        diag.update(fallback=True, status=diag.get("status", "fallback"), decision_reason="no plan within budget")
+        return Plan([Action("brake", "q0", "q1")], traj, Decision.FALLBACK, diag)

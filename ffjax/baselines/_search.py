@@ -1,0 +1,225 @@
+"""Best-first tree search over motion primitives (commonroad-search's ``best_first_search``).
+
+One search, four priorities (``SearchConfig.algorithm``):
+
+* ``"ucs"``:   f = g
+* ``"gbfs"``:  f = h                 (greedy best-first, commonroad-search's GBFS)
+* ``"astar"``: f = g + h
+* ``"wastar"``: f = g + weight * h   (weighted A*, weight > 1)
+
+g is the elapsed time in seconds (5 states x 0.1 s per primitive). h is the
+original's heuristic: 0 once the goal is reached, else the distance from the
+footprint centre of the segment's last state to the nearest goal-position
+bounding box (per axis, 0 inside) divided by the current speed, i.e. the
+time to go at the current speed (h = inf at standstill); with no goal
+position, the time left until the goal's time interval starts (the original
+counts it in time steps; here in seconds, the unit of g).
+
+Like the original it is a tree search: no closed set, duplicates are
+re-expanded, ties in f go to the earlier inserted node, successors of a node
+are exactly its last primitive's successor list. The goal is tested when a
+node is popped, on the states of its newest segment; states after the first
+goal state are trimmed. Budgets: expansions, wall-clock seconds, tree depth;
+successors starting after the goal's last admissible time step are pruned.
+"""
+from __future__ import annotations
+
+import heapq
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ._checks import GoalTest, ObstacleChecker, boundary_free
+from ._primitives import MotionPrimitives
+
+__all__ = ["SearchConfig", "SearchProblem", "SearchResult", "search"]
+
+Status = Literal["goal", "exhausted", "budget"]
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Search variant and budgets (defaults suit closed-loop use, ~0.5 s per cycle)."""
+
+    algorithm: Literal["gbfs", "astar", "wastar", "ucs"] = "gbfs"
+    weight: float = 3.0            # weighted A*: f = g + weight * h
+    max_expansions: int = 2000
+    time_budget: float = 0.5       # s of wall-clock time per search
+    max_depth: int = 100           # primitives (50 s), as commonroad-search's batch config
+    partial_depth: int = 2         # a returned partial branch should hold at least this many primitives
+
+    def __post_init__(self):
+        if self.algorithm not in ("gbfs", "astar", "wastar", "ucs"):
+            raise ValueError(f"SearchConfig.algorithm: unknown {self.algorithm!r}")
+        if self.algorithm == "wastar" and self.weight <= 1.0:
+            raise ValueError(f"SearchConfig.weight: weighted A* needs weight > 1, got {self.weight}")
+        if self.max_expansions < 1 or self.time_budget <= 0 or self.max_depth < 1:
+            raise ValueError("SearchConfig: max_expansions, time_budget and max_depth must be positive")
+
+    def priority(self, g: np.ndarray, h: np.ndarray) -> np.ndarray:
+        if self.algorithm == "gbfs":
+            return h
+        if self.algorithm == "ucs":
+            return g
+        return g + (self.weight if self.algorithm == "wastar" else 1.0) * h
+
+
+@dataclass(frozen=True, eq=False)
+class SearchProblem:
+    """One search: start (rear axle), goal, primitives, checks.
+
+    ``start`` = (x m, y m, yaw rad, v m/s, steer rad) of the rear axle, with v and steer on the
+    primitives' grid; ``first`` the primitives allowed from it; ``start_step`` the absolute time
+    step (the goal's time intervals count from the scenario start); obstacle steps are counted
+    from ``start_step`` (the prediction's t = 0).
+    """
+
+    primitives: MotionPrimitives
+    start: tuple[float, float, float, float, float]
+    first: np.ndarray
+    goal: GoalTest
+    start_step: int = 0
+    obstacles: ObstacleChecker | None = None
+    boundary: object = None                    # pycrcc.ShapeGroup of the road boundary, or None
+    ego_length: float = 4.508
+    ego_width: float = 1.610
+    rear_to_center: float = 1.4227170936       # b, m (CommonRoad KS convention)
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """The plan (to the goal, or the most promising branch when ``status != "goal"``).
+
+    ``x, y`` centre position (m), ``yaw`` (rad), ``v`` (m/s), ``steer`` (rad), each ``[S']`` at dt with
+    ``[0]`` the start state; ``primitives [D]`` the primitive indices used.
+    """
+
+    status: Status
+    primitives: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    v: np.ndarray
+    steer: np.ndarray
+    expansions: int
+    generated: int
+    time: float
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def reached_goal(self) -> bool:
+        return self.status == "goal"
+
+
+@dataclass
+class _Tree:
+    """Node storage (parallel lists); node 0 is the start."""
+
+    parent: list = field(default_factory=list)
+    prim: list = field(default_factory=list)
+    seg: list = field(default_factory=list)      # [5,S] rear x, y, yaw, v, steer of the new states
+    step: list = field(default_factory=list)     # absolute time step of the node's last state
+    g: list = field(default_factory=list)
+    h: list = field(default_factory=list)
+    depth: list = field(default_factory=list)
+    goal_at: list = field(default_factory=list)  # index into seg of the first goal state, -1 if none
+
+    def add(self, parent, prim, seg, step, g, h, depth, goal_at) -> int:
+        for name, value in zip(("parent", "prim", "seg", "step", "g", "h", "depth", "goal_at"),
+                               (parent, prim, seg, step, g, h, depth, goal_at)):
+            getattr(self, name).append(value)
+        return len(self.parent) - 1
+
+
+def _children(problem: SearchProblem, tree: _Tree, node: int, succ: np.ndarray) -> dict:
+    """Place the successor primitives at the node, run all checks, score survivors."""
+    p, last = problem.primitives, tree.seg[node][:, -1]
+    c, s = np.cos(last[2]), np.sin(last[2])
+    px, py = p.x[succ, 1:], p.y[succ, 1:]
+    xr, yr = last[0] + c * px - s * py, last[1] + s * px + c * py
+    yaw, v, steer = last[2] + p.yaw[succ, 1:], p.v[succ, 1:], p.steer[succ, 1:]
+    b = problem.rear_to_center
+    xc, yc = xr + b * np.cos(yaw), yr + b * np.sin(yaw)
+    steps = tree.step[node] + 1 + np.arange(px.shape[1])
+    ok = np.ones(len(succ), dtype=bool)
+    if problem.obstacles is not None:
+        ok &= problem.obstacles.free(xc, yc, yaw, int(steps[0] - problem.start_step))
+    keep = np.flatnonzero(ok)
+    ok[keep] = boundary_free(problem.boundary, xc[keep], yc[keep], yaw[keep],
+                             ego_length=problem.ego_length, ego_width=problem.ego_width)
+    keep = np.flatnonzero(ok)
+    goal_at = problem.goal.first_reached(xc[keep], yc[keep], yaw[keep], v[keep], steer[keep], steps)
+    if problem.goal.has_position:
+        with np.errstate(divide="ignore"):
+            h = np.where(np.isclose(v[keep, -1], 0.0), np.inf,
+                         problem.goal.distance(xc[keep, -1], yc[keep, -1]) / np.abs(v[keep, -1]))
+    else:
+        h = np.maximum(problem.goal.times[:, 0].min() - steps[-1], 0.0) * p.dt * np.ones(len(keep))
+    h = np.where(goal_at >= 0, 0.0, h)
+    seg = np.stack([xr[keep], yr[keep], yaw[keep], v[keep], steer[keep]], axis=1)   # [n,5,S]
+    return dict(prim=succ[keep], seg=seg, h=h, goal_at=goal_at, step=int(steps[-1]),
+                g=tree.g[node] + px.shape[1] * p.dt, rejected=int(len(succ) - len(keep)))
+
+
+def _path(problem: SearchProblem, tree: _Tree, node: int, status: Status, counters: dict) -> SearchResult:
+    chain = []
+    while node > 0:
+        chain.append(node)
+        node = tree.parent[node]
+    chain.reverse()
+    segs = [tree.seg[0]] + [tree.seg[n] for n in chain]
+    if status == "goal" and chain:
+        segs[-1] = segs[-1][:, :tree.goal_at[chain[-1]] + 1]
+    states = np.concatenate(segs, axis=1)
+    b = problem.rear_to_center
+    x, y = states[0] + b * np.cos(states[2]), states[1] + b * np.sin(states[2])
+    return SearchResult(status, np.asarray([tree.prim[n] for n in chain], dtype=np.int64), x, y, states[2],
+                        states[3], states[4], counters["expansions"], counters["generated"],
+                        time.perf_counter() - counters["t0"],
+                        stats=dict(rejected=counters["rejected"], depth=len(chain)))
+
+
+def _rank(tree: _Tree, node: int, config: SearchConfig) -> tuple:
+    """Order of partial branches: long enough first, then lowest h, then deepest."""
+    return (tree.depth[node] < config.partial_depth, tree.h[node], -tree.depth[node])
+
+
+def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> SearchResult:
+    """Best-first search from ``problem.start`` to ``problem.goal`` (see module doc).
+
+    Returns the goal path (``status="goal"``), or, when the tree is exhausted or a budget runs
+    out, the most promising branch found so far: among nodes at least ``partial_depth`` deep
+    (if any), the one with the lowest h, deepest on ties.
+    """
+    counters = dict(expansions=0, generated=0, rejected=0, t0=time.perf_counter())
+    tree = _Tree()
+    x0, y0, yaw0, v0, steer0 = problem.start
+    tree.add(-1, -1, np.array([[x0], [y0], [yaw0], [v0], [steer0]], dtype=np.float64), problem.start_step,
+             0.0, np.inf, 0, -1)
+    heap: list = [(0.0, 0, 0)]
+    best, status = 0, "exhausted"
+    while heap:
+        if counters["expansions"] >= config.max_expansions or \
+                time.perf_counter() - counters["t0"] > config.time_budget:
+            status = "budget"
+            break
+        _, _, node = heapq.heappop(heap)
+        if tree.goal_at[node] >= 0:
+            return _path(problem, tree, node, "goal", counters)
+        if tree.depth[node] >= config.max_depth or tree.step[node] + 1 > problem.goal.last_step:
+            continue
+        counters["expansions"] += 1
+        succ = problem.first if node == 0 else problem.primitives.successors(tree.prim[node])
+        kids = _children(problem, tree, node, succ)
+        counters["rejected"] += kids["rejected"]
+        f = config.priority(np.full(len(kids["h"]), kids["g"]), kids["h"])
+        for i in range(len(kids["prim"])):
+            child = tree.add(node, int(kids["prim"][i]), kids["seg"][i], kids["step"], kids["g"],
+                             float(kids["h"][i]), tree.depth[node] + 1, int(kids["goal_at"][i]))
+            counters["generated"] += 1
+            heapq.heappush(heap, (float(f[i]), child, child))
+            if _rank(tree, child, config) < _rank(tree, best, config):
+                best = child
+    return _path(problem, tree, best, status, counters)

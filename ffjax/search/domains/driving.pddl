@@ -20,6 +20,14 @@
 ;   it away, but a problem must still state (idle).
 ; - `next`, at_x/at_y/at_time and obst_at_x/obst_at_y are declared so problems carry the streams'
 ;   certificates for inspection and other planners; no action reads them.
+;
+; - left_change needs there_is_front_obs: a lane change needs a reason. With the paper's constants a lane
+;   change (1) is cheaper than keep_speed (5), so without it the planner would weave on an empty road.
+; - safe_end / done / finish (new): the goal is (done), reached by `finish` from a configuration the
+;   streams certified as a safe end (braking after the horizon stays collision-free), after moving at
+;   least once. A 5 s trajectory that is collision-free but ends where a collision can no longer be
+;   avoided (stopped in a conflict zone, cut in front of a faster car) is therefore not a plan on its
+;   own; the planner's higher levels chain a second maneuver from such configurations.
 ; - Typed parameters everywhere, only requirements that are used, and no `(::action` typo.
 (define (domain driving)
   (:requirements :strips :typing :universal-preconditions :fluents)
@@ -35,6 +43,8 @@
     (on_init_lane)
     (on_second_lane)
     (before_intersection)
+    (safe_end ?q - conf)
+    (done)
     (keep_speed_traj ?q1 - conf ?q2 - conf)
     (yield_traj ?q1 - conf ?q2 - conf)
     (left_traj ?q1 - conf ?q2 - conf)
@@ -71,6 +81,7 @@
   (:action left_change
     :parameters (?q1 - conf ?q2 - conf)
     :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (left_traj ?q1 ?q2) (idle) (on_init_lane)
+                       (there_is_front_obs)
                        (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
     :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
                  (not (on_init_lane)) (on_second_lane)
@@ -101,4 +112,9 @@
                        (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
     :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
                  (increase (curr_time) (time_of_traj ?q1 ?q2))
-                 (increase (cost) (+ 20 (traj_cost ?q1 ?q2))))))
+                 (increase (cost) (+ 20 (traj_cost ?q1 ?q2)))))
+
+  (:action finish
+    :parameters (?q - conf)
+    :precondition (and (ego_at ?q) (safe_end ?q) (moved_forward))
+    :effect (done)))

@@ -1,0 +1,105 @@
+"""Planner configuration: every paper parameter, grid sizes per level, margins, search settings."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ffjax.collision import CollisionConfig
+from ffjax.sampling import SamplingConfig
+
+__all__ = ["LevelGrid", "PlannerConfig", "DEFAULT_LEVELS"]
+
+
+@dataclass(frozen=True)
+class LevelGrid:
+    """Grid sizes of one planning level; every stream samples ``size`` candidates.
+
+    Attributes:
+        n_speeds: end speeds (or stop offsets for the stopping streams) per stream.
+        n_lateral: lateral targets per lane (spread symmetrically by ``lateral_spread``).
+        horizons: horizons T, s; multiples of dt, the last one equal to the grid horizon.
+        lateral_spread: half-width of the lateral targets around a lane centre, m.
+        top_k: certified collision-free configurations per stream.
+        chain_starts: end configurations of the previous level that the streams are applied
+            from again (0 = none), so that two-maneuver plans become possible.
+    """
+
+    n_speeds: int = 8
+    n_lateral: int = 3
+    horizons: tuple[float, ...] = (3.0, 4.0, 5.0)
+    lateral_spread: float = 0.3
+    top_k: int = 3
+    chain_starts: int = 0
+
+    @property
+    def size(self) -> int:
+        return self.n_speeds * self.n_lateral * len(self.horizons)
+
+
+DEFAULT_LEVELS = (
+    LevelGrid(n_speeds=10, n_lateral=3, horizons=(3.0, 4.0, 5.0), top_k=3),
+    LevelGrid(n_speeds=16, n_lateral=5, horizons=(2.0, 3.0, 4.0, 5.0), lateral_spread=0.6, top_k=3,
+              chain_starts=4),
+    LevelGrid(n_speeds=24, n_lateral=5, horizons=(2.0, 3.0, 4.0, 5.0), lateral_spread=0.9, top_k=4,
+              chain_starts=8),
+)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Everything the FFStreams++ cycle needs (override with ``dataclasses.replace``).
+
+    Attributes:
+        sampling: the paper's weights and limits and the 0.2 s / 5 s grid.
+        collision: ego footprint, safety margins (per side) and prediction modes counted
+            (default: the two most probable, as in the paper).
+        levels: one ``LevelGrid`` per planning level.
+        a_lat_max: bound on the lateral acceleration v²κ of a candidate, m/s² (not in the
+            paper, which allowed turning at any speed its κ limit let through).
+        brake_steps, brake_decel: the safe-end test: after the grid ends, the ego brakes at
+            ``brake_decel`` m/s² for ``brake_steps`` steps; a configuration is a safe end when that
+            continuation is collision-free too (no inevitable collision right after the horizon).
+        roi: region of interest ahead for front obstacles, m.
+        passed_margin: the ego has passed an obstacle when its rear is this far ahead of it, m.
+        follow_gap, follow_time_gap: following distance behind a leader: gap + time_gap·v, m and s.
+        stop_margin: distance kept before a conflict zone / stop line when stopping, m.
+        search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
+        write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
+    """
+
+    sampling: SamplingConfig = field(default_factory=SamplingConfig)
+    collision: CollisionConfig = field(default_factory=lambda: CollisionConfig(
+        margin_lon=0.5, margin_lat=0.25, num_modes=2))
+    levels: tuple[LevelGrid, ...] = DEFAULT_LEVELS
+    a_lat_max: float = 3.0
+    brake_steps: int = 10
+    brake_decel: float = 4.0
+    roi: float = 80.0
+    passed_margin: float = 4.0
+    follow_gap: float = 6.0
+    follow_time_gap: float = 1.0
+    stop_margin: float = 1.0
+    search_algorithm: str = "wastar"
+    search_heuristic: str = "ff"
+    search_weight: float = 1.0
+    max_expansions: int = 20000
+    write_problems: Path | None = None
+
+    def __post_init__(self):
+        if not self.levels:
+            raise ValueError("PlannerConfig.levels: at least one level is needed")
+        horizon = self.sampling.grid_horizon
+        for i, level in enumerate(self.levels):
+            steps = [round(T / self.sampling.dt, 6) for T in level.horizons]
+            if any(abs(s - round(s)) > 1e-6 or T <= 0 or T > horizon + 1e-9 for s, T in zip(steps, level.horizons)):
+                raise ValueError(f"PlannerConfig.levels[{i}].horizons: each T must be a positive multiple of "
+                                 f"dt={self.sampling.dt} and at most the grid horizon {horizon} s")
+            if level.chain_starts and i > 0 and abs(max(self.levels[i - 1].horizons) - horizon) > 1e-9:
+                raise ValueError(f"PlannerConfig.levels[{i}].chain_starts: chaining starts from level {i - 1} "
+                                 f"configurations at the grid horizon {horizon} s, which that level must sample")
+        if self.levels[0].chain_starts:
+            raise ValueError("PlannerConfig.levels[0].chain_starts must be 0 (there is no previous level)")
+
+    @property
+    def max_level(self) -> int:
+        return len(self.levels)

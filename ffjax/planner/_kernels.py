@@ -1,0 +1,58 @@
+"""The planner's jit-compiled pieces: batched stream sampling, the braking tail, sample gathering.
+
+Shapes: B starts, N candidates per start (six streams of ``LevelGrid.size``), S grid steps,
+E braking steps, P picked candidates. One compilation per (B, N, S, E, P, path length).
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from ffjax.sampling import Candidates, path_at, sample_candidates
+
+__all__ = ["sample_batch", "footprint_with_brake_tail", "gather_samples", "TRAJECTORY_FIELDS"]
+
+TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
+
+
+@jax.jit
+def sample_batch(config, path, starts, grids) -> Candidates:
+    """``sample_candidates`` for B starts, each with its own grid: fields ``[B,N,...]``."""
+    one = functools.partial(sample_candidates, check=False)
+    return jax.vmap(one, in_axes=(None, None, 0, 0))(config, path, starts, grids)
+
+
+@functools.partial(jax.jit, static_argnames=("steps",))
+def footprint_with_brake_tail(cand: Candidates, path, dt, decel, a_lat_max, *, steps: int):
+    """Ego centre poses of every candidate followed by a braking continuation.
+
+    After the grid ends the ego brakes at ``decel`` m/s² along the path, holding its offset l, for
+    ``steps`` steps of ``dt``. Returns ``x, y, yaw`` ``[B·N, S+E]`` and ``lat_ok [B·N]`` (|v²κ| ≤ a_lat_max
+    over the grid).
+    """
+    s_last, v_last, l_last = cand.s[..., -1:], jnp.maximum(cand.ds[..., -1:], 0.0), cand.l[..., -1:]
+    tau = dt * jnp.arange(1, steps + 1, dtype=jnp.float32)
+    t_stop = v_last / decel
+    travelled = jnp.where(tau < t_stop, v_last * tau - 0.5 * decel * tau ** 2, 0.5 * v_last * t_stop)
+    ref = path_at(path, s_last + travelled)
+    tail_x = ref.x - l_last * ref.sin_theta
+    tail_y = ref.y + l_last * ref.cos_theta
+    x = jnp.concatenate([cand.x, tail_x], axis=-1)
+    y = jnp.concatenate([cand.y, tail_y], axis=-1)
+    yaw = jnp.concatenate([cand.yaw, jnp.broadcast_to(cand.yaw[..., -1:], tail_x.shape)], axis=-1)
+    lat_ok = jnp.all(jnp.abs(cand.v ** 2 * cand.kappa) <= a_lat_max, axis=-1)
+    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
+    return flat(x), flat(y), flat(yaw), flat(lat_ok)
+
+
+@jax.jit
+def gather_samples(cand: Candidates, flat_index):
+    """Trajectory fields ``[P,S]``, ``T [P]`` and end states ``[P]`` of the candidates at ``flat_index``."""
+    def take(a):
+        return a.reshape((-1,) + a.shape[2:])[flat_index]
+    out = {k: take(getattr(cand, k)) for k in TRAJECTORY_FIELDS}
+    out.update({k: take(getattr(cand, k)) for k in ("T", "cost", "end_s", "end_ds", "end_dds", "end_l",
+                                                     "end_dl", "end_ddl", "end_x", "end_y", "end_yaw")})
+    return out

@@ -1,0 +1,292 @@
+"""The FFStreams++ planning cycle: streams -> certified facts -> FF search -> plan.
+
+One call of ``FFStreamsPlanner.plan(view, prediction)``:
+
+1. project the ego onto the route path (Frenet start) and read the scene (lanes, leader, targets);
+2. level 1: sample all six streams from the start in one jit call, mask infeasible candidates, test
+   every candidate (plus a braking continuation) against every obstacle's two most probable modes;
+3. certify per stream the cheapest collision-free candidates as configurations (and, where a later
+   level chains, the cheapest ones that are clear but not yet a safe end), write the PDDL problem
+   and solve it with the FF search (weighted A*, h_FF): reach ``done`` = a safe end configuration;
+4. no plan -> next level: denser/wider grids from the start, and the streams applied again from the
+   previous level's end configurations (time-consistent: checked against predictions from their
+   time on); after the last level, the fallback (strongest braking within limits), flagged.
+
+Plan cost = Σ over its actions of (maneuver constant + trajectory J) (see the driving domain).
+"""
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from ffjax.collision import check_collisions
+from ffjax.predict import Prediction
+from ffjax.sampling import FrenetStart, PathTable
+from ffjax.search import ground, solve, write_problem
+from ffjax.world import FrenetState, to_cartesian
+
+from ._config import LevelGrid, PlannerConfig
+from ._graph import Conf, ConfGraph, Edge
+from ._kernels import TRAJECTORY_FIELDS, footprint_with_brake_tail, gather_samples, sample_batch
+from ._scene import Scene, analyse_scene, stream_context
+from ._streams import ACTION_OF, STREAMS, build_stream_grids
+from ._types import Action, Decision, Plan, PlannedTrajectory, WorldView
+
+log = logging.getLogger(__name__)
+
+__all__ = ["FFStreamsPlanner", "prediction_window"]
+
+DECISION_OF = {"keep_speed": Decision.FOLLOW, "keep_lane_yield": Decision.YIELD, "left_change": Decision.LEFT_CHANGE,
+               "right_change": Decision.RIGHT_CHANGE, "overtake": Decision.OVERTAKE, "stop": Decision.STOP}
+_REJECTIONS = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
+
+
+def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """``xy [M,K,steps,2]`` and ``yaw [M,K,steps]`` from grid index ``start`` on; beyond the end of the
+    prediction each mode continues at its last velocity (constant-velocity extrapolation)."""
+    xy, yaw = prediction.xy, prediction.yaw
+    have = xy.shape[2]
+    idx = np.arange(start, start + steps)
+    inside = np.minimum(idx, have - 1)
+    out_xy, out_yaw = xy[:, :, inside], yaw[:, :, inside]
+    beyond = idx - (have - 1)
+    if have >= 2 and (beyond > 0).any():
+        vel = xy[:, :, -1] - xy[:, :, -2]                              # per step, [M,K,2]
+        out_xy = out_xy + np.maximum(beyond, 0)[None, None, :, None] * vel[:, :, None, :]
+    return out_xy.astype(np.float32), out_yaw.astype(np.float32)
+
+
+class FFStreamsPlanner:
+    """FFStreams++ with JAX streams and the compact FF search. ``plan(view, prediction) -> Plan``."""
+
+    def __init__(self, config: PlannerConfig | None = None):
+        self.config = config or PlannerConfig()
+        self._path_memo: tuple | None = None
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def _path_table(self, path) -> PathTable:
+        if self._path_memo is None or self._path_memo[0] is not path:
+            self._path_memo = (path, PathTable.from_arrays(path.s, path.x, path.y, path.theta, path.kappa))
+        return self._path_memo[1]
+
+    def _check_prediction(self, prediction: Prediction) -> Prediction:
+        dt = self.config.sampling.dt
+        if prediction.num_obstacles and prediction.xy.shape[2] > 1 and abs(prediction.dt - dt) > 1e-6:
+            raise ValueError(f"prediction: time step {prediction.dt} s differs from the planner grid's {dt} s "
+                             "(convert it with the predictor's hand-off)")
+        return prediction.top_modes(min(self.config.collision.num_modes, prediction.num_modes))
+
+    # -- one level -------------------------------------------------------------------------------
+    def _level(self, index: int, level: LevelGrid, graph: ConfGraph, scene: Scene, pred: Prediction,
+               path: PathTable, chain: list[Conf], stats: dict) -> list[Conf]:
+        """Sample, check and certify one level; returns the configurations later levels may chain from."""
+        cfg = self.config
+        dt, steps = cfg.sampling.dt, cfg.sampling.num_steps
+        starts = [graph.root] + chain
+        n_chain = level.chain_starts
+        starts = starts + [graph.root] * (1 + n_chain - len(starts))          # static B, padding ignored
+        t0 = time.perf_counter()
+        contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
+        grids, applicable = zip(*(build_stream_grids(c, level) for c in contexts))
+        batch_start = FrenetStart.stack([FrenetStart.create(*q.frenet) for q in starts])
+        batch_grid = jax.tree.map(lambda *g: np.stack(g), *grids)
+        cand = sample_batch(cfg.sampling, path, batch_start, batch_grid)
+        ex, ey, eyaw, lat_ok = footprint_with_brake_tail(cand, path, dt, cfg.brake_decel, cfg.a_lat_max,
+                                                         steps=cfg.brake_steps)
+        feasible = np.asarray(cand.feasible).reshape(-1) & np.asarray(lat_ok)
+        stats["t_sampling"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        # Two calls of static shape: the root's candidates against the prediction from now on, the
+        # chained ones (all starting at the grid horizon) against the prediction from then on.
+        per_start = feasible.size // len(starts)
+        groups = [(0, slice(0, per_start))]
+        if n_chain:
+            groups.append((round(cfg.sampling.grid_horizon / dt), slice(per_start, None)))
+        first = np.empty((len(feasible), pred.num_obstacles), np.int32)
+        for k0, rows in groups:
+            xy, yaw = prediction_window(pred, k0, steps + cfg.brake_steps)
+            res = check_collisions(cfg.collision, ex[rows], ey[rows], eyaw[rows], xy, yaw, pred.prob,
+                                   pred.length, pred.width)
+            first[rows] = np.asarray(res.first_collision_step)
+        stats["t_collision"] += time.perf_counter() - t0
+        self._count(stats, cand, feasible, first, len(starts), steps)
+        return self._certify(index, graph, starts, np.array(applicable), cand, feasible, first, stats)
+
+    def _count(self, stats, cand, feasible, first, n_starts, steps):
+        n_s = feasible.size // (n_starts * len(STREAMS))
+        clear = (first >= steps).all(axis=1)
+        for j, name in enumerate(STREAMS):
+            sl = (feasible.reshape(n_starts, len(STREAMS), n_s)[:, j], clear.reshape(n_starts, len(STREAMS), n_s)[:, j])
+            stats["candidates"][name] += n_s * n_starts
+            stats["feasible"][name] += int(sl[0].sum())
+            stats["collision_free"][name] += int((sl[0] & sl[1]).sum())
+        for mask in _REJECTIONS:
+            stats["rejected"][mask] += int((~np.asarray(getattr(cand, mask))).sum())
+
+    def _certify(self, index, graph, starts, applicable, cand, feasible, first, stats) -> list[Conf]:
+        cfg, level = self.config, self.config.levels[index]
+        steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
+        chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
+        cost = np.asarray(cand.cost).reshape(-1)
+        T = np.asarray(cand.T).reshape(-1)
+        clear = (first >= steps).all(axis=1)
+        safe = (first >= steps + cfg.brake_steps).all(axis=1)
+        n_s = level.size
+        picks: list[tuple[int, int, str, bool]] = []       # (start b, flat index, stream, is chain candidate)
+        seen_starts = set()
+        for b, q in enumerate(starts):
+            if q.name in seen_starts:
+                continue
+            seen_starts.add(q.name)
+            for j, name in enumerate(STREAMS):
+                if not applicable[b][j]:
+                    continue
+                base = (b * len(STREAMS) + j) * n_s
+                seg = slice(base, base + n_s)
+                ok = feasible[seg] & clear[seg]
+                groups = [(ok & safe[seg], level.top_k, False)]
+                if chains_later and b == 0:       # chain from the root only: all chain starts share t = horizon
+                    groups.append((ok & ~safe[seg] & (np.abs(T[seg] - horizon) < 1e-6), level.top_k, True))
+                groups.append((feasible[seg] & ~clear[seg], 1, False))        # shows why a maneuver fails
+                for mask, k, is_chain in groups:
+                    idx = np.flatnonzero(mask)
+                    for i in idx[np.argsort(cost[seg][idx], kind="stable")[:k]]:
+                        picks.append((b, base + i, name, is_chain))
+        if not picks:
+            return []
+        flat = np.array([p[1] for p in picks], dtype=np.int32)
+        cap = max(1, len(starts) * len(STREAMS) * (2 * level.top_k + 1))
+        padded = np.zeros(cap, np.int32)
+        padded[: len(flat)] = flat
+        samples = {k: np.asarray(v)[: len(flat)] for k, v in gather_samples(cand, padded).items()}
+        chain_confs = []
+        t_grid = cfg.sampling.times()
+        for p, (b, i, name, is_chain) in enumerate(picks):
+            q_from = starts[b]
+            conf = Conf(name=f"q{len(graph.confs)}", t=q_from.t + float(samples["T"][p]),
+                        frenet=tuple(float(samples[f"end_{k}"][p]) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
+                        x=float(samples["end_x"][p]), y=float(samples["end_y"][p]), yaw=float(samples["end_yaw"][p]),
+                        safe_end=bool(safe[i]))
+            cleared = tuple(int(m) for m in np.flatnonzero(first[i] >= steps))
+            edge = Edge(q_from.name, conf.name, name, float(samples["T"][p]), float(samples["cost"][p]), cleared,
+                        {"t": t_grid, **{k: samples[k][p] for k in TRAJECTORY_FIELDS}}, index + 1)
+            graph.add(conf, edge)
+            if is_chain:
+                chain_confs.append((edge.cost, conf))
+        chain_confs.sort(key=lambda c: c[0])
+        return [c for _, c in chain_confs]
+
+    # -- search ------------------------------------------------------------------------------------
+    def _search(self, graph: ConfGraph, scene: Scene, pred: Prediction, view: WorldView, level: int, stats: dict):
+        cfg = self.config
+        t0 = time.perf_counter()
+        facts = [("on_init_lane",) if scene.on_init_lane else ("on_second_lane",)]
+        if scene.there_is_front_obs:
+            facts.append(("there_is_front_obs",))
+        if scene.before_intersection:
+            facts.append(("before_intersection",))
+        names = [f"o{int(i)}" for i in pred.ids]
+        problem = graph.to_problem(names, pred.xy[:, 0, 0] if pred.num_obstacles else np.zeros((0, 2)), facts,
+                                   name=f"t{view.time:.2f}_level{level}")
+        task = ground(problem)
+        stats["t_grounding"] += time.perf_counter() - t0
+        result = solve(task, algorithm=cfg.search_algorithm, heuristic=cfg.search_heuristic,
+                       weight=cfg.search_weight, max_expansions=cfg.max_expansions)
+        stats["t_search"] += result.times.get("search", 0.0)
+        stats["expansions"] += result.expansions
+        if cfg.write_problems is not None:
+            self._write(problem, result, Path(cfg.write_problems))
+        return result
+
+    @staticmethod
+    def _write(problem, result, folder: Path) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"{problem.name}.pddl").write_text(write_problem(problem))
+        lines = [f"({name} {' '.join(args)})" for name, args in result.plan] or [f"; {result.status}"]
+        (folder / f"{problem.name}.plan").write_text("\n".join(lines) + f"\n; cost = {result.cost:.6f}\n")
+
+    # -- the cycle ---------------------------------------------------------------------------------
+    def plan(self, view: WorldView, prediction: Prediction) -> Plan:
+        """One planning cycle (see the module docstring). Never raises for "no plan": falls back."""
+        return self._cycle(view, prediction, search=True)
+
+    def warmup(self, view: WorldView, prediction: Prediction) -> None:
+        """Compile every level's kernels for this map and obstacle count (runs all levels, no search)."""
+        self._cycle(view, prediction, search=False)
+
+    def _cycle(self, view: WorldView, prediction: Prediction, *, search: bool) -> Plan:
+        stats = {"t_prediction": 0.0, "t_sampling": 0.0, "t_collision": 0.0, "t_grounding": 0.0, "t_search": 0.0,
+                 "expansions": 0, "candidates": dict.fromkeys(STREAMS, 0), "feasible": dict.fromkeys(STREAMS, 0),
+                 "collision_free": dict.fromkeys(STREAMS, 0), "rejected": dict.fromkeys(_REJECTIONS, 0)}
+        t_start = time.perf_counter()
+        pred = self._check_prediction(prediction)
+        stats["t_prediction"] = time.perf_counter() - t_start
+        path = self._path_table(view.lanes.path)
+        scene = analyse_scene(view, pred, self.config)
+        st = scene.start
+        root = Conf("q0", 0.0, tuple(float(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
+                    float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)
+        graph, chain, result, level = ConfGraph(root), [], None, 0
+        for level in range(1, self.config.max_level + 1):
+            grid = self.config.levels[level - 1]
+            chain = self._level(level - 1, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats)
+            if not search:
+                continue
+            result = self._search(graph, scene, pred, view, level, stats)
+            if result.solved:
+                break
+        stats["t_total"] = time.perf_counter() - t_start
+        if result is None or not result.solved:
+            return self._fallback(view, scene, level, stats)
+        return self._to_plan(graph, result, level, stats)
+
+    def _to_plan(self, graph: ConfGraph, result, level: int, stats: dict) -> Plan:
+        moves = [(name, args) for name, args in result.plan if name in DECISION_OF]
+        actions = [Action(name, *args) for name, args in moves]
+        edges = [graph.edge(*args) for _, args in moves]
+        dt = self.config.sampling.dt
+        parts, t_offset = [], 0.0
+        for k, e in enumerate(edges):
+            n = len(e.samples["t"]) if k == len(edges) - 1 else int(round(e.T / dt))
+            parts.append({key: (e.samples[key][:n] if key != "t" else e.samples["t"][:n] + t_offset)
+                          for key in ("t", *TRAJECTORY_FIELDS)})
+            t_offset += e.T
+        stitched = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        diagnostics = self._diagnostics(stats, level, fallback=False, cost=result.cost,
+                                        maneuvers=[e.stream for e in edges])
+        return Plan(actions, PlannedTrajectory(**stitched), DECISION_OF[moves[0][0]], diagnostics)
+
+    def _fallback(self, view: WorldView, scene: Scene, level: int, stats: dict) -> Plan:
+        """Strongest braking within the limits (a_max) in the current lane offset, to a stop."""
+        cfg = self.config
+        st = scene.start
+        t = cfg.sampling.times().astype(np.float64)
+        v0, decel = max(float(st.ds), 0.0), float(cfg.sampling.a_max)
+        t_stop = v0 / decel if decel > 0 else np.inf
+        moving = t < t_stop
+        ds = np.where(moving, v0 - decel * t, 0.0)
+        s = float(st.s) + np.where(moving, v0 * t - 0.5 * decel * t ** 2, 0.5 * v0 * t_stop)
+        dds = np.where(moving, -decel, 0.0)
+        l = np.full_like(t, float(st.l))
+        fr = FrenetState(s=s, ds=ds, dds=dds, l=l, dl=np.zeros_like(t), ddl=np.zeros_like(t))
+        cart = to_cartesian(view.lanes.path, fr)
+        traj = PlannedTrajectory(t=t, x=cart.x, y=cart.y, yaw=cart.yaw, v=cart.v, a=cart.a, kappa=cart.kappa,
+                                 s=s, ds=ds, dds=dds, l=l, dl=fr.dl, ddl=fr.ddl)
+        log.info("no plan up to level %d at t=%.2f: fallback braking", level, view.time)
+        return Plan([], traj, Decision.FALLBACK, self._diagnostics(stats, level, fallback=True, cost=np.inf,
+                                                                     maneuvers=[]))
+
+    @staticmethod
+    def _diagnostics(stats: dict, level: int, *, fallback: bool, cost: float, maneuvers: list) -> dict:
+        flat = {"level": level, "fallback": fallback, "plan_cost": float(cost), "maneuvers": "+".join(maneuvers),
+                "expansions": stats["expansions"]}
+        for key in ("t_prediction", "t_sampling", "t_collision", "t_grounding", "t_search", "t_total"):
+            flat[key] = stats.get(key, 0.0)
+        for group in ("candidates", "feasible", "collision_free", "rejected"):
+            for name, value in stats[group].items():
+                flat[f"{group}_{name}"] = value
+        return flat

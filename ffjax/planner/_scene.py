@@ -1,0 +1,117 @@
+"""What one cycle knows about the road and the obstacles, in the route path's Frenet frame."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ffjax.world import FrenetState, ReferencePath, project, to_frenet
+
+from ._config import PlannerConfig
+from ._streams import StreamContext
+from ._types import WorldView
+
+__all__ = ["Scene", "analyse_scene", "stream_context"]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The cycle's start state, lanes, leader/overtaking situation and intersection targets.
+
+    Lane centres are offsets l on the route path: ``init`` (the route lane, 0), ``left``, ``right``.
+    Obstacle arrays are ``[M]``: arclength and offset of the centre at t = 0 and speed along the path.
+    """
+
+    start: FrenetState
+    lanes: dict
+    current: str
+    v_desired: float
+    obstacle_s: np.ndarray
+    obstacle_l: np.ndarray
+    obstacle_v: np.ndarray
+    obstacle_lane: list
+    obstacle_half_length: np.ndarray
+    ego_half_length: float
+    there_is_front_obs: bool
+    stop_s: float | None
+    entry_s: float | None
+    before_intersection: bool
+
+    @property
+    def on_init_lane(self) -> bool:
+        return self.current == "init"
+
+
+def _lane_offset(route: ReferencePath, neighbour: ReferencePath | None, s0: float) -> float | None:
+    if neighbour is None:
+        return None
+    x, y, _, _, _ = route.interpolate(s0 + 15.0)
+    s_n, _ = project(neighbour, x, y)
+    nx, ny, _, _, _ = neighbour.interpolate(s_n)
+    _, l = project(route, nx, ny)
+    return float(l)
+
+
+def _lane_of(l_value: float, lanes: dict) -> str:
+    options = {k: v for k, v in lanes.items() if v is not None}
+    return min(options, key=lambda k: abs(options[k] - l_value))
+
+
+def _curve_speed(route: ReferencePath, s0: float, v0: float, a_lat_max: float) -> float:
+    ahead = (route.s >= s0) & (route.s <= s0 + max(30.0, 4.0 * v0))
+    kappa = np.abs(route.kappa[ahead]).max() if ahead.any() else 0.0
+    return float(np.sqrt(a_lat_max / max(kappa, 1e-6)))
+
+
+def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
+    """Start state, lane centres, obstacles in the route frame, leader and intersection targets."""
+    route = view.lanes.path
+    start = to_frenet(route, view.ego)
+    s0 = float(start.s)
+    lanes = {"init": 0.0, "left": _lane_offset(route, view.lanes.left, s0),
+             "right": _lane_offset(route, view.lanes.right, s0)}
+    current = _lane_of(float(start.l), lanes)
+    m = prediction.num_obstacles
+    if m:
+        xy0 = prediction.xy[:, 0, :2, :].astype(np.float64)          # [M,2 steps,2], most probable mode
+        s_o, l_o = project(route, xy0[..., 0], xy0[..., 1])
+        speed = (s_o[:, 1] - s_o[:, 0]) / prediction.dt
+        s_o, l_o = s_o[:, 0], l_o[:, 0]
+    else:
+        s_o = l_o = speed = np.zeros(0)
+    obstacle_lane = [_lane_of(l, lanes) if abs(l - lanes[_lane_of(l, lanes)]) < 2.5 else "off" for l in l_o]
+    half = 0.5 * np.asarray(prediction.length, float)
+    ego_half = 0.5 * view.ego_length
+    v_des = min(view.v_desired, _curve_speed(route, s0, float(start.ds), config.a_lat_max))
+    # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
+    ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
+             and obstacle_lane[i] == "init" and speed[i] < v_des - 1.0 for i in range(m)]
+    stop_s = entry_s = None
+    if view.conflict_s is not None:
+        stop_s = view.conflict_s[0] - ego_half - config.stop_margin
+    if np.isfinite(view.distance_to_intersection):
+        entry_s = s0 + view.distance_to_intersection - ego_half - config.stop_margin
+    return Scene(start=start, lanes=lanes, current=current, v_desired=v_des, obstacle_s=s_o, obstacle_l=l_o,
+                 obstacle_v=speed, obstacle_lane=obstacle_lane, obstacle_half_length=half,
+                 ego_half_length=ego_half, there_is_front_obs=bool(any(ahead)), stop_s=stop_s, entry_s=entry_s,
+                 before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0)
+
+
+def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> StreamContext:
+    """The streams' context at a configuration (s0, v0, l0) reached at time t0 (obstacles advanced at
+    their speed)."""
+    lane = _lane_of(l0, scene.lanes)
+    leader = None
+    best = np.inf
+    for i, lane_i in enumerate(scene.obstacle_lane):
+        s_i = scene.obstacle_s[i] + scene.obstacle_v[i] * t0
+        if lane_i == lane and s0 < s_i < best:
+            best = s_i
+            leader = (s_i - scene.obstacle_half_length[i] - scene.ego_half_length, max(scene.obstacle_v[i], 0.0))
+    offset = scene.lanes[lane]
+    neighbours = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
+    left_l = scene.lanes[neighbours[0]] if neighbours[0] else None
+    right_l = scene.lanes[neighbours[1]] if neighbours[1] else None
+    return StreamContext(s0=s0, v0=v0, lane_l=offset, left_l=left_l, right_l=right_l, v_desired=scene.v_desired,
+                         leader=leader, overtaking=scene.there_is_front_obs and lane != "init",
+                         stop_s=scene.stop_s, entry_s=scene.entry_s)

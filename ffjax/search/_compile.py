@@ -51,6 +51,9 @@ class Block:
     adds: tuple[tuple[str, Getter], ...] = ()
     dels: tuple[tuple[str, Getter], ...] = ()
     numeffs: tuple[tuple[str, str, Getter, CExpr], ...] = ()  # (op, function, getter, expr)
+    # fast path for (forall (?o) (p ?x .. ?o)): one static positive atom whose last slots are the forall's
+    # variables in order; then the fact is (p,) + prefix(b) + combo
+    suffix: tuple[str, Getter] | None = None
 
 
 @dataclass(frozen=True)
@@ -138,11 +141,16 @@ class _Compiler:
         slots = self.slots.slots(atom.args)
         return Lit(atom.pred, slots, make_getter(slots), positive, atom.pred not in self.fluent_preds)
 
-    def pre_block(self, parts: list[Condition], types: tuple[str, ...]) -> Block:
+    def pre_block(self, parts: list[Condition], types: tuple[str, ...], base: int = 0) -> Block:
         lits = tuple(self.lit(c) for c in parts if not isinstance(c, Compare))
         cmps = tuple((c.op, compile_expr(c.left, self.slots, self.fluent_funcs),
                       compile_expr(c.right, self.slots, self.fluent_funcs)) for c in parts if isinstance(c, Compare))
-        return Block(types, lits, cmps)
+        suffix = None
+        if types and len(lits) == 1 and not cmps and lits[0].static and lits[0].positive:
+            slots, k = lits[0].slots, len(types)
+            if slots[len(slots) - k:] == tuple(range(base, base + k)) and all(s < base for s in slots[:-k]):
+                suffix = (lits[0].pred, make_getter(slots[:-k]))
+        return Block(types, lits, cmps, suffix=suffix)
 
     def eff_block(self, effects: list[Effect], types: tuple[str, ...]) -> Block:
         adds, dels, nums = [], [], []
@@ -174,7 +182,8 @@ class _Compiler:
             _collect_consts(fa.body, self.slots)
         for fe in [e for e in effects if isinstance(e, ForallEffect)]:
             _collect_consts_eff(fe.effects, self.slots)
-        pre_fa = tuple(self.pre_block(_flatten(c.body, []), self.forall_slots(c.params))
+        base = len(self.action.params) + len(self.slots.consts)
+        pre_fa = tuple(self.pre_block(_flatten(c.body, []), self.forall_slots(c.params), base)
                        for c in parts if isinstance(c, Forall))
         eff_fa = tuple(self.eff_block(list(e.effects), self.forall_slots(e.params))
                        for e in effects if isinstance(e, ForallEffect))

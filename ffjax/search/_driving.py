@@ -15,7 +15,7 @@ import numpy as np
 from ffjax.search._model import Domain, Problem
 from ffjax.search._parse import parse_domain
 
-__all__ = ["MANEUVER_COST", "DrivingGraph", "driving_domain", "layered_driving_problem"]
+__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "driving_domain", "layered_driving_problem"]
 
 #: The paper's per-maneuver action costs (added to the trajectory cost J), as in driving.pddl.
 MANEUVER_COST = {"keep_speed": 5.0, "keep_lane_yield": 10.0, "left_change": 1.0, "right_change": 1.0,
@@ -23,6 +23,7 @@ MANEUVER_COST = {"keep_speed": 5.0, "keep_lane_yield": 10.0, "left_change": 1.0,
 _TYPE_FACT = {"keep_speed": "keep_speed_traj", "keep_lane_yield": "yield_traj", "left_change": "left_traj",
               "right_change": "right_traj", "overtake": "overtake_traj", "stop": "stop_traj"}
 LANE_WIDTH = 3.5  # m
+GOALS = ("target", "moved", "done")
 
 
 @functools.lru_cache(maxsize=1)
@@ -40,6 +41,8 @@ class DrivingGraph:
     edges: dict[tuple[str, str], tuple[str, float, bool]]
     lane: dict[str, int]  # conf -> 0 (initial lane) or 1 (second lane)
     target: str | None  # conf the goal asks for, if any
+    safe_end: frozenset[str] = frozenset()  # confs certified (safe_end q) (goal "done" only)
+    goal: str = "target"  # one of GOALS
 
 
 def _maneuver(rng: np.random.Generator, lane_from: int, lane_to: int, intersection: bool) -> str:
@@ -52,18 +55,20 @@ def _maneuver(rng: np.random.Generator, lane_from: int, lane_to: int, intersecti
 
 def layered_driving_problem(n_confs: int, n_obstacles: int, *, seed: int, p_checked: float = 0.9,
                             out_degree: int = 3, goal: str = "target", front_obs: bool = True,
-                            intersection: bool = False) -> DrivingGraph:
+                            intersection: bool = False, p_safe_end: float = 0.3) -> DrivingGraph:
     """A random layered configuration graph as a driving ``Problem`` (``n_confs`` includes ``q0``).
 
     ``goal="target"`` asks for ``(ego_at q*)`` and ``(moved_forward)`` with ``q*`` a random last-layer conf
     (multi-step plans); ``goal="moved"`` asks for ``(moved_forward)`` and ``(on_init_lane)`` as the
-    original planner does. Each edge clears each obstacle with probability ``p_checked``.
+    original planner does; ``goal="done"`` asks for ``(done)``, reached by ``finish`` at a conf certified
+    ``safe_end`` (each non-initial conf with probability ``p_safe_end``). Each edge clears each obstacle
+    with probability ``p_checked``.
     """
     if n_confs < 2 or n_obstacles < 0 or out_degree < 1:
         raise ValueError(f"need n_confs >= 2, n_obstacles >= 0, out_degree >= 1; got {n_confs}, {n_obstacles}, "
                          f"{out_degree}")
-    if goal not in ("target", "moved"):
-        raise ValueError(f"goal must be 'target' or 'moved', got {goal!r}")
+    if goal not in GOALS:
+        raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
     rng = np.random.default_rng(seed)
     n_layers = max(1, int(round(np.sqrt(n_confs - 1) / 1.5)))
     layer_of = np.sort(rng.integers(1, n_layers + 1, size=n_confs - 1))
@@ -93,8 +98,11 @@ def layered_driving_problem(n_confs: int, n_obstacles: int, *, seed: int, p_chec
     for o in obstacles:
         numeric |= {("obst_at_x", o): float(rng.uniform(0, 100)), ("obst_at_y", o): float(rng.uniform(-7, 0))}
     target = str(rng.choice(layers[-1])) if goal == "target" else None
-    goal_facts = [("moved_forward",)] + ([("ego_at", target)] if target else [("on_init_lane",)])
+    goal_facts = {"target": [("moved_forward",), ("ego_at", target)], "done": [("done",)],
+                  "moved": [("moved_forward",), ("on_init_lane",)]}[goal]
+    safe_end = frozenset(q for q in confs[1:] if rng.random() < p_safe_end) if goal == "done" else frozenset()
+    init |= {("safe_end", q) for q in safe_end}
     objects = {q: "conf" for q in confs} | {o: "obstacles" for o in obstacles}
     problem = Problem(driving_domain(), objects, frozenset(init), numeric, goal_facts,
                       name=f"layered_c{n_confs}_o{n_obstacles}_s{seed}")
-    return DrivingGraph(problem, edges, lane, target)
+    return DrivingGraph(problem, edges, lane, target, safe_end, goal)

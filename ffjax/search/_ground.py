@@ -21,7 +21,7 @@ from itertools import product
 from ffjax.search._compile import Block, CExpr, Schema, compile_domain, compile_expr, Slots
 from ffjax.search._model import And, Atom, Compare, Not, Problem
 from ffjax.search._sexpr import PDDLError
-from ffjax.search._task import EPS, NumCondition, Operator, Task
+from ffjax.search._task import EPS, NumCondition, Operator, Task, iter_bits
 
 __all__ = ["ground"]
 
@@ -36,14 +36,17 @@ class _Context:
         self.problem = problem
         self.info = compile_domain(problem.domain)
         dom = problem.domain
-        self.static = frozenset(f for f in problem.init if f[0] not in self.info.fluent_preds)
+        self.static = problem.init  # static literals are looked up here; fluent facts never collide with them
         self.numeric = problem.numeric
         self.objs_by_type = {t: [o for o, ot in problem.objects.items() if dom.is_subtype(ot, t)]
                              for t in (*dom.types, "object")}
         self.type_sets = {t: frozenset(v) for t, v in self.objs_by_type.items()}
         self.by_pred: dict[str, list[tuple]] = {}
-        for fact in self.static:
-            self.by_pred.setdefault(fact[0], []).append(fact[1:])
+        fluent_preds = self.info.fluent_preds
+        for fact in problem.init:
+            if fact[0] not in fluent_preds:
+                self.by_pred.setdefault(fact[0], []).append(fact[1:])
+        self._combos: dict[tuple[str, ...], list[tuple]] = {}
         self._indexes: dict[tuple, dict] = {}
         self.fact_ids: dict[tuple, int] = {}
         self.var_ids: dict[tuple, int] = {}
@@ -53,12 +56,21 @@ class _Context:
 
     def join_index(self, pred: str, key_pos: tuple[int, ...]) -> dict[tuple, list[tuple]]:
         idx = self._indexes.get((pred, key_pos))
-        if idx is None:
+        if idx is None and not key_pos:
+            idx = self._indexes[(pred, key_pos)] = {(): self.by_pred.get(pred, [])}
+        elif idx is None:
             idx = {}
             for args in self.by_pred.get(pred, ()):
                 idx.setdefault(tuple(args[i] for i in key_pos), []).append(args)
             self._indexes[(pred, key_pos)] = idx
         return idx
+
+    def combos(self, types: tuple[str, ...]) -> list[tuple]:
+        """All object tuples for the typed variables of a ``forall``."""
+        out = self._combos.get(types)
+        if out is None:
+            out = self._combos[types] = list(product(*(self.objs_by_type[t] for t in types)))
+        return out
 
     def fact(self, fact: tuple) -> int:
         i = self.fact_ids.get(fact)
@@ -108,6 +120,40 @@ def _linear(ce: CExpr, b: tuple, ctx: _Context) -> Linear | None:
     raise PDDLError(f"non-linear numeric expression ({op} ...) is not supported")
 
 
+class _FluentTerm(Exception):
+    """Raised by ``_fold`` when an expression reads a fluent (then ``_linear`` is needed)."""
+
+
+def _fold(ce: CExpr, b: tuple, numeric) -> float | None:
+    """Value of an expression over static functions only (fast path); ``None`` if a value is undefined."""
+    kind = ce[0]
+    if kind == "n":
+        return ce[1]
+    if kind == "f":
+        if ce[3]:
+            raise _FluentTerm
+        return numeric.get((ce[1],) + ce[2](b))
+    left, right = _fold(ce[2], b, numeric), _fold(ce[3], b, numeric)
+    if left is None or right is None:
+        return None
+    op = ce[1]
+    if op == "+":
+        return left + right
+    if op == "-":
+        return left - right
+    if op == "*":
+        return left * right
+    return None if right == 0 else left / right
+
+
+def _linear_or_const(ce: CExpr, b: tuple, ctx: "_Context") -> Linear | None:
+    try:
+        value = _fold(ce, b, ctx.numeric)
+    except _FluentTerm:
+        return _linear(ce, b, ctx)
+    return None if value is None else ({}, value)
+
+
 def _compare(op: str, left: Linear | None, right: Linear | None, ctx: _Context) -> list[int] | None:
     """Condition indices for ``left op right``; ``[]`` if it holds statically, ``None`` if it cannot hold."""
     if left is None or right is None:
@@ -141,7 +187,7 @@ def _check(block: Block, b: tuple, ctx: _Context, pos: list, neg: list, nums: li
         else:
             (pos if lit.positive else neg).append(fact)
     for op, left, right in block.cmps:
-        ids = _compare(op, _linear(left, b, ctx), _linear(right, b, ctx), ctx)
+        ids = _compare(op, _linear_or_const(left, b, ctx), _linear_or_const(right, b, ctx), ctx)
         if ids is None:
             return False
         nums += ids
@@ -188,15 +234,19 @@ def _effects(sc: Schema, b: tuple, ctx: _Context):
     """``(add, dele, cost, num_eff)`` of one instance, or ``None`` if a static value is undefined."""
     add = dele = 0
     cost, num_eff = 0.0, []
-    blocks = [(sc.eff, b)] + [(fe, b + combo) for fe in sc.eff_foralls
-                              for combo in product(*(ctx.objs_by_type[t] for t in fe.types))]
+    fact_ids = ctx.fact_ids
+    blocks = [(sc.eff, b)]
+    for fe in sc.eff_foralls:
+        blocks += [(fe, b + combo) for combo in ctx.combos(fe.types)]
     for block, bb in blocks:
         for pred, get in block.adds:
-            add |= 1 << ctx.fact((pred,) + get(bb))
+            fact = (pred,) + get(bb)
+            add |= 1 << (fact_ids[fact] if fact in fact_ids else ctx.fact(fact))
         for pred, get in block.dels:
-            dele |= 1 << ctx.fact((pred,) + get(bb))
+            fact = (pred,) + get(bb)
+            dele |= 1 << (fact_ids[fact] if fact in fact_ids else ctx.fact(fact))
         for op, fname, get, expr in block.numeffs:
-            lin = _linear(expr, bb, ctx)
+            lin = _linear_or_const(expr, bb, ctx)
             if lin is None:
                 return None
             if lin[0]:
@@ -217,8 +267,15 @@ def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operat
     pos, neg, nums = [], [], []
     if not _check(sc.pre, b, ctx, pos, neg, nums):
         return None
+    static = ctx.static
     for fa in sc.pre_foralls:
-        for combo in product(*(ctx.objs_by_type[t] for t in fa.types)):
+        if fa.suffix is not None:  # the common case: (forall (?o) (checked_traj ?q1 ?q2 ?o))
+            head = (fa.suffix[0],) + fa.suffix[1](b)
+            for combo in ctx.combos(fa.types):
+                if head + combo not in static:
+                    return None
+            continue
+        for combo in ctx.combos(fa.types):
             if not _check(fa, b + combo, ctx, pos, neg, nums):
                 return None
     eff = _effects(sc, b, ctx)
@@ -226,10 +283,11 @@ def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operat
         log.debug("dropping %s%s: undefined static function value", sc.action.name, b)
         return None
     pre = negm = 0
+    fact_ids = ctx.fact_ids
     for f in pos:
-        pre |= 1 << ctx.fact(f)
+        pre |= 1 << (fact_ids[f] if f in fact_ids else ctx.fact(f))
     for f in neg:
-        negm |= 1 << ctx.fact(f)
+        negm |= 1 << (fact_ids[f] if f in fact_ids else ctx.fact(f))
     if pre & negm:
         return None
     add, dele, cost, num_eff = eff
@@ -237,7 +295,7 @@ def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operat
         raise PDDLError(f"action {sc.action.name!r} has negative cost {cost} for {b}", line=sc.action.line)
     args = b[:len(sc.param_types)]
     return Operator(sc.action.name, args, pre, negm, add, dele, 1.0 if unit_cost else max(cost, 0.0),
-                    tuple(sorted(set(nums))), num_eff)
+                    tuple(sorted(set(nums))) if nums else (), num_eff)
 
 
 def _ground_goal(problem: Problem, ctx: _Context) -> tuple[int, int, tuple[int, ...]]:
@@ -249,7 +307,8 @@ def _ground_goal(problem: Problem, ctx: _Context) -> tuple[int, int, tuple[int, 
             for c in parts if isinstance(c, Compare)]
     pos, neg, nums = [], [], []
     for op, left, right in cmps:
-        ids = _compare(op, _linear(left, tuple(slots.consts), ctx), _linear(right, tuple(slots.consts), ctx), ctx)
+        b = tuple(slots.consts)
+        ids = _compare(op, _linear_or_const(left, b, ctx), _linear_or_const(right, b, ctx), ctx)
         nums += [-1] if ids is None else ids
     for c in parts:
         if isinstance(c, (Atom, Not)):
@@ -285,19 +344,26 @@ def _metric(problem: Problem, ctx: _Context) -> bool:
 
 def _reachable(ops: list[Operator], init: int) -> list[Operator]:
     """Operators reachable in the delete relaxation (numeric and negative preconditions ignored)."""
-    reached, todo = init, list(ops)
-    while True:
-        keep = []
-        for op in todo:
-            if op.pre & reached == op.pre:
-                reached |= op.add
-            else:
-                keep.append(op)
-        if len(keep) == len(todo):
-            break
-        todo = keep
-    dead = {id(op) for op in todo}
-    return [op for op in ops if id(op) not in dead]
+    reached, waiting, missing, fired = init, {}, [0] * len(ops), []
+    for o, op in enumerate(ops):
+        need = op.pre & ~init
+        missing[o] = need.bit_count()
+        if not need:
+            fired.append(o)
+        for f in iter_bits(need):
+            waiting.setdefault(f, []).append(o)
+    todo = list(fired)
+    while todo:
+        new = ops[todo.pop()].add & ~reached
+        reached |= new
+        for f in iter_bits(new):
+            for o in waiting.get(f, ()):
+                missing[o] -= 1
+                if missing[o] == 0:
+                    fired.append(o)
+                    todo.append(o)
+    keep = set(fired)
+    return [op for o, op in enumerate(ops) if o in keep]
 
 
 def ground(problem: Problem, *, prune: bool = True) -> Task:

@@ -22,7 +22,7 @@ def _cases(count: int):
         yield layered_driving_problem(int(rng.integers(5, 41)), int(rng.integers(1, 9)), seed=500 + i,
                                       p_checked=float(rng.uniform(0.8, 1.0)), front_obs=bool(rng.random() < 0.7),
                                       intersection=bool(rng.random() < 0.3),
-                                      goal="target" if rng.random() < 0.7 else "moved").problem
+                                      goal=str(rng.choice(["target", "target", "moved", "done"]))).problem
 
 
 CASES = list(_cases(50))

@@ -18,8 +18,9 @@ def _expected_ops(graph, *, front_obs: bool, intersection: bool) -> dict:
     """Every edge whose trajectory clears all obstacles and whose static preconditions hold."""
     out = {}
     for (qi, qj), (kind, j, cleared) in graph.edges.items():
-        if cleared and (kind != "overtake" or front_obs) and (kind != "stop" or intersection):
+        if cleared and (kind not in ("overtake", "left_change") or front_obs) and (kind != "stop" or intersection):
             out[(kind, (qi, qj))] = MANEUVER_COST[kind] + j
+    out.update({("finish", (q,)): 0.0 for q in graph.safe_end})
     return out
 
 
@@ -29,7 +30,8 @@ def test_ground_operators_are_exactly_the_certified_edges(n_obstacles, front_obs
     # No reachability pruning: the ground operators must be exactly the edges the generator certified, with
     # cost = maneuver constant + J folded from (traj_cost); zero obstacles make the forall vacuously true.
     graph = layered_driving_problem(120, n_obstacles, seed=7, p_checked=0.8, front_obs=front_obs,
-                                    intersection=intersection)
+                                    intersection=intersection, goal="done")
+    assert graph.safe_end
     task = ground(graph.problem, prune=False)
     got = {(op.name, op.args): op.cost for op in task.operators}
     want = _expected_ops(graph, front_obs=front_obs, intersection=intersection)
@@ -38,7 +40,7 @@ def test_ground_operators_are_exactly_the_certified_edges(n_obstacles, front_obs
     # cost and curr_time only accumulate: nothing numeric is left in the state
     assert task.variables == () and task.conditions == ()
     # static facts (traj, *_traj, checked_traj, idle) are gone from the fact table
-    assert {f[0] for f in task.facts} <= {"ego_at", "moved_forward", "on_init_lane", "on_second_lane"}
+    assert {f[0] for f in task.facts} <= {"ego_at", "moved_forward", "on_init_lane", "on_second_lane", "done"}
 
 
 def test_reachability_pruning_keeps_only_reachable_operators():
@@ -72,7 +74,7 @@ def test_static_numeric_precondition_is_folded():
     dom = _variant("(keep_speed_traj ?q1 ?q2) (idle)",
                    "(keep_speed_traj ?q1 ?q2) (idle) (>= (at_x ?q2) (+ (at_x ?q1) 1.0))")
     ok, blocked = ground(_tiny_problem(dom, x2=2.0)), ground(_tiny_problem(dom, x2=-0.5))
-    assert [op.name for op in ok.operators] == ["keep_speed", "keep_lane_yield"] and ok.conditions == ()
+    assert [op.name for op in ok.operators] == ["keep_speed", "keep_lane_yield"] and ok.conditions == ()  # no finish
     assert [op.name for op in blocked.operators] == ["keep_lane_yield"]
     assert solve(ok).plan == (("keep_speed", ("q0", "q1")),)
     assert solve(blocked).plan == (("keep_lane_yield", ("q0", "q2")),)

@@ -14,13 +14,22 @@ from ffjax.search import (
 )
 
 LANE_AFTER = {"left_change": (0, 1), "right_change": (1, 0), "overtake": (1, 1)}  # required lane -> new lane
+NEEDS_FRONT_OBS = ("overtake", "left_change")
+
+
+def _goal_reached(graph, q: str, lane: int, moved: bool) -> bool:
+    if graph.goal == "target":
+        return moved and q == graph.target
+    if graph.goal == "done":
+        return moved and q in graph.safe_end  # then (finish q), cost 0
+    return moved and lane == 0
 
 
 def graph_optimum(graph, *, front_obs: bool, intersection: bool) -> float:
     """Dijkstra over (conf, lane, moved) straight from the generator's edge list (no grounding involved)."""
     out = defaultdict(list)
     for (qi, qj), (kind, j, cleared) in graph.edges.items():
-        if cleared and (kind != "overtake" or front_obs) and (kind != "stop" or intersection):
+        if cleared and (kind not in NEEDS_FRONT_OBS or front_obs) and (kind != "stop" or intersection):
             out[qi].append((qj, kind, MANEUVER_COST[kind] + j))
     start = ("q0", 0, False)
     best, heap = {start: 0.0}, [(0.0, start)]
@@ -28,7 +37,7 @@ def graph_optimum(graph, *, front_obs: bool, intersection: bool) -> float:
         d, (q, lane, moved) = heapq.heappop(heap)
         if d > best[(q, lane, moved)]:
             continue
-        if moved and (q == graph.target if graph.target else lane == 0):
+        if _goal_reached(graph, q, lane, moved):
             return d
         for qj, kind, c in out[q]:
             need, new = LANE_AFTER.get(kind, (lane, lane))
@@ -47,7 +56,7 @@ def _cases(count: int, seed: int):
         kw = dict(front_obs=bool(rng.random() < 0.7), intersection=bool(rng.random() < 0.3))
         n = int(rng.integers(5, 201))
         graph = layered_driving_problem(n, int(rng.integers(1, 9)), seed=1000 + i, p_checked=float(rng.uniform(0.75, 1)),
-                                        goal="target" if rng.random() < 0.7 else "moved", **kw)
+                                        goal=str(rng.choice(["target", "target", "moved", "done"])), **kw)
         yield graph, kw
 
 
@@ -165,7 +174,7 @@ def test_driving_problem_built_in_memory_like_the_planner():
     # left_change then right_change (1 + 1 + J) is cheaper than keep_speed (5 + J) here.
     dom = driving_domain()
     objects = {"q0": "conf", "q1": "conf", "q2": "conf", "q3": "conf", "o0": "obstacles"}
-    init = {("ego_at", "q0"), ("idle",), ("on_init_lane",)}
+    init = {("ego_at", "q0"), ("idle",), ("on_init_lane",), ("there_is_front_obs",)}
     numeric = {("cost",): 0.0, ("curr_time",): 0.0}
     for a, b, kind, j in (("q0", "q1", "keep_speed_traj", 0.2), ("q0", "q2", "left_traj", 0.5),
                           ("q2", "q3", "right_traj", 0.4)):

@@ -1,0 +1,130 @@
+"""Benchmark ffjax.search: grounding and search time on layered random driving problems, against ENHSP.
+
+For each size (configurations, 4 obstacles by default) it generates ``--seeds`` problems, grounds each
+once and runs weighted A* (h_FF, w = 1 and 3), EHC (h_FF) and optimal A* (h_max); ENHSP
+(``-planner opt-hrmax``, JVM start included) runs on the first ``--enhsp-seeds`` of them. Times are medians
+over the problems, in milliseconds of wall time on a machine that may be shared, so treat them as rough.
+
+Usage: python experiments/bench_search.py [--sizes 10 50 200 1000] [--seeds 20] [--json out.json] [--csv out.csv]
+
+JSON keys (flat; ``N`` = configurations, ``A`` in wastar1, wastar3, ehc, astar_max):
+  ground_ms_cN                 median grounding time
+  search_ms_cN_A               median search time
+  ground_search_ms_cN_A        median ground + search time
+  expansions_cN_A              median expansions
+  cost_ratio_cN_A              median plan cost / optimal cost (solvable problems)
+  operators_cN                 median number of ground operators after pruning
+  solved_fraction_cN           fraction of problems with a plan
+  enhsp_wall_ms_cN             median ENHSP wall time (absent when skipped)
+  enhsp_cost_match_cN          fraction of ENHSP runs whose optimal cost equals our A*/h_max cost (1e-5)
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import statistics
+import time
+
+from ffjax.search import enhsp_available, ground, layered_driving_problem, run_enhsp, solve
+
+SETTINGS = {"wastar1": dict(algorithm="wastar", heuristic="ff", weight=1.0),
+            "wastar3": dict(algorithm="wastar", heuristic="ff", weight=3.0),
+            "ehc": dict(algorithm="ehc", heuristic="ff", weight=1.0),
+            "astar_max": dict(algorithm="astar", heuristic="max")}
+
+
+def _median(values: list[float]) -> float:
+    return statistics.median(values) if values else math.nan
+
+
+def bench_size(n_confs: int, args: argparse.Namespace) -> dict[str, float]:
+    """All figures for one size; keys as in the module docstring (without the ``_cN`` suffix)."""
+    ground_ms, ops, rows = [], [], {k: [] for k in SETTINGS}
+    enhsp_ms, enhsp_match, solved = [], [], []
+    for seed in range(args.seeds):
+        problem = layered_driving_problem(n_confs, args.obstacles, seed=seed, goal=args.goal).problem
+        t0 = time.perf_counter()
+        task = ground(problem)
+        ground_ms.append((time.perf_counter() - t0) * 1e3)
+        ops.append(len(task.operators))
+        results = {name: solve(task, **kw) for name, kw in SETTINGS.items()}
+        optimum = results["astar_max"].cost
+        solved.append(results["astar_max"].solved)
+        for name, res in results.items():
+            rows[name].append((res.time_search * 1e3, res.expansions, res.cost / optimum if optimum > 0 and
+                               math.isfinite(res.cost) else math.nan))
+        if args.enhsp and seed < args.enhsp_seeds and n_confs <= args.enhsp_max_confs:
+            theirs = run_enhsp(problem, timeout=args.enhsp_timeout)
+            enhsp_ms.append(theirs.wall_time * 1e3)
+            enhsp_match.append(theirs.status == results["astar_max"].status and
+                               (not theirs.status == "solved" or abs(theirs.cost - optimum) <= 1e-5))
+    out = {"ground_ms": _median(ground_ms), "operators": _median(ops), "solved_fraction": sum(solved) / len(solved)}
+    for name, vals in rows.items():
+        out[f"search_ms_{name}"] = _median([v[0] for v in vals])
+        out[f"ground_search_ms_{name}"] = _median([g + v[0] for g, v in zip(ground_ms, vals)])
+        out[f"expansions_{name}"] = _median([v[1] for v in vals])
+        out[f"cost_ratio_{name}"] = _median([v[2] for v in vals if not math.isnan(v[2])])
+    if enhsp_ms:
+        out["enhsp_wall_ms"] = _median(enhsp_ms)
+        out["enhsp_cost_match"] = sum(enhsp_match) / len(enhsp_match)
+    return out
+
+
+def _table(summary: dict[int, dict[str, float]]) -> str:
+    head = (f"{'confs':>6} {'ops':>6} {'ground':>8} " + " ".join(f"{'g+s ' + k:>15}" for k in SETTINGS)
+            + f" {'exp wA*1':>8} {'cost wA*3':>9} {'cost EHC':>8} {'ENHSP':>9} {'match':>5}")
+    lines = [head, "-" * len(head)]
+    for n, row in summary.items():
+        lines.append(f"{n:>6} {row['operators']:>6.0f} {row['ground_ms']:>8.2f} "
+                     + " ".join(f"{row['ground_search_ms_' + k]:>15.2f}" for k in SETTINGS)
+                     + f" {row['expansions_wastar1']:>8.0f} {row['cost_ratio_wastar3']:>9.3f}"
+                     + f" {row['cost_ratio_ehc']:>8.3f} {row.get('enhsp_wall_ms', math.nan):>9.1f}"
+                     + f" {row.get('enhsp_cost_match', math.nan):>5.2f}")
+    return "\n".join(lines) + "\n(times: median ms; cost = median plan cost / optimal cost; ENHSP wall ms incl. JVM)"
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 200, 1000])
+    parser.add_argument("--obstacles", type=int, default=4)
+    parser.add_argument("--seeds", type=int, default=20, help="problems per size (median over them)")
+    parser.add_argument("--goal", choices=["target", "moved"], default="target")
+    parser.add_argument("--enhsp-seeds", type=int, default=3)
+    parser.add_argument("--enhsp-max-confs", type=int, default=200)
+    parser.add_argument("--enhsp-timeout", type=float, default=300.0)
+    parser.add_argument("--no-enhsp", dest="enhsp", action="store_false")
+    parser.add_argument("--json", metavar="PATH")
+    parser.add_argument("--csv", metavar="PATH")
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error("--seeds must be >= 1")
+    args.enhsp = args.enhsp and enhsp_available()
+    layered_driving_problem(10, 1, seed=0)  # parse the packaged domain before timing
+    summary = {n: bench_size(n, args) for n in args.sizes}
+    print(_table(summary))
+    if not args.enhsp:
+        print("ENHSP skipped (no java / up-enhsp, or --no-enhsp)")
+    flat = {_key(k, n): v for n, row in summary.items() for k, v in row.items()}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(flat, fh, indent=1, sort_keys=True)
+    if args.csv:
+        with open(args.csv, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["confs", *next(iter(summary.values())).keys()])
+            writer.writerows([n, *row.values()] for n, row in summary.items())
+    return flat
+
+
+def _key(name: str, n: int) -> str:
+    """``ground_search_ms_wastar1`` at 50 confs → ``ground_search_ms_c50_wastar1``; ``ground_ms`` → ``ground_ms_c50``."""
+    for setting in SETTINGS:
+        if name.endswith("_" + setting):
+            return f"{name[:-len(setting) - 1]}_c{n}_{setting}"
+    return f"{name}_c{n}"
+
+
+if __name__ == "__main__":
+    main()

@@ -50,8 +50,8 @@ class ObstacleChecker:
     """Time-variant collision test of ego segments against a prediction's selected modes.
 
     ``backend="batched"`` tests all N segments of a node in one call of
-    ``ffjax.collision.check_collisions`` (N padded to a fixed size so it
-    compiles once per prediction shape); ``backend="dc"`` uses the
+    ``ffjax.collision.check_collisions`` (N padded to a fixed size, M to a
+    power of two, so it compiles once per size class); ``backend="dc"`` uses the
     drivability checker (one ``pycrcc`` time-variant object per obstacle mode).
     """
 
@@ -68,6 +68,7 @@ class ObstacleChecker:
         if backend == "batched" and self.num_obstacles:
             from ffjax.collision import CollisionConfig  # noqa: PLC0415 (jax only where used)
             self._config = CollisionConfig(ego_length=self.ego_length, ego_width=self.ego_width)
+            self._padded = self._pad_obstacles()
 
     @property
     def horizon_steps(self) -> int:
@@ -106,20 +107,35 @@ class ObstacleChecker:
             out[n] = not self._cc.collide(tvo)
         return out
 
+    def _pad_obstacles(self) -> tuple:
+        """Obstacles padded to a power-of-two count (at least 4) with parked dummies, so the jitted
+        checker compiles once per size class rather than once per obstacle count."""
+        m, k, t, _ = self.xy.shape
+        cap = max(4, 1 << (m - 1).bit_length())
+        xy = np.full((cap, k, t, 2), _FAR)
+        xy[:m] = self.xy
+        yaw = np.zeros((cap, k, t))
+        yaw[:m] = self.yaw
+        prob = np.zeros((cap, k), dtype=np.float32)
+        prob[:, 0] = 1.0
+        prob[:m] = self._prob
+        size = np.zeros(cap, dtype=np.float32)
+        return xy, yaw, prob, np.concatenate([self.length, size[m:]]), np.concatenate([self.width, size[m:]])
+
     def _free_batched(self, x, y, yaw, first_step: int) -> np.ndarray:
         from ffjax.collision import check_collisions  # noqa: PLC0415
         n, s = x.shape
+        xy_all, yaw_all, prob, length, width = self._padded
         steps = first_step + np.arange(s)
         inside = steps <= self.horizon_steps
         idx = np.minimum(steps, self.horizon_steps)
-        pred_xy = np.where(inside[None, None, :, None], self.xy[:, :, idx], _FAR)
+        pred_xy = np.where(inside[None, None, :, None], xy_all[:, :, idx], _FAR)
         size = max(self.pad_to, n)
-        pad = lambda a: np.concatenate([a, np.repeat(a[:1], size - n, axis=0)])  # noqa: E731
-        res = check_collisions(self._config, pad(x).astype(np.float32), pad(y).astype(np.float32),
-                               pad(yaw).astype(np.float32), pred_xy.astype(np.float32),
-                               self.yaw[:, :, idx].astype(np.float32), self._prob, self.length.astype(np.float32),
-                               self.width.astype(np.float32))
-        return np.asarray(res.collision_free)[:n].all(axis=1)
+        pad = lambda a: np.concatenate([a, np.repeat(a[:1], size - n, axis=0)]).astype(np.float32)  # noqa: E731
+        res = check_collisions(self._config, pad(x), pad(y), pad(yaw), pred_xy.astype(np.float32),
+                               yaw_all[:, :, idx].astype(np.float32), prob, length.astype(np.float32),
+                               width.astype(np.float32))
+        return np.asarray(res.collision_free)[:n, :self.num_obstacles].all(axis=1)
 
 
 def road_boundary(scenario, *, method: Literal["aligned_triangulation", "obb_rectangles"] = "aligned_triangulation"

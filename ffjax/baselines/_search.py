@@ -182,7 +182,10 @@ def _path(problem: SearchProblem, tree: _Tree, node: int, status: Status, counte
 
 
 def _rank(tree: _Tree, node: int, config: SearchConfig) -> tuple:
-    """Order of partial branches: long enough first, then lowest h, then deepest."""
+    """Order of returned branches: goal nodes (h = 0) shallowest first; else long enough first, then
+    lowest h, then deepest."""
+    if tree.goal_at[node] >= 0:
+        return (False, 0.0, tree.depth[node])
     return (tree.depth[node] < config.partial_depth, tree.h[node], -tree.depth[node])
 
 
@@ -191,7 +194,8 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
 
     Returns the goal path (``status="goal"``), or, when the tree is exhausted or a budget runs
     out, the most promising branch found so far: among nodes at least ``partial_depth`` deep
-    (if any), the one with the lowest h, deepest on ties.
+    (if any), the one with the lowest h, deepest on ties (a generated goal node has h = 0, so it
+    is returned with ``status="goal"`` even when it was not popped yet).
     """
     counters = dict(expansions=0, generated=0, rejected=0, t0=time.perf_counter())
     tree = _Tree()
@@ -222,4 +226,6 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
             heapq.heappush(heap, (float(f[i]), child, child))
             if _rank(tree, child, config) < _rank(tree, best, config):
                 best = child
+    if tree.goal_at[best] >= 0:         # a generated goal node not popped before the budget ran out
+        status = "goal"
     return _path(problem, tree, best, status, counters)

@@ -11,6 +11,7 @@ JSON keys (flat; ``N`` = configurations, ``A`` in wastar1, wastar3, ehc, astar_m
   ground_ms_cN                 median grounding time
   search_ms_cN_A               median search time
   ground_search_ms_cN_A        median ground + search time
+  ground_search_cpu_ms_cN_A    the same in process CPU time (less sensitive to other load on the machine)
   expansions_cN_A              median expansions
   cost_ratio_cN_A              median plan cost / optimal cost (solvable problems)
   operators_cN                 median number of ground operators after pruning
@@ -41,20 +42,26 @@ def _median(values: list[float]) -> float:
 
 def bench_size(n_confs: int, args: argparse.Namespace) -> dict[str, float]:
     """All figures for one size; keys as in the module docstring (without the ``_cN`` suffix)."""
-    ground_ms, ops, rows = [], [], {k: [] for k in SETTINGS}
+    ground_ms, ground_cpu, ops, rows = [], [], [], {k: [] for k in SETTINGS}
     enhsp_ms, enhsp_match, solved = [], [], []
     for seed in range(args.seeds):
-        problem = layered_driving_problem(n_confs, args.obstacles, seed=seed, goal=args.goal).problem
-        t0 = time.perf_counter()
+        problem = layered_driving_problem(n_confs, args.obstacles, seed=seed, goal=args.goal,
+                                          p_checked=args.p_checked).problem
+        t0, c0 = time.perf_counter(), time.process_time()
         task = ground(problem)
         ground_ms.append((time.perf_counter() - t0) * 1e3)
+        ground_cpu.append((time.process_time() - c0) * 1e3)
         ops.append(len(task.operators))
-        results = {name: solve(task, **kw) for name, kw in SETTINGS.items()}
+        results, cpu = {}, {}
+        for name, kw in SETTINGS.items():
+            c0 = time.process_time()
+            results[name] = solve(task, **kw)
+            cpu[name] = (time.process_time() - c0) * 1e3
         optimum = results["astar_max"].cost
         solved.append(results["astar_max"].solved)
         for name, res in results.items():
             rows[name].append((res.time_search * 1e3, res.expansions, res.cost / optimum if optimum > 0 and
-                               math.isfinite(res.cost) else math.nan))
+                               math.isfinite(res.cost) else math.nan, cpu[name]))
         if args.enhsp and seed < args.enhsp_seeds and n_confs <= args.enhsp_max_confs:
             theirs = run_enhsp(problem, timeout=args.enhsp_timeout)
             enhsp_ms.append(theirs.wall_time * 1e3)
@@ -64,6 +71,7 @@ def bench_size(n_confs: int, args: argparse.Namespace) -> dict[str, float]:
     for name, vals in rows.items():
         out[f"search_ms_{name}"] = _median([v[0] for v in vals])
         out[f"ground_search_ms_{name}"] = _median([g + v[0] for g, v in zip(ground_ms, vals)])
+        out[f"ground_search_cpu_ms_{name}"] = _median([g + v[3] for g, v in zip(ground_cpu, vals)])
         out[f"expansions_{name}"] = _median([v[1] for v in vals])
         out[f"cost_ratio_{name}"] = _median([v[2] for v in vals if not math.isnan(v[2])])
     if enhsp_ms:
@@ -73,16 +81,20 @@ def bench_size(n_confs: int, args: argparse.Namespace) -> dict[str, float]:
 
 
 def _table(summary: dict[int, dict[str, float]]) -> str:
-    head = (f"{'confs':>6} {'ops':>6} {'ground':>8} " + " ".join(f"{'g+s ' + k:>15}" for k in SETTINGS)
-            + f" {'exp wA*1':>8} {'cost wA*3':>9} {'cost EHC':>8} {'ENHSP':>9} {'match':>5}")
+    head = (f"{'confs':>6} {'ops':>5} {'solved':>6} {'ground':>7} "
+            + " ".join(f"{'g+s ' + k:>17}" for k in SETTINGS)
+            + f" {'exp wA*1':>8} {'cost wA*3':>9} {'cost EHC':>8} {'ENHSP':>8} {'match':>5}")
     lines = [head, "-" * len(head)]
     for n, row in summary.items():
-        lines.append(f"{n:>6} {row['operators']:>6.0f} {row['ground_ms']:>8.2f} "
-                     + " ".join(f"{row['ground_search_ms_' + k]:>15.2f}" for k in SETTINGS)
-                     + f" {row['expansions_wastar1']:>8.0f} {row['cost_ratio_wastar3']:>9.3f}"
-                     + f" {row['cost_ratio_ehc']:>8.3f} {row.get('enhsp_wall_ms', math.nan):>9.1f}"
-                     + f" {row.get('enhsp_cost_match', math.nan):>5.2f}")
-    return "\n".join(lines) + "\n(times: median ms; cost = median plan cost / optimal cost; ENHSP wall ms incl. JVM)"
+        cells = " ".join(f"{row['ground_search_ms_' + k]:>8.2f}/{row['ground_search_cpu_ms_' + k]:<8.2f}"
+                         for k in SETTINGS)
+        lines.append(f"{n:>6} {row['operators']:>5.0f} {row['solved_fraction']:>6.2f} {row['ground_ms']:>7.2f} "
+                     f"{cells} {row['expansions_wastar1']:>8.0f} {row['cost_ratio_wastar3']:>9.3f}"
+                     f" {row['cost_ratio_ehc']:>8.3f} {row.get('enhsp_wall_ms', math.nan):>8.0f}"
+                     f" {row.get('enhsp_cost_match', math.nan):>5.2f}")
+    return "\n".join(lines) + ("\n(median ms; g+s = ground + search, wall/process-CPU; cost = median plan cost / "
+                              "optimal cost; ENHSP = median wall ms incl. JVM start; match = fraction of equal "
+                              "optimal costs)")
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -90,7 +102,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 200, 1000])
     parser.add_argument("--obstacles", type=int, default=4)
     parser.add_argument("--seeds", type=int, default=20, help="problems per size (median over them)")
-    parser.add_argument("--goal", choices=["target", "moved"], default="target")
+    parser.add_argument("--goal", choices=["target", "moved", "done"], default="target",
+                        help="target: reach a given last-layer conf (multi-step); moved/done: as the planner asks")
+    parser.add_argument("--p-checked", type=float, default=0.97, help="P(a trajectory clears an obstacle)")
     parser.add_argument("--enhsp-seeds", type=int, default=3)
     parser.add_argument("--enhsp-max-confs", type=int, default=200)
     parser.add_argument("--enhsp-timeout", type=float, default=300.0)

@@ -38,14 +38,24 @@ class _Context:
         dom = problem.domain
         self.static = problem.init  # static literals are looked up here; fluent facts never collide with them
         self.numeric = problem.numeric
-        self.objs_by_type = {t: [o for o, ot in problem.objects.items() if dom.is_subtype(ot, t)]
-                             for t in (*dom.types, "object")}
+        self.objs_by_type: dict[str, list[str]] = {t: [] for t in (*dom.types, "object")}
+        ancestors: dict[str, list[str]] = {}
+        for obj, typ in problem.objects.items():
+            if typ not in ancestors:
+                ancestors[typ] = [t for t in self.objs_by_type if dom.is_subtype(typ, t)]
+            for t in ancestors[typ]:
+                self.objs_by_type[t].append(obj)
         self.type_sets = {t: frozenset(v) for t, v in self.objs_by_type.items()}
         self.by_pred: dict[str, list[tuple]] = {}
         fluent_preds = self.info.fluent_preds
+        by_pred = self.by_pred
         for fact in problem.init:
-            if fact[0] not in fluent_preds:
-                self.by_pred.setdefault(fact[0], []).append(fact[1:])
+            bucket = by_pred.get(fact[0])
+            if bucket is None:
+                bucket = by_pred[fact[0]] = []
+            bucket.append(fact[1:])
+        for pred in fluent_preds:
+            by_pred.pop(pred, None)
         self._combos: dict[tuple[str, ...], list[tuple]] = {}
         self._indexes: dict[tuple, dict] = {}
         self.fact_ids: dict[tuple, int] = {}
@@ -177,7 +187,9 @@ def _compare(op: str, left: Linear | None, right: Linear | None, ctx: _Context) 
     return out
 
 
-def _check(block: Block, b: tuple, ctx: _Context, pos: list, neg: list, nums: list) -> bool:
+def _check(block: Block, b: tuple, ctx: _Context, out: tuple[list, list, list]) -> bool:
+    """Check static literals of ``block`` under binding ``b``; collect fluent literals/conditions in ``out``."""
+    pos, neg, nums = out
     static = ctx.static
     for lit in block.lits:
         fact = (lit.pred,) + lit.get(b)
@@ -264,8 +276,8 @@ def _effects(sc: Schema, b: tuple, ctx: _Context):
 
 
 def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operator | None:
-    pos, neg, nums = [], [], []
-    if not _check(sc.pre, b, ctx, pos, neg, nums):
+    pos, neg, nums = out = [], [], []
+    if not _check(sc.pre, b, ctx, out):
         return None
     static = ctx.static
     for fa in sc.pre_foralls:
@@ -276,7 +288,7 @@ def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operat
                     return None
             continue
         for combo in ctx.combos(fa.types):
-            if not _check(fa, b + combo, ctx, pos, neg, nums):
+            if not _check(fa, b + combo, ctx, out):
                 return None
     eff = _effects(sc, b, ctx)
     if eff is None:
@@ -383,5 +395,5 @@ def ground(problem: Problem, *, prune: bool = True) -> Task:
     values = tuple(problem.numeric[t] for t in ctx.var_ids)
     if prune:
         ops = _reachable(ops, init)
-    return Task(tuple(ctx.fact_ids), tuple(ctx.var_ids), tuple(ctx.cond_ids), tuple(ops), (init, values),
-                goal_pos, goal_neg, goal_num, problem.name)
+    return Task(tuple(ctx.fact_ids), tuple(ctx.var_ids), tuple(ctx.cond_ids), tuple(ops), init=(init, values),
+                goal_pos=goal_pos, goal_neg=goal_neg, goal_num=goal_num, name=problem.name)

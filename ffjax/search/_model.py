@@ -145,8 +145,8 @@ class Domain:
 
 
 # ----------------------------------------------------------------------------- problem
-def check_symbol_args(domain: Domain, kind: str, name: str, args: Iterable[str],
-                      objects: Mapping[str, str], line: int | None = None) -> None:
+def check_symbol_args(domain: Domain, kind: str, name: str, args: Iterable[str], objects: Mapping[str, str], *,
+                      line: int | None = None) -> None:
     """Check a ground predicate/function application: known symbol, arity, object names, argument types."""
     table = domain.predicates if kind == "predicate" else domain.functions
     if name not in table:
@@ -164,29 +164,28 @@ def check_symbol_args(domain: Domain, kind: str, name: str, args: Iterable[str],
                             line=line, source=domain.source)
 
 
-def check_ground_expr(domain: Domain, expr: Expr, objects: Mapping[str, str], line: int | None = None) -> None:
+def check_ground_expr(domain: Domain, expr: Expr, objects: Mapping[str, str]) -> None:
     if isinstance(expr, FTerm):
-        check_symbol_args(domain, "function", expr.name, expr.args, objects, line)
+        check_symbol_args(domain, "function", expr.name, expr.args, objects)
     elif isinstance(expr, BinOp):
-        check_ground_expr(domain, expr.left, objects, line)
-        check_ground_expr(domain, expr.right, objects, line)
+        check_ground_expr(domain, expr.left, objects)
+        check_ground_expr(domain, expr.right, objects)
 
 
-def check_ground_condition(domain: Domain, cond: Condition, objects: Mapping[str, str],
-                           line: int | None = None) -> None:
+def check_ground_condition(domain: Domain, cond: Condition, objects: Mapping[str, str]) -> None:
     if isinstance(cond, Atom):
-        check_symbol_args(domain, "predicate", cond.pred, cond.args, objects, line)
+        check_symbol_args(domain, "predicate", cond.pred, cond.args, objects)
     elif isinstance(cond, Not):
-        check_ground_condition(domain, cond.cond, objects, line)
+        check_ground_condition(domain, cond.cond, objects)
     elif isinstance(cond, And):
         for part in cond.parts:
-            check_ground_condition(domain, part, objects, line)
+            check_ground_condition(domain, part, objects)
     elif isinstance(cond, Compare):
-        check_ground_expr(domain, cond.left, objects, line)
-        check_ground_expr(domain, cond.right, objects, line)
+        check_ground_expr(domain, cond.left, objects)
+        check_ground_expr(domain, cond.right, objects)
     else:
         raise PDDLError(f"unsupported goal condition {cond!r} (use a conjunction of literals and comparisons)",
-                        line=line, source=domain.source)
+                        source=domain.source)
 
 
 def _expr_from_tuple(item: object) -> Expr:
@@ -230,8 +229,8 @@ class Problem:
     init: frozenset[Fact] = field(default_factory=frozenset)
     numeric: Mapping[Fact, float] = field(default_factory=dict)
     goal: Condition = field(default_factory=And)
-    metric: Expr | None = None
-    name: str = "problem"
+    metric: Expr | None = field(default=None, kw_only=True)
+    name: str = field(default="problem", kw_only=True)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__

@@ -275,7 +275,7 @@ def parse_problem(text: str, domain: Domain, *, source: str = "<string>") -> Pro
         else:
             raise reader.error(f"unsupported problem section {key!r}", key)
     try:
-        return Problem(domain, objects, frozenset(init), numeric, goal, metric, name)
+        return Problem(domain, objects, frozenset(init), numeric, goal, metric=metric, name=name)
     except PDDLError as exc:
         raise PDDLError(str(exc), source=source) from None
 

@@ -28,7 +28,7 @@ Status = Literal["solved", "unsolvable", "budget"]
 ALGORITHMS = ("wastar", "astar", "gbfs", "ehc")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SearchResult:
     """Outcome of a search. ``plan`` is ``((action, args), ...)``; ``times`` holds seconds per phase."""
 
@@ -215,7 +215,8 @@ def solve(task: Task, *, algorithm: str = "wastar", heuristic: str = "ff", weigh
         status = "budget"
     times["search"] = time.perf_counter() - t0
     plan = plan if status == "solved" else None
-    return SearchResult(status, tuple((op.name, op.args) for op in plan or ()),
-                        sum(op.cost for op in plan) if plan is not None else INF, counters.expansions,
-                        counters.generated, counters.evaluations, times, algorithm, heuristic, weight,
-                        h.cache.get(task.init, INF))
+    return SearchResult(status=status, plan=tuple((op.name, op.args) for op in plan or ()),
+                        cost=sum(op.cost for op in plan) if plan is not None else INF,
+                        expansions=counters.expansions, generated=counters.generated,
+                        evaluations=counters.evaluations, times=times, algorithm=algorithm, heuristic=heuristic,
+                        weight=weight, initial_h=h.cache.get(task.init, INF))

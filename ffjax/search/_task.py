@@ -6,7 +6,7 @@ over ``Task.variables`` (the numeric fluents some condition reads; empty for the
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Iterator, NamedTuple
 
 __all__ = ["NumCondition", "Operator", "State", "Task", "iter_bits"]
@@ -73,6 +73,7 @@ class Task:
     variables: tuple[tuple[str, ...], ...]
     conditions: tuple[NumCondition, ...]
     operators: tuple[Operator, ...]
+    _: KW_ONLY
     init: State
     goal_pos: int
     goal_neg: int = 0

@@ -11,10 +11,10 @@ from itertools import product
 from typing import Iterable, Mapping
 
 from ffjax.search._model import (
-    Add, And, Atom, BinOp, Compare, Condition, Del, Expr, FTerm, Forall, ForallEffect, Not, Num, NumEffect, Problem,
+    Add, And, Atom, Condition, Del, Expr, FTerm, Forall, ForallEffect, Not, Num, NumEffect, Problem,
 )
 from ffjax.search._task import Task
-from ffjax.search._write import _cond
+from ffjax.search._write import condition_text
 
 __all__ = ["validate_plan"]
 
@@ -81,8 +81,8 @@ def _first_failure(lifted: _Lifted, cond: Condition, env, facts, nums) -> str:
     parts = cond.parts if isinstance(cond, And) else (cond,)
     for part in parts:
         if not lifted.holds(part, env, facts, nums):
-            return _cond(part) + " with " + ", ".join(f"{k}={v}" for k, v in env.items())
-    return _cond(cond)
+            return condition_text(part) + " with " + ", ".join(f"{k}={v}" for k, v in env.items())
+    return condition_text(cond)
 
 
 def _validate_lifted(problem: Problem, plan: list[PlanStep]) -> tuple[bool, float, str]:

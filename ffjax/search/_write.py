@@ -7,7 +7,7 @@ accept negative numbers in any form in ``:init`` (see ``shared/reference/pddl_to
 from __future__ import annotations
 
 from ffjax.search._model import (
-    Add, And, Atom, BinOp, Compare, Condition, Del, Domain, Effect, Expr, FTerm, Forall, ForallEffect, Not, Num,
+    Add, And, Atom, Compare, Condition, Del, Domain, Effect, Expr, FTerm, Forall, ForallEffect, Not, Num,
     NumEffect, Problem,
 )
 
@@ -30,15 +30,15 @@ def _typed(params) -> str:
     return " ".join(f"{v} - {t}" for v, t in params)
 
 
-def _cond(c: Condition) -> str:
+def condition_text(c: Condition) -> str:
     if isinstance(c, Atom):
         return "(" + " ".join((c.pred,) + c.args) + ")"
     if isinstance(c, Not):
-        return f"(not {_cond(c.cond)})"
+        return f"(not {condition_text(c.cond)})"
     if isinstance(c, And):
-        return "(and " + " ".join(_cond(p) for p in c.parts) + ")"
+        return "(and " + " ".join(condition_text(p) for p in c.parts) + ")"
     if isinstance(c, Forall):
-        return f"(forall ({_typed(c.params)}) {_cond(c.body)})"
+        return f"(forall ({_typed(c.params)}) {condition_text(c.body)})"
     if isinstance(c, Compare):
         return f"({c.op} {_expr(c.left)} {_expr(c.right)})"
     raise TypeError(f"not a condition: {c!r}")
@@ -46,9 +46,9 @@ def _cond(c: Condition) -> str:
 
 def _eff(e: Effect) -> str:
     if isinstance(e, Add):
-        return _cond(e.atom)
+        return condition_text(e.atom)
     if isinstance(e, Del):
-        return f"(not {_cond(e.atom)})"
+        return f"(not {condition_text(e.atom)})"
     if isinstance(e, NumEffect):
         return f"({e.op} {_expr(e.term)} {_expr(e.expr)})"
     if isinstance(e, ForallEffect):
@@ -76,7 +76,7 @@ def write_domain(domain: Domain) -> str:
         lines.append("  (:functions " + " ".join(_signature(n, t) for n, t in domain.functions.items()) + ")")
     for act in domain.actions:
         lines += [f"  (:action {act.name}", f"    :parameters ({_typed(act.params)})",
-                  f"    :precondition {_cond(act.pre)}",
+                  f"    :precondition {condition_text(act.pre)}",
                   "    :effect (and " + " ".join(_eff(e) for e in act.effects) + "))"]
     return "\n".join(lines) + ")\n"
 
@@ -94,7 +94,7 @@ def write_problem(problem: Problem) -> str:
     lines += ["    (" + " ".join(f) + ")" for f in sorted(problem.init)]
     lines += [f"    (= ({' '.join(k)}) {_num(v)})" for k, v in sorted(problem.numeric.items())]
     goal = problem.goal if not isinstance(problem.goal, And) or problem.goal.parts else None
-    lines += ["  )", f"  (:goal {_cond(goal) if goal is not None else '(and)'})"]
+    lines += ["  )", f"  (:goal {condition_text(goal) if goal is not None else '(and)'})"]
     if problem.metric is not None:
         lines.append(f"  (:metric minimize {_expr(problem.metric)})")
     return "\n".join(lines) + ")\n"

@@ -18,7 +18,8 @@ def _expected_ops(graph, *, front_obs: bool, intersection: bool) -> dict:
     """Every edge whose trajectory clears all obstacles and whose static preconditions hold."""
     out = {}
     for (qi, qj), (kind, j, cleared) in graph.edges.items():
-        if cleared and (kind not in ("overtake", "left_change") or front_obs) and (kind != "stop" or intersection):
+        if cleared and (kind not in ("overtake", "left_change") or front_obs) and (kind != "stop" or intersection) \
+                and (kind != "right_change" or not front_obs):
             out[(kind, (qi, qj))] = MANEUVER_COST[kind] + j
     out.update({("finish", (q,)): 0.0 for q in graph.safe_end})
     return out

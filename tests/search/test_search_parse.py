@@ -29,7 +29,8 @@ def test_driving_domain_contents_and_cache():
     for name in ("cost", "curr_time", "time_of_traj", "traj_cost", "at_x", "at_y", "at_time", "obst_at_x",
                  "obst_at_y"):
         assert name in dom.functions
-    assert set(dom.requirements) == {":strips", ":typing", ":universal-preconditions", ":fluents"}
+    assert set(dom.requirements) == {":strips", ":typing", ":negative-preconditions", ":universal-preconditions",
+                                     ":fluents"}
 
 
 def test_driving_domain_parses_with_the_pddl_package():

@@ -29,7 +29,8 @@ def graph_optimum(graph, *, front_obs: bool, intersection: bool) -> float:
     """Dijkstra over (conf, lane, moved) straight from the generator's edge list (no grounding involved)."""
     out = defaultdict(list)
     for (qi, qj), (kind, j, cleared) in graph.edges.items():
-        if cleared and (kind not in NEEDS_FRONT_OBS or front_obs) and (kind != "stop" or intersection):
+        if cleared and (kind not in NEEDS_FRONT_OBS or front_obs) and (kind != "stop" or intersection) \
+                and (kind != "right_change" or not front_obs):
             out[qi].append((qj, kind, MANEUVER_COST[kind] + j))
     start = ("q0", 0, False)
     best, heap = {start: 0.0}, [(0.0, start)]
@@ -54,9 +55,9 @@ def _cases(count: int, seed: int):
     rng = np.random.default_rng(seed)
     for i in range(count):
         kw = dict(front_obs=bool(rng.random() < 0.7), intersection=bool(rng.random() < 0.3))
-        n = int(rng.integers(5, 201))
-        graph = layered_driving_problem(n, int(rng.integers(1, 9)), seed=1000 + i, p_checked=float(rng.uniform(0.75, 1)),
-                                        goal=str(rng.choice(["target", "target", "moved", "done"])), **kw)
+        graph = layered_driving_problem(int(rng.integers(5, 201)), int(rng.integers(1, 9)), seed=1000 + i,
+                                        p_checked=float(rng.uniform(0.8, 1)), out_degree=int(rng.integers(3, 6)),
+                                        goal=str(rng.choice(["target", "moved", "done"])), **kw)
         yield graph, kw
 
 
@@ -170,17 +171,20 @@ def test_bad_search_arguments_raise():
 
 
 def test_driving_problem_built_in_memory_like_the_planner():
-    # What the planner writes each cycle: a star of certified trajectories from q0, goal moved + on_init_lane.
-    # left_change then right_change (1 + 1 + J) is cheaper than keep_speed (5 + J) here.
+    # What the planner builds each cycle: certified trajectories from q0, goal (done) via finish at a safe end.
+    # keep_speed to q1 costs 5 + 0.2; left_change to q2 (not a safe end) then overtake to q3 costs
+    # (1 + 0.5) + (3 + 0.4) = 4.9, so the chained plan wins; finish adds nothing.
     dom = driving_domain()
     objects = {"q0": "conf", "q1": "conf", "q2": "conf", "q3": "conf", "o0": "obstacles"}
-    init = {("ego_at", "q0"), ("idle",), ("on_init_lane",), ("there_is_front_obs",)}
+    init = {("ego_at", "q0"), ("idle",), ("on_init_lane",), ("there_is_front_obs",), ("safe_end", "q1"),
+            ("safe_end", "q3")}
     numeric = {("cost",): 0.0, ("curr_time",): 0.0}
     for a, b, kind, j in (("q0", "q1", "keep_speed_traj", 0.2), ("q0", "q2", "left_traj", 0.5),
-                          ("q2", "q3", "right_traj", 0.4)):
+                          ("q2", "q3", "overtake_traj", 0.4)):
         init |= {("traj", a, b), (kind, a, b), ("checked_traj", a, b, "o0")}
         numeric |= {("traj_cost", a, b): j, ("time_of_traj", a, b): 2.5}
-    problem = Problem(dom, objects, init, numeric, [("moved_forward",), ("on_init_lane",)])
-    result = plan(problem, algorithm="astar", heuristic="max")
-    assert result.plan == (("left_change", ("q0", "q2")), ("right_change", ("q2", "q3")))
-    assert result.cost == pytest.approx(2.9)
+    problem = Problem(dom, objects, init, numeric, [("done",)])
+    for algorithm, heuristic in (("astar", "max"), ("wastar", "ff"), ("ehc", "ff")):
+        result = plan(problem, algorithm=algorithm, heuristic=heuristic)
+        assert result.plan == (("left_change", ("q0", "q2")), ("overtake", ("q2", "q3")), ("finish", ("q3",)))
+        assert result.cost == pytest.approx(4.9)

@@ -23,6 +23,8 @@
 ;
 ; - left_change needs there_is_front_obs: a lane change needs a reason. With the paper's constants a lane
 ;   change (1) is cheaper than keep_speed (5), so without it the planner would weave on an empty road.
+;   For the same reason right_change (back to the initial lane) needs (not (there_is_front_obs)): while the
+;   slower obstacle has not been passed, overtake (3) is the cheapest way on.
 ; - safe_end / done / finish (new): the goal is (done), reached by `finish` from a configuration the
 ;   streams certified as a safe end (braking after the horizon stays collision-free), after moving at
 ;   least once. A 5 s trajectory that is collision-free but ends where a collision can no longer be
@@ -30,7 +32,7 @@
 ;   own; the planner's higher levels chain a second maneuver from such configurations.
 ; - Typed parameters everywhere, only requirements that are used, and no `(::action` typo.
 (define (domain driving)
-  (:requirements :strips :typing :universal-preconditions :fluents)
+  (:requirements :strips :typing :negative-preconditions :universal-preconditions :fluents)
   (:types conf obstacles)
   (:predicates
     (ego_at ?q - conf)
@@ -91,6 +93,7 @@
   (:action right_change
     :parameters (?q1 - conf ?q2 - conf)
     :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (right_traj ?q1 ?q2) (idle) (on_second_lane)
+                       (not (there_is_front_obs))
                        (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
     :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
                  (not (on_second_lane)) (on_init_lane)

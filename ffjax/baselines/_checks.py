@@ -231,7 +231,7 @@ class GoalTest:
         dy = np.maximum(np.maximum(b[:, 1] - y, y - b[:, 3]), 0.0)
         return np.hypot(dx, dy).min(axis=-1)
 
-    def first_reached(self, x, y, yaw, v, steer, steps) -> np.ndarray:
+    def first_reached(self, x, y, yaw, v, steer, *, steps) -> np.ndarray:
         """``[N]`` int: index of the first of S states (``[N,S]`` arrays, absolute integer ``steps [S]``)
         that reaches the goal, -1 where none does."""
         x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)

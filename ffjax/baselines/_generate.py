@@ -35,12 +35,12 @@ from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
 
 from ._primitives import STATES_PER_PRIMITIVE, MotionPrimitives, build_automaton
 
-__all__ = ["PrimitiveGrid", "generate_primitives", "simulate_ks", "BMW320I"]
+__all__ = ["PrimitiveGrid", "generate_primitives", "simulate_ks", "KSParameters", "bmw320i"]
 
 
 @dataclass(frozen=True)
-class _Vehicle:
-    """The KS parameters the generator needs (BMW 320i = ``parameters_vehicle2``)."""
+class KSParameters:
+    """The kinematic single-track parameters the generator and planner need (SI units)."""
 
     wheelbase: float       # l = a + b, m
     rear_to_center: float  # b, rear axle to the footprint centre, m
@@ -54,13 +54,12 @@ class _Vehicle:
     width: float
 
 
-def _bmw320i() -> _Vehicle:
+@functools.lru_cache(maxsize=1)
+def bmw320i() -> KSParameters:
+    """BMW 320i (commonroad-vehicle-models ``parameters_vehicle2``; read on first use, not at import)."""
     p = parameters_vehicle2()
-    return _Vehicle(p.a + p.b, p.b, p.steering.max, p.steering.v_max, p.longitudinal.a_max,
-                    p.longitudinal.v_switch, p.longitudinal.v_min, p.longitudinal.v_max, p.l, p.w)
-
-
-BMW320I = _bmw320i()
+    return KSParameters(p.a + p.b, p.b, p.steering.max, p.steering.v_max, p.longitudinal.a_max,
+                        p.longitudinal.v_switch, p.longitudinal.v_min, p.longitudinal.v_max, p.l, p.w)
 
 
 @dataclass(frozen=True)
@@ -88,11 +87,11 @@ class PrimitiveGrid:
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """``[num_v]`` speeds and ``[num_steer]`` one-sided steering angles."""
-        steer_max = self.steer_max if self.steer_max > 0 else BMW320I.steer_max
+        steer_max = self.steer_max if self.steer_max > 0 else bmw320i().steer_max
         return (np.linspace(self.v_min, self.v_max, self.num_v), np.linspace(0.0, steer_max, self.num_steer))
 
 
-def _ks_rhs(state: np.ndarray, steer_rate: np.ndarray, accel: np.ndarray, p: _Vehicle) -> np.ndarray:
+def _ks_rhs(state: np.ndarray, steer_rate: np.ndarray, accel: np.ndarray, p: KSParameters) -> np.ndarray:
     """``vehicle_dynamics_ks`` for ``[N,5]`` states (x, y, steer, v, yaw) with its input constraints."""
     steer, v, yaw = state[:, 2], state[:, 3], state[:, 4]
     rate = np.clip(steer_rate, -p.steer_rate_max, p.steer_rate_max)
@@ -105,18 +104,20 @@ def _ks_rhs(state: np.ndarray, steer_rate: np.ndarray, accel: np.ndarray, p: _Ve
 
 def simulate_ks(state0: np.ndarray, steer_rate: np.ndarray, accel: np.ndarray, *, num_steps: int,
                 dt: float = 0.1, substeps: int = 10, integrator: Literal["rk4", "euler"] = "rk4",
-                vehicle: _Vehicle = BMW320I) -> tuple[np.ndarray, np.ndarray]:
+                vehicle: KSParameters | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Integrate N KS trajectories with constant inputs and DC's per-step validity test.
 
     Args:
         state0: ``[N,5]`` rear-axle states (x m, y m, steer rad, v m/s, yaw rad).
         steer_rate, accel: ``[N]`` constant inputs, rad/s and m/s².
         num_steps: steps of ``dt`` seconds.
+        vehicle: KS parameters (default: :func:`bmw320i`).
 
     Returns:
         ``states [N,num_steps+1,5]`` and ``valid_steps [N]`` int: how many states (including the
         initial one) are valid before the first step whose start state fails the friction circle.
     """
+    vehicle = vehicle if vehicle is not None else bmw320i()
     state = np.asarray(state0, dtype=np.float64)
     out = [state]
     ok = np.ones(len(state), dtype=bool)
@@ -139,7 +140,7 @@ def simulate_ks(state0: np.ndarray, steer_rate: np.ndarray, accel: np.ndarray, *
     return np.stack(out, axis=1), valid
 
 
-def _candidates(grid: PrimitiveGrid, p: _Vehicle) -> tuple[np.ndarray, np.ndarray]:
+def _candidates(grid: PrimitiveGrid, p: KSParameters) -> tuple[np.ndarray, np.ndarray]:
     """``[C,4]`` (v0, d0, v1, d1) in the original's loop order and ``[C]`` start-state index."""
     vs, ds = grid.samples()
     start = np.stack(np.meshgrid(vs, ds, indexing="ij"), axis=-1).reshape(-1, 2)
@@ -170,7 +171,7 @@ def generate_primitives(grid: PrimitiveGrid = PrimitiveGrid()) -> MotionPrimitiv
     Returns the automaton (see :func:`ffjax.baselines.build_automaton`); ``len()`` of the
     default grid (21 speeds x 17 steering angles) is the size of the paper's set.
     """
-    p = BMW320I
+    p = bmw320i()
     pairs, owner = _candidates(grid, p)
     accel = (pairs[:, 2] - pairs[:, 0]) / grid.duration
     rate = (pairs[:, 3] - pairs[:, 1]) / grid.duration

@@ -34,7 +34,7 @@ from ffjax.predict import Prediction
 from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, road_boundary
-from ._generate import BMW320I, PrimitiveGrid, generate_primitives
+from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
 
@@ -114,14 +114,16 @@ def _frenet(view: WorldView, x, y, dt: float) -> dict:
     return dict(s=s, ds=ds, dds=grad(ds), l=l, dl=dl, ddl=grad(dl))
 
 
-def _trajectory(view: WorldView, x, y, yaw, v, steer, dt: float) -> PlannedTrajectory:
-    x, y, yaw, v = (np.asarray(a, dtype=np.float64).copy() for a in (x, y, yaw, v))
+def _trajectory(view: WorldView, result: SearchResult, dt: float) -> PlannedTrajectory:
+    """The search result as a ``PlannedTrajectory`` whose t = 0 sample is the actual ego state."""
+    x, y, yaw, v = (np.asarray(a, dtype=np.float64).copy() for a in (result.x, result.y, result.yaw, result.v))
+    steer = result.steer
     ego = view.ego
     x[0], y[0], yaw[0], v[0] = ego.x, ego.y, ego.yaw, ego.v
     a = np.append(np.diff(v) / dt, 0.0) if len(v) > 1 else np.zeros(1)
     if len(a) > 1:
         a[-1] = a[-2]
-    kappa = np.tan(np.asarray(steer, dtype=np.float64)) / BMW320I.wheelbase
+    kappa = np.tan(np.asarray(steer, dtype=np.float64)) / bmw320i().wheelbase
     kappa[0] = ego.kappa
     return PlannedTrajectory(t=np.arange(len(x)) * dt, x=x, y=y, yaw=yaw, v=v, a=a, kappa=kappa,
                              **_frenet(view, x, y, dt))
@@ -158,7 +160,7 @@ class MotionPrimitivePlanner:
         if not usable:
             plan = self.fallback(view, diag)
         else:
-            traj = _trajectory(view, result.x, result.y, result.yaw, result.v, result.steer, self.primitives.dt)
+            traj = _trajectory(view, result, self.primitives.dt)
             actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(result.primitives)]
             diag["status"] = "goal" if result.reached_goal else "partial"
             plan = Plan(actions, traj, self.decision(view, traj), diag)
@@ -170,8 +172,8 @@ class MotionPrimitivePlanner:
         if prediction is not None and not isinstance(prediction, Prediction):
             raise ValueError(f"prediction: expected ffjax.predict.Prediction or None, got {type(prediction).__name__}")
         goal = GoalTest(view.goal)
-        ego, b = view.ego, BMW320I.rear_to_center
-        steer = float(np.arctan(getattr(ego, "kappa", 0.0) * BMW320I.wheelbase))
+        ego, b = view.ego, bmw320i().rear_to_center
+        steer = float(np.arctan(getattr(ego, "kappa", 0.0) * bmw320i().wheelbase))
         v0, s0, first = _snap(self.primitives, float(ego.v), steer, cfg.snap)
         scenario = _network_scenario(view.scenario)
         dt = float(getattr(scenario, "dt", 0.1) or 0.1)

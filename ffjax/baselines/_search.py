@@ -126,7 +126,7 @@ class _Tree:
     depth: list = field(default_factory=list)
     goal_at: list = field(default_factory=list)  # index into seg of the first goal state, -1 if none
 
-    def add(self, parent, prim, seg, step, g, h, depth, goal_at) -> int:
+    def add(self, parent, prim, *, seg, step, g, h, depth, goal_at) -> int:
         for name, value in zip(("parent", "prim", "seg", "step", "g", "h", "depth", "goal_at"),
                                (parent, prim, seg, step, g, h, depth, goal_at)):
             getattr(self, name).append(value)
@@ -150,7 +150,7 @@ def _children(problem: SearchProblem, tree: _Tree, node: int, succ: np.ndarray) 
     ok[keep] = boundary_free(problem.boundary, xc[keep], yc[keep], yaw[keep],
                              ego_length=problem.ego_length, ego_width=problem.ego_width)
     keep = np.flatnonzero(ok)
-    goal_at = problem.goal.first_reached(xc[keep], yc[keep], yaw[keep], v[keep], steer[keep], steps)
+    goal_at = problem.goal.first_reached(xc[keep], yc[keep], yaw[keep], v[keep], steer[keep], steps=steps)
     if problem.goal.has_position:
         with np.errstate(divide="ignore"):
             h = np.where(np.isclose(v[keep, -1], 0.0), np.inf,
@@ -200,8 +200,8 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
     counters = dict(expansions=0, generated=0, rejected=0, t0=time.perf_counter())
     tree = _Tree()
     x0, y0, yaw0, v0, steer0 = problem.start
-    tree.add(-1, -1, np.array([[x0], [y0], [yaw0], [v0], [steer0]], dtype=np.float64), problem.start_step,
-             0.0, np.inf, 0, -1)
+    tree.add(-1, -1, seg=np.array([[x0], [y0], [yaw0], [v0], [steer0]], dtype=np.float64),
+             step=problem.start_step, g=0.0, h=np.inf, depth=0, goal_at=-1)
     heap: list = [(0.0, 0, 0)]
     best, status = 0, "exhausted"
     while heap:
@@ -220,8 +220,8 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
         counters["rejected"] += kids["rejected"]
         f = config.priority(np.full(len(kids["h"]), kids["g"]), kids["h"])
         for i in range(len(kids["prim"])):
-            child = tree.add(node, int(kids["prim"][i]), kids["seg"][i], kids["step"], kids["g"],
-                             float(kids["h"][i]), tree.depth[node] + 1, int(kids["goal_at"][i]))
+            child = tree.add(node, int(kids["prim"][i]), seg=kids["seg"][i], step=kids["step"], g=kids["g"],
+                             h=float(kids["h"][i]), depth=tree.depth[node] + 1, goal_at=int(kids["goal_at"][i]))
             counters["generated"] += 1
             heapq.heappush(heap, (float(f[i]), child, child))
             if _rank(tree, child, config) < _rank(tree, best, config):

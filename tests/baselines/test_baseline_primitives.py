@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ffjax.baselines import (BMW320I, PrimitiveFileError, PrimitiveGrid, build_automaton, generate_primitives,
+from ffjax.baselines import (PrimitiveFileError, PrimitiveGrid, bmw320i, build_automaton, generate_primitives,
                              load_primitives, read_primitive_file)
 
 from _baseline_world import SET_167, SET_207, SET_524, primitive_file
@@ -80,7 +80,7 @@ def test_generator_reproduces_shared_sets(shared_dir, name):
 
 def test_generated_primitives_satisfy_ks_constraints():
     prims = generate_primitives(PrimitiveGrid())              # the paper-like 21 speeds x 17 angles
-    p, dt = BMW320I, prims.dt
+    p, dt = bmw320i(), prims.dt
     assert np.all(np.abs(prims.steer) <= p.steer_max + 1e-9)
     steer_rate = np.diff(prims.steer, axis=1) / dt
     assert np.all(np.abs(steer_rate) <= p.steer_rate_max + 1e-9)

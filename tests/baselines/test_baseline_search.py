@@ -175,7 +175,7 @@ def test_goal_test_agrees_with_goal_region(road):
     x, y = rng.uniform(40, 80, (50, 5)), rng.uniform(-5, 8, (50, 5))
     yaw, v, steer = rng.uniform(-0.3, 0.3, (50, 5)), rng.uniform(0, 20, (50, 5)), np.zeros((50, 5))
     steps = np.arange(36, 41)
-    first = test.first_reached(x, y, yaw, v, steer, steps)
+    first = test.first_reached(x, y, yaw, v, steer, steps=steps)
     for n in range(50):
         reached = [goal.is_reached(KSState(position=np.array([x[n, s], y[n, s]]), orientation=yaw[n, s],
                                            velocity=v[n, s], steering_angle=0.0, time_step=int(steps[s])))

@@ -33,12 +33,10 @@ _BROAD_SLACK = 1e-3
 
 
 class _Ego(NamedTuple):
-    """Ego poses in both layouts: ``[N,S]`` rows for gathers, ``[S,N]`` for broadcasts."""
+    """Ego poses, ``[N,S]`` rows (for gathers) and ``[S,N]`` columns (for broadcasts)."""
 
-    x: jax.Array  # [N,S]
-    y: jax.Array  # [N,S]
-    cos: jax.Array  # [N,S]
-    sin: jax.Array  # [N,S]
+    rows: tuple  # (x, y, cos, sin), each [N,S]
+    cols: tuple  # (x, y, cos, sin), each [S,N]
     half: tuple  # (half_length, half_width), m, scalars incl. margins and tolerance
     radius: jax.Array  # [] bounding radius, m
 
@@ -53,48 +51,76 @@ class _Obstacles(NamedTuple):
     selected: jax.Array  # [M,K] bool
 
 
+def _trig(yaw: jax.Array, mirrored: bool) -> tuple[jax.Array, jax.Array]:
+    if mirrored:  # the same values, written differently (see _prepare)
+        return jnp.cos(-yaw), -jnp.sin(-yaw)
+    return jnp.cos(yaw), jnp.sin(yaw)
+
+
+def _pose_tables(ego_x, ego_y, ego_yaw, pred_yaw, token):
+    """cos/sin of every pose and the ``[S,N]`` ego columns, computed once.
+
+    XLA CPU would otherwise fuse the (expensive) cos/sin and the strided
+    transposes into the per-pair loops and redo them M*K (resp. N) times per
+    pose; the results of a conditional cannot be fused into its consumers.
+    Both branches compute the same values, so whatever the traced ``token``
+    holds, the answer is right.
+    """
+    def branch(mirrored):
+        def tables(args):
+            x, y, yaw, obs_yaw = args
+            cos, sin = _trig(yaw, mirrored)
+            return (x, y, cos, sin), (x.T, y.T, cos.T, sin.T), _trig(obs_yaw, mirrored)
+        return tables
+    return jax.lax.cond(token, branch(False), branch(True), (ego_x, ego_y, ego_yaw, pred_yaw))
+
+
 def _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width):
     half_a = (config.ego_length / 2 + config.margin_lon + CONTACT_TOLERANCE,
               config.ego_width / 2 + config.margin_lat + CONTACT_TOLERANCE)
-    ego = _Ego(ego_x, ego_y, jnp.cos(ego_yaw), jnp.sin(ego_yaw), half_a,
-               jnp.hypot(half_a[0], half_a[1]))
+    token = config.ego_length == config.ego_length
+    rows, cols, (obs_cos, obs_sin) = _pose_tables(ego_x, ego_y, ego_yaw, pred_yaw, token)
+    ego = _Ego(rows, cols, half_a, jnp.hypot(half_a[0], half_a[1]))
     half_b = (pred_length / 2, pred_width / 2)
-    obs = _Obstacles(pred_xy[..., 0], pred_xy[..., 1], jnp.cos(pred_yaw), jnp.sin(pred_yaw),
+    obs = _Obstacles(pred_xy[..., 0], pred_xy[..., 1], obs_cos, obs_sin,
                      half_b, jnp.hypot(half_b[0], half_b[1]),
                      select_modes(pred_prob, config.num_modes))
-    # Materialise the per-pose trigonometry once instead of letting XLA fuse
-    # (and recompute) it inside the per-pair loops.
-    return jax.lax.optimization_barrier((ego, obs))
+    return ego, obs
 
 
 def _min_center_dist2(ego: _Ego, obs: _Obstacles) -> jax.Array:
     """``[M,N]`` min over steps and selected modes of the squared centre distance."""
-    dx = obs.x[..., None] - ego.x.T  # [M,K,S,N]
-    dy = obs.y[..., None] - ego.y.T
+    ego_x, ego_y = ego.cols[:2]
+    dx = obs.x[..., None] - ego_x  # [M,K,S,N]
+    dy = obs.y[..., None] - ego_y
     d2 = jnp.where(obs.selected[:, :, None, None], dx * dx + dy * dy, jnp.inf)
-    return jnp.min(d2, axis=(1, 2))
+    # Non-negative float32 values order like their int32 bit patterns, and an
+    # integer min reduction vectorises where XLA's NaN-aware float min does not.
+    bits = jnp.min(jax.lax.bitcast_convert_type(d2, jnp.int32), axis=(1, 2))
+    return jax.lax.bitcast_convert_type(bits, jnp.float32)
 
 
 def _first_step_dense(ego: _Ego, obs: _Obstacles) -> jax.Array:
     """``[M,N]`` int32 first colliding step (S where none), exact test on all pairs."""
     e = lambda a: a[..., None]  # noqa: E731  [M,K,S] -> [M,K,S,1]
     m = lambda a: a[:, None, None, None]  # noqa: E731  [M] -> [M,1,1,1]
-    gap = separation_gap(e(obs.x) - ego.x.T, e(obs.y) - ego.y.T, ego.cos.T, ego.sin.T,
+    ego_x, ego_y, ego_cos, ego_sin = ego.cols
+    gap = separation_gap(e(obs.x) - ego_x, e(obs.y) - ego_y, ego_cos, ego_sin,
                          e(obs.cos), e(obs.sin), ego.half, (m(obs.half[0]), m(obs.half[1])))
     hit = (gap <= 0.0) & obs.selected[:, :, None, None]
-    num_steps = ego.x.shape[1]
+    num_steps = ego_x.shape[0]
     steps = jnp.arange(num_steps, dtype=jnp.int32)[None, None, :, None]
     return jnp.min(jnp.where(hit, steps, num_steps), axis=(1, 2))
 
 
 def _first_step_pairs(ego: _Ego, obs: _Obstacles, m_idx, n_idx, valid) -> jax.Array:
     """``[P]`` int32 first colliding step for listed (obstacle, candidate) pairs."""
-    r = lambda a: a[n_idx][:, None, :]  # noqa: E731  [N,S] -> [P,1,S]
+    ego_x, ego_y, ego_cos, ego_sin = (a[n_idx][:, None, :] for a in ego.rows)  # [P,1,S]
     h = lambda a: a[m_idx][:, None, None]  # noqa: E731  [M] -> [P,1,1]
-    gap = separation_gap(obs.x[m_idx] - r(ego.x), obs.y[m_idx] - r(ego.y), r(ego.cos), r(ego.sin),
+    gap = separation_gap(obs.x[m_idx] - ego_x, obs.y[m_idx] - ego_y, ego_cos, ego_sin,
                          obs.cos[m_idx], obs.sin[m_idx], ego.half, (h(obs.half[0]), h(obs.half[1])))
     hit = (gap <= 0.0) & obs.selected[m_idx][:, :, None]  # [P,K,S]
-    num_steps = ego.x.shape[1]
+    num_steps = ego_x.shape[-1]
     first = jnp.min(jnp.where(hit, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=(1, 2))
     return jnp.where(valid, first, num_steps)
 
@@ -103,7 +129,7 @@ def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, capacity: int
     """Exact test only on the ``near`` [M,N] pairs (compacted), else on all pairs."""
     count = jnp.sum(near, dtype=jnp.int32)
     num_obs, num_cand = near.shape
-    num_steps = ego.x.shape[1]
+    num_steps = ego.rows[0].shape[1]
 
     def sparse(_):
         m_idx, n_idx = jnp.nonzero(near, size=capacity, fill_value=0)

@@ -1,9 +1,10 @@
 """Benchmark ffjax.search: grounding and search time on layered random driving problems, against ENHSP.
 
-For each size (configurations, 4 obstacles by default) it generates ``--seeds`` problems, grounds each
-once and runs weighted A* (h_FF, w = 1 and 3), EHC (h_FF) and optimal A* (h_max); ENHSP
-(``-planner opt-hrmax``, JVM start included) runs on the first ``--enhsp-seeds`` of them. Times are medians
-over the problems, in milliseconds of wall time on a machine that may be shared, so treat them as rough.
+For each size (configurations, 4 obstacles by default) it generates problems until ``--seeds`` of them
+are solvable, grounds each once and runs weighted A* (h_FF, w = 1 and 3), EHC (h_FF) and optimal A*
+(h_max); ENHSP (``-planner opt-hrmax``, JVM start included) runs on the first ``--enhsp-seeds`` of them.
+Times are medians over the problems, in milliseconds of wall time (and process CPU time) on a machine
+that may be shared, so treat them as rough.
 
 Usage: python experiments/bench_search.py [--sizes 10 50 200 1000] [--seeds 20] [--json out.json] [--csv out.csv]
 
@@ -15,7 +16,7 @@ JSON keys (flat; ``N`` = configurations, ``A`` in wastar1, wastar3, ehc, astar_m
   expansions_cN_A              median expansions
   cost_ratio_cN_A              median plan cost / optimal cost (solvable problems)
   operators_cN                 median number of ground operators after pruning
-  solved_fraction_cN           fraction of problems with a plan
+  solved_fraction_cN           fraction of generated problems with a plan (only those are timed)
   enhsp_wall_ms_cN             median ENHSP wall time (absent when skipped)
   enhsp_cost_match_cN          fraction of ENHSP runs whose optimal cost equals our A*/h_max cost (1e-5)
 """
@@ -40,43 +41,48 @@ def _median(values: list[float]) -> float:
     return statistics.median(values) if values else math.nan
 
 
+def _run_one(problem, args: argparse.Namespace, with_enhsp: bool) -> dict:
+    """Ground once, run every setting, optionally ENHSP: wall/CPU times (ms), expansions, costs."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    task = ground(problem)
+    row = {"ground_ms": (time.perf_counter() - t0) * 1e3, "ground_cpu": (time.process_time() - c0) * 1e3,
+           "operators": len(task.operators)}
+    for name, kw in SETTINGS.items():
+        c0 = time.process_time()
+        res = solve(task, **kw)
+        row[name] = {"search_ms": res.time_search * 1e3, "cpu_ms": (time.process_time() - c0) * 1e3,
+                     "expansions": res.expansions, "cost": res.cost}
+    if with_enhsp:
+        theirs = run_enhsp(problem, timeout=args.enhsp_timeout)
+        row["enhsp_ms"] = theirs.wall_time * 1e3
+        row["enhsp_match"] = theirs.status == "solved" and abs(theirs.cost - row["astar_max"]["cost"]) <= 1e-5
+    return row
+
+
 def bench_size(n_confs: int, args: argparse.Namespace) -> dict[str, float]:
-    """All figures for one size; keys as in the module docstring (without the ``_cN`` suffix)."""
-    ground_ms, ground_cpu, ops, rows = [], [], [], {k: [] for k in SETTINGS}
-    enhsp_ms, enhsp_match, solved = [], [], []
-    for seed in range(args.seeds):
-        problem = layered_driving_problem(n_confs, args.obstacles, seed=seed, goal=args.goal,
+    """All figures for one size over ``args.seeds`` solvable problems (keys as in the module docstring)."""
+    rows, tried = [], 0
+    while len(rows) < args.seeds and tried < 20 * args.seeds:
+        problem = layered_driving_problem(n_confs, args.obstacles, seed=tried, goal=args.goal,
                                           p_checked=args.p_checked).problem
-        t0, c0 = time.perf_counter(), time.process_time()
-        task = ground(problem)
-        ground_ms.append((time.perf_counter() - t0) * 1e3)
-        ground_cpu.append((time.process_time() - c0) * 1e3)
-        ops.append(len(task.operators))
-        results, cpu = {}, {}
-        for name, kw in SETTINGS.items():
-            c0 = time.process_time()
-            results[name] = solve(task, **kw)
-            cpu[name] = (time.process_time() - c0) * 1e3
-        optimum = results["astar_max"].cost
-        solved.append(results["astar_max"].solved)
-        for name, res in results.items():
-            rows[name].append((res.time_search * 1e3, res.expansions, res.cost / optimum if optimum > 0 and
-                               math.isfinite(res.cost) else math.nan, cpu[name]))
-        if args.enhsp and seed < args.enhsp_seeds and n_confs <= args.enhsp_max_confs:
-            theirs = run_enhsp(problem, timeout=args.enhsp_timeout)
-            enhsp_ms.append(theirs.wall_time * 1e3)
-            enhsp_match.append(theirs.status == results["astar_max"].status and
-                               (not theirs.status == "solved" or abs(theirs.cost - optimum) <= 1e-5))
-    out = {"ground_ms": _median(ground_ms), "operators": _median(ops), "solved_fraction": sum(solved) / len(solved)}
-    for name, vals in rows.items():
-        out[f"search_ms_{name}"] = _median([v[0] for v in vals])
-        out[f"ground_search_ms_{name}"] = _median([g + v[0] for g, v in zip(ground_ms, vals)])
-        out[f"ground_search_cpu_ms_{name}"] = _median([g + v[3] for g, v in zip(ground_cpu, vals)])
-        out[f"expansions_{name}"] = _median([v[1] for v in vals])
-        out[f"cost_ratio_{name}"] = _median([v[2] for v in vals if not math.isnan(v[2])])
-    if enhsp_ms:
-        out["enhsp_wall_ms"] = _median(enhsp_ms)
-        out["enhsp_cost_match"] = sum(enhsp_match) / len(enhsp_match)
+        tried += 1
+        if solve(ground(problem), algorithm="astar", heuristic="max").status != "solved":
+            continue  # unsolvable problems end at once (h = inf) and would only flatter the medians
+        with_enhsp = args.enhsp and len(rows) < args.enhsp_seeds and n_confs <= args.enhsp_max_confs
+        rows.append(_run_one(problem, args, with_enhsp))
+    out = {"ground_ms": _median([r["ground_ms"] for r in rows]), "operators": _median([r["operators"] for r in rows]),
+           "solved_fraction": len(rows) / tried}
+    for name in SETTINGS:
+        out[f"search_ms_{name}"] = _median([r[name]["search_ms"] for r in rows])
+        out[f"ground_search_ms_{name}"] = _median([r["ground_ms"] + r[name]["search_ms"] for r in rows])
+        out[f"ground_search_cpu_ms_{name}"] = _median([r["ground_cpu"] + r[name]["cpu_ms"] for r in rows])
+        out[f"expansions_{name}"] = _median([r[name]["expansions"] for r in rows])
+        out[f"cost_ratio_{name}"] = _median([r[name]["cost"] / r["astar_max"]["cost"] for r in rows
+                                             if r["astar_max"]["cost"] > 0])
+    enhsp = [r for r in rows if "enhsp_ms" in r]
+    if enhsp:
+        out["enhsp_wall_ms"] = _median([r["enhsp_ms"] for r in enhsp])
+        out["enhsp_cost_match"] = sum(r["enhsp_match"] for r in enhsp) / len(enhsp)
     return out
 
 
@@ -101,7 +107,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 200, 1000])
     parser.add_argument("--obstacles", type=int, default=4)
-    parser.add_argument("--seeds", type=int, default=20, help="problems per size (median over them)")
+    parser.add_argument("--seeds", type=int, default=20, help="solvable problems per size (median over them)")
     parser.add_argument("--goal", choices=["target", "moved", "done"], default="target",
                         help="target: reach a given last-layer conf (multi-step); moved/done: as the planner asks")
     parser.add_argument("--p-checked", type=float, default=0.97, help="P(a trajectory clears an obstacle)")

@@ -125,3 +125,19 @@ def test_metric_defaults_to_cost_and_goal_items():
                 [("moved_forward",), ("not", ("on_second_lane",)), ("<", ("curr_time",), 10.0)])
     assert "(:metric minimize (cost))" in write_problem(p)
     assert "(not (on_second_lane))" in write_problem(p) and "(< (curr_time) 10.000000)" in write_problem(p)
+
+
+def test_import_reads_no_files(tmp_path):
+    # Nothing happens at import: with open() patched to raise, importing ffjax.search still works and the
+    # packaged domain is only read on the first driving_domain() call.
+    import subprocess
+    import sys
+
+    code = ("import builtins, io\n"
+            "def deny(*a, **k): raise AssertionError(f'file read at import: {a}')\n"
+            "real = builtins.open; builtins.open = io.open = deny\n"
+            "import ffjax.search as s\n"
+            "builtins.open = io.open = real\n"
+            "assert s.driving_domain().name == 'driving'\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr

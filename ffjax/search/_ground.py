@@ -18,7 +18,8 @@ from __future__ import annotations
 import logging
 from itertools import product
 
-from ffjax.search._compile import Block, CExpr, Schema, compile_domain, compile_expr, Slots
+from ffjax.search._compile import Block, Schema, Slots, compile_domain, compile_expr
+from ffjax.search._numeric import compare, linear, linear_or_const
 from ffjax.search._model import And, Atom, Compare, Not, Problem
 from ffjax.search._sexpr import PDDLError
 from ffjax.search._task import EPS, NumCondition, Operator, Task, iter_bits
@@ -26,7 +27,6 @@ from ffjax.search._task import EPS, NumCondition, Operator, Task, iter_bits
 __all__ = ["ground"]
 
 log = logging.getLogger(__name__)
-Linear = tuple[dict, float]  # ({ground fluent term: coef}, const)
 
 
 class _Context:
@@ -101,92 +101,6 @@ class _Context:
         return i
 
 
-def _linear(ce: CExpr, b: tuple, ctx: _Context) -> Linear | None:
-    """Fold a compiled expression to a linear form over fluent terms; ``None`` if a static value is undefined."""
-    kind = ce[0]
-    if kind == "n":
-        return {}, ce[1]
-    if kind == "f":
-        term = (ce[1],) + ce[2](b)
-        if ce[3]:
-            return {term: 1.0}, 0.0
-        value = ctx.numeric.get(term)
-        return None if value is None else ({}, value)
-    left, right = _linear(ce[2], b, ctx), _linear(ce[3], b, ctx)
-    if left is None or right is None:
-        return None
-    op = ce[1]
-    if op in "+-":
-        sign = 1.0 if op == "+" else -1.0
-        coefs = dict(left[0])
-        for t, c in right[0].items():
-            coefs[t] = coefs.get(t, 0.0) + sign * c
-        return coefs, left[1] + sign * right[1]
-    if op == "*" and (not left[0] or not right[0]):
-        k, (lin, c) = (left[1], right) if not left[0] else (right[1], left)
-        return {t: k * v for t, v in lin.items()}, k * c
-    if op == "/" and not right[0]:
-        return None if right[1] == 0 else ({t: v / right[1] for t, v in left[0].items()}, left[1] / right[1])
-    raise PDDLError(f"non-linear numeric expression ({op} ...) is not supported")
-
-
-class _FluentTerm(Exception):
-    """Raised by ``_fold`` when an expression reads a fluent (then ``_linear`` is needed)."""
-
-
-def _fold(ce: CExpr, b: tuple, numeric) -> float | None:
-    """Value of an expression over static functions only (fast path); ``None`` if a value is undefined."""
-    kind = ce[0]
-    if kind == "n":
-        return ce[1]
-    if kind == "f":
-        if ce[3]:
-            raise _FluentTerm
-        return numeric.get((ce[1],) + ce[2](b))
-    left, right = _fold(ce[2], b, numeric), _fold(ce[3], b, numeric)
-    if left is None or right is None:
-        return None
-    op = ce[1]
-    if op == "+":
-        return left + right
-    if op == "-":
-        return left - right
-    if op == "*":
-        return left * right
-    return None if right == 0 else left / right
-
-
-def _linear_or_const(ce: CExpr, b: tuple, ctx: "_Context") -> Linear | None:
-    try:
-        value = _fold(ce, b, ctx.numeric)
-    except _FluentTerm:
-        return _linear(ce, b, ctx)
-    return None if value is None else ({}, value)
-
-
-def _compare(op: str, left: Linear | None, right: Linear | None, ctx: _Context) -> list[int] | None:
-    """Condition indices for ``left op right``; ``[]`` if it holds statically, ``None`` if it cannot hold."""
-    if left is None or right is None:
-        return None
-    coefs = dict(left[0])
-    for t, c in right[0].items():
-        coefs[t] = coefs.get(t, 0.0) - c
-    coefs = {t: c for t, c in coefs.items() if c != 0.0}
-    const = left[1] - right[1]
-    forms = {">=": [(1.0, False)], ">": [(1.0, True)], "<=": [(-1.0, False)], "<": [(-1.0, True)],
-             "=": [(1.0, False), (-1.0, False)]}[op]
-    out = []
-    for sign, strict in forms:
-        if not coefs:
-            if (sign * const <= EPS) if strict else (sign * const < -EPS):
-                return None
-            continue
-        ctx.relevant.update(t[0] for t in coefs)
-        key = tuple(sorted((ctx.var(t), sign * c) for t, c in coefs.items()))
-        out.append(ctx.condition(NumCondition(key, sign * const, strict)))
-    return out
-
-
 def _check(block: Block, b: tuple, ctx: _Context, out: tuple[list, list, list]) -> bool:
     """Check static literals of ``block`` under binding ``b``; collect fluent literals/conditions in ``out``."""
     pos, neg, nums = out
@@ -199,7 +113,7 @@ def _check(block: Block, b: tuple, ctx: _Context, out: tuple[list, list, list]) 
         else:
             (pos if lit.positive else neg).append(fact)
     for op, left, right in block.cmps:
-        ids = _compare(op, _linear_or_const(left, b, ctx), _linear_or_const(right, b, ctx), ctx)
+        ids = compare(op, linear_or_const(left, b, ctx), linear_or_const(right, b, ctx), ctx)
         if ids is None:
             return False
         nums += ids
@@ -258,7 +172,7 @@ def _effects(sc: Schema, b: tuple, ctx: _Context):
             fact = (pred,) + get(bb)
             dele |= 1 << (fact_ids[fact] if fact in fact_ids else ctx.fact(fact))
         for op, fname, get, expr in block.numeffs:
-            lin = _linear_or_const(expr, bb, ctx)
+            lin = linear_or_const(expr, bb, ctx)
             if lin is None:
                 return None
             if lin[0]:
@@ -320,7 +234,7 @@ def _ground_goal(problem: Problem, ctx: _Context) -> tuple[int, int, tuple[int, 
     pos, neg, nums = [], [], []
     for op, left, right in cmps:
         b = tuple(slots.consts)
-        ids = _compare(op, _linear_or_const(left, b, ctx), _linear_or_const(right, b, ctx), ctx)
+        ids = compare(op, linear_or_const(left, b, ctx), linear_or_const(right, b, ctx), ctx)
         nums += [-1] if ids is None else ids
     for c in parts:
         if isinstance(c, (Atom, Not)):
@@ -347,7 +261,7 @@ def _metric(problem: Problem, ctx: _Context) -> bool:
         return True
     slots = Slots(())
     ce = compile_expr(problem.metric, slots, ctx.info.fluent_funcs)
-    lin = _linear(ce, tuple(slots.consts), ctx)
+    lin = linear(ce, tuple(slots.consts), ctx)
     if lin is None:
         raise PDDLError("the metric refers to an undefined static function value")
     ctx.metric = lin[0]

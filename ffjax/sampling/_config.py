@@ -1,0 +1,63 @@
+"""Sampling configuration: the paper's weights and limits as a jit-friendly pytree."""
+from __future__ import annotations
+
+import numpy as np
+from flax import struct
+
+
+@struct.dataclass
+class SamplingConfig:
+    """Weights, limits and the planning time grid of one sampler.
+
+    The grid fields are static (``pytree_node=False``): changing them changes
+    array shapes and recompiles. Every other field is a traced scalar, so a new
+    weight or limit reuses the compiled sampler. Override by keyword, e.g.
+    ``dataclasses.replace(SamplingConfig(), w_jerk=0.5)`` or ``cfg.replace(...)``.
+
+    Defaults are the paper's parameter table (DESIGN.md).
+
+    Attributes:
+      num_steps: S, points of the planning grid t_k = k·dt, k = 0..S-1 (static).
+      dt: grid step, s (static).
+      w_jerk: weight of ∫₀ᵀ (s‴² + l‴²) dt, 1/(m²/s⁵).
+      w_time: weight of the horizon T, 1/s.
+      w_err: weight of the squared end errors in l (m²) and s′ (m²/s²).
+      a_max: bound on |s̈| and on the Cartesian tangential acceleration |a|, m/s².
+      v_max: bound on the Cartesian speed v, m/s.
+      kappa_max: bound on the Cartesian curvature |κ|, 1/m.
+      l_min: lower edge of the drivable corridor in the Frenet offset l, m.
+      l_max: upper edge of the drivable corridor in l, m.
+      reverse_tol: ṡ ≥ -reverse_tol everywhere, else the candidate reverses, m/s.
+      v_stopped: below this Cartesian speed the vehicle counts as stopped:
+        yaw is the reference heading and curvature that of the offset curve
+        κ_ref/(1 − κ_ref·l) (see `frenet_to_cartesian`), m/s.
+    """
+
+    num_steps: int = struct.field(pytree_node=False, default=26)
+    dt: float = struct.field(pytree_node=False, default=0.2)
+    w_jerk: float = 0.1
+    w_time: float = 0.1
+    w_err: float = 1.0
+    a_max: float = 2.0
+    v_max: float = 57.6
+    kappa_max: float = 1.0
+    l_min: float = -1e3
+    l_max: float = 1e3
+    reverse_tol: float = 1e-3
+    v_stopped: float = 1e-2
+
+    def __post_init__(self) -> None:
+        # Only static fields are checked: traced fields may be tracers here.
+        if not isinstance(self.num_steps, (int, np.integer)) or self.num_steps < 2:
+            raise ValueError(f"num_steps must be an int >= 2, got {self.num_steps!r}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be positive and finite, got {self.dt!r}")
+
+    @property
+    def grid_horizon(self) -> float:
+        """Last time of the planning grid, (S − 1)·dt, s."""
+        return (self.num_steps - 1) * self.dt
+
+    def times(self) -> np.ndarray:
+        """The planning grid t_k = k·dt, ``[S]`` float32, s."""
+        return (np.arange(self.num_steps) * self.dt).astype(np.float32)

@@ -1,0 +1,165 @@
+"""Start states and end-condition grids (built with numpy, outside jit)."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+_START_FIELDS = ("s", "ds", "dds", "l", "dl", "ddl")
+_GRID_FIELDS = ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired")
+
+
+@struct.dataclass
+class FrenetStart:
+    """Initial Frenet state: ``s`` m, ``ds`` m/s, ``dds`` m/s², ``l`` m, ``dl`` m/s, ``ddl`` m/s².
+
+    Fields are float32 scalars ``[]``, or ``[B]`` for a batch made with `stack`
+    (then ``jax.vmap`` the sampler over it). Time derivatives, not arclength ones.
+    """
+
+    s: jax.Array
+    ds: jax.Array
+    dds: jax.Array
+    l: jax.Array  # noqa: E741
+    dl: jax.Array
+    ddl: jax.Array
+
+    @classmethod
+    def create(cls, s, ds, dds, l, dl, ddl) -> FrenetStart:  # noqa: E741
+        """Validated float32 start. Raises ValueError naming a NaN/inf field."""
+        values = {}
+        for name, value in zip(_START_FIELDS, (s, ds, dds, l, dl, ddl)):
+            arr = np.asarray(value, dtype=np.float64)
+            if arr.shape != ():
+                raise ValueError(f"FrenetStart: {name} must be a scalar, got shape {arr.shape}")
+            if not np.isfinite(arr):
+                raise ValueError(f"FrenetStart: {name} is not finite ({arr!r})")
+            values[name] = jnp.asarray(arr, dtype=jnp.float32)
+        return cls(**values)
+
+    @staticmethod
+    def stack(starts: Sequence[FrenetStart]) -> FrenetStart:
+        """Stacks B starts into one with ``[B]`` fields (for ``jax.vmap``)."""
+        if not starts:
+            raise ValueError("FrenetStart.stack: starts is empty")
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *starts)
+
+
+@struct.dataclass
+class EndGrid:
+    """End conditions of N candidates, every field ``[N]``.
+
+    Attributes:
+      T: horizon, s (> 0).
+      quintic_lon: True = quintic longitudinal to (s_end, v_end, a_end) at T
+        (stop at a line, follow a leader at a gap); False = quartic velocity
+        keeping to (v_end, a_end) at T, ``s_end`` ignored.
+      s_end: target arclength at T, **absolute** path coordinate, m.
+      v_end: target ṡ at T, m/s.   a_end: target s̈ at T, m/s².
+      l_end: lateral target at T, m (reached with l̇ = l̈ = 0).
+      v_desired, l_desired: cost targets of the end errors, m/s and m.
+    """
+
+    T: jax.Array
+    quintic_lon: jax.Array
+    s_end: jax.Array
+    v_end: jax.Array
+    a_end: jax.Array
+    l_end: jax.Array
+    v_desired: jax.Array
+    l_desired: jax.Array
+
+    @property
+    def size(self) -> int:
+        """N, the number of candidates."""
+        return self.T.shape[0]
+
+    @classmethod
+    def create(cls, **fields) -> EndGrid:
+        """Validated grid from equal-length 1-D arrays (see class doc).
+
+        Raises:
+          ValueError: naming the field, for a missing field, shapes that are not
+            one common ``[N]``, NaN/inf values, or a non-positive horizon T.
+        """
+        missing = set(_GRID_FIELDS) - set(fields)
+        if missing or set(fields) - set(_GRID_FIELDS):
+            raise ValueError(f"EndGrid: fields must be {_GRID_FIELDS}, got {sorted(fields)}")
+        arrays = {name: np.asarray(fields[name]) for name in _GRID_FIELDS}
+        shapes = {name: arr.shape for name, arr in arrays.items()}
+        if len(set(shapes.values())) != 1 or len(shapes["T"]) != 1:
+            raise ValueError(f"EndGrid: every field must have one common shape [N], got {shapes}")
+        for name, arr in arrays.items():
+            if name != "quintic_lon" and not np.all(np.isfinite(arr.astype(np.float64))):
+                raise ValueError(f"EndGrid: {name} contains NaN or inf")
+        if not np.all(arrays["T"] > 0):
+            raise ValueError(f"EndGrid: non-positive horizon T (min {arrays['T'].min()!r} s)")
+        out = {name: jnp.asarray(arr, dtype=jnp.float32) for name, arr in arrays.items()}
+        out["quintic_lon"] = jnp.asarray(arrays["quintic_lon"], dtype=bool)
+        return cls(**out)
+
+
+def _axis(name: str, values) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(values, dtype=np.float64))
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty scalar or 1-D array, got shape {arr.shape}")
+    return arr
+
+
+def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -> EndGrid:
+    """Quartic longitudinal candidates: product of end speeds × lateral targets × horizons.
+
+    Args:
+      v_end: ``[Nv]`` end speeds ṡ(T), m/s.
+      l_end: ``[Nl]`` lateral targets, m (lane centres and offsets around them).
+      T: ``[Nt]`` horizons, s.
+      v_desired, l_desired: scalar cost targets, m/s and m.
+      a_end: scalar end acceleration s̈(T), m/s².
+
+    Returns:
+      EndGrid of N = Nv·Nl·Nt candidates, ordered with T slowest, then l, then v.
+    """
+    tt, ll, vv = np.meshgrid(_axis("T", T), _axis("l_end", l_end), _axis("v_end", v_end),
+                             indexing="ij")
+    n = tt.size
+    return EndGrid.create(T=tt.ravel(), quintic_lon=np.zeros(n, bool), s_end=np.zeros(n),
+                          v_end=vv.ravel(), a_end=np.full(n, a_end), l_end=ll.ravel(),
+                          v_desired=np.full(n, v_desired), l_desired=np.full(n, l_desired))
+
+
+def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
+                  s_rate=0.0) -> EndGrid:
+    """Quintic longitudinal candidates: product of positions × speeds × lateral targets × horizons.
+
+    The target arclength of a candidate with horizon T is ``s_end + s_rate·T``
+    (absolute path coordinate): a stop line is ``s_end = s_line, v_end = 0``; a
+    leader at s_lead driving at v_lead, followed at a gap g, is
+    ``s_end = s_lead − g, s_rate = v_lead, v_end = v_lead``.
+
+    Args:
+      s_end: ``[Ns]`` target arclengths at T = 0 (absolute), m.
+      v_end: ``[Nv]`` end speeds, m/s.   l_end: ``[Nl]`` lateral targets, m.
+      T: ``[Nt]`` horizons, s.
+      v_desired, l_desired: scalar cost targets.   a_end: scalar, m/s².
+      s_rate: scalar speed of the target point, m/s.
+
+    Returns:
+      EndGrid of N = Ns·Nv·Nl·Nt candidates, T slowest, then l, v, s fastest.
+    """
+    tt, ll, vv, ss = np.meshgrid(_axis("T", T), _axis("l_end", l_end), _axis("v_end", v_end),
+                                 _axis("s_end", s_end), indexing="ij")
+    n = tt.size
+    return EndGrid.create(T=tt.ravel(), quintic_lon=np.ones(n, bool),
+                          s_end=(ss + s_rate * tt).ravel(), v_end=vv.ravel(),
+                          a_end=np.full(n, a_end), l_end=ll.ravel(),
+                          v_desired=np.full(n, v_desired), l_desired=np.full(n, l_desired))
+
+
+def concat_grids(*grids: EndGrid) -> EndGrid:
+    """One grid with the candidates of ``grids`` in order (N = sum of sizes)."""
+    if not grids:
+        raise ValueError("concat_grids: no grids given")
+    return jax.tree.map(lambda *xs: jnp.concatenate(xs), *grids)

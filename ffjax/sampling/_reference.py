@@ -1,0 +1,139 @@
+"""Plain-numpy, per-candidate reference of `sample_candidates` (float64, Python loop).
+
+Written independently of the JAX path, for cross-validation and as the
+benchmark baseline: coefficients by ``np.linalg.solve``, evaluation by
+``numpy.polynomial``, path lookup by ``np.interp``, Werling et al. (2010)
+arclength formulas for the Cartesian state, and Gauss-Legendre quadrature
+(exact for these degrees) for the jerk integral. Slow on purpose: loops
+over candidates, vectorized only over one candidate's S points, like the
+CommonRoad reactive planner.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+from ffjax.sampling._config import SamplingConfig
+from ffjax.sampling._grid import EndGrid, FrenetStart
+from ffjax.sampling._path import PathTable
+
+_GAUSS_T, _GAUSS_W = np.polynomial.legendre.leggauss(5)  # exact up to degree 9
+
+
+def _solve_tail(x0, v0, a0, T, ends, quintic: bool) -> np.ndarray:
+    """Coefficients c0..c5 from a linear solve for the free tail (c3, c4[, c5])."""
+    head = np.array([x0, v0, 0.5 * a0])
+    rows = [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
+    base = [npoly.polyval(T, npoly.polyder(head, m)) for m in range(3)]
+    if quintic:
+        rhs = np.array(ends) - np.array(base)
+        return np.concatenate([head, np.linalg.solve(np.array(rows), rhs)])
+    rhs = np.array(ends) - np.array(base[1:])
+    tail = np.linalg.solve(np.array(rows)[1:, :2], rhs)
+    return np.concatenate([head, tail, [0.0]])
+
+
+def _path_lookup(path: dict, s: np.ndarray) -> dict:
+    grid = path["s"]
+    sc = np.clip(s, grid[0], grid[-1])
+    out = {k: np.interp(sc, grid, path[k]) for k in ("x", "y", "theta", "kappa", "dkappa")}
+    past = s - sc
+    out["x"] = out["x"] + past * np.cos(out["theta"])
+    out["y"] = out["y"] + past * np.sin(out["theta"])
+    out["kappa"] = np.where(past == 0, out["kappa"], 0.0)
+    out["dkappa"] = np.where(past == 0, out["dkappa"], 0.0)
+    return out
+
+
+def _werling(ref: dict, fr: dict, v_stopped: float) -> dict:
+    """Werling's arclength-domain formulas; the stopped rule as in the JAX version."""
+    sd, sdd, l, ld, ldd = fr["ds"], fr["dds"], fr["l"], fr["dl"], fr["ddl"]  # noqa: E741
+    kr, dkr = ref["kappa"], ref["dkappa"]
+    one_m = 1 - kr * l
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lp = ld / sd
+        lpp = (ldd - lp * sdd) / sd**2
+        dtheta = np.arctan(lp / one_m)
+        cos_d, tan_d = np.cos(dtheta), np.tan(dtheta)
+        kx = ((lpp + (dkr * l + kr * lp) * tan_d) * cos_d**2 / one_m + kr) * cos_d / one_m
+        a = (sdd * one_m / cos_d + sd**2 / cos_d
+             * (one_m * tan_d * (kx * one_m / cos_d - kr) - (dkr * l + kr * lp)))
+    v = np.hypot(sd * one_m, ld)
+    stopped = v <= v_stopped
+    a_frame = sdd * one_m - sd * (dkr * sd * l + kr * ld) - ld * kr * sd
+    undefined = ~stopped & (sd <= 0)  # Werling's form needs ṡ > 0
+    yaw = np.where(stopped, ref["theta"], ref["theta"] + dtheta)
+    a = np.where(stopped, a_frame, np.where(undefined, np.nan, a))
+    kx = np.where(stopped, kr / np.where(one_m > 0, one_m, 1.0), np.where(undefined, np.nan, kx))
+    return dict(x=ref["x"] - l * np.sin(ref["theta"]), y=ref["y"] + l * np.cos(ref["theta"]),
+                yaw=np.where(undefined, np.nan, yaw), v=v, a=a, kappa=kx, one_m=one_m)
+
+
+def _samples(c_lon, c_lat, T, t) -> dict:
+    past = t > T
+    out = {}
+    for prefix, c in (("s", c_lon), ("l", c_lat)):
+        for m in range(4):
+            out["d" * m + prefix] = np.where(past, 0.0, npoly.polyval(t, npoly.polyder(c, m)))
+    v_T = npoly.polyval(T, npoly.polyder(c_lon))
+    out["s"] = np.where(past, npoly.polyval(T, c_lon) + v_T * (t - T), out["s"])
+    out["ds"] = np.where(past, v_T, out["ds"])
+    out["l"] = np.where(past, npoly.polyval(T, c_lat), out["l"])
+    return out
+
+
+def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> dict:
+    T = end["T"]
+    ends = [end["s_end"], end["v_end"], end["a_end"]] if end["quintic_lon"] else [end["v_end"],
+                                                                                  end["a_end"]]
+    c_lon = _solve_tail(st["s"], st["ds"], st["dds"], T, ends, bool(end["quintic_lon"]))
+    c_lat = _solve_tail(st["l"], st["dl"], st["ddl"], T, [end["l_end"], 0.0, 0.0], True)
+    fr = _samples(c_lon, c_lat, T, t)
+    cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
+    tq = 0.5 * T * (_GAUSS_T + 1)
+    jerk = sum(0.5 * T * np.sum(_GAUSS_W * npoly.polyval(tq, npoly.polyder(c, 3)) ** 2)
+               for c in (c_lon, c_lat))
+    e_fr = {k: npoly.polyval(T, npoly.polyder(c, m))
+            for k, c, m in (("s", c_lon, 0), ("ds", c_lon, 1), ("dds", c_lon, 2),
+                            ("l", c_lat, 0), ("dl", c_lat, 1), ("ddl", c_lat, 2))}
+    e_cart = _werling(_path_lookup(path, np.array([e_fr["s"]])),
+                      {k: np.array([v]) for k, v in e_fr.items()}, cfg.v_stopped)
+    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=T, cost_jerk=cfg.w_jerk * jerk,
+               cost_time=cfg.w_time * T,
+               cost_err=cfg.w_err * ((e_fr["l"] - end["l_desired"]) ** 2
+                                     + (e_fr["ds"] - end["v_desired"]) ** 2))
+    out["cost"] = out["cost_jerk"] + out["cost_time"] + out["cost_err"]
+    out.update(ok_acc=bool(np.all(np.abs(fr["dds"]) <= cfg.a_max) and np.all(np.abs(cart["a"]) <= cfg.a_max)),
+               ok_speed=bool(np.all(cart["v"] <= cfg.v_max)),
+               ok_curvature=bool(np.all(np.abs(cart["kappa"]) <= cfg.kappa_max)),
+               ok_forward=bool(np.all(fr["ds"] >= -cfg.reverse_tol)),
+               ok_corridor=bool(np.all((fr["l"] >= cfg.l_min) & (fr["l"] <= cfg.l_max))),
+               ok_frame=bool(np.all(cart["one_m"] > 0)))
+    out["feasible"] = all(out[k] for k in ("ok_acc", "ok_speed", "ok_curvature", "ok_forward",
+                                           "ok_corridor", "ok_frame"))
+    out.update({k: fr[k] for k in ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")})
+    out.update({k: cart[k] for k in ("x", "y", "yaw", "v", "a", "kappa")})
+    out.update({f"end_{k}": v for k, v in e_fr.items()})
+    out.update({f"end_{k}": e_cart[k][0] for k in ("x", "y", "yaw", "v")})
+    return out
+
+
+def sample_candidates_numpy(config: SamplingConfig, path: PathTable, start: FrenetStart,
+                            grid: EndGrid) -> dict[str, np.ndarray]:
+    """Reference outputs, a dict with the `Candidates` field names, float64/bool numpy arrays.
+
+    Same shapes as `sample_candidates` (``[N, S]``, ``[N]``, ``[N, 6]``, t ``[S]``).
+    Where Werling's arclength form is undefined (moving with ṡ ≤ 0) yaw, a and
+    kappa are NaN, and masks on them count NaN as a violation.
+    """
+    t = config.times().astype(np.float64)
+    p = {k: np.asarray(getattr(path, k), np.float64) for k in ("x", "y", "theta", "kappa", "dkappa")}
+    p["s"] = float(path.s0) + float(path.ds) * np.arange(p["x"].shape[0])
+    st = {k: float(getattr(start, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")}
+    cols = {k: np.asarray(getattr(grid, k)) for k in ("T", "quintic_lon", "s_end", "v_end", "a_end",
+                                                       "l_end", "v_desired", "l_desired")}
+    rows = [_one_candidate(config, p, st, {k: v[i].item() for k, v in cols.items()}, t)
+            for i in range(cols["T"].shape[0])]
+    out = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}
+    out["t"] = t
+    return out

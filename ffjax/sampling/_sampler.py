@@ -1,0 +1,208 @@
+"""The batched sampler: polynomials → Frenet samples → Cartesian → masks → cost, in one jit."""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from ffjax.sampling._config import SamplingConfig
+from ffjax.sampling._fastmath import atan2
+from ffjax.sampling._grid import EndGrid, FrenetStart
+from ffjax.sampling._path import PathSample, PathTable, lookup, segment_table
+from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, quintic_coefficients
+
+_FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
+_CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
+_TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
+                  "reverse_tol", "v_stopped")
+_MASKS = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
+
+
+@struct.dataclass
+class Candidates:
+    """Every sampled candidate of one call. Float32 unless noted; SI units.
+
+    Frenet samples are time derivatives; past T the motion continues at ṡ(T)
+    with s̈ = s‴ = 0 and l = l(T), l̇ = l̈ = l‴ = 0. Cartesian ``yaw`` is the
+    direction of motion (continuous, not wrapped). Masks are ``[N]`` bool and
+    are evaluated on the S grid points; ``feasible`` is their AND.
+    """
+
+    coeff_lon: jax.Array  # [N,6] s(t) = Σ c_k t^k, m/s^k
+    coeff_lat: jax.Array  # [N,6] l(t)
+    T: jax.Array  # [N] s
+    t: jax.Array  # [S] s
+    s: jax.Array  # [N,S] m
+    ds: jax.Array  # [N,S] m/s
+    dds: jax.Array  # [N,S] m/s²
+    ddds: jax.Array  # [N,S] m/s³
+    l: jax.Array  # [N,S] m  # noqa: E741
+    dl: jax.Array  # [N,S] m/s
+    ddl: jax.Array  # [N,S] m/s²
+    dddl: jax.Array  # [N,S] m/s³
+    x: jax.Array  # [N,S] m
+    y: jax.Array  # [N,S] m
+    yaw: jax.Array  # [N,S] rad
+    v: jax.Array  # [N,S] m/s
+    a: jax.Array  # [N,S] m/s², tangential (dv/dt)
+    kappa: jax.Array  # [N,S] 1/m
+    cost_jerk: jax.Array  # [N] w_jerk·∫₀ᵀ(s‴² + l‴²)dt
+    cost_time: jax.Array  # [N] w_time·T
+    cost_err: jax.Array  # [N] w_err·((l(T) − l_des)² + (ṡ(T) − v_des)²)
+    cost: jax.Array  # [N] sum of the three terms
+    ok_acc: jax.Array  # [N] |s̈| ≤ a_max and |a| ≤ a_max
+    ok_speed: jax.Array  # [N] v ≤ v_max
+    ok_curvature: jax.Array  # [N] |κ| ≤ κ_max
+    ok_forward: jax.Array  # [N] ṡ ≥ −reverse_tol
+    ok_corridor: jax.Array  # [N] l_min ≤ l ≤ l_max
+    ok_frame: jax.Array  # [N] 1 − κ_ref·l > 0 (Frenet frame valid)
+    feasible: jax.Array  # [N] AND of the ok_* masks
+    end_s: jax.Array  # [N] state at exactly t = T ...
+    end_ds: jax.Array  # [N]
+    end_dds: jax.Array  # [N]
+    end_l: jax.Array  # [N]
+    end_dl: jax.Array  # [N]
+    end_ddl: jax.Array  # [N]
+    end_x: jax.Array  # [N]
+    end_y: jax.Array  # [N]
+    end_yaw: jax.Array  # [N]
+    end_v: jax.Array  # [N]
+
+    @property
+    def num_candidates(self) -> int:
+        """N."""
+        return self.T.shape[0]
+
+
+def frenet_to_cartesian(ref: PathSample, frenet: dict, v_stopped) -> dict:
+    """Cartesian x, y, yaw, v, a, kappa of Frenet samples (Werling et al. 2010).
+
+    Written in time derivatives: the velocity in the reference frame is
+    (v_t, v_n) = (ṡ(1 − κ_r l), l̇), its rate follows from dt̂/dt = κ_r ṡ n̂,
+    dn̂/dt = −κ_r ṡ t̂; then v = |(v_t, v_n)|, a = (v·acc)/v, κ = (v × acc)/v³.
+    For ṡ > 0 this equals Werling's arclength formulas (tested against them)
+    and has no 1/ṡ, so it stays finite when stopping. Below ``v_stopped``
+    (heading undefined): yaw = θ_r, a = the acceleration along the reference
+    tangent and κ = κ_r/(1 − κ_r l), the curvature of the offset curve. Requires
+    1 − κ_r l > 0; elsewhere values are finite but meaningless (see ``ok_frame``).
+    Inputs broadcast elementwise; returns a dict of arrays plus ``one_m`` = 1 − κ_r l.
+    """
+    s_dot, s_ddot = frenet["ds"], frenet["dds"]
+    l, l_dot, l_ddot = frenet["l"], frenet["dl"], frenet["ddl"]  # noqa: E741
+    one_m = 1.0 - ref.kappa * l
+    v_t = s_dot * one_m
+    v_n = l_dot
+    turn = ref.kappa * s_dot  # rotation rate of the reference frame, rad/s
+    acc_t = s_ddot * one_m - s_dot * (ref.dkappa * s_dot * l + ref.kappa * l_dot) - v_n * turn
+    acc_n = l_ddot + v_t * turn
+    v = jnp.sqrt(v_t * v_t + v_n * v_n)
+    moving = v > v_stopped
+    inv_v = 1.0 / jnp.where(moving, v, 1.0)
+    safe_one_m = jnp.where(one_m > 0, one_m, 1.0)
+    cos_t, sin_t = ref.cos_theta, ref.sin_theta
+    return dict(
+        x=ref.x - l * sin_t, y=ref.y + l * cos_t, v=v,
+        yaw=ref.theta + jnp.where(moving, atan2(v_n, v_t), 0.0),
+        a=jnp.where(moving, (v_t * acc_t + v_n * acc_n) * inv_v, acc_t),
+        kappa=jnp.where(moving, (v_t * acc_n - v_n * acc_t) * inv_v * inv_v * inv_v,
+                        ref.kappa / safe_one_m),
+        one_m=one_m)
+
+
+def _frenet_samples(c_lon, c_lat, T, t) -> dict:
+    """Frenet samples ``[S]`` of one candidate, with the constant-speed tail past T."""
+    tc = jnp.minimum(t, T)
+    past = t > T
+    s, ds, dds, ddds = evaluate(c_lon, tc)
+    l, dl, ddl, dddl = evaluate(c_lat, tc)  # noqa: E741
+    zero = jnp.zeros_like(t)
+    return dict(s=s + ds * (t - tc), ds=ds, dds=jnp.where(past, zero, dds),
+                ddds=jnp.where(past, zero, ddds), l=l, dl=jnp.where(past, zero, dl),
+                ddl=jnp.where(past, zero, ddl), dddl=jnp.where(past, zero, dddl))
+
+
+def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStart,
+               end: EndGrid, t) -> dict:
+    """All outputs of one candidate (scalars and ``[S]`` arrays); vmapped over ``end``."""
+    c_quintic = quintic_coefficients(start.s, start.ds, start.dds, end.s_end, end.v_end,
+                                     end.a_end, end.T)
+    c_quartic = quartic_coefficients(start.s, start.ds, start.dds, end.v_end, end.a_end, end.T)
+    c_lon = jnp.where(end.quintic_lon, c_quintic, c_quartic)
+    c_lat = quintic_coefficients(start.l, start.dl, start.ddl, end.l_end, 0.0, 0.0, end.T)
+    fr = _frenet_samples(c_lon, c_lat, end.T, t)
+    cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
+    e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
+    e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])
+    e_cart = frenet_to_cartesian(lookup(path, table, e_fr["s"]), e_fr, config.v_stopped)
+    masks = dict(
+        ok_acc=jnp.all((jnp.abs(fr["dds"]) <= config.a_max) & (jnp.abs(cart["a"]) <= config.a_max)),
+        ok_speed=jnp.all(cart["v"] <= config.v_max),
+        ok_curvature=jnp.all(jnp.abs(cart["kappa"]) <= config.kappa_max),
+        ok_forward=jnp.all(fr["ds"] >= -config.reverse_tol),
+        ok_corridor=jnp.all((fr["l"] >= config.l_min) & (fr["l"] <= config.l_max)),
+        ok_frame=jnp.all(cart["one_m"] > 0))
+    cost_jerk = config.w_jerk * (jerk_integral(c_lon, end.T) + jerk_integral(c_lat, end.T))
+    cost_time = config.w_time * end.T
+    cost_err = config.w_err * ((e_fr["l"] - end.l_desired) ** 2 + (e_fr["ds"] - end.v_desired) ** 2)
+    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=end.T, cost_jerk=cost_jerk,
+               cost_time=cost_time, cost_err=cost_err, cost=cost_jerk + cost_time + cost_err,
+               feasible=functools.reduce(jnp.logical_and, (masks[k] for k in _MASKS)), **masks)
+    out.update({k: fr[k] for k in _FRENET})
+    out.update({k: cart[k] for k in _CARTESIAN})
+    out.update({f"end_{k}": v for k, v in e_fr.items()})
+    out.update(end_x=e_cart["x"], end_y=e_cart["y"], end_yaw=e_cart["yaw"], end_v=e_cart["v"])
+    return out
+
+
+@jax.jit
+def _sample_jit(config: SamplingConfig, path: PathTable, start: FrenetStart,
+                grid: EndGrid) -> Candidates:
+    t = jnp.asarray(config.times())
+    table = segment_table(path)
+    per_candidate = functools.partial(_candidate, config, path, table, start, t=t)
+    out = jax.vmap(per_candidate, in_axes=(0,))(grid)
+    return Candidates(t=t, **out)
+
+
+def _is_concrete(tree) -> bool:
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(tree))
+
+
+def _check_inputs(start: FrenetStart, grid: EndGrid) -> None:
+    for name in ("s", "ds", "dds", "l", "dl", "ddl"):
+        if not np.all(np.isfinite(np.asarray(getattr(start, name)))):
+            raise ValueError(f"sample_candidates: start.{name} is not finite")
+    horizon = np.asarray(grid.T)
+    if horizon.ndim != 1:
+        raise ValueError(f"sample_candidates: grid.T must be [N], got shape {horizon.shape}")
+    if not np.all(np.isfinite(horizon) & (horizon > 0)):
+        raise ValueError("sample_candidates: grid has a non-positive or non-finite horizon T")
+
+
+def sample_candidates(config: SamplingConfig, path: PathTable, start: FrenetStart,
+                      grid: EndGrid, *, check: bool = True) -> Candidates:
+    """Samples, converts, filters and scores all N candidates of ``grid`` in one jit call.
+
+    Args:
+      config: weights, limits (traced) and the grid S, dt (static).
+      path: reference path table (P points).
+      start: initial Frenet state (scalar fields; ``jax.vmap`` over a stacked
+        start for a batch, e.g. ``jax.vmap(sample_candidates, (None, None, 0, None))``).
+      grid: end conditions ``[N]``.
+      check: with concrete inputs, reject NaN/inf starts and T ≤ 0 with a
+        ValueError (skipped automatically under an outer jit/vmap).
+
+    Returns:
+      `Candidates` with ``[N, S]`` samples and ``[N]`` costs and masks. One
+      compilation per (N, S, P) and static config; weights and limits are traced.
+    """
+    if check and _is_concrete((start, grid)):
+        _check_inputs(start, grid)
+    if _is_concrete(config):
+        # One dtype for every traced field, so a Python float and a jnp scalar
+        # (weak vs strong type) never cause a second compilation.
+        config = config.replace(**{f: np.float32(getattr(config, f)) for f in _TRACED_FIELDS})
+    return _sample_jit(config, path, start, grid)

@@ -132,3 +132,28 @@ def test_negative_precondition_is_respected_by_search():
 def test_unknown_heuristic_name_raises():
     with pytest.raises(ValueError, match="heuristic"):
         make_heuristic(_task([("g",)]), "lmcut")
+
+
+def test_heuristic_ordering_and_admissibility_along_optimal_plans():
+    # On generated driving tasks, at every state of an optimal plan: h_max <= h* (admissible, h* = remaining
+    # optimal cost), h_max <= h_FF (a relaxed plan costs at least h+ >= h_max) and h_FF <= h_add (each
+    # supporter is counted once instead of once per use).
+    from ffjax.search import layered_driving_problem
+
+    checked = 0
+    for seed in range(12):
+        task = ground(layered_driving_problem(60, 3, seed=seed, p_checked=0.95, goal="done").problem)
+        result = solve(task, algorithm="astar", heuristic="max")
+        if not result.solved:
+            continue
+        heuristics = {n: make_heuristic(task, n) for n in ("max", "add", "ff")}
+        state, remaining = task.init, result.cost
+        for name, args in result.plan:
+            h = {n: hh.value(state) for n, hh in heuristics.items()}
+            assert h["max"] <= remaining + 1e-9
+            assert h["max"] <= h["ff"] + 1e-9 <= h["add"] + 2e-9
+            op = task.operator(name, args)
+            state, remaining = op.apply(state), remaining - op.cost
+            checked += 1
+        assert all(hh.value(state) == 0.0 for hh in heuristics.values())
+    assert checked >= 10

@@ -5,9 +5,9 @@
 """
 from ._config import DEFAULT_LEVELS, LevelGrid, PlannerConfig
 from ._planner import FFStreamsPlanner, prediction_window
-from ._streams import ACTION_OF, STREAMS, StreamContext, build_stream_grids
+from ._streams import ACTION_OF, STREAMS, StreamContext, applicable, stream_grids
 from ._types import Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, WorldView
 
 __all__ = ["Action", "ACTION_OF", "DEFAULT_LEVELS", "Decision", "FFStreamsPlanner", "FrontObstacle", "LevelGrid",
            "Plan", "PlannedTrajectory", "Planner", "PlannerConfig", "STREAMS", "StreamContext", "WorldView",
-           "build_stream_grids", "prediction_window"]
+           "applicable", "prediction_window", "stream_grids"]

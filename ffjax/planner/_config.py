@@ -38,10 +38,10 @@ class LevelGrid:
 
 DEFAULT_LEVELS = (
     LevelGrid(n_speeds=10, n_lateral=3, horizons=(3.0, 4.0, 5.0), top_k=3),
-    LevelGrid(n_speeds=16, n_lateral=5, horizons=(2.0, 3.0, 4.0, 5.0), lateral_spread=0.6, top_k=3,
+    LevelGrid(n_speeds=12, n_lateral=3, horizons=(2.0, 3.0, 4.0, 5.0), lateral_spread=0.6, top_k=3,
+              chain_starts=3),
+    LevelGrid(n_speeds=16, n_lateral=5, horizons=(2.0, 3.0, 4.0, 5.0), lateral_spread=0.9, top_k=3,
               chain_starts=4),
-    LevelGrid(n_speeds=24, n_lateral=5, horizons=(2.0, 3.0, 4.0, 5.0), lateral_spread=0.9, top_k=4,
-              chain_starts=8),
 )
 
 
@@ -63,6 +63,9 @@ class PlannerConfig:
         passed_margin: the ego has passed an obstacle when its rear is this far ahead of it, m.
         follow_gap, follow_time_gap: following distance behind a leader: gap + time_gap·v, m and s.
         stop_margin: distance kept before a conflict zone / stop line when stopping, m.
+        emergency_decel: when no level finds a plan, one more level lets the yield and stop streams brake up
+            to this deceleration (m/s², above the comfort a_max; flagged ``emergency``); the fallback brakes at
+            it too. Not in the paper, which brakes at a_max and collides where that is too weak.
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
     """
@@ -79,6 +82,7 @@ class PlannerConfig:
     follow_gap: float = 6.0
     follow_time_gap: float = 1.0
     stop_margin: float = 1.0
+    emergency_decel: float = 5.0
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
     search_weight: float = 1.0

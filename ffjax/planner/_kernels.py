@@ -12,25 +12,29 @@ import jax.numpy as jnp
 
 from ffjax.sampling import Candidates, path_at, sample_candidates
 
-__all__ = ["sample_batch", "footprint_with_brake_tail", "gather_samples", "TRAJECTORY_FIELDS"]
+from ._streams import stream_grids
+
+__all__ = ["sample_level", "footprint_with_brake_tail", "gather_samples", "TRAJECTORY_FIELDS"]
 
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
 
 
-@jax.jit
-def sample_batch(config, path, starts, grids) -> Candidates:
-    """``sample_candidates`` for B starts, each with its own grid: fields ``[B,N,...]``."""
-    one = functools.partial(sample_candidates, check=False)
-    return jax.vmap(one, in_axes=(None, None, 0, 0))(config, path, starts, grids)
+@functools.partial(jax.jit, static_argnames=("level",))
+def sample_level(config, path, starts, contexts, *, level):
+    """The six streams' grids built at, and sampled from, each of B starts: fields ``[B,N,...]``."""
+    def one(start, ctx):
+        return sample_candidates(config, path, start, stream_grids(ctx, level), check=False)
+    return jax.vmap(one)(starts, contexts)
 
 
 @functools.partial(jax.jit, static_argnames=("steps",))
-def footprint_with_brake_tail(cand: Candidates, path, dt, decel, a_lat_max, *, steps: int):
+def footprint_with_brake_tail(cand: Candidates, path, dt, decel, a_lat_max, zone, ego_half, *, steps: int):
     """Ego centre poses of every candidate followed by a braking continuation.
 
     After the grid ends the ego brakes at ``decel`` m/s² along the path, holding its offset l, for
-    ``steps`` steps of ``dt``. Returns ``x, y, yaw`` ``[B·N, S+E]`` and ``lat_ok [B·N]`` (|v²κ| ≤ a_lat_max
-    over the grid).
+    ``steps`` steps of ``dt``. Returns ``x, y, yaw`` ``[B·N, S+E]``, ``lat_ok [B·N]`` (|v²κ| ≤ a_lat_max
+    over the grid) and ``zone_ok [B·N]``: the braking continuation does not come to rest with the ego
+    (half length ``ego_half``) inside the conflict zone ``zone = (s_start, s_end)`` (never block it).
     """
     s_last, v_last, l_last = cand.s[..., -1:], jnp.maximum(cand.ds[..., -1:], 0.0), cand.l[..., -1:]
     tau = dt * jnp.arange(1, steps + 1, dtype=jnp.float32)
@@ -43,8 +47,10 @@ def footprint_with_brake_tail(cand: Candidates, path, dt, decel, a_lat_max, *, s
     y = jnp.concatenate([cand.y, tail_y], axis=-1)
     yaw = jnp.concatenate([cand.yaw, jnp.broadcast_to(cand.yaw[..., -1:], tail_x.shape)], axis=-1)
     lat_ok = jnp.all(jnp.abs(cand.v ** 2 * cand.kappa) <= a_lat_max, axis=-1)
+    s_rest = s_last[..., 0] + travelled[..., -1]
+    zone_ok = (s_rest + ego_half <= zone[0]) | (s_rest - ego_half >= zone[1])
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
-    return flat(x), flat(y), flat(yaw), flat(lat_ok)
+    return flat(x), flat(y), flat(yaw), flat(lat_ok), flat(zone_ok)
 
 
 @jax.jit

@@ -31,9 +31,9 @@ from ffjax.world import FrenetState, to_cartesian
 
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
-from ._kernels import TRAJECTORY_FIELDS, footprint_with_brake_tail, gather_samples, sample_batch
+from ._kernels import TRAJECTORY_FIELDS, footprint_with_brake_tail, gather_samples, sample_level
 from ._scene import Scene, analyse_scene, stream_context
-from ._streams import ACTION_OF, STREAMS, build_stream_grids
+from ._streams import STREAMS, applicable
 from ._types import Action, Decision, Plan, PlannedTrajectory, WorldView
 
 log = logging.getLogger(__name__)
@@ -82,8 +82,11 @@ class FFStreamsPlanner:
 
     # -- one level -------------------------------------------------------------------------------
     def _level(self, index: int, level: LevelGrid, graph: ConfGraph, scene: Scene, pred: Prediction,
-               path: PathTable, chain: list[Conf], stats: dict) -> list[Conf]:
-        """Sample, check and certify one level; returns the configurations later levels may chain from."""
+               path: PathTable, chain: list[Conf], stats: dict, *, sampling=None, only=None) -> list[Conf]:
+        """Sample, check and certify one level; returns the configurations later levels may chain from.
+
+        ``sampling`` overrides the sampling config (the emergency level's a_max), ``only`` restricts the
+        streams that may be certified."""
         cfg = self.config
         dt, steps = cfg.sampling.dt, cfg.sampling.num_steps
         starts = [graph.root] + chain
@@ -91,12 +94,14 @@ class FFStreamsPlanner:
         starts = starts + [graph.root] * (1 + n_chain - len(starts))          # static B, padding ignored
         t0 = time.perf_counter()
         contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
-        grids, applicable = zip(*(build_stream_grids(c, level) for c in contexts))
-        batch_start = FrenetStart.stack([FrenetStart.create(*q.frenet) for q in starts])
-        batch_grid = jax.tree.map(lambda *g: np.stack(g), *grids)
-        cand = sample_batch(cfg.sampling, path, batch_start, batch_grid)
-        ex, ey, eyaw, lat_ok = footprint_with_brake_tail(cand, path, dt, cfg.brake_decel, cfg.a_lat_max,
-                                                         steps=cfg.brake_steps)
+        usable = [applicable(c) & (np.isin(STREAMS, list(only)) if only else True) for c in contexts]
+        stack = lambda items: jax.tree.map(lambda *x: np.stack(x), *items)  # noqa: E731
+        batch_start = stack([FrenetStart(*(np.float32(v) for v in q.frenet)) for q in starts])
+        cand = sample_level(sampling or cfg.sampling, path, batch_start, stack(contexts), level=level)
+        zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
+        ex, ey, eyaw, lat_ok, zone_ok = footprint_with_brake_tail(
+            cand, path, dt, cfg.brake_decel, cfg.a_lat_max, zone, np.float32(scene.ego_half_length),
+            steps=cfg.brake_steps)
         feasible = np.asarray(cand.feasible).reshape(-1) & np.asarray(lat_ok)
         stats["t_sampling"] += time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -114,7 +119,7 @@ class FFStreamsPlanner:
             first[rows] = np.asarray(res.first_collision_step)
         stats["t_collision"] += time.perf_counter() - t0
         self._count(stats, cand, feasible, first, len(starts), steps)
-        return self._certify(index, graph, starts, np.array(applicable), cand, feasible, first, stats)
+        return self._certify(index, graph, starts, np.array(usable), cand, feasible, first, np.asarray(zone_ok))
 
     def _count(self, stats, cand, feasible, first, n_starts, steps):
         n_s = feasible.size // (n_starts * len(STREAMS))
@@ -127,14 +132,14 @@ class FFStreamsPlanner:
         for mask in _REJECTIONS:
             stats["rejected"][mask] += int((~np.asarray(getattr(cand, mask))).sum())
 
-    def _certify(self, index, graph, starts, applicable, cand, feasible, first, stats) -> list[Conf]:
+    def _certify(self, index, graph, starts, applicable, cand, feasible, first, zone_ok) -> list[Conf]:
         cfg, level = self.config, self.config.levels[index]
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
         chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
         cost = np.asarray(cand.cost).reshape(-1)
         T = np.asarray(cand.T).reshape(-1)
         clear = (first >= steps).all(axis=1)
-        safe = (first >= steps + cfg.brake_steps).all(axis=1)
+        safe = (first >= steps + cfg.brake_steps).all(axis=1) & zone_ok
         n_s = level.size
         picks: list[tuple[int, int, str, bool]] = []       # (start b, flat index, stream, is chain candidate)
         seen_starts = set()
@@ -239,6 +244,15 @@ class FFStreamsPlanner:
             result = self._search(graph, scene, pred, view, level, stats)
             if result.solved:
                 break
+        emergency = False
+        if search and not result.solved and self.config.emergency_decel > self.config.sampling.a_max:
+            # Emergency level: brake harder than comfortable (yield / stop only) rather than collide.
+            emergency = True
+            hard = self.config.sampling.replace(a_max=self.config.emergency_decel)
+            self._level(0, self.config.levels[0], graph, scene, pred, path, [], stats, sampling=hard,
+                        only=("yield", "stop"))
+            result = self._search(graph, scene, pred, view, level + 1, stats)
+        stats["emergency"] = emergency
         stats["t_total"] = time.perf_counter() - t_start
         if result is None or not result.solved:
             return self._fallback(view, scene, level, stats)
@@ -261,11 +275,12 @@ class FFStreamsPlanner:
         return Plan(actions, PlannedTrajectory(**stitched), DECISION_OF[moves[0][0]], diagnostics)
 
     def _fallback(self, view: WorldView, scene: Scene, level: int, stats: dict) -> Plan:
-        """Strongest braking within the limits (a_max) in the current lane offset, to a stop."""
+        """Strongest braking within the vehicle's limits (``emergency_decel``) in the current lane offset,
+        to a stop."""
         cfg = self.config
         st = scene.start
         t = cfg.sampling.times().astype(np.float64)
-        v0, decel = max(float(st.ds), 0.0), float(cfg.sampling.a_max)
+        v0, decel = max(float(st.ds), 0.0), float(max(cfg.emergency_decel, cfg.sampling.a_max))
         t_stop = v0 / decel if decel > 0 else np.inf
         moving = t < t_stop
         ds = np.where(moving, v0 - decel * t, 0.0)
@@ -282,8 +297,8 @@ class FFStreamsPlanner:
 
     @staticmethod
     def _diagnostics(stats: dict, level: int, *, fallback: bool, cost: float, maneuvers: list) -> dict:
-        flat = {"level": level, "fallback": fallback, "plan_cost": float(cost), "maneuvers": "+".join(maneuvers),
-                "expansions": stats["expansions"]}
+        flat = {"level": level, "fallback": fallback, "emergency": stats.get("emergency", False),
+                "plan_cost": float(cost), "maneuvers": "+".join(maneuvers), "expansions": stats["expansions"]}
         for key in ("t_prediction", "t_sampling", "t_collision", "t_grounding", "t_search", "t_total"):
             flat[key] = stats.get(key, 0.0)
         for group in ("candidates", "feasible", "collision_free", "rejected"):

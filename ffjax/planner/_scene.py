@@ -35,6 +35,7 @@ class Scene:
     there_is_front_obs: bool
     stop_s: float | None
     entry_s: float | None
+    conflict: tuple[float, float] | None
     before_intersection: bool
 
     @property
@@ -94,6 +95,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     return Scene(start=start, lanes=lanes, current=current, v_desired=v_des, obstacle_s=s_o, obstacle_l=l_o,
                  obstacle_v=speed, obstacle_lane=obstacle_lane, obstacle_half_length=half,
                  ego_half_length=ego_half, there_is_front_obs=bool(any(ahead)), stop_s=stop_s, entry_s=entry_s,
+                 conflict=view.conflict_s,
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0)
 
 
@@ -101,17 +103,19 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> 
     """The streams' context at a configuration (s0, v0, l0) reached at time t0 (obstacles advanced at
     their speed)."""
     lane = _lane_of(l0, scene.lanes)
-    leader = None
-    best = np.inf
+    leader, best = None, np.inf
     for i, lane_i in enumerate(scene.obstacle_lane):
         s_i = scene.obstacle_s[i] + scene.obstacle_v[i] * t0
         if lane_i == lane and s0 < s_i < best:
             best = s_i
             leader = (s_i - scene.obstacle_half_length[i] - scene.ego_half_length, max(scene.obstacle_v[i], 0.0))
-    offset = scene.lanes[lane]
-    neighbours = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
-    left_l = scene.lanes[neighbours[0]] if neighbours[0] else None
-    right_l = scene.lanes[neighbours[1]] if neighbours[1] else None
-    return StreamContext(s0=s0, v0=v0, lane_l=offset, left_l=left_l, right_l=right_l, v_desired=scene.v_desired,
-                         leader=leader, overtaking=scene.there_is_front_obs and lane != "init",
-                         stop_s=scene.stop_s, entry_s=scene.entry_s)
+    left, right = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
+    left_l = scene.lanes[left] if left else None
+    right_l = scene.lanes[right] if right else None
+    return StreamContext.create(
+        s0=s0, v0=v0, lane_l=scene.lanes[lane], v_desired=scene.v_desired,
+        left_l=left_l or 0.0, has_left=left_l is not None, right_l=right_l or 0.0, has_right=right_l is not None,
+        leader_s=leader[0] if leader else 0.0, leader_v=leader[1] if leader else 0.0, has_leader=leader is not None,
+        overtaking=scene.there_is_front_obs and lane != "init",
+        stop_s=scene.stop_s or 0.0, has_stop=scene.stop_s is not None,
+        entry_s=scene.entry_s or 0.0, has_entry=scene.entry_s is not None)

@@ -1,21 +1,25 @@
-"""Maneuver streams: one end-condition grid per maneuver, all of the same static size.
+"""Maneuver streams: pure functions from a start context to an end-condition grid.
 
-A stream is a grid builder: given where it starts (``StreamContext``) it returns
-an ``EndGrid`` of ``LevelGrid.size`` candidates and whether it applies there
-(its domain facts hold). Inapplicable streams still return a grid of the same
-size so that every level compiles once; their candidates are never certified.
+Every stream maps a ``StreamContext`` (where it starts, in the route path's
+Frenet frame) to an ``EndGrid`` of ``LevelGrid.size`` candidates; the six grids
+are concatenated in ``STREAMS`` order. The builders are written in ``jnp`` so the
+planner vmaps them over start configurations and fuses them with sampling in
+one jit call per level. A stream that does not apply where it starts (no lane
+to change to, no leader, no intersection) still returns a grid of the same
+size; ``applicable`` says which ones the planner may certify.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
+import jax
+import jax.numpy as jnp
 import numpy as np
+from flax import struct
 
-from ffjax.sampling import EndGrid, concat_grids, position_grid, velocity_keeping_grid
+from ffjax.sampling import EndGrid
 
 from ._config import LevelGrid
 
-__all__ = ["STREAMS", "ACTION_OF", "TYPE_FACT_OF", "StreamContext", "build_stream_grids"]
+__all__ = ["STREAMS", "ACTION_OF", "TYPE_FACT_OF", "StreamContext", "stream_grids", "applicable"]
 
 STREAMS = ("follow", "yield", "left", "right", "overtake", "stop")
 ACTION_OF = {"follow": "keep_speed", "yield": "keep_lane_yield", "left": "left_change",
@@ -24,99 +28,117 @@ TYPE_FACT_OF = {"follow": "keep_speed_traj", "yield": "yield_traj", "left": "lef
                 "right": "right_traj", "overtake": "overtake_traj", "stop": "stop_traj"}
 
 
-@dataclass(frozen=True)
+@struct.dataclass
 class StreamContext:
-    """Where a stream starts, in the Frenet frame of the ego's route path.
+    """Where the streams start (float32 scalars, or ``[B]`` when stacked).
 
     Attributes:
-        s0, v0: start arclength (m) and speed ds (m/s).
-        lane_l: centre offset of the lane the start is in, m.
-        left_l, right_l: centre offsets of the neighbour lanes (None = no lane there).
-        v_desired: cruise speed target, m/s (already limited by the curvature ahead).
-        leader: (s_target, v) for following the leader in this lane: ``s_target`` is where the ego's
-            centre would be at zero gap at t = 0 (leader centre minus both half lengths), m; or None.
-        overtaking: a slower obstacle in the route lane has not been passed yet (ego on another lane).
-        stop_s: arclength where the ego's centre must stop (conflict zone / stop line), or None.
-        entry_s: arclength of the intersection entry for the stop stream, or None.
+        s0, v0: start arclength (m) and speed ṡ (m/s).
+        lane_l: centre offset l of the lane the start is in, m.
+        left_l, right_l: centre offsets of the neighbour lanes, m (``has_left/has_right`` say if they exist).
+        v_desired: cruise speed target, m/s (limited by the curvature ahead).
+        leader_s, leader_v: where the ego centre would be at zero gap behind the leader in its lane at the
+            start (leader centre minus both half lengths), m, and the leader's speed, m/s (``has_leader``).
+        overtaking: a slower obstacle in the route lane is not yet passed and the ego is on another lane.
+        stop_s: where the ego centre must stop before a conflict zone, m (``has_stop``).
+        entry_s: where it stops at an intersection entry for the stop stream, m (``has_entry``).
     """
 
-    s0: float
-    v0: float
-    lane_l: float
-    left_l: float | None
-    right_l: float | None
-    v_desired: float
-    leader: tuple[float, float] | None = None
-    overtaking: bool = False
-    stop_s: float | None = None
-    entry_s: float | None = None
+    s0: jax.Array
+    v0: jax.Array
+    lane_l: jax.Array
+    left_l: jax.Array
+    right_l: jax.Array
+    has_left: jax.Array
+    has_right: jax.Array
+    v_desired: jax.Array
+    leader_s: jax.Array
+    leader_v: jax.Array
+    has_leader: jax.Array
+    overtaking: jax.Array
+    stop_s: jax.Array
+    has_stop: jax.Array
+    entry_s: jax.Array
+    has_entry: jax.Array
+
+    @classmethod
+    def create(cls, **values) -> "StreamContext":
+        """From Python scalars (missing optional values default to 0 / False)."""
+        fields = {k: np.float32(values.get(k, 0.0)) for k in cls.__dataclass_fields__}
+        for flag in ("has_left", "has_right", "has_leader", "overtaking", "has_stop", "has_entry"):
+            fields[flag] = np.bool_(values.get(flag, False))
+        return cls(**fields)
 
 
-def _lateral(centre: float, level: LevelGrid) -> np.ndarray:
-    return centre + np.linspace(-level.lateral_spread, level.lateral_spread, level.n_lateral) \
-        if level.n_lateral > 1 else np.array([centre])
+def applicable(ctx: StreamContext) -> np.ndarray:
+    """``[6]`` bool (host side): which streams apply at ``ctx`` (scalar fields)."""
+    return np.array([True, True, bool(ctx.has_left), bool(ctx.has_right), bool(ctx.overtaking),
+                     bool(ctx.has_entry) and float(ctx.entry_s) > float(ctx.s0)])
 
 
-def _cruise(ctx: StreamContext, level: LevelGrid, lane_l: float, v_lo: float, v_hi: float,
-            v_desired: float, n: int | None = None) -> EndGrid:
-    v_lo, v_hi = max(v_lo, 0.0), max(v_hi, v_lo + 0.1)
-    return velocity_keeping_grid(np.linspace(v_lo, v_hi, n or level.n_speeds), _lateral(lane_l, level),
-                                 level.horizons, v_desired=v_desired, l_desired=lane_l)
+def _lateral(centre, level: LevelGrid):
+    return centre + jnp.linspace(-level.lateral_spread, level.lateral_spread, level.n_lateral)
 
 
-def _stop_at(ctx: StreamContext, level: LevelGrid, s_stop: float, n: int) -> EndGrid:
-    offsets = np.linspace(0.0, 8.0, n)
-    return position_grid(s_stop - offsets, 0.0, _lateral(ctx.lane_l, level), level.horizons,
-                         v_desired=0.0, l_desired=ctx.lane_l)
+def _grid(T, l_end, lon, *, quintic: bool, v_end, v_desired, l_desired, s_rate=0.0) -> EndGrid:
+    """Cartesian product horizons × lateral targets × ``lon`` (end speeds, or end positions if quintic)."""
+    tt, ll, xx = jnp.meshgrid(jnp.asarray(T, jnp.float32), l_end, lon, indexing="ij")
+    n = tt.size
+    full = lambda v: jnp.broadcast_to(jnp.asarray(v, jnp.float32), (n,))  # noqa: E731
+    return EndGrid(T=tt.ravel(), quintic_lon=jnp.full((n,), quintic), l_end=ll.ravel(), a_end=full(0.0),
+                   s_end=(xx + s_rate * tt).ravel() if quintic else full(0.0),
+                   v_end=full(v_end) if quintic else xx.ravel(), v_desired=full(v_desired), l_desired=full(l_desired))
+
+
+def _cruise(ctx, level, lane_l, v_lo, v_hi, v_desired, n=None) -> EndGrid:
+    v_lo = jnp.maximum(v_lo, 0.0)
+    v_hi = jnp.maximum(v_hi, v_lo + 0.1)
+    return _grid(level.horizons, _lateral(lane_l, level), jnp.linspace(v_lo, v_hi, n or level.n_speeds),
+                 quintic=False, v_end=0.0, v_desired=v_desired, l_desired=lane_l)
+
+
+def _stop_at(ctx, level, s_stop, n) -> EndGrid:
+    return _grid(level.horizons, _lateral(ctx.lane_l, level), s_stop - jnp.linspace(0.0, 8.0, n), quintic=True,
+                 v_end=0.0, v_desired=0.0, l_desired=ctx.lane_l)
+
+
+def _concat(*grids: EndGrid) -> EndGrid:
+    return jax.tree.map(lambda *xs: jnp.concatenate(xs), *grids)
+
+
+def _select(flag, a: EndGrid, b: EndGrid) -> EndGrid:
+    return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
 
 
 def _follow(ctx, level):
-    lo, hi = min(ctx.v0, ctx.v_desired) - 1.0, max(ctx.v0, ctx.v_desired) + 0.5
-    return _cruise(ctx, level, ctx.lane_l, lo, hi, ctx.v_desired), True
+    return _cruise(ctx, level, ctx.lane_l, jnp.minimum(ctx.v0, ctx.v_desired) - 1.0,
+                   jnp.maximum(ctx.v0, ctx.v_desired) + 0.5, ctx.v_desired)
 
 
 def _yield(ctx, level):
     n_pos = level.n_speeds // 2
     n_vel = level.n_speeds - n_pos
+    gaps = 2.0 + 0.5 * ctx.v0 * jnp.linspace(0.0, 1.0, n_pos)          # close to relaxed following
+    behind = _concat(_grid(level.horizons, _lateral(ctx.lane_l, level), ctx.leader_s - gaps, quintic=True,
+                           v_end=ctx.leader_v, v_desired=ctx.leader_v, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
+                     _cruise(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, 0.5), ctx.leader_v, n_vel))
     slow = _cruise(ctx, level, ctx.lane_l, 0.0, 0.8 * ctx.v0, 0.0, n_vel)
-    if ctx.leader is not None:
-        s_lead, v_lead = ctx.leader
-        gap = 2.0 + ctx.v0 * 0.5 * np.linspace(0.0, 1.0, n_pos)  # from close to relaxed following
-        base = s_lead - gap
-        follow = position_grid(base, v_lead, _lateral(ctx.lane_l, level), level.horizons,
-                               v_desired=v_lead, l_desired=ctx.lane_l, s_rate=v_lead)
-        slow = _cruise(ctx, level, ctx.lane_l, 0.0, max(v_lead, 0.5), v_lead, n_vel)
-        return concat_grids(follow, slow), True
-    if ctx.stop_s is not None and ctx.stop_s > ctx.s0:
-        return concat_grids(_stop_at(ctx, level, ctx.stop_s, n_pos), slow), True
-    return concat_grids(_cruise(ctx, level, ctx.lane_l, 0.0, 0.5 * ctx.v0, 0.0, n_pos), slow), True
+    before = _concat(_stop_at(ctx, level, ctx.stop_s, n_pos), slow)
+    brake = _concat(_cruise(ctx, level, ctx.lane_l, 0.0, 0.5 * ctx.v0, 0.0, n_pos), slow)
+    return _select(ctx.has_leader, behind, _select(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))
 
 
 def _change(ctx, level, target):
-    if target is None:
-        return _follow(ctx, level)[0], False
-    lo, hi = min(ctx.v0, ctx.v_desired) - 1.5, max(ctx.v0, ctx.v_desired) + 1.0
-    return _cruise(ctx, level, target, lo, hi, ctx.v_desired), True
+    return _cruise(ctx, level, target, jnp.minimum(ctx.v0, ctx.v_desired) - 1.5,
+                   jnp.maximum(ctx.v0, ctx.v_desired) + 1.0, ctx.v_desired)
 
 
 def _overtake(ctx, level):
-    grid = _cruise(ctx, level, ctx.lane_l, ctx.v0 - 1.0, ctx.v_desired + 3.0, ctx.v_desired)
-    return grid, ctx.overtaking
+    return _cruise(ctx, level, ctx.lane_l, ctx.v0 - 1.0, ctx.v_desired + 3.0, ctx.v_desired)
 
 
-def _stop(ctx, level):
-    if ctx.entry_s is None or ctx.entry_s <= ctx.s0:
-        return _follow(ctx, level)[0], False
-    return _stop_at(ctx, level, ctx.entry_s, level.n_speeds), True
-
-
-def build_stream_grids(ctx: StreamContext, level: LevelGrid) -> tuple[EndGrid, np.ndarray]:
-    """All six streams' grids concatenated in ``STREAMS`` order (``6·level.size`` candidates) and
-    ``applicable [6]`` bool."""
-    builders = (_follow, _yield, lambda c, lv: _change(c, lv, c.left_l),
-                lambda c, lv: _change(c, lv, c.right_l), _overtake, _stop)
-    grids, applicable = zip(*(b(ctx, level) for b in builders))
-    for name, grid in zip(STREAMS, grids):
-        if grid.size != level.size:
-            raise AssertionError(f"stream {name}: grid of {grid.size} candidates, expected {level.size}")
-    return concat_grids(*grids), np.array(applicable, dtype=bool)
+def stream_grids(ctx: StreamContext, level: LevelGrid) -> EndGrid:
+    """The six streams' grids concatenated in ``STREAMS`` order: ``6·level.size`` candidates."""
+    return _concat(_follow(ctx, level), _yield(ctx, level), _change(ctx, level, ctx.left_l),
+                   _change(ctx, level, ctx.right_l), _overtake(ctx, level),
+                   _stop_at(ctx, level, ctx.entry_s, level.n_speeds))

@@ -49,10 +49,17 @@ def _arc(centre, radius: float, a0: float, a1: float, step: float = 1.0) -> np.n
     return np.stack([centre[0] + radius * np.cos(ang), centre[1] + radius * np.sin(ang)], axis=1)
 
 
-def _lanelet(lanelet_id: int, centre: np.ndarray, width: float, **links) -> Lanelet:
+def _bounds(centre: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
     d = np.gradient(centre, axis=0)
     normal = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.linalg.norm(d, axis=1, keepdims=True)
-    return Lanelet(centre + 0.5 * width * normal, centre, centre - 0.5 * width * normal, lanelet_id, **links)
+    return centre + 0.5 * width * normal, centre - 0.5 * width * normal
+
+
+def _lanelet(lanelet_id: int, centre: np.ndarray, width: float, *, part: slice = slice(None), **links) -> Lanelet:
+    """A lanelet on ``centre[part]``; bounds come from the whole centre line so that consecutive
+    parts share their joint vertices exactly (no gaps for the road boundary)."""
+    left, right = _bounds(centre, width)
+    return Lanelet(left[part], centre[part], right[part], lanelet_id, **links)
 
 
 def _initial_state(x: float, y: float, yaw: float, v: float) -> InitialState:
@@ -132,7 +139,7 @@ def builtin_highway() -> LoadedScenario:
                 links.update(adjacent_left=lid + 100, adjacent_left_same_direction=True)
             if k - 1 in lane_offsets:
                 links.update(adjacent_right=lid - 100, adjacent_right_same_direction=True)
-            lanes.append(_lanelet(lid, centre[bounds[j]:bounds[j + 1] + 1], w, **links))
+            lanes.append(_lanelet(lid, centre, w, part=slice(bounds[j], bounds[j + 1] + 1), **links))
     network = LaneletNetwork.create_from_lanelet_list(lanes)
     scenario = Scenario(0.1, ScenarioID(country_id="ZAM", map_name="FFJaxHighway", map_id=1))
     scenario.add_objects(network)

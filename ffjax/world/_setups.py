@@ -163,7 +163,12 @@ def _intersection(name, map_kind, loaded, profiles) -> PaperSetup:
             else _recorded_profile(loaded, 30605)
     else:   # shaped like data_obstacle_1.csv: ~8.9 m/s, a dip to 7 m/s while turning
         profile = _parametric(30.0, [0, 4, 6, 8, 10, 13, 30], [8.9, 8.9, 7.0, 8.0, 8.9, 8.9, 8.9])
-    oncoming = ObstacleSpec("oncoming", [457, 1778, 476], profile, 5.0, 2.0, start_s_range=(0.0, 40.0))
+    # A random position on its lane (457), 10-60 m before the lane ends at the intersection, so that it
+    # reaches the conflict zone 1-7 s after the start, as the ego does.
+    entry = float(np.linalg.norm(np.diff(loaded.scenario.lanelet_network.find_lanelet_by_id(457).center_vertices,
+                                         axis=0), axis=1).sum())
+    oncoming = ObstacleSpec("oncoming", [457, 1778, 476], profile, 5.0, 2.0,
+                            start_s_range=(entry - 60.0, entry - 10.0))
     if name == "left_turn":
         route, goal = [475, 1802, 459], _goal_on_lanelet(loaded, 459, 30.0, 20.0)
     else:

@@ -1,8 +1,8 @@
 """Batched ego-vs-prediction collision checking (the jitted kernel and its wrapper).
 
 Shapes (DESIGN.md letters): N candidates, S steps, M obstacles, K modes.
-The kernel works in an ``[M,K,S,N]`` layout internally (N innermost, so XLA
-vectorises over candidates) and returns ``[N,M]`` arrays.
+The kernel broadcasts to an ``[M,K,N,S]`` layout internally (the fastest of
+the layouts measured on XLA CPU) and returns ``[N,M]`` arrays.
 
 Broad phase: for each (candidate, obstacle) pair the minimum centre distance
 over steps and selected modes is compared with the sum of the bounding radii
@@ -33,10 +33,10 @@ _BROAD_SLACK = 1e-3
 
 
 class _Ego(NamedTuple):
-    """Ego poses, ``[N,S]`` rows (for gathers) and ``[S,N]`` columns (for broadcasts)."""
-
-    rows: tuple  # (x, y, cos, sin), each [N,S]
-    cols: tuple  # (x, y, cos, sin), each [S,N]
+    x: jax.Array  # [N,S]
+    y: jax.Array  # [N,S]
+    cos: jax.Array  # [N,S]
+    sin: jax.Array  # [N,S]
     half: tuple  # (half_length, half_width), m, scalars incl. margins and tolerance
     radius: jax.Array  # [] bounding radius, m
 
@@ -51,71 +51,62 @@ class _Obstacles(NamedTuple):
     selected: jax.Array  # [M,K] bool
 
 
-def _trig(yaw: jax.Array, mirrored: bool) -> tuple[jax.Array, jax.Array]:
-    if mirrored:  # the same values, written differently (see _prepare)
-        return jnp.cos(-yaw), -jnp.sin(-yaw)
-    return jnp.cos(yaw), jnp.sin(yaw)
+def _isolated(fn, token, *operands):
+    """``fn(*operands)`` as a separate XLA computation (both branches of a conditional).
 
-
-def _pose_tables(ego_x, ego_y, ego_yaw, pred_yaw, token):
-    """cos/sin of every pose and the ``[S,N]`` ego columns, computed once.
-
-    XLA CPU would otherwise fuse the (expensive) cos/sin and the strided
-    transposes into the per-pair loops and redo them M*K (resp. N) times per
-    pose; the results of a conditional cannot be fused into its consumers.
-    Both branches compute the same values, so whatever the traced ``token``
-    holds, the answer is right.
+    XLA CPU fuses cheap-looking producers into consumers: left alone it
+    recomputes each pose's cos/sin inside the per-pair loops (M*K resp. N
+    times per pose) and emits the big pair reductions into slower fused
+    loops (measured 1.5-2.5x). A conditional's branches are compiled as their
+    own computations and its results cannot be fused into consumers, so this
+    is a fusion barrier that XLA keeps (``optimization_barrier`` is dropped
+    on CPU). ``token`` is any traced bool; both branches are ``fn``.
     """
-    def branch(mirrored):
-        def tables(args):
-            x, y, yaw, obs_yaw = args
-            cos, sin = _trig(yaw, mirrored)
-            return (x, y, cos, sin), (x.T, y.T, cos.T, sin.T), _trig(obs_yaw, mirrored)
-        return tables
-    return jax.lax.cond(token, branch(False), branch(True), (ego_x, ego_y, ego_yaw, pred_yaw))
+    return jax.lax.cond(token, fn, fn, *operands)
+
+
+def _trig(ego_yaw, pred_yaw):
+    return jnp.cos(ego_yaw), jnp.sin(ego_yaw), jnp.cos(pred_yaw), jnp.sin(pred_yaw)
 
 
 def _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width):
     half_a = (config.ego_length / 2 + config.margin_lon + CONTACT_TOLERANCE,
               config.ego_width / 2 + config.margin_lat + CONTACT_TOLERANCE)
     token = config.ego_length == config.ego_length
-    rows, cols, (obs_cos, obs_sin) = _pose_tables(ego_x, ego_y, ego_yaw, pred_yaw, token)
-    ego = _Ego(rows, cols, half_a, jnp.hypot(half_a[0], half_a[1]))
+    ego_cos, ego_sin, obs_cos, obs_sin = _isolated(_trig, token, ego_yaw, pred_yaw)
+    ego = _Ego(ego_x, ego_y, ego_cos, ego_sin, half_a, jnp.hypot(half_a[0], half_a[1]))
     half_b = (pred_length / 2, pred_width / 2)
     obs = _Obstacles(pred_xy[..., 0], pred_xy[..., 1], obs_cos, obs_sin,
                      half_b, jnp.hypot(half_b[0], half_b[1]),
                      select_modes(pred_prob, config.num_modes))
-    return ego, obs
+    return ego, obs, token
 
 
 def _min_center_dist2(ego: _Ego, obs: _Obstacles) -> jax.Array:
     """``[M,N]`` min over steps and selected modes of the squared centre distance."""
-    ego_x, ego_y = ego.cols[:2]
-    dx = obs.x[..., None] - ego_x  # [M,K,S,N]
-    dy = obs.y[..., None] - ego_y
+    dx = obs.x[:, :, None, :] - ego.x  # [M,K,N,S]
+    dy = obs.y[:, :, None, :] - ego.y
     d2 = jnp.where(obs.selected[:, :, None, None], dx * dx + dy * dy, jnp.inf)
     # Non-negative float32 values order like their int32 bit patterns, and an
     # integer min reduction vectorises where XLA's NaN-aware float min does not.
-    bits = jnp.min(jax.lax.bitcast_convert_type(d2, jnp.int32), axis=(1, 2))
+    bits = jnp.min(jax.lax.bitcast_convert_type(d2, jnp.int32), axis=(1, 3))
     return jax.lax.bitcast_convert_type(bits, jnp.float32)
 
 
 def _first_step_dense(ego: _Ego, obs: _Obstacles) -> jax.Array:
     """``[M,N]`` int32 first colliding step (S where none), exact test on all pairs."""
-    e = lambda a: a[..., None]  # noqa: E731  [M,K,S] -> [M,K,S,1]
+    e = lambda a: a[:, :, None, :]  # noqa: E731  [M,K,S] -> [M,K,1,S]
     m = lambda a: a[:, None, None, None]  # noqa: E731  [M] -> [M,1,1,1]
-    ego_x, ego_y, ego_cos, ego_sin = ego.cols
-    gap = separation_gap(e(obs.x) - ego_x, e(obs.y) - ego_y, ego_cos, ego_sin,
+    gap = separation_gap(e(obs.x) - ego.x, e(obs.y) - ego.y, ego.cos, ego.sin,
                          e(obs.cos), e(obs.sin), ego.half, (m(obs.half[0]), m(obs.half[1])))
-    hit = (gap <= 0.0) & obs.selected[:, :, None, None]
-    num_steps = ego_x.shape[0]
-    steps = jnp.arange(num_steps, dtype=jnp.int32)[None, None, :, None]
-    return jnp.min(jnp.where(hit, steps, num_steps), axis=(1, 2))
+    hit = (gap <= 0.0) & obs.selected[:, :, None, None]  # [M,K,N,S]
+    num_steps = ego.x.shape[1]
+    return jnp.min(jnp.where(hit, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=(1, 3))
 
 
 def _first_step_pairs(ego: _Ego, obs: _Obstacles, m_idx, n_idx, valid) -> jax.Array:
     """``[P]`` int32 first colliding step for listed (obstacle, candidate) pairs."""
-    ego_x, ego_y, ego_cos, ego_sin = (a[n_idx][:, None, :] for a in ego.rows)  # [P,1,S]
+    ego_x, ego_y, ego_cos, ego_sin = (a[n_idx][:, None, :] for a in (ego.x, ego.y, ego.cos, ego.sin))  # [P,1,S]
     h = lambda a: a[m_idx][:, None, None]  # noqa: E731  [M] -> [P,1,1]
     gap = separation_gap(obs.x[m_idx] - ego_x, obs.y[m_idx] - ego_y, ego_cos, ego_sin,
                          obs.cos[m_idx], obs.sin[m_idx], ego.half, (h(obs.half[0]), h(obs.half[1])))
@@ -129,7 +120,7 @@ def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, capacity: int
     """Exact test only on the ``near`` [M,N] pairs (compacted), else on all pairs."""
     count = jnp.sum(near, dtype=jnp.int32)
     num_obs, num_cand = near.shape
-    num_steps = ego.rows[0].shape[1]
+    num_steps = ego.x.shape[1]
 
     def sparse(_):
         m_idx, n_idx = jnp.nonzero(near, size=capacity, fill_value=0)
@@ -147,9 +138,9 @@ def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, capacity: int
 @functools.partial(jax.jit, static_argnames=("broad_phase",))
 def _check_kernel(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
                   pred_length, pred_width, broad_phase: bool) -> CollisionResult:
-    ego, obs = _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
-                        pred_length, pred_width)
-    d2 = _min_center_dist2(ego, obs)  # [M,N]
+    ego, obs, token = _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
+                               pred_length, pred_width)
+    d2 = _isolated(_min_center_dist2, token, ego, obs)  # [M,N]
     center_dist = jnp.sqrt(d2)
     radii = ego.radius + obs.radius[:, None]  # [M,1]
     if broad_phase:
@@ -157,7 +148,7 @@ def _check_kernel(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
         near = center_dist <= radii + _BROAD_SLACK
         first, exact_pairs = _first_step_broad(ego, obs, near, capacity)
     else:
-        first, exact_pairs = _first_step_dense(ego, obs), jnp.int32(d2.size)
+        first, exact_pairs = _isolated(_first_step_dense, token, ego, obs), jnp.int32(d2.size)
     # A non-finite ego pose counts as a collision from its first bad step on.
     num_steps = ego_x.shape[1]
     bad = ~(jnp.isfinite(ego_x) & jnp.isfinite(ego_y) & jnp.isfinite(ego_yaw))  # [N,S]

@@ -41,7 +41,7 @@ class CollisionConfig:
     margin_lon: float = 0.0
     margin_lat: float = 0.0
     num_modes: int = ALL_MODES
-    pair_capacity: float = struct.field(pytree_node=False, default=0.25)
+    pair_capacity: float = struct.field(pytree_node=False, default=0.125)
 
 
 @struct.dataclass

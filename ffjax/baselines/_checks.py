@@ -25,6 +25,7 @@ log = logging.getLogger(__name__)
 __all__ = ["resample_prediction", "ObstacleChecker", "road_boundary", "boundary_free", "GoalTest"]
 
 _FAR = 1.0e6   # m, where padded (absent) obstacle poses are parked
+_SEGMENT = 5   # steps per primitive segment (the batched checker's S)
 
 
 def resample_prediction(prediction, dt: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,6 +96,9 @@ class ObstacleChecker:
             return np.ones(len(x), dtype=bool)
         if self.backend == "dc":
             return self._free_dc(x, y, yaw, first_step)
+        if x.shape[1] < _SEGMENT:           # one compiled shape: park the missing steps far away
+            extra = _SEGMENT - x.shape[1]
+            x, y, yaw = (np.pad(a, ((0, 0), (0, extra)), constant_values=c) for a, c in ((x, _FAR), (y, _FAR), (yaw, 0.0)))
         return self._free_batched(x, y, yaw, first_step)
 
     def _free_dc(self, x, y, yaw, first_step: int) -> np.ndarray:

@@ -1,19 +1,26 @@
 """The closed-loop motion-primitive planner: ``plan(view, prediction) -> Plan``, like FFStreams++.
 
-Each cycle builds a search from the ego's current state to the episode's
-goal region against the given prediction and the road boundary, and returns
-the found trajectory at the primitives' 0.1 s grid.
+Each cycle searches from the ego's current state to the episode's goal region
+against the given prediction and the road boundary, and returns the found
+trajectory on the primitives' 0.1 s grid (``diagnostics["dt"]``).
 
-Replanning every 0.2 s cuts 0.5 s primitives in the middle, so the ego's
-speed and steering angle are generally off the primitive grid at a cycle
-start. The original snaps the speed to the nearest automaton speed and
-resets the steering angle to 0 (``snap="speed"``). By default this planner
-snaps (v, steering) jointly to the nearest initial state of the automaton
-(``snap="speed_steering"``, steering from the ego's path curvature), which
-removes the artificial steering resets; the position and heading are exact.
-The returned trajectory's t = 0 sample is the actual ego state; later
-samples are the primitives' states (so v may jump by at most half a grid
-step at t = 0.1 s).
+0.2 s replanning vs 0.5 s primitives (spec section 5). Replanning every 0.2 s
+cuts a primitive in the middle, so the ego's speed and steering angle are
+generally off the primitive grid at a cycle start. Two mechanisms, both on by
+default:
+
+* ``commit``: when the ego is still on the previous plan, the rest of the
+  primitive being executed is kept (re-checked against the new prediction and
+  the road boundary) and the search starts at its end, exactly on the grid,
+  with that primitive's successors (see ``_commit.py``). Nothing is snapped.
+* otherwise the start is snapped: the original snaps the speed to the nearest
+  automaton speed and resets the steering angle to 0 (``snap="speed"``); the
+  default ``snap="speed_steering"`` snaps (v, steering) jointly to the nearest
+  initial state of the automaton (steering from the ego's path curvature).
+  Position and heading are exact. The original's reset stalls lane changes
+  under 0.2 s replanning (tested).
+
+The returned trajectory's t = 0 sample is the actual ego state.
 
 No goal within the budget: with ``accept_partial`` (default) the most
 promising collision-free branch of at least ``search.partial_depth``
@@ -33,7 +40,8 @@ from ffjax.planner import Action, Decision, Plan, PlannedTrajectory, WorldView
 from ffjax.predict import Prediction
 from ffjax.world import project
 
-from ._checks import GoalTest, ObstacleChecker, road_boundary
+from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
+from ._commit import PlanMemory, commitment, stitch as _stitch
 from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
@@ -51,6 +59,7 @@ class BaselineConfig:
         primitives: the automaton; None = the paper-like generated set (21 speeds x 17 angles).
         search: algorithm and budgets (default GBFS, 2000 expansions, 0.5 s).
         snap: how an off-grid start state maps onto the automaton (see module doc).
+        commit: finish the primitive being executed and plan from its end (see module doc).
         num_modes: prediction modes per obstacle that count (most probable first).
         collision_backend: "batched" (``ffjax.collision``) or "dc" (drivability checker).
         use_road_boundary: reject footprints touching the road boundary.
@@ -65,6 +74,7 @@ class BaselineConfig:
     primitives: MotionPrimitives | None = None
     search: SearchConfig = field(default_factory=SearchConfig)
     snap: Literal["speed", "speed_steering"] = "speed_steering"
+    commit: bool = True
     num_modes: int = 1
     collision_backend: Literal["batched", "dc"] = "batched"
     use_road_boundary: bool = True
@@ -114,28 +124,38 @@ def _frenet(view: WorldView, x, y, dt: float) -> dict:
     return dict(s=s, ds=ds, dds=grad(ds), l=l, dl=dl, ddl=grad(dl))
 
 
-def _trajectory(view: WorldView, result: SearchResult, dt: float) -> PlannedTrajectory:
-    """The search result as a ``PlannedTrajectory`` whose t = 0 sample is the actual ego state."""
-    x, y, yaw, v = (np.asarray(a, dtype=np.float64).copy() for a in (result.x, result.y, result.yaw, result.v))
-    steer = result.steer
+def _trajectory(view: WorldView, states: tuple, dt: float) -> PlannedTrajectory:
+    """Centre states (x, y, yaw, v, steer ``[S']``) as a ``PlannedTrajectory`` whose t = 0 sample is the ego state."""
+    x, y, yaw, v = (np.asarray(a, dtype=np.float64).copy() for a in states[:4])
+    steer = states[4]
     ego = view.ego
     x[0], y[0], yaw[0], v[0] = ego.x, ego.y, ego.yaw, ego.v
     a = np.append(np.diff(v) / dt, 0.0) if len(v) > 1 else np.zeros(1)
     if len(a) > 1:
         a[-1] = a[-2]
     kappa = np.tan(np.asarray(steer, dtype=np.float64)) / bmw320i().wheelbase
-    kappa[0] = ego.kappa
+    kappa[0] = getattr(ego, "kappa", kappa[0])
     return PlannedTrajectory(t=np.arange(len(x)) * dt, x=x, y=y, yaw=yaw, v=v, a=a, kappa=kappa,
                              **_frenet(view, x, y, dt))
 
 
 class MotionPrimitivePlanner:
-    """commonroad-search's motion-primitive planner behind the project's ``Planner`` protocol."""
+    """commonroad-search's motion-primitive planner behind the project's ``Planner`` protocol.
+
+    With ``config.commit`` the planner remembers its last plan (one ``PlanMemory``); use one
+    planner per episode or call :meth:`reset` between episodes (a memory that does not match the
+    current ego state is ignored anyway).
+    """
 
     def __init__(self, config: BaselineConfig = BaselineConfig()):
         self.config = config
         self.primitives = config.primitives if config.primitives is not None else \
             generate_primitives(PrimitiveGrid())
+        self._memory: PlanMemory | None = None
+
+    def reset(self) -> None:
+        """Forget the previous plan (start of a new episode)."""
+        self._memory = None
 
     def plan(self, view: WorldView, prediction: Prediction | None) -> Plan:
         """One planning cycle: search from ``view.ego`` to ``view.goal`` against ``prediction``.
@@ -153,28 +173,36 @@ class MotionPrimitivePlanner:
             ValueError: no goal in the view, or a prediction of the wrong type.
         """
         t_start = time.perf_counter()
-        problem = self._problem(view, prediction)
-        result = search(problem, self.config.search)
+        context = self._context(view, prediction)
+        committed = self._committed_start(view, context) if self.config.commit else None
+        found = self._solve(view, context, committed) if committed is not None else None
+        if found is None:
+            found = self._solve(view, context, None)
+        result, problem, prefix, prefix_prim = found
         diag = self._diagnostics(result, problem)
-        usable = result.reached_goal or (self.config.accept_partial and len(result.primitives) > 0)
-        if not usable:
+        diag["committed_steps"] = prefix.shape[1] - 1 if prefix is not None else 0
+        diag["committed"] = prefix is not None
+        if not self._usable(result):
+            self._memory = None
             plan = self.fallback(view, diag)
         else:
-            traj = _trajectory(view, result, self.primitives.dt)
-            actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(result.primitives)]
+            states, prims, ends = _stitch(result, prefix, prefix_prim)
+            self._memory = PlanMemory(view.time, *states, boundary=ends, prims=prims)
+            traj = _trajectory(view, states, self.primitives.dt)
+            actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(prims)]
             diag["status"] = "goal" if result.reached_goal else "partial"
             plan = Plan(actions, traj, self.decision(view, traj), diag)
         plan.diagnostics["time_total"] = time.perf_counter() - t_start
         return plan
 
-    def _problem(self, view: WorldView, prediction) -> SearchProblem:
+    def _usable(self, result: SearchResult) -> bool:
+        return result.reached_goal or (self.config.accept_partial and len(result.primitives) > 0)
+
+    def _context(self, view: WorldView, prediction) -> dict:
+        """What every search of this cycle shares: goal test, obstacle and boundary checks, time step."""
         cfg = self.config
         if prediction is not None and not isinstance(prediction, Prediction):
             raise ValueError(f"prediction: expected ffjax.predict.Prediction or None, got {type(prediction).__name__}")
-        goal = GoalTest(view.goal)
-        ego, b = view.ego, bmw320i().rear_to_center
-        steer = float(np.arctan(getattr(ego, "kappa", 0.0) * bmw320i().wheelbase))
-        v0, s0, first = _snap(self.primitives, float(ego.v), steer, cfg.snap)
         scenario = _network_scenario(view.scenario)
         dt = float(getattr(scenario, "dt", 0.1) or 0.1)
         obstacles = None
@@ -183,10 +211,50 @@ class MotionPrimitivePlanner:
                                         num_modes=cfg.num_modes, backend=cfg.collision_backend,
                                         pad_to=self.primitives.max_successors, dt=self.primitives.dt)
         boundary = road_boundary(scenario) if cfg.use_road_boundary and scenario is not None else None
-        return SearchProblem(self.primitives, (ego.x - b * np.cos(ego.yaw), ego.y - b * np.sin(ego.yaw), ego.yaw, v0, s0),
-                             first, goal, start_step=int(round(view.time / dt)), obstacles=obstacles,
-                             boundary=boundary, ego_length=view.ego_length, ego_width=view.ego_width,
-                             rear_to_center=b)
+        return dict(goal=GoalTest(view.goal), obstacles=obstacles, boundary=boundary,
+                    step=int(round(view.time / dt)))
+
+    def _committed_start(self, view: WorldView, context: dict):
+        """(prefix centre states ``[5,c+1]``, end primitive) when the ego is on the remembered plan inside a
+        primitive whose remainder is still collision-free; else None."""
+        hit = commitment(self._memory, view, dt=self.primitives.dt)
+        if hit is None:
+            return None
+        i, end, prim = hit
+        mem = self._memory
+        prefix = np.stack([a[i:end + 1] for a in (mem.x, mem.y, mem.yaw, mem.v, mem.steer)])
+        x, y, yaw = prefix[0][None, 1:], prefix[1][None, 1:], prefix[2][None, 1:]
+        if end == i:
+            return prefix, prim
+        if context["obstacles"] is not None and not context["obstacles"].free(x, y, yaw, 1)[0]:
+            return None
+        if not boundary_free(context["boundary"], x, y, yaw, ego_length=view.ego_length,
+                             ego_width=view.ego_width)[0]:
+            return None
+        return prefix, prim
+
+    def _solve(self, view: WorldView, context: dict, committed):
+        """Search from the committed primitive end (if given) or from the snapped ego state;
+        returns (result, problem, prefix, prefix primitive) or None when a committed start finds nothing usable."""
+        b = bmw320i().rear_to_center
+        if committed is None:
+            ego = view.ego
+            steer = float(np.arctan(getattr(ego, "kappa", 0.0) * bmw320i().wheelbase))
+            v0, s0, first = _snap(self.primitives, float(ego.v), steer, self.config.snap)
+            x, y, yaw, offset, prefix, prim = ego.x, ego.y, float(ego.yaw), 0, None, -1
+        else:
+            prefix, prim = committed
+            x, y, yaw, v0, s0 = (float(a[-1]) for a in prefix)
+            first, offset = self.primitives.successors(prim), prefix.shape[1] - 1
+        problem = SearchProblem(self.primitives, (x - b * np.cos(yaw), y - b * np.sin(yaw), yaw, v0, s0), first,
+                                context["goal"], start_step=context["step"] + offset,
+                                obstacles=context["obstacles"], boundary=context["boundary"],
+                                ego_length=view.ego_length, ego_width=view.ego_width, rear_to_center=b,
+                                prediction_step=context["step"])
+        result = search(problem, self.config.search)
+        if committed is not None and not self._usable(result):
+            return None
+        return result, problem, prefix, prim
 
     def _diagnostics(self, result: SearchResult, problem: SearchProblem) -> dict:
         return dict(status=result.status, fallback=False, partial=not result.reached_goal,

@@ -73,7 +73,7 @@ class SearchProblem:
     ``start`` = (x m, y m, yaw rad, v m/s, steer rad) of the rear axle, with v and steer on the
     primitives' grid; ``first`` the primitives allowed from it; ``start_step`` the absolute time
     step (the goal's time intervals count from the scenario start); obstacle steps are counted
-    from ``start_step`` (the prediction's t = 0).
+    from ``prediction_step`` (the prediction's t = 0; default ``start_step``).
     """
 
     primitives: MotionPrimitives
@@ -86,6 +86,7 @@ class SearchProblem:
     ego_length: float = 4.508
     ego_width: float = 1.610
     rear_to_center: float = 1.4227170936       # b, m (CommonRoad KS convention)
+    prediction_step: int | None = None         # absolute step of the prediction's t = 0 (None: start_step)
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,7 +146,8 @@ def _children(problem: SearchProblem, tree: _Tree, node: int, succ: np.ndarray) 
     steps = tree.step[node] + 1 + np.arange(px.shape[1])
     ok = np.ones(len(succ), dtype=bool)
     if problem.obstacles is not None:
-        ok &= problem.obstacles.free(xc, yc, yaw, int(steps[0] - problem.start_step))
+        step0 = problem.start_step if problem.prediction_step is None else problem.prediction_step
+        ok &= problem.obstacles.free(xc, yc, yaw, int(steps[0] - step0))
     keep = np.flatnonzero(ok)
     ok[keep] = boundary_free(problem.boundary, xc[keep], yc[keep], yaw[keep],
                              ego_length=problem.ego_length, ego_width=problem.ego_width)

@@ -12,7 +12,6 @@ closed loop only the first 0.2 s of a plan is executed before replanning).
 from __future__ import annotations
 
 import copy
-import functools
 import logging
 from typing import Literal
 
@@ -153,7 +152,12 @@ def road_boundary(scenario, *, method: Literal["aligned_triangulation", "obb_rec
     network = getattr(scenario, "lanelet_network", None)
     if network is None:
         raise ValueError(f"scenario: expected a commonroad-io Scenario, got {type(scenario).__name__}")
-    return _network_boundary(network, method)
+    key = (id(network), method)        # by identity: hashing a LaneletNetwork costs ~0.1 s
+    if key not in _BOUNDARIES:
+        if len(_BOUNDARIES) >= _BOUNDARY_CACHE_SIZE:
+            _BOUNDARIES.pop(next(iter(_BOUNDARIES)))
+        _BOUNDARIES[key] = (network, _network_boundary(network, method))   # the held network keeps its id unique
+    return _BOUNDARIES[key][1]
 
 
 _JUNCTION_SNAP = 0.05   # m
@@ -173,7 +177,10 @@ def _close_junctions(network):
     return network
 
 
-@functools.lru_cache(maxsize=8)
+_BOUNDARY_CACHE_SIZE = 8
+_BOUNDARIES: dict = {}    # (id(network), method) -> (network, ShapeGroup), oldest first
+
+
 def _network_boundary(network, method: str) -> pycrcc.ShapeGroup:
     from commonroad.scenario.scenario import Scenario  # noqa: PLC0415
     from commonroad_dc.boundary.boundary import create_road_boundary_obstacle  # noqa: PLC0415

@@ -42,6 +42,9 @@ __all__ = ["FFStreamsPlanner", "prediction_window"]
 
 DECISION_OF = {"keep_speed": Decision.FOLLOW, "keep_lane_yield": Decision.YIELD, "left_change": Decision.LEFT_CHANGE,
                "right_change": Decision.RIGHT_CHANGE, "overtake": Decision.OVERTAKE, "stop": Decision.STOP}
+PATH_BUCKET = 512          # path points (256 m at ds = 0.5 m)
+OBSTACLE_BUCKET = 4        # obstacles: the collision kernel compiles once per multiple of this
+_FAR = 1e5                 # where padding obstacles stand, m
 _REJECTIONS = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
 
@@ -60,6 +63,21 @@ def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[n
     return out_xy.astype(np.float32), out_yaw.astype(np.float32)
 
 
+def _pad_obstacles(xy, yaw, prob, length, width):
+    """Pad M to a multiple of ``OBSTACLE_BUCKET`` with point obstacles far away (never colliding)."""
+    m = xy.shape[0]
+    pad = -m % OBSTACLE_BUCKET if m else OBSTACLE_BUCKET
+    if not pad:
+        return xy, yaw, prob, length, width
+    k, s = xy.shape[1], xy.shape[2]
+    far_xy = np.full((pad, k, s, 2), _FAR, np.float32)
+    far_prob = np.zeros((pad, k), np.float32)
+    far_prob[:, 0] = 1.0
+    return (np.concatenate([xy, far_xy]), np.concatenate([yaw, np.zeros((pad, k, s), np.float32)]),
+            np.concatenate([prob, far_prob]), np.concatenate([length, np.zeros(pad, np.float32)]),
+            np.concatenate([width, np.zeros(pad, np.float32)]))
+
+
 class FFStreamsPlanner:
     """FFStreams++ with JAX streams and the compact FF search. ``plan(view, prediction) -> Plan``."""
 
@@ -69,8 +87,18 @@ class FFStreamsPlanner:
 
     # -- helpers ---------------------------------------------------------------------------------
     def _path_table(self, path) -> PathTable:
+        """The route as a ``PathTable``, padded with its straight extension to a multiple of
+        ``PATH_BUCKET`` points so that maps of similar size share compiled kernels."""
         if self._path_memo is None or self._path_memo[0] is not path:
-            self._path_memo = (path, PathTable.from_arrays(path.s, path.x, path.y, path.theta, path.kappa))
+            n = len(path.s)
+            pad = -n % PATH_BUCKET
+            extra = path.ds * np.arange(1, pad + 1)
+            s = np.concatenate([path.s, path.s[-1] + extra])
+            x = np.concatenate([path.x, path.x[-1] + extra * np.cos(path.theta[-1])])
+            y = np.concatenate([path.y, path.y[-1] + extra * np.sin(path.theta[-1])])
+            theta = np.concatenate([path.theta, np.full(pad, path.theta[-1])])
+            kappa = np.concatenate([path.kappa, np.zeros(pad)])
+            self._path_memo = (path, PathTable.from_arrays(s, x, y, theta, kappa))
         return self._path_memo[1]
 
     def _check_prediction(self, prediction: Prediction) -> Prediction:
@@ -114,9 +142,9 @@ class FFStreamsPlanner:
         first = np.empty((len(feasible), pred.num_obstacles), np.int32)
         for k0, rows in groups:
             xy, yaw = prediction_window(pred, k0, steps + cfg.brake_steps)
-            res = check_collisions(cfg.collision, ex[rows], ey[rows], eyaw[rows], xy, yaw, pred.prob,
-                                   pred.length, pred.width)
-            first[rows] = np.asarray(res.first_collision_step)
+            res = check_collisions(cfg.collision, ex[rows], ey[rows], eyaw[rows], *_pad_obstacles(
+                xy, yaw, pred.prob, pred.length, pred.width))
+            first[rows] = np.asarray(res.first_collision_step)[:, : pred.num_obstacles]
         stats["t_collision"] += time.perf_counter() - t0
         self._count(stats, cand, feasible, first, len(starts), steps)
         return self._certify(index, graph, starts, np.array(usable), cand, feasible, first, np.asarray(zone_ok))

@@ -40,6 +40,7 @@ class EpisodeResult:
     time: float
     log: list = field(default_factory=list)
     metrics: dict = field(default_factory=dict)
+    snapshots: list = field(default_factory=list)   # (time, plan trajectory xy [S',2], prediction xy [M,K,S,2])
 
     @property
     def success(self) -> bool:
@@ -75,8 +76,12 @@ def _in_goal(episode: Episode, x: float, y: float) -> bool:
                if getattr(st, "position", None) is not None)
 
 
-def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True) -> EpisodeResult:
-    """Run one closed-loop episode (see the module docstring)."""
+def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
+                snapshot_every: float | None = None) -> EpisodeResult:
+    """Run one closed-loop episode (see the module docstring).
+
+    ``snapshot_every`` (s) keeps the plan and the prediction of every such cycle for figures.
+    """
     x0, y0, yaw0 = episode.setup.ego_start
     ego = dict(x=x0, y=y0, yaw=yaw0, v=episode.ego_speed, a=0.0, kappa=0.0)
     net = episode.setup.loaded.scenario.lanelet_network
@@ -108,6 +113,9 @@ def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True) ->
         for name, pose in zip(episode.names, obs_now):
             row.update({f"{name}_x": float(pose[0]), f"{name}_y": float(pose[1])})
         result.log.append(row)
+        if snapshot_every and k % max(int(round(snapshot_every / CYCLE_DT)), 1) == 0:
+            result.snapshots.append((now, np.stack([plan.trajectory.x, plan.trajectory.y], 1), prediction.xy.copy(),
+                                     plan.decision.value))
         if first_change_time is None and abs(l_ego) > 0.5 * episode.lanes.width:
             first_change_time = now
         # advance: perfect tracking of the plan
@@ -147,9 +155,13 @@ def _metrics(episode: Episode, result: EpisodeResult, first_change_time, front_p
     t = np.array([r["time"] for r in log])
     maxima = comfort_maxima(t, [r["ego_v"] for r in log], [r["ego_a"] for r in log], [r["ego_kappa"] for r in log])
     latency = np.array([r["latency_ms"] for r in log])
+    a = np.array([r["ego_a"] for r in log])
+    lat = np.array([r["ego_v"] ** 2 * r["ego_kappa"] for r in log])
+    jerk_sq = (np.gradient(a, t) ** 2 + np.gradient(lat, t) ** 2) if len(t) > 1 else np.zeros(1)
+    jerk_integral = float(np.sum(0.5 * (jerk_sq[1:] + jerk_sq[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
     metrics = dict(opm_class=opm_class(maxima), **{f"max_{k}": v for k, v in zip(
         ("acc", "dec", "lat_acc", "lon_jerk", "lat_jerk"), maxima.as_tuple())},
-        cycles=len(log), latency_mean_ms=float(latency.mean()), latency_p95_ms=float(np.percentile(latency, 95)),
+        jerk_integral=jerk_integral, cycles=len(log), latency_mean_ms=float(latency.mean()), latency_p95_ms=float(np.percentile(latency, 95)),
         fallback_cycles=int(sum(r["fallback"] for r in log)), max_level=int(max(r["level"] for r in log)),
         overtook=bool(front_passed) if episode.setup.name == "overtake" else None)
     metrics["waited_for_obstacle2"] = None

@@ -1,0 +1,119 @@
+"""The paper's experiments: N randomized episodes per scenario type, success rates and OPM comfort.
+
+    python experiments/paper_tables.py [--n 100] [--scenarios left_turn straight overtake]
+        [--map auto|builtin|real] [--planner ffstreams|baseline] [--predictor cv|ca|gt|qcnet]
+        [--out results/paper] [--figures] [--json PATH]
+
+One CSV row per episode is appended to ``<out>/episodes.csv`` as it finishes (seeds 0..N-1); a rerun
+resumes where an interrupted one stopped. The tables are computed from every row of the CSV that
+matches the arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections import Counter
+from pathlib import Path
+
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from runner import (DEFAULT_SCENARIOS, PLANNERS, PREDICTORS, REPO, ResultsCSV, resolve_map,  # noqa: E402
+                    run_row)
+
+from ffjax.sim import OPM_CLASSES  # noqa: E402
+from ffjax.world import SETUP_NAMES  # noqa: E402
+
+PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "waited": 0.47},
+         "baseline": {"straight": 0.75, "left_turn": 0.53, "overtake": 0.34, "waited": 0.16}}
+
+
+def summarize(rows: list[dict], planner: str) -> tuple[str, dict]:
+    """The paper's two tables as text, and flat summary keys."""
+    lines, summary = [], {}
+    lines.append(f"{'scenario':10s} {'n':>4s} {'success':>8s} {'paper':>6s} {'collision':>9s} {'offroad':>7s} "
+                 f"{'timeout':>7s} {'waited':>7s}")
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario]
+        if not sel:
+            continue
+        n = len(sel)
+        outcome = Counter(r["outcome"] for r in sel)
+        rate = outcome["success"] / n
+        waited = [r for r in sel if r["waited_for_obstacle2"] in ("1", 1) and r["success"] in ("1", 1)]
+        waited_share = len(waited) / n if scenario == "overtake" else None
+        paper = PAPER.get(planner, {}).get(scenario)
+        lines.append(f"{scenario:10s} {n:4d} {rate:8.2%} {paper if paper is None else f'{paper:.0%}':>6} "
+                     f"{outcome['collision'] / n:9.2%} {outcome['offroad'] / n:7.2%} {outcome['timeout'] / n:7.2%} "
+                     f"{'' if waited_share is None else f'{waited_share:.0%}':>7s}")
+        summary[f"success_rate_{scenario}"] = rate
+        summary[f"collision_rate_{scenario}"] = outcome["collision"] / n
+        if waited_share is not None:
+            summary["overtake_after_waiting_share"] = waited_share
+    lines.append("")
+    lines.append("OPM comfort class (share of episodes)")
+    lines.append(f"{'scenario':10s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario]
+        if sel:
+            counts = Counter(r["opm_class"] for r in sel)
+            lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
+            for c in OPM_CLASSES:
+                summary[f"opm_{c}_{scenario}"] = counts[c] / len(sel)
+    return "\n".join(lines), summary
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n", type=int, default=100, help="episodes per scenario (seeds 0..n-1)")
+    parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
+    parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
+    parser.add_argument("--planner", default="ffstreams", choices=PLANNERS)
+    parser.add_argument("--predictor", default="cv", choices=PREDICTORS)
+    parser.add_argument("--scenarios-dir", type=Path, default=DEFAULT_SCENARIOS)
+    parser.add_argument("--out", type=Path, default=REPO / "results" / "paper")
+    parser.add_argument("--figures", action="store_true", help="figures and a GIF of seed 0 of each scenario")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    map_kind = resolve_map(args.map, args.scenarios_dir)
+    if args.map == "auto" and map_kind == "builtin":
+        print(f"note: {args.scenarios_dir} not found; running on the built-in maps")
+    table = ResultsCSV(args.out / "episodes.csv")
+    done = table.done()
+    todo = [(s, seed) for s in args.scenarios for seed in range(args.n)
+            if ResultsCSV.key(dict(planner=args.planner, predictor=args.predictor, map=map_kind, scenario=s,
+                                   point="default", seed=seed)) not in done]
+    with tqdm(total=len(todo), desc=f"{args.planner}/{args.predictor}/{map_kind}", unit="ep") as bar:
+        for scenario, seed in todo:
+            row = run_row(args.planner, args.predictor, map_kind, scenario, seed, scenarios_dir=args.scenarios_dir)
+            table.append(row)
+            bar.set_postfix_str(f"{scenario} seed {seed}: {row['outcome']}")
+            bar.update()
+    rows = [r for r in table.rows if r["planner"] == args.planner and r["predictor"] == args.predictor
+            and r["map"] == map_kind and r["scenario"] in args.scenarios and int(r["seed"]) < args.n
+            and r["point"] == "default"]
+    text, summary = summarize(rows, args.planner)
+    print(f"\n{args.planner} with {args.predictor} prediction on the {map_kind} maps, {args.n} episodes per scenario\n")
+    print(text)
+    print(f"\nrows: {table.path}")
+    if args.figures:
+        from figures import episode_gif, profile_figure, scene_figure
+        for scenario in args.scenarios:
+            _, result, episode = run_row(args.planner, args.predictor, map_kind, scenario, 0,
+                                         scenarios_dir=args.scenarios_dir, keep=True, snapshot=2.0)
+            stem = args.out / f"{args.planner}_{args.predictor}_{map_kind}_{scenario}_seed0"
+            for path in (scene_figure(episode, result, Path(f"{stem}_scene.png")),
+                         profile_figure(episode, result, Path(f"{stem}_profiles.png")),
+                         episode_gif(episode, result, Path(f"{stem}.gif"))):
+                print(f"figure: {path}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+if __name__ == "__main__":
+    main()

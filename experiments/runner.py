@@ -1,0 +1,160 @@
+"""Shared plumbing of the experiment scripts: planners, predictors, episode rows, a resumable CSV.
+
+Every row is one (planner, predictor, map, scenario, seed, parameter point) episode and can be rerun
+exactly from those fields. Rows are appended and flushed one by one, so an interrupted run loses
+nothing and a rerun skips what is already there.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+from ffjax.baselines import BaselineConfig, MotionPrimitivePlanner
+from ffjax.planner import FFStreamsPlanner, PlannerConfig
+from ffjax.predict import (ConstantAccelerationPredictor, ConstantVelocityPredictor, GroundTruthPredictor,
+                           QCNetPredictor)
+from ffjax.sim import make_episode, run_episode
+from ffjax.world import paper_setup
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_SCENARIOS = REPO.parent / "shared" / "scenarios"
+PLANNERS = ("ffstreams", "baseline")
+PREDICTORS = ("cv", "ca", "gt", "qcnet")
+KEY_FIELDS = ("planner", "predictor", "map", "scenario", "point", "seed")
+ROW_FIELDS = KEY_FIELDS + (
+    "outcome", "success", "time", "opm_class", "max_acc", "max_dec", "max_lat_acc", "max_lon_jerk",
+    "max_lat_jerk", "jerk_integral", "cycles", "latency_mean_ms", "latency_p95_ms", "fallback_cycles",
+    "max_level", "overtook", "waited_for_obstacle2", "collided_with", "ego_speed")
+
+
+def resolve_map(map_kind: str, scenarios_dir: Path) -> str:
+    """'auto' -> 'real' when the shared scenarios exist, else 'builtin'."""
+    if map_kind == "auto":
+        return "real" if Path(scenarios_dir).is_dir() else "builtin"
+    return map_kind
+
+
+class _Cache:
+    """Per-process objects reused across episodes (set-ups, planners: their compiled kernels)."""
+
+    setups: dict = {}
+    planners: dict = {}
+    qcnet = None
+
+
+def make_planner(name: str, params: dict | None = None):
+    """A planner by name with config overrides ``params`` (field -> value; dotted for nested configs)."""
+    params = dict(params or {})
+    key = (name, tuple(sorted(params.items())))
+    if key not in _Cache.planners:
+        if name == "ffstreams":
+            _Cache.planners[key] = FFStreamsPlanner(planner_config(params))
+        elif name == "baseline":
+            _Cache.planners[key] = MotionPrimitivePlanner(dataclasses.replace(BaselineConfig(), **params))
+        else:
+            raise ValueError(f"unknown planner {name!r}; choose one of {PLANNERS}")
+    planner = _Cache.planners[key]
+    if hasattr(planner, "reset"):
+        planner.reset()
+    return planner
+
+
+def planner_config(params: dict) -> PlannerConfig:
+    """``PlannerConfig`` with overrides; ``sampling.w_jerk``-style keys reach the nested configs."""
+    config = PlannerConfig()
+    nested: dict[str, dict] = {}
+    flat = {}
+    for k, v in params.items():
+        if "." in k:
+            outer, inner = k.split(".", 1)
+            nested.setdefault(outer, {})[inner] = v
+        else:
+            flat[k] = v
+    for outer, values in nested.items():
+        flat[outer] = getattr(config, outer).replace(**values)
+    return dataclasses.replace(config, **flat)
+
+
+def make_predictor(name: str, episode):
+    if name == "cv":
+        return ConstantVelocityPredictor()
+    if name == "ca":
+        return ConstantAccelerationPredictor()
+    if name == "gt":
+        return GroundTruthPredictor(episode.tracks)
+    if name == "qcnet":
+        if _Cache.qcnet is None:
+            _Cache.qcnet = QCNetPredictor.from_checkpoint()
+        return _Cache.qcnet
+    raise ValueError(f"unknown predictor {name!r}; choose one of {PREDICTORS}")
+
+
+def run_row(planner: str, predictor: str, map_kind: str, scenario: str, seed: int, *, point: str = "default",
+            params: dict | None = None, scenarios_dir: Path = DEFAULT_SCENARIOS, keep: bool = False,
+            snapshot: float | None = None):
+    """Run one episode and return its CSV row (and the ``EpisodeResult`` when ``keep``)."""
+    key = (scenario, map_kind)
+    if key not in _Cache.setups:
+        _Cache.setups[key] = paper_setup(scenario, map_kind=map_kind, scenarios_dir=scenarios_dir)
+    episode = make_episode(_Cache.setups[key], seed)
+    result = run_episode(episode, make_planner(planner, params), make_predictor(predictor, episode),
+                         snapshot_every=snapshot)
+    m = result.metrics
+    row = dict(planner=planner, predictor=predictor, map=map_kind, scenario=scenario, point=point, seed=seed,
+               outcome=result.outcome, success=int(result.success), time=round(result.time, 2),
+               ego_speed=round(episode.ego_speed, 4), collided_with=m.get("collided_with", ""),
+               **{k: m.get(k) for k in ROW_FIELDS if k in m and k not in ("collided_with",)})
+    row = {k: _fmt(row.get(k)) for k in ROW_FIELDS}
+    return (row, result, episode) if keep else row
+
+
+def _fmt(value):
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if math.isnan(value) else round(value, 4)
+    if isinstance(value, bool):
+        return int(value)
+    return value
+
+
+class ResultsCSV:
+    """An append-only CSV of rows keyed by ``KEY_FIELDS``; knows which keys are done."""
+
+    def __init__(self, path: Path, fields=ROW_FIELDS):
+        self.path = Path(path)
+        self.fields = tuple(fields)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.rows: list[dict] = []
+        if self.path.exists():
+            self._drop_partial_line()
+            with open(self.path, newline="") as f:
+                self.rows = [r for r in csv.DictReader(f)
+                             if all(r.get(k) not in (None, "") for k in KEY_FIELDS + ("outcome",))]
+
+    def _drop_partial_line(self) -> None:
+        """A run killed mid-write leaves a line without its newline: cut it (it will be rerun)."""
+        data = self.path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            self.path.write_bytes(data[: data.rfind(b"\n") + 1])
+
+    @staticmethod
+    def key(row: dict) -> tuple:
+        return tuple(str(row[k]) for k in KEY_FIELDS)
+
+    def done(self) -> set:
+        return {self.key(r) for r in self.rows}
+
+    def append(self, row: dict) -> None:
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        with open(self.path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=self.fields)
+            if new:
+                writer.writeheader()
+            writer.writerow({k: row.get(k, "") for k in self.fields})
+            f.flush()
+            os.fsync(f.fileno())
+        self.rows.append({k: str(row.get(k, "")) for k in self.fields})

@@ -7,8 +7,13 @@ car as a static obstacle 35 m ahead. Times are wall-clock seconds from one run o
 shared with other work, so treat them as rough; the first cycle of a new obstacle count includes the
 JAX compile of the batched collision checker (run once before timing here).
 
+A closed-loop section then replans every 0.2 s (executing 0.2 s of each plan) on the three set-ups, the
+overtake one with the front car driving at 4 m/s along the ego lane (its exact future is the prediction),
+until the goal is reached, a collision (drivability checker), or the set-up's time limit (or the end of
+the goal's time window, whichever is first).
+
 Usage: python experiments/bench_baseline.py [--shared ../shared] [--budget 1.0] [--expansions 3000]
-                                            [--json out.json] [--csv out.csv]
+                                            [--loop-set p167] [--json out.json] [--csv out.csv]
 
 JSON keys (flat; SET in p167, p524, gen2071; ALG in gbfs, wastar; CASE in left_turn, straight, overtake,
 overtake_blocked):
@@ -19,6 +24,11 @@ overtake_blocked):
   search_s_CASE_SET_ALG       search wall time, s
   expansions_CASE_SET_ALG     nodes expanded
   expansions_per_s_CASE_SET_ALG
+  loop_success_NAME / loop_collision_NAME   closed loop (NAME in left_turn, straight, overtake): 1 or 0
+  loop_time_s_NAME                          simulated time until the end of the episode, s
+  loop_cycle_median_s_NAME / loop_cycle_max_s_NAME   planning time per cycle (first cycle, with the jit
+                                                     compile, excluded from the median)
+  loop_fallbacks_NAME                       cycles that returned the braking fallback
 """
 from __future__ import annotations
 
@@ -29,9 +39,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from commonroad.scenario.state import KSState
 
-from ffjax.baselines import (BaselineConfig, MotionPrimitivePlanner, PrimitiveGrid, SearchConfig,
+from ffjax.baselines import (BaselineConfig, GoalTest, MotionPrimitivePlanner, PrimitiveGrid, SearchConfig,
                              generate_primitives, load_primitives)
+from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
 from ffjax.planner import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry, paper_setup, project
@@ -107,11 +119,54 @@ def bench_planning(sets: dict, args: argparse.Namespace) -> tuple[dict, list[dic
     return out, rows
 
 
+def _front_car(path, s_start: float, t_now: float, *, horizon: float = 5.0, speed: float = 4.0) -> Prediction:
+    """The front car at arclength ``s_start + speed * t`` on ``path`` (its exact future from ``t_now``)."""
+    t = np.arange(0.0, horizon + 1e-9, 0.1)
+    s = s_start + speed * (t_now + t)
+    xy = np.stack([np.interp(s, path.s, path.x), np.interp(s, path.s, path.y)], axis=-1)[None, None]
+    yaw = np.interp(s, path.s, path.theta)[None, None]
+    return Prediction(t, xy, yaw, np.ones((1, 1)), np.array([4.1148]), np.array([2.5603]), np.array([1]))
+
+
+def closed_loop(planner: MotionPrimitivePlanner, name: str) -> dict:
+    """Replan every 0.2 s from the set-up's start until goal, collision or time limit."""
+    view, _, _ = _view(name)
+    setup = paper_setup(name)
+    s_front = float(project(view.lanes.path, view.ego.x, view.ego.y)[0]) + 35.0
+    planner.reset()
+    cycles, fallbacks, success, collision = [], 0, False, False
+    t_end = min(setup.time_limit, GoalTest(setup.goal).last_step * 0.1)     # after that the goal is unreachable
+    while view.time < t_end and not (success or collision):
+        pred = _front_car(view.lanes.path, s_front, view.time) if name == "overtake" else None
+        plan = planner.plan(view, pred)
+        cycles.append(plan.diagnostics["time_total"])
+        fallbacks += plan.is_fallback
+        tr = plan.trajectory
+        last = min(2, len(tr) - 1)             # a plan may end at the goal before 0.2 s
+        for k in range(1, last + 1):
+            state = KSState(position=np.array([tr.x[k], tr.y[k]]), orientation=tr.yaw[k], velocity=tr.v[k],
+                            steering_angle=0.0, time_step=int(round(view.time / 0.1)) + k)
+            success |= bool(setup.goal.is_reached(state))
+        if pred is not None:
+            n = last + 1
+            free = dc_collision_free(CollisionConfig(num_modes=ALL_MODES), tr.x[None, :n], tr.y[None, :n],
+                                     tr.yaw[None, :n], pred.xy[:, :, :n], pred.yaw[:, :, :n], pred.prob,
+                                     pred.length, pred.width)
+            collision = not bool(free.all())
+        ego = CartesianState(tr.x[last], tr.y[last], tr.yaw[last], tr.v[last], tr.a[last], tr.kappa[last])
+        view = WorldView(time=view.time + 0.2, ego=ego, lanes=view.lanes, goal=view.goal, scenario=view.scenario)
+    rest = cycles[1:] or cycles
+    return {f"loop_success_{name}": int(success), f"loop_collision_{name}": int(collision),
+            f"loop_time_s_{name}": round(view.time, 1), f"loop_cycle_median_s_{name}": float(np.median(rest)),
+            f"loop_cycle_max_s_{name}": float(np.max(cycles)), f"loop_fallbacks_{name}": fallbacks}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[1].parent / "shared")
     parser.add_argument("--budget", type=float, default=1.0, help="search time budget per cycle, s")
     parser.add_argument("--expansions", type=int, default=3000, help="expansion budget per cycle")
+    parser.add_argument("--loop-set", default="p167", help="primitive set of the closed-loop section")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--csv", type=Path)
     args = parser.parse_args()
@@ -128,6 +183,13 @@ def main() -> None:
     print("  " + " ".join(f"{h:>16s}" for h in header))
     for row in rows:
         print("  " + " ".join(f"{str(row[h]):>16s}" for h in header))
+    search = SearchConfig(time_budget=args.budget, max_expansions=args.expansions)
+    loop_planner = MotionPrimitivePlanner(BaselineConfig(primitives=sets[args.loop_set], search=search))
+    print(f"closed loop (0.2 s cycles, set {args.loop_set}, GBFS):")
+    for name in ("left_turn", "straight", "overtake"):
+        row = closed_loop(loop_planner, name)
+        summary.update(row)
+        print("  " + f"{name:10s} " + " ".join(f"{k.split('_' + name)[0][5:]}={v}" for k, v in row.items()))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=1, sort_keys=True))
     if args.csv:

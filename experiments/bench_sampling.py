@@ -92,7 +92,7 @@ def main() -> None:
 
     rng = np.random.default_rng(args.seed)
     config, path = SamplingConfig(num_steps=args.steps), curved_path()
-    start = FrenetStart.create(10.0, 10.0, 0.0, 0.5, 0.2, 0.0)
+    start = FrenetStart.create(s=10.0, ds=10.0, dds=0.0, l=0.5, dl=0.2, ddl=0.0)
     per_candidate_np = time_numpy(config, path, start, grid_of_size(256, 10.0, rng),
                                   args.ref_subset)
     rows = []
@@ -111,7 +111,8 @@ def main() -> None:
           f"{'speedup':>8}")
     for r in rows:
         print(f"{r['N']:>7} {r['median_ms']:>10.3f} {r['p10_ms']:>7.3f}-{r['p90_ms']:<7.3f} "
-              f"{r['candidates_per_s']:>12.3e} {r['numpy_ms']:>10.1f} {r['speedup_vs_numpy']:>8.0f}")
+              f"{r['candidates_per_s']:>12.3e} {r['numpy_ms']:>10.1f} "
+              f"{r['speedup_vs_numpy']:>8.0f}")
     if args.csv:
         with open(args.csv, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -28,8 +28,8 @@ class FrenetStart:
     ddl: jax.Array
 
     @classmethod
-    def create(cls, s, ds, dds, l, dl, ddl) -> FrenetStart:  # noqa: E741
-        """Validated float32 start. Raises ValueError naming a NaN/inf field."""
+    def create(cls, *, s, ds, dds, l, dl, ddl) -> FrenetStart:  # noqa: E741
+        """Validated float32 start (keyword-only). Raises ValueError naming a NaN/inf field."""
         values = {}
         for name, value in zip(_START_FIELDS, (s, ds, dds, l, dl, ddl)):
             arr = np.asarray(value, dtype=np.float64)

@@ -9,12 +9,15 @@ import jax
 import jax.numpy as jnp
 
 
-def quintic_coefficients(x0, v0, a0, x1, v1, a1, T) -> jax.Array:  # noqa: PLR0913
-    """Quintic with x, x′, x″ = (x0, v0, a0) at t = 0 and (x1, v1, a1) at t = T.
+def quintic_coefficients(initial, final, T) -> jax.Array:
+    """Quintic with (x, x′, x″) = ``initial`` at t = 0 and ``final`` at t = T.
 
-    Closed form (no linear solve): residuals h, dv, da of the end conditions
-    left by the quadratic part c0 + c1 t + c2 t² fix c3, c4, c5. Returns ``[..., 6]``.
+    ``initial = (x0, v0, a0)`` and ``final = (x1, v1, a1)`` are triples of
+    arrays broadcasting with ``T`` (s). Closed form (no linear solve): the
+    residuals h, dv, da of the end conditions left by the quadratic part
+    c0 + c1 t + c2 t² fix c3, c4, c5. Returns ``[..., 6]``.
     """
+    (x0, v0, a0), (x1, v1, a1) = initial, final
     c2 = 0.5 * a0
     h = (x1 - x0) - T * (v0 + T * c2)  # x1 − x0 first: exact-ish for large absolute x
     dv = (v1 - (v0 + 2.0 * c2 * T)) * T
@@ -27,8 +30,12 @@ def quintic_coefficients(x0, v0, a0, x1, v1, a1, T) -> jax.Array:  # noqa: PLR09
     return jnp.stack(jnp.broadcast_arrays(x0, v0, c2, c3, c4, c5), axis=-1)
 
 
-def quartic_coefficients(x0, v0, a0, v1, a1, T) -> jax.Array:
-    """Quartic with (x0, v0, a0) at t = 0 and x′, x″ = (v1, a1) at t = T; ``[..., 6]``, c5 = 0."""
+def quartic_coefficients(initial, final, T) -> jax.Array:
+    """Quartic with (x, x′, x″) = ``initial`` at t = 0 and (x′, x″) = ``final`` at t = T.
+
+    ``initial = (x0, v0, a0)``, ``final = (v1, a1)``; returns ``[..., 6]`` with c5 = 0.
+    """
+    (x0, v0, a0), (v1, a1) = initial, final
     c2 = 0.5 * a0
     dv = (v1 - (v0 + a0 * T)) * T
     da = (a1 - a0) * T * T

@@ -17,11 +17,12 @@ from ffjax.sampling._config import SamplingConfig
 from ffjax.sampling._grid import EndGrid, FrenetStart
 from ffjax.sampling._path import PathTable
 
-_GAUSS_T, _GAUSS_W = np.polynomial.legendre.leggauss(5)  # exact up to degree 9
+_GAUSS_POINTS = 5  # Gauss-Legendre nodes: exact for polynomials up to degree 9
 
 
-def _solve_tail(x0, v0, a0, T, ends, quintic: bool) -> np.ndarray:
+def _solve_tail(initial, T, ends, quintic: bool) -> np.ndarray:
     """Coefficients c0..c5 from a linear solve for the free tail (c3, c4[, c5])."""
+    x0, v0, a0 = initial
     head = np.array([x0, v0, 0.5 * a0])
     rows = [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
     base = [npoly.polyval(T, npoly.polyder(head, m)) for m in range(3)]
@@ -86,12 +87,13 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
     T = end["T"]
     ends = [end["s_end"], end["v_end"], end["a_end"]] if end["quintic_lon"] else [end["v_end"],
                                                                                   end["a_end"]]
-    c_lon = _solve_tail(st["s"], st["ds"], st["dds"], T, ends, bool(end["quintic_lon"]))
-    c_lat = _solve_tail(st["l"], st["dl"], st["ddl"], T, [end["l_end"], 0.0, 0.0], True)
+    c_lon = _solve_tail((st["s"], st["ds"], st["dds"]), T, ends, bool(end["quintic_lon"]))
+    c_lat = _solve_tail((st["l"], st["dl"], st["ddl"]), T, [end["l_end"], 0.0, 0.0], True)
     fr = _samples(c_lon, c_lat, T, t)
     cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
-    tq = 0.5 * T * (_GAUSS_T + 1)
-    jerk = sum(0.5 * T * np.sum(_GAUSS_W * npoly.polyval(tq, npoly.polyder(c, 3)) ** 2)
+    nodes, weights = np.polynomial.legendre.leggauss(_GAUSS_POINTS)
+    tq = 0.5 * T * (nodes + 1)
+    jerk = sum(0.5 * T * np.sum(weights * npoly.polyval(tq, npoly.polyder(c, 3)) ** 2)
                for c in (c_lon, c_lat))
     e_fr = {k: npoly.polyval(T, npoly.polyder(c, m))
             for k, c, m in (("s", c_lon, 0), ("ds", c_lon, 1), ("dds", c_lon, 2),
@@ -103,7 +105,8 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
                cost_err=cfg.w_err * ((e_fr["l"] - end["l_desired"]) ** 2
                                      + (e_fr["ds"] - end["v_desired"]) ** 2))
     out["cost"] = out["cost_jerk"] + out["cost_time"] + out["cost_err"]
-    out.update(ok_acc=bool(np.all(np.abs(fr["dds"]) <= cfg.a_max) and np.all(np.abs(cart["a"]) <= cfg.a_max)),
+    out.update(ok_acc=bool(np.all(np.abs(fr["dds"]) <= cfg.a_max)
+                           and np.all(np.abs(cart["a"]) <= cfg.a_max)),
                ok_speed=bool(np.all(cart["v"] <= cfg.v_max)),
                ok_curvature=bool(np.all(np.abs(cart["kappa"]) <= cfg.kappa_max)),
                ok_forward=bool(np.all(fr["ds"] >= -cfg.reverse_tol)),
@@ -127,7 +130,8 @@ def sample_candidates_numpy(config: SamplingConfig, path: PathTable, start: Fren
     kappa are NaN, and masks on them count NaN as a violation.
     """
     t = config.times().astype(np.float64)
-    p = {k: np.asarray(getattr(path, k), np.float64) for k in ("x", "y", "theta", "kappa", "dkappa")}
+    p = {k: np.asarray(getattr(path, k), np.float64)
+         for k in ("x", "y", "theta", "kappa", "dkappa")}
     p["s"] = float(path.s0) + float(path.ds) * np.arange(p["x"].shape[0])
     st = {k: float(getattr(start, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")}
     cols = {k: np.asarray(getattr(grid, k)) for k in ("T", "quintic_lon", "s_end", "v_end", "a_end",

@@ -125,13 +125,13 @@ def _frenet_samples(c_lon, c_lat, T, t) -> dict:
 
 
 def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStart,
-               end: EndGrid, t) -> dict:
+               end: EndGrid, *, t) -> dict:
     """All outputs of one candidate (scalars and ``[S]`` arrays); vmapped over ``end``."""
-    c_quintic = quintic_coefficients(start.s, start.ds, start.dds, end.s_end, end.v_end,
-                                     end.a_end, end.T)
-    c_quartic = quartic_coefficients(start.s, start.ds, start.dds, end.v_end, end.a_end, end.T)
-    c_lon = jnp.where(end.quintic_lon, c_quintic, c_quartic)
-    c_lat = quintic_coefficients(start.l, start.dl, start.ddl, end.l_end, 0.0, 0.0, end.T)
+    lon0 = (start.s, start.ds, start.dds)
+    c_lon = jnp.where(end.quintic_lon,
+                      quintic_coefficients(lon0, (end.s_end, end.v_end, end.a_end), end.T),
+                      quartic_coefficients(lon0, (end.v_end, end.a_end), end.T))
+    c_lat = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), end.T)
     fr = _frenet_samples(c_lon, c_lat, end.T, t)
     cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
@@ -173,11 +173,16 @@ def _is_concrete(tree) -> bool:
 
 def _check_inputs(start: FrenetStart, grid: EndGrid) -> None:
     for name in ("s", "ds", "dds", "l", "dl", "ddl"):
-        if not np.all(np.isfinite(np.asarray(getattr(start, name)))):
+        value = np.asarray(getattr(start, name))
+        if value.shape != ():
+            raise ValueError(f"sample_candidates: start.{name} must be a scalar, got shape "
+                             f"{value.shape} (jax.vmap over a stacked start for a batch)")
+        if not np.isfinite(value):
             raise ValueError(f"sample_candidates: start.{name} is not finite")
+    shapes = {name: np.shape(value) for name, value in vars(grid).items()}
+    if len(set(shapes.values())) != 1 or len(shapes["T"]) != 1:
+        raise ValueError(f"sample_candidates: grid fields must share one shape [N], got {shapes}")
     horizon = np.asarray(grid.T)
-    if horizon.ndim != 1:
-        raise ValueError(f"sample_candidates: grid.T must be [N], got shape {horizon.shape}")
     if not np.all(np.isfinite(horizon) & (horizon > 0)):
         raise ValueError("sample_candidates: grid has a non-positive or non-finite horizon T")
 

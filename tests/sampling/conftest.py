@@ -16,8 +16,9 @@ def make_curved_path(*, length: float = 160.0, ds: float = 0.5) -> PathTable:
     fine = np.linspace(0.0, length, int(length / 0.01) + 1)
     kappa = np.interp(fine, [0, 20, 50, 90, 120, length], [0, 0, 1 / 25, 1 / 25, 0, 0])
     theta = 0.3 + np.concatenate([[0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * np.diff(fine))])
-    x = np.concatenate([[0], np.cumsum(0.5 * (np.cos(theta[1:]) + np.cos(theta[:-1])) * np.diff(fine))])
-    y = np.concatenate([[0], np.cumsum(0.5 * (np.sin(theta[1:]) + np.sin(theta[:-1])) * np.diff(fine))])
+    step = np.diff(fine)
+    x = np.concatenate([[0], np.cumsum(0.5 * (np.cos(theta[1:]) + np.cos(theta[:-1])) * step)])
+    y = np.concatenate([[0], np.cumsum(0.5 * (np.sin(theta[1:]) + np.sin(theta[:-1])) * step)])
     s = np.arange(0.0, length + 1e-9, ds)
     return PathTable.from_arrays(s, *(np.interp(s, fine, f) for f in (x, y, theta, kappa)))
 

@@ -230,3 +230,9 @@ def test_config_rejects_bad_static_fields():
         SamplingConfig(num_steps=1)
     with pytest.raises(ValueError, match="dt"):
         SamplingConfig(dt=0.0)
+
+
+def test_batched_start_without_vmap_is_rejected(straight_path):
+    starts = FrenetStart.stack([FrenetStart.create(**START)] * 2)
+    with pytest.raises(ValueError, match="start.s must be a scalar"):
+        sample_candidates(SamplingConfig(), straight_path, starts, _grid())

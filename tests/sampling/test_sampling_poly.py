@@ -16,7 +16,8 @@ finite = dict(allow_nan=False, allow_infinity=False)
 
 def test_quintic_meets_its_six_boundary_conditions():
     x0, v0, a0, x1, v1, a1, T = 2.0, 3.0, -0.5, 40.0, 7.0, 0.25, 4.0
-    c = quintic_coefficients(*map(jnp.float32, (x0, v0, a0, x1, v1, a1, T)))
+    f32 = jnp.float32
+    c = quintic_coefficients((f32(x0), f32(v0), f32(a0)), (f32(x1), f32(v1), f32(a1)), f32(T))
     assert c.shape == (6,)
     at0, atT = evaluate(c, jnp.float32(0.0)), evaluate(c, jnp.float32(T))
     np.testing.assert_allclose([float(v) for v in at0[:3]], [x0, v0, a0], rtol=1e-6, atol=1e-6)
@@ -24,7 +25,8 @@ def test_quintic_meets_its_six_boundary_conditions():
 
 
 def test_quartic_meets_its_five_boundary_conditions_and_has_no_t5_term():
-    c = quartic_coefficients(*map(jnp.float32, (1.0, 10.0, 1.0, 14.0, -0.5, 3.0)))
+    f32 = jnp.float32
+    c = quartic_coefficients((f32(1.0), f32(10.0), f32(1.0)), (f32(14.0), f32(-0.5)), f32(3.0))
     assert float(c[5]) == 0.0
     x, dx, ddx, _ = evaluate(c, jnp.float32(3.0))
     np.testing.assert_allclose([float(v) for v in evaluate(c, jnp.float32(0.0))[:3]],
@@ -39,13 +41,14 @@ def test_evaluate_derivatives_match_numpy_polyder():
     ours = evaluate(jnp.asarray(c, jnp.float32), jnp.asarray(t, jnp.float32))
     for m in range(4):
         ref = np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c, m))
-        np.testing.assert_allclose(np.asarray(ours[m]), ref, rtol=1e-5, atol=1e-5 * np.abs(ref).max())
+        np.testing.assert_allclose(np.asarray(ours[m]), ref, rtol=1e-5,
+                                   atol=1e-5 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("d, T", [(3.5, 5.0), (3.5, 3.0), (-2.0, 4.0)])
 def test_rest_to_rest_lane_change_has_the_minimum_jerk_integral(d, T):
     """∫₀ᵀ l‴² dt = 720·d²/T⁵ for the rest-to-rest quintic (the minimum-jerk profile)."""
-    c = quintic_coefficients(*map(jnp.float32, (0.0, 0.0, 0.0, d, 0.0, 0.0, T)))
+    c = quintic_coefficients((0.0, 0.0, 0.0), (jnp.float32(d), 0.0, 0.0), jnp.float32(T))
     np.testing.assert_allclose(float(jerk_integral(c, jnp.float32(T))), 720 * d**2 / T**5,
                                rtol=1e-5)
 
@@ -63,7 +66,7 @@ def test_jerk_integral_matches_gauss_legendre_quadrature():
 
 
 def test_constant_speed_straight_candidate_has_zero_jerk_cost(straight_path):
-    start = FrenetStart.create(5.0, 12.0, 0.0, 0.0, 0.0, 0.0)
+    start = FrenetStart.create(s=5.0, ds=12.0, dds=0.0, l=0.0, dl=0.0, ddl=0.0)
     grid = EndGrid.create(T=[5.0, 4.0], quintic_lon=[False, True], s_end=[0.0, 5.0 + 48.0],
                           v_end=[12.0, 12.0], a_end=[0.0, 0.0], l_end=[0.0, 0.0],
                           v_desired=[12.0, 12.0], l_desired=[0.0, 0.0])
@@ -89,7 +92,7 @@ def test_boundary_conditions_hold_at_zero_and_at_T(straight_path, s0, v0, a0, l0
     Tolerance 1e-4, relative to max(1, the largest |value| of that derivative
     along the candidate): float32 cancellation in s̈(T) grows with the peak s̈.
     """
-    start = FrenetStart.create(s0, v0, a0, l0, dl0, ddl0)
+    start = FrenetStart.create(s=s0, ds=v0, dds=a0, l=l0, dl=dl0, ddl=ddl0)
     grid = EndGrid.create(T=[T], quintic_lon=[quintic], s_end=[s0 + travel], v_end=[v1],
                           a_end=[a1], l_end=[l1], v_desired=[v1], l_desired=[l1])
     out = sample_candidates(SamplingConfig(num_steps=81, dt=0.1), straight_path, start, grid)
@@ -108,7 +111,7 @@ def test_atan2_matches_numpy_everywhere():
     rng = np.random.default_rng(2)
     y, x = rng.normal(size=(2, 100_000)) * rng.choice([1e-3, 1.0, 1e3], size=(2, 100_000))
     ours = np.asarray(atan2(jnp.asarray(y, jnp.float32), jnp.asarray(x, jnp.float32)))
-    ref = np.arctan2(y.astype(np.float32).astype(np.float64), x.astype(np.float32).astype(np.float64))
+    ref = np.arctan2(*(v.astype(np.float32).astype(np.float64) for v in (y, x)))
     assert np.max(np.abs(ours - ref)) < 5e-7
     assert float(atan2(jnp.float32(0.0), jnp.float32(0.0))) == 0.0
 

@@ -17,8 +17,9 @@ V_COMPARE = 2.0  # m/s
 
 
 def _random_case(rng: np.random.Generator):
-    start = FrenetStart.create(rng.uniform(5, 40), rng.uniform(2, 18), rng.uniform(-1, 1),
-                               rng.uniform(-2, 2), rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3))
+    start = FrenetStart.create(s=rng.uniform(5, 40), ds=rng.uniform(2, 18), dds=rng.uniform(-1, 1),
+                               l=rng.uniform(-2, 2), dl=rng.uniform(-0.5, 0.5),
+                               ddl=rng.uniform(-0.3, 0.3))
     n = PER_START
     T = rng.uniform(1.0, 6.0, n)
     v_end = rng.uniform(0.0, 22.0, n)
@@ -41,8 +42,11 @@ def matched(curved_path):
         out = sample_candidates(config, curved_path, start, grid)
         ours.append({k: np.asarray(v) for k, v in vars(out).items()})
         ref.append(sample_candidates_numpy(config, curved_path, start, grid))
-    stack = lambda rows: {k: np.concatenate([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}  # noqa: E731
-    return stack(ours), stack(ref), config
+    return _concat(ours), _concat(ref), config
+
+
+def _concat(rows):
+    return {k: np.concatenate([np.atleast_1d(r[k]) for r in rows]) for k in rows[0]}
 
 
 def _float_fields(ref):

@@ -12,14 +12,11 @@ closed loop only the first 0.2 s of a plan is executed before replanning).
 from __future__ import annotations
 
 import copy
-import logging
 from typing import Literal
 
 import numpy as np
 import commonroad_dc.pycrcc as pycrcc
 from commonroad.scenario.state import KSState
-
-log = logging.getLogger(__name__)
 
 __all__ = ["resample_prediction", "ObstacleChecker", "road_boundary", "boundary_free", "GoalTest"]
 
@@ -97,7 +94,8 @@ class ObstacleChecker:
             return self._free_dc(x, y, yaw, first_step)
         if x.shape[1] < _SEGMENT:           # one compiled shape: park the missing steps far away
             extra = _SEGMENT - x.shape[1]
-            x, y, yaw = (np.pad(a, ((0, 0), (0, extra)), constant_values=c) for a, c in ((x, _FAR), (y, _FAR), (yaw, 0.0)))
+            x, y, yaw = (np.pad(a, ((0, 0), (0, extra)), constant_values=c)
+                         for a, c in ((x, _FAR), (y, _FAR), (yaw, 0.0)))
         return self._free_batched(x, y, yaw, first_step)
 
     def _free_dc(self, x, y, yaw, first_step: int) -> np.ndarray:

@@ -29,6 +29,7 @@ or without such a branch, a braking fallback (``Decision.FALLBACK``).
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -175,15 +176,20 @@ class MotionPrimitivePlanner:
         t_start = time.perf_counter()
         context = self._context(view, prediction)
         committed = self._committed_start(view, context) if self.config.commit else None
-        found = self._solve(view, context, committed) if committed is not None else None
-        if found is None:
-            found = self._solve(view, context, None)
+        search_config = self.config.search
+        found = self._solve(view, context, committed, search_config) if committed is not None else None
+        if found is None:            # the second search gets what is left of the cycle's budget
+            left = search_config.time_budget - (time.perf_counter() - t_start)
+            found = self._solve(view, context, None,
+                                dataclasses.replace(search_config, time_budget=max(left, 1e-3)))
         result, problem, prefix, prefix_prim = found
         diag = self._diagnostics(result, problem)
         diag["committed_steps"] = prefix.shape[1] - 1 if prefix is not None else 0
         diag["committed"] = prefix is not None
         if not self._usable(result):
             self._memory = None
+            log.debug("t=%.1f s: no plan (%s after %d expansions), braking", view.time, result.status,
+                      result.expansions)
             plan = self.fallback(view, diag)
         else:
             states, prims, ends = _stitch(result, prefix, prefix_prim)
@@ -233,7 +239,7 @@ class MotionPrimitivePlanner:
             return None
         return prefix, prim
 
-    def _solve(self, view: WorldView, context: dict, committed):
+    def _solve(self, view: WorldView, context: dict, committed, search_config: SearchConfig):
         """Search from the committed primitive end (if given) or from the snapped ego state;
         returns (result, problem, prefix, prefix primitive) or None when a committed start finds nothing usable."""
         b = bmw320i().rear_to_center
@@ -251,7 +257,7 @@ class MotionPrimitivePlanner:
                                 obstacles=context["obstacles"], boundary=context["boundary"],
                                 ego_length=view.ego_length, ego_width=view.ego_width, rear_to_center=b,
                                 prediction_step=context["step"])
-        result = search(problem, self.config.search)
+        result = search(problem, search_config)
         if committed is not None and not self._usable(result):
             return None
         return result, problem, prefix, prim

@@ -8,9 +8,12 @@ Broad phase: for each (candidate, obstacle) pair the minimum centre distance
 over steps and selected modes is compared with the sum of the bounding radii
 (half-diagonals) plus a slack. Pairs whose circles never touch cannot collide,
 so their exact test is skipped. Because masked work is not saved in XLA, the
-surviving pairs are *compacted* (up to ``pair_capacity * N * M`` of them) and
-only those are tested exactly; if more survive, the kernel runs the exact test
-on every pair instead, so the broad phase never changes the answer.
+busiest obstacles (a fraction of M, e.g. the lead vehicle that most candidates
+approach) are tested densely and every other obstacle's near candidates are
+*compacted* into a fixed-size tier (a fraction of N) and only those are tested
+exactly, in the same ``[M,K,C,S]`` layout as the dense test; when an obstacle
+overflows the largest tier, every pair is tested instead, so the broad phase
+never changes the answer (see ``CollisionConfig.broad_phase_*``).
 """
 from __future__ import annotations
 
@@ -104,35 +107,74 @@ def _first_step_dense(ego: _Ego, obs: _Obstacles) -> jax.Array:
     return jnp.min(jnp.where(hit, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=(1, 3))
 
 
-def _first_step_pairs(ego: _Ego, obs: _Obstacles, m_idx, n_idx, valid) -> jax.Array:
-    """``[P]`` int32 first colliding step for listed (obstacle, candidate) pairs."""
-    ego_x, ego_y, ego_cos, ego_sin = (a[n_idx][:, None, :] for a in (ego.x, ego.y, ego.cos, ego.sin))  # [P,1,S]
-    h = lambda a: a[m_idx][:, None, None]  # noqa: E731  [M] -> [P,1,1]
-    gap = separation_gap(obs.x[m_idx] - ego_x, obs.y[m_idx] - ego_y, ego_cos, ego_sin,
-                         obs.cos[m_idx], obs.sin[m_idx], ego.half, (h(obs.half[0]), h(obs.half[1])))
-    hit = (gap <= 0.0) & obs.selected[m_idx][:, :, None]  # [P,K,S]
-    num_steps = ego_x.shape[-1]
-    first = jnp.min(jnp.where(hit, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=(1, 2))
-    return jnp.where(valid, first, num_steps)
+def _first_step_gathered(ego: _Ego, obs: _Obstacles, n_idx: jax.Array) -> jax.Array:
+    """``[M,C]`` int32 first colliding step of obstacle m vs candidates ``n_idx[m]``."""
+    g = lambda a: a[n_idx][:, None]  # noqa: E731  [N,S] -> [M,1,C,S]
+    e = lambda a: a[:, :, None, :]  # noqa: E731  [M,K,S] -> [M,K,1,S]
+    m = lambda a: a[:, None, None, None]  # noqa: E731  [M] -> [M,1,1,1]
+    gap = separation_gap(e(obs.x) - g(ego.x), e(obs.y) - g(ego.y), g(ego.cos), g(ego.sin),
+                         e(obs.cos), e(obs.sin), ego.half, (m(obs.half[0]), m(obs.half[1])))
+    hit = (gap <= 0.0) & obs.selected[:, :, None, None]  # [M,K,C,S]
+    num_steps = ego.x.shape[1]
+    return jnp.min(jnp.where(hit, jnp.arange(num_steps, dtype=jnp.int32), num_steps), axis=(1, 3))
 
 
-def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, capacity: int):
-    """Exact test only on the ``near`` [M,N] pairs (compacted), else on all pairs."""
-    count = jnp.sum(near, dtype=jnp.int32)
+def _take(obs: _Obstacles, idx: jax.Array) -> _Obstacles:
+    """The obstacles ``idx`` (every field has the obstacle axis first)."""
+    return jax.tree.map(lambda a: a[idx], obs)
+
+
+def _first_step_sparse(ego: _Ego, obs: _Obstacles, near: jax.Array, capacity: int) -> jax.Array:
+    """``[M,N]`` first colliding step, testing each obstacle against at most ``capacity`` near candidates.
+
+    Exact only if no row of ``near`` has more than ``capacity`` entries.
+    """
     num_obs, num_cand = near.shape
     num_steps = ego.x.shape[1]
+    n_idx = jax.vmap(lambda row: jnp.nonzero(row, size=capacity, fill_value=0)[0])(near)  # [M,C]
+    valid = jnp.arange(capacity) < jnp.sum(near, axis=1, keepdims=True)
+    first = jnp.where(valid, _first_step_gathered(ego, obs, n_idx), num_steps)
+    rows = jnp.broadcast_to(jnp.arange(num_obs)[:, None], n_idx.shape)
+    return jnp.full((num_obs, num_cand), num_steps, jnp.int32).at[rows, n_idx].min(first)
 
-    def sparse(_):
-        m_idx, n_idx = jnp.nonzero(near, size=capacity, fill_value=0)
-        valid = jnp.arange(capacity) < count
-        first = _first_step_pairs(ego, obs, m_idx, n_idx, valid)
-        init = jnp.full((num_obs, num_cand), num_steps, jnp.int32)
-        return init.at[m_idx, n_idx].min(first), count
 
-    def dense(_):
-        return _first_step_dense(ego, obs), jnp.int32(num_obs * num_cand)
+def _hybrid_branch(num_busy: int, capacity: int):
+    """The ``num_busy`` busiest obstacles against all candidates, the rest against their near ones."""
+    def branch(ego: _Ego, obs: _Obstacles, near: jax.Array, order: jax.Array):
+        busy, rest = order[:num_busy], order[num_busy:]
+        parts = [_first_step_sparse(ego, _take(obs, rest), near[rest], capacity)]
+        if num_busy:
+            parts.insert(0, _first_step_dense(ego, _take(obs, busy)))
+        first = jnp.zeros(near.shape, jnp.int32).at[order].set(jnp.concatenate(parts))
+        return first, jnp.int32(num_busy * near.shape[1] + (near.shape[0] - num_busy) * capacity)
+    return branch
 
-    return jax.lax.cond(count > capacity, dense, sparse, None)
+
+def _dense_branch(ego: _Ego, obs: _Obstacles, near: jax.Array, order: jax.Array):
+    del order
+    return _first_step_dense(ego, obs), jnp.int32(near.size)
+
+
+def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, *, busy: float, tiers: tuple):
+    """Exact test on all pairs of the busiest obstacles and on the near pairs of the others.
+
+    The ``ceil(busy * M)`` obstacles with the most near candidates are tested
+    against every candidate; each other obstacle against its near candidates,
+    compacted into the smallest tier of ``ceil(t * N)`` slots that holds the
+    busiest of them. When no tier does, every pair is tested (the dense
+    branch), so no pair is ever dropped.
+    """
+    num_obs, num_cand = near.shape
+    num_busy = math.ceil(busy * num_obs)
+    capacities = sorted({max(1, math.ceil(t * num_cand)) for t in tiers if t * num_cand < num_cand})
+    if num_busy >= num_obs or not capacities:
+        return _dense_branch(ego, obs, near, None)
+    counts = jnp.sum(near, axis=1, dtype=jnp.int32)
+    order = jnp.argsort(-counts, stable=True)
+    needed = counts[order[num_busy]]  # near candidates of the busiest sparse obstacle
+    tier = jnp.searchsorted(jnp.asarray(capacities, jnp.int32), needed)  # == len: dense
+    branches = [_hybrid_branch(num_busy, c) for c in capacities] + [_dense_branch]
+    return jax.lax.switch(tier, branches, ego, obs, near, order)
 
 
 @functools.partial(jax.jit, static_argnames=("broad_phase",))
@@ -144,9 +186,9 @@ def _check_kernel(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
     center_dist = jnp.sqrt(d2)
     radii = ego.radius + obs.radius[:, None]  # [M,1]
     if broad_phase:
-        capacity = max(1, math.ceil(config.pair_capacity * d2.size))
         near = center_dist <= radii + _BROAD_SLACK
-        first, exact_pairs = _first_step_broad(ego, obs, near, capacity)
+        first, exact_pairs = _first_step_broad(ego, obs, near, busy=config.broad_phase_busy,
+                                               tiers=config.broad_phase_tiers)
     else:
         first, exact_pairs = _isolated(_first_step_dense, token, ego, obs), jnp.int32(d2.size)
     # A non-finite ego pose counts as a collision from its first bad step on.

@@ -30,10 +30,13 @@ class CollisionConfig:
       num_modes: how many of each obstacle's most probable modes count
         (1 = top-1, 2 = top-2, ...; values >= K mean all K modes). Ties in
         probability go to the lower mode index.
-      pair_capacity: broad-phase budget (static): the fraction of the N*M
-        (candidate, obstacle) pairs that the exact test is run on after the
-        broad phase; when more pairs survive the broad phase, the kernel falls
-        back to the exact test on all pairs (same answer, no saving).
+      broad_phase_busy: (static) fraction of the M obstacles, those with the
+        most near candidates, that the broad phase tests against every
+        candidate (``ceil(busy * M)`` of them).
+      broad_phase_tiers: (static) budgets for the other obstacles: each is
+        tested exactly against at most ``ceil(t * N)`` compacted near
+        candidates, for the smallest tier t that holds them all; if none
+        does, every pair is tested (same answer, no saving).
     """
 
     ego_length: float = 4.508
@@ -41,7 +44,8 @@ class CollisionConfig:
     margin_lon: float = 0.0
     margin_lat: float = 0.0
     num_modes: int = ALL_MODES
-    pair_capacity: float = struct.field(pytree_node=False, default=0.125)
+    broad_phase_busy: float = struct.field(pytree_node=False, default=0.25)
+    broad_phase_tiers: tuple = struct.field(pytree_node=False, default=(1 / 16, 1 / 4))
 
 
 @struct.dataclass
@@ -58,9 +62,10 @@ class CollisionResult:
         bounding radius - obstacle bounding radius), clipped at 0. Bounding
         radii are half-diagonals of the (inflated) rectangles, so the proxy
         is a lower bound of the true clearance and 0 whenever boxes touch.
-      exact_pairs: ``[]`` int32, how many (candidate, obstacle) pairs the
-        exact rectangle test ran on (N*M without the broad phase or when it
-        overflowed ``pair_capacity``).
+      exact_pairs: ``[]`` int32, how many (candidate, obstacle) pair slots the
+        exact rectangle test ran on (busy obstacles times N plus the others
+        times the chosen tier's capacity; N*M without the broad phase or when
+        no tier holds the near pairs).
     """
 
     collision_free: jax.Array  # [N,M] bool

@@ -33,8 +33,11 @@ def _check_config(config: CollisionConfig) -> None:
         raise ValueError(f"config: ego_width + 2 * margin_lat must be positive and finite, got {width}")
     if modes is not None and modes < 1:
         raise ValueError(f"config: num_modes must be >= 1, got {modes}")
-    if not 0.0 < config.pair_capacity <= 1.0:
-        raise ValueError(f"config: pair_capacity must be in (0, 1], got {config.pair_capacity}")
+    tiers = config.broad_phase_tiers
+    if not isinstance(tiers, tuple) or not all(0.0 < t <= 1.0 for t in tiers):
+        raise ValueError(f"config: broad_phase_tiers must be a tuple of fractions in (0, 1], got {tiers!r}")
+    if not 0.0 <= config.broad_phase_busy <= 1.0:
+        raise ValueError(f"config: broad_phase_busy must be in [0, 1], got {config.broad_phase_busy}")
 
 
 def _check_predictions(pred_xy, pred_yaw, pred_prob, pred_length, pred_width) -> None:

@@ -67,11 +67,12 @@ def test_500_random_sets_match_drivability_checker():
     assert _check_kernel._cache_size() >= 1
 
 
-@pytest.mark.parametrize("capacity", [1e-6, 0.05, 1.0])
-def test_broad_phase_never_changes_the_result(capacity):
-    """Capacity 1e-6 forces the dense fallback, 1.0 the compacted path."""
+@pytest.mark.parametrize("tiers", [(1e-6,), (1 / 16, 1 / 4), (0.9,)])
+def test_broad_phase_never_changes_the_result(tiers):
+    """(1e-6,) forces the dense fallback, (0.9,) the compacted path, the default mixes both."""
     rng = np.random.default_rng(3)
-    config = CollisionConfig(pair_capacity=capacity, num_modes=2)
+    config = CollisionConfig(broad_phase_tiers=tiers, num_modes=2)
+    exact = set()
     for _ in range(20):
         arrays = _random_set(rng, n=64, s=20, m=5, k=3)
         on = check_collisions(config, *arrays, broad_phase=True)
@@ -80,17 +81,29 @@ def test_broad_phase_never_changes_the_result(capacity):
         np.testing.assert_array_equal(on.first_collision_step, off.first_collision_step)
         np.testing.assert_array_equal(on.min_distance, off.min_distance)
         assert int(off.exact_pairs) == 64 * 5
+        exact.add(int(on.exact_pairs))
+    assert max(exact) == 64 * 5 if tiers == (1e-6,) else max(exact) <= 64 * 5
+    if tiers == (0.9,):
+        assert min(exact) < 64 * 5
 
 
 def test_broad_phase_skips_far_pairs():
     rng = np.random.default_rng(4)
     arrays = list(_random_set(rng, n=64, m=4))
     arrays[3] = arrays[3] + np.array([0.0, 500.0], np.float32)  # obstacles 0..2 far away
-    arrays[3][3] -= np.array([0.0, 500.0], np.float32)  # obstacle 3 stays near
-    result = check_collisions(CollisionConfig(pair_capacity=0.5), *arrays)
-    assert int(result.exact_pairs) <= 64
+    arrays[3][3] -= np.array([0.0, 500.0], np.float32)  # obstacle 3 stays near ...
+    arrays[1][32:] -= 500.0  # ... candidates 0..31 only
+    config = CollisionConfig(broad_phase_tiers=(0.6,))
+    result = check_collisions(config, *arrays)
+    assert int(result.exact_pairs) == 64 + 3 * 39  # obstacle 3 dense, the rest: one tier of ceil(0.6 * 64)
+    assert np.all(np.asarray(result.collision_free)[32:])
+    default = check_collisions(CollisionConfig(), *arrays)  # tiers 1/16, 1/4 of N = 4, 16 slots
+    assert int(default.exact_pairs) == 64 + 3 * 4
+    np.testing.assert_array_equal(default.first_collision_step, result.first_collision_step)
     assert np.all(np.asarray(result.collision_free)[:, :3])
     assert np.all(np.asarray(result.min_distance)[:, :3] > 400)
+    dense = check_collisions(config, *arrays, broad_phase=False)
+    np.testing.assert_array_equal(result.first_collision_step, dense.first_collision_step)
 
 
 def test_first_collision_step_and_min_distance():
@@ -207,6 +220,8 @@ def test_bad_config():
         check_collisions(CollisionConfig(num_modes=0), *arrays)
     with pytest.raises(ValueError, match="margin_lat"):
         check_collisions(CollisionConfig(margin_lat=-2.0), *arrays)
+    with pytest.raises(ValueError, match="broad_phase_tiers"):
+        check_collisions(CollisionConfig(broad_phase_tiers=(0.0,)), *arrays)
     with pytest.raises(TypeError, match="CollisionConfig"):
         check_collisions(dataclasses.asdict(CollisionConfig()), *arrays)
 

@@ -46,21 +46,3 @@ def sincos_small(phi: jax.Array) -> tuple[jax.Array, jax.Array]:
                                                                   - p2 / 3628800))))
     return s, c
 
-
-_PIO2_HI = 1.5707963705062866  # float32(π/2)
-_PIO2_LO = -4.371139000186243e-08  # π/2 − float32(π/2)
-
-
-def sincos(theta: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(sin θ, cos θ) for |θ| ≲ 1e3 rad, error ≈ 1 ulp of |θ| (float32).
-
-    Cody-Waite reduction θ = k·π/2 + r with |r| ≤ π/4, `sincos_small(r)`,
-    then the quadrant k mod 4 permutes and negates the pair.
-    """
-    k = jnp.round(theta * (2.0 / _PI))
-    r = (theta - k * _PIO2_HI) - k * _PIO2_LO
-    s, c = sincos_small(r)
-    q = k.astype(jnp.int32) & 3
-    sin_t = jnp.where(q == 0, s, jnp.where(q == 1, c, jnp.where(q == 2, -s, -c)))
-    cos_t = jnp.where(q == 0, c, jnp.where(q == 1, -s, jnp.where(q == 2, -c, s)))
-    return sin_t, cos_t

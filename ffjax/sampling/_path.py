@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ffjax.sampling._fastmath import SMALL_ANGLE, sincos
+from ffjax.sampling._fastmath import SMALL_ANGLE, sincos_small
 
 
 class PathSample(NamedTuple):
@@ -98,8 +98,8 @@ class PathTable:
 def segment_table(path: PathTable) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Per-segment interpolation rows: value at the segment start and increment to its end.
 
-    Returns ``pos [P-1, 4]`` (x, Δx, y, Δy), ``head [P-1, 2]`` (θ, Δθ) and
-    ``curv [P-1, 4]`` (κ, Δκ, κ′, Δκ′). On XLA:CPU one row gather costs about
+    Returns ``pos [P-1, 4]`` (x, Δx, y, Δy), ``head [P-1, 4]`` (θ, Δθ, cos θ,
+    sin θ) and ``curv [P-1, 4]`` (κ, Δκ, κ′, Δκ′). On XLA:CPU one row gather costs about
     as much as a 1-D gather (index arithmetic dominates), but every consumer
     of a gathered buffer re-reads all its columns: three narrow tables, each
     read by few consumers, beat both one wide table and ten 1-D columns.
@@ -107,7 +107,9 @@ def segment_table(path: PathTable) -> tuple[jax.Array, jax.Array, jax.Array]:
     def rows(*fields):
         return jnp.stack([c for f in fields for c in (f[:-1], f[1:] - f[:-1])], axis=-1)
 
-    return rows(path.x, path.y), rows(path.theta), rows(path.kappa, path.dkappa)
+    theta = path.theta[:-1]
+    head = jnp.concatenate([rows(path.theta), jnp.stack([jnp.cos(theta), jnp.sin(theta)], -1)], -1)
+    return rows(path.x, path.y), head, rows(path.kappa, path.dkappa)
 
 
 def lookup(path: PathTable, table: tuple[jax.Array, jax.Array, jax.Array],
@@ -115,7 +117,9 @@ def lookup(path: PathTable, table: tuple[jax.Array, jax.Array, jax.Array],
     """Reference geometry at arclengths ``s`` (any shape), via ``table = segment_table(path)``.
 
     Inside [s0, s_end] fields are linearly interpolated (θ too, which is
-    interpolation with wrap-around since θ is unwrapped). Beyond either end
+    interpolation with wrap-around since θ is unwrapped); cos θ and sin θ are
+    exact, rotating the segment start's by the small angle frac·Δθ (|Δθ| ≤ π/4
+    is checked by `PathTable.from_arrays`). Beyond either end
     the path is extended straight along the end heading: position moves along
     that heading, theta stays, kappa and dkappa are 0.
     """
@@ -126,7 +130,9 @@ def lookup(path: PathTable, table: tuple[jax.Array, jax.Array, jax.Array],
     frac = uc - idx
     pos, head, curv = (t.at[idx].get(mode="promise_in_bounds") for t in table)  # idx clamped
     theta = head[..., 0] + frac * head[..., 1]
-    sin_t, cos_t = sincos(theta)
+    sin_p, cos_p = sincos_small(frac * head[..., 1])
+    cos_t = head[..., 2] * cos_p - head[..., 3] * sin_p
+    sin_t = head[..., 3] * cos_p + head[..., 2] * sin_p
     beyond = (u - uc) * path.ds  # signed distance past the nearest end, m (0 inside)
     inside = beyond == 0
     return PathSample(x=pos[..., 0] + frac * pos[..., 1] + beyond * cos_t,

@@ -112,16 +112,37 @@ def frenet_to_cartesian(ref: PathSample, frenet: dict, v_stopped) -> dict:
         one_m=one_m)
 
 
-def _frenet_samples(c_lon, c_lat, T, t) -> dict:
-    """Frenet samples ``[S]`` of one candidate, with the constant-speed tail past T."""
-    tc = jnp.minimum(t, T)
+def _derivative_basis(t: np.ndarray) -> np.ndarray:
+    """``[6, 4S]``: column block m holds d^m/dt^m of t^k (rows k = 0..5) at the times t."""
+    k = np.arange(6)[:, None]
+    blocks = []
+    for m in range(4):
+        factor = np.prod([np.maximum(k - j, 0) for j in range(m)], axis=0) if m else np.ones_like(k)
+        blocks.append(factor * np.where(k >= m, t[None, :] ** np.maximum(k - m, 0), 0.0))
+    return np.concatenate(blocks, axis=1).astype(np.float32)
+
+
+def _frenet_samples(c_lon, c_lat, T, t: np.ndarray) -> dict:
+    """Frenet samples ``[S]`` of one candidate at the grid times ``t`` (numpy ``[S]``, s),
+    with the constant-speed tail past T.
+
+    The polynomials are evaluated as coefficient × basis products (a dot under
+    vmap): XLA:CPU materializes a dot once, whereas elementwise Horner chains
+    are re-fused into, and recomputed by, every consumer.
+    """
+    num = t.shape[0]
+    basis = jnp.asarray(_derivative_basis(t.astype(np.float64)))
+    lon, lat = c_lon @ basis, c_lat @ basis
     past = t > T
-    s, ds, dds, ddds = evaluate(c_lon, tc)
-    l, dl, ddl, dddl = evaluate(c_lat, tc)  # noqa: E741
     zero = jnp.zeros_like(t)
-    return dict(s=s + ds * (t - tc), ds=ds, dds=jnp.where(past, zero, dds),
-                ddds=jnp.where(past, zero, ddds), l=l, dl=jnp.where(past, zero, dl),
-                ddl=jnp.where(past, zero, ddl), dddl=jnp.where(past, zero, dddl))
+    s_T, ds_T = evaluate(c_lon, T)[:2]
+    l_T = evaluate(c_lat, T)[0]
+    part = lambda x, m: x[m * num:(m + 1) * num]  # noqa: E731
+    return dict(s=jnp.where(past, s_T + ds_T * (t - T), part(lon, 0)),
+                ds=jnp.where(past, ds_T, part(lon, 1)), dds=jnp.where(past, zero, part(lon, 2)),
+                ddds=jnp.where(past, zero, part(lon, 3)), l=jnp.where(past, l_T, part(lat, 0)),
+                dl=jnp.where(past, zero, part(lat, 1)), ddl=jnp.where(past, zero, part(lat, 2)),
+                dddl=jnp.where(past, zero, part(lat, 3)))
 
 
 def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStart,
@@ -160,11 +181,11 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
 @jax.jit
 def _sample_jit(config: SamplingConfig, path: PathTable, start: FrenetStart,
                 grid: EndGrid) -> Candidates:
-    t = jnp.asarray(config.times())
+    times = config.times()  # numpy [S]: the basis of `_frenet_samples` is a constant
     table = segment_table(path)
-    per_candidate = functools.partial(_candidate, config, path, table, start, t=t)
+    per_candidate = functools.partial(_candidate, config, path, table, start, t=times)
     out = jax.vmap(per_candidate, in_axes=(0,))(grid)
-    return Candidates(t=t, **out)
+    return Candidates(t=jnp.asarray(times), **out)
 
 
 def _is_concrete(tree) -> bool:

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from ffjax.sampling import (EndGrid, FrenetStart, SamplingConfig, evaluate, jerk_integral,
                             quartic_coefficients, quintic_coefficients, sample_candidates)
-from ffjax.sampling._fastmath import atan2, sincos, sincos_small
+from ffjax.sampling._fastmath import atan2, sincos_small
 
 finite = dict(allow_nan=False, allow_infinity=False)
 
@@ -116,12 +116,20 @@ def test_atan2_matches_numpy_everywhere():
     assert float(atan2(jnp.float32(0.0), jnp.float32(0.0))) == 0.0
 
 
-def test_sincos_matches_numpy_on_full_and_small_range():
-    theta = np.linspace(-60.0, 60.0, 200_001).astype(np.float32)
-    s, c = sincos(jnp.asarray(theta))
-    np.testing.assert_allclose(np.asarray(s), np.sin(theta.astype(np.float64)), atol=2e-6)
-    np.testing.assert_allclose(np.asarray(c), np.cos(theta.astype(np.float64)), atol=2e-6)
+def test_sincos_small_matches_numpy_up_to_pi_over_4():
     phi = np.linspace(-np.pi / 4, np.pi / 4, 10_001).astype(np.float32)
     s, c = sincos_small(jnp.asarray(phi))
     np.testing.assert_allclose(np.asarray(s), np.sin(phi.astype(np.float64)), atol=2e-7)
     np.testing.assert_allclose(np.asarray(c), np.cos(phi.astype(np.float64)), atol=2e-7)
+
+
+def test_derivative_basis_product_equals_horner_evaluation():
+    from ffjax.sampling._sampler import _derivative_basis
+
+    t = np.arange(26) * 0.2
+    c = np.random.default_rng(3).normal(size=6).astype(np.float32)
+    product = c @ _derivative_basis(t)
+    horner = evaluate(jnp.asarray(c), jnp.asarray(t, jnp.float32))
+    for m in range(4):
+        np.testing.assert_allclose(product[26 * m:26 * (m + 1)], np.asarray(horner[m]),
+                                   rtol=1e-5, atol=1e-5 * np.abs(np.asarray(horner[m])).max())

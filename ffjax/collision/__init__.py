@@ -12,7 +12,7 @@ from ffjax.collision._check import check_collisions
 from ffjax.collision._drivability import (DCHit, RoadBoundaryChecker, boxes_collide_dc,
                                           dc_collision_free)
 from ffjax.collision._geometry import heading_from_positions, rear_axle_to_center, select_modes
-from ffjax.collision._sat import CONTACT_TOLERANCE, boxes_overlap, separation_gap
+from ffjax.collision._sat import CONTACT_TOLERANCE, boxes_overlap
 from ffjax.collision._types import ALL_MODES, CollisionConfig, CollisionResult
 
 __all__ = [
@@ -29,5 +29,4 @@ __all__ = [
     "heading_from_positions",
     "rear_axle_to_center",
     "select_modes",
-    "separation_gap",
 ]

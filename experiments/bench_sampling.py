@@ -9,19 +9,25 @@ are quartic velocity keeping, half quintic position targets; horizons 2-5 s, lat
 timed on the first `--ref-subset` candidates and extrapolated per candidate to N (it is linear in
 N). Timings are wall-clock on a machine that may be shared with other work: treat them as noisy.
 
+`--tune-malloc` (glibc only) raises malloc's trim/mmap thresholds first, so the ~6 MB of
+output buffers per call at N = 4096 are reused instead of being returned to the OS and
+page-faulted back in (about 1 ms of system time per call on this machine); off by default.
+
 Usage: python experiments/bench_sampling.py [--sizes 256 1024 4096 16384 65536] [--steps 25]
-           [--repeats 20] [--ref-subset 256] [--seed 0] [--csv out.csv] [--json out.json]
+           [--repeats 20] [--ref-subset 256] [--seed 0] [--tune-malloc]
+           [--csv out.csv] [--json out.json]
 
 JSON keys (flat; N in the sizes):
   candidates_per_s_nN       N / median seconds per call
   median_ms_nN, p10_ms_nN, p90_ms_nN   call time percentiles, ms
   speedup_vs_numpy_nN       numpy reference time (extrapolated) / median JAX time
   numpy_us_per_candidate    reference time per candidate, µs
-  num_steps, repeats, cpu_count, loadavg_1min   context of the run
+  num_steps, repeats, cpu_count, loadavg_1min, malloc_tuned   context of the run
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
 import csv
 import json
 import os
@@ -79,6 +85,16 @@ def time_numpy(config, path, start, grid, subset: int) -> float:
     return (time.perf_counter() - t0) / part.size
 
 
+def tune_malloc() -> bool:
+    """glibc mallopt: keep freed buffers in the heap (M_TRIM_THRESHOLD, M_MMAP_THRESHOLD)."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    return bool(libc.mallopt(m_trim_threshold, 1 << 30) and libc.mallopt(m_mmap_threshold, 32 << 20))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[256, 1024, 4096, 16384, 65536])
@@ -86,10 +102,12 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--ref-subset", type=int, default=256)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tune-malloc", action="store_true")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
+    malloc_tuned = tune_malloc() if args.tune_malloc else False
     rng = np.random.default_rng(args.seed)
     config, path = SamplingConfig(num_steps=args.steps), curved_path()
     start = FrenetStart.create(s=10.0, ds=10.0, dds=0.0, l=0.5, dl=0.2, ddl=0.0)
@@ -106,7 +124,8 @@ def main() -> None:
 
     print(f"sampling benchmark: S={args.steps}, median of {args.repeats} calls, "
           f"numpy reference {1e6 * per_candidate_np:.0f} us/candidate "
-          f"(timed on {args.ref_subset}, extrapolated), loadavg {os.getloadavg()[0]:.2f}")
+          f"(timed on {args.ref_subset}, extrapolated), loadavg {os.getloadavg()[0]:.2f}, "
+          f"malloc tuned: {malloc_tuned}")
     print(f"{'N':>7} {'median ms':>10} {'p10-p90 ms':>15} {'cand/s':>12} {'numpy ms':>10} "
           f"{'speedup':>8}")
     for r in rows:
@@ -121,7 +140,7 @@ def main() -> None:
     if args.json:
         summary = dict(numpy_us_per_candidate=1e6 * per_candidate_np, num_steps=args.steps,
                        repeats=args.repeats, cpu_count=os.cpu_count(),
-                       loadavg_1min=os.getloadavg()[0])
+                       loadavg_1min=os.getloadavg()[0], malloc_tuned=int(malloc_tuned))
         for r in rows:
             for key in ("candidates_per_s", "median_ms", "p10_ms", "p90_ms", "speedup_vs_numpy"):
                 summary[f"{key}_n{r['N']}"] = r[key]

@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 
 from ffjax.baselines import BaselineConfig, MotionPrimitivePlanner
-from ffjax.planner import FFStreamsPlanner, PlannerConfig
+from ffjax.planner import DEFAULT_LEVELS, STREAMS, FFStreamsPlanner, PlannerConfig
 from ffjax.predict import (ConstantAccelerationPredictor, ConstantVelocityPredictor, GroundTruthPredictor,
                            QCNetPredictor)
 from ffjax.sim import make_episode, run_episode
@@ -51,7 +51,9 @@ def make_planner(name: str, params: dict | None = None):
     key = (name, tuple(sorted(params.items())))
     if key not in _Cache.planners:
         if name == "ffstreams":
-            _Cache.planners[key] = FFStreamsPlanner(planner_config(params))
+            off = params.pop(STREAMS_OFF, "")
+            config = planner_config(params)
+            _Cache.planners[key] = StreamSubsetPlanner(config, off) if off else FFStreamsPlanner(config)
         elif name == "baseline":
             _Cache.planners[key] = MotionPrimitivePlanner(dataclasses.replace(BaselineConfig(), **params))
         else:
@@ -63,7 +65,9 @@ def make_planner(name: str, params: dict | None = None):
 
 
 def planner_config(params: dict) -> PlannerConfig:
-    """``PlannerConfig`` with overrides; ``sampling.w_jerk``-style keys reach the nested configs."""
+    """``PlannerConfig`` with overrides; ``sampling.w_jerk``-style keys reach the nested configs, and the
+    pseudo-parameters of ``expand_params`` (``horizon``, ``max_level``, ``n_speeds_scale``) are expanded."""
+    params = expand_params(params)
     config = PlannerConfig()
     nested: dict[str, dict] = {}
     flat = {}
@@ -76,6 +80,66 @@ def planner_config(params: dict) -> PlannerConfig:
     for outer, values in nested.items():
         flat[outer] = getattr(config, outer).replace(**values)
     return dataclasses.replace(config, **flat)
+
+
+#: Pseudo-parameters: ``horizon`` (s) sets ``sampling.num_steps`` = horizon/dt + 1 and scales every level's
+#: horizons to end at it; ``max_level`` keeps the first k levels; ``n_speeds_scale`` multiplies every level's
+#: end-speed count (candidates per stream); ``streams_off`` ("overtake" or "overtake+yield") lets those streams
+#: sample but never be certified.
+PSEUDO_PARAMS = ("horizon", "max_level", "n_speeds_scale", "streams_off")
+STREAMS_OFF = "streams_off"
+
+
+def expand_params(params: dict) -> dict:
+    """Planner overrides with the pseudo-parameters (but ``streams_off``) replaced by real config fields."""
+    params = dict(params)
+    horizon, max_level = params.pop("horizon", None), params.pop("max_level", None)
+    scale = params.pop("n_speeds_scale", None)
+    if horizon is None and max_level is None and scale is None:
+        return params
+    levels = tuple(params.get("levels", DEFAULT_LEVELS))
+    if max_level is not None:
+        if not 1 <= int(max_level) <= len(levels):
+            raise ValueError(f"max_level must be in 1..{len(levels)}, got {max_level!r}")
+        levels = levels[: int(max_level)]
+    if scale is not None:
+        if float(scale) <= 0:
+            raise ValueError(f"n_speeds_scale must be > 0, got {scale!r}")
+        levels = tuple(dataclasses.replace(g, n_speeds=max(2, round(g.n_speeds * float(scale)))) for g in levels)
+    if horizon is not None:
+        dt = float(params.get("sampling.dt", PlannerConfig().sampling.dt))
+        steps = round(float(horizon) / dt)
+        if steps < 2 or abs(steps * dt - float(horizon)) > 1e-6:
+            raise ValueError(f"horizon must be a multiple of dt={dt} s and at least {2 * dt} s, got {horizon!r}")
+        params["sampling.num_steps"] = steps + 1
+        end = max(max(g.horizons) for g in levels)
+        levels = tuple(dataclasses.replace(g, horizons=_scaled(g.horizons, steps / end, dt)) for g in levels)
+    params["levels"] = levels
+    return params
+
+
+def _scaled(horizons, factor: float, dt: float) -> tuple[float, ...]:
+    """Horizons times ``factor``, rounded to multiples of dt (at least dt), duplicates dropped."""
+    steps = sorted({max(1, round(T * factor)) for T in horizons})
+    return tuple(round(k * dt, 6) for k in steps)
+
+
+class StreamSubsetPlanner(FFStreamsPlanner):
+    """FFStreams++ whose streams in ``off`` (names of ``STREAMS`` joined by "+") still sample but are never
+    certified, so no plan uses them (the stream-set ablation). ``PlannerConfig`` has no stream switch: this
+    restricts the ``only`` argument of the planner's per-level step, the one the emergency level uses."""
+
+    def __init__(self, config: PlannerConfig, off: str):
+        names = tuple(n for n in str(off).split("+") if n)
+        unknown = [n for n in names if n not in STREAMS]
+        if unknown or len(names) >= len(STREAMS):
+            raise ValueError(f"streams_off: {off!r} must name some (not all) of {STREAMS}")
+        super().__init__(config)
+        self.allowed = tuple(n for n in STREAMS if n not in names)
+
+    def _level(self, *args, only=None, **kwargs):
+        kept = tuple(n for n in (only or STREAMS) if n in self.allowed) or ("<none>",)   # () would mean all
+        return super()._level(*args, only=kept, **kwargs)
 
 
 def make_predictor(name: str, episode):

@@ -1,0 +1,248 @@
+"""Run episode tasks in parallel and stream their rows into one ``ResultsCSV``.
+
+    from executors import Task, make_executor
+    executor = make_executor("local", workers=2)           # or "ray" (pip install ray), or "inline"
+    report = executor.run(tasks, ResultsCSV(path))        # skips rows already in the CSV
+
+A task is one episode: (planner, predictor, map, scenario, point, params, seed). Tasks are independent;
+workers are long-lived (their JIT-compiled kernels and loaded set-ups are reused across episodes, the
+first episode of a worker compiles for ~20-40 s). Only the parent process writes the CSV: a row is
+appended once, when its task returns, and a task whose key is already in the CSV is never run or written
+again. A task that raises (or whose worker dies) is retried up to ``retries`` times; a task that still
+fails is reported in ``RunReport.failed`` and written nowhere, so a rerun retries it.
+
+Executors: ``inline`` (this process, no parallelism: tests and debugging), ``local`` (a spawn process
+pool, default ``os.cpu_count()`` workers) and ``ray`` (actors on a Ray cluster: ``address=None`` starts a
+local instance unless ``ray.init`` was already called; ``"auto"`` joins a running cluster).
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import logging
+import multiprocessing as mp
+import os
+import sys
+from collections import deque
+from pathlib import Path
+from typing import Callable, Iterable
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+log = logging.getLogger(__name__)
+EXECUTORS = ("inline", "local", "ray")
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One closed-loop episode; ``params`` are planner overrides as sorted (name, value) pairs."""
+
+    planner: str
+    predictor: str
+    map: str
+    scenario: str
+    point: str
+    seed: int
+    params: tuple = ()
+    scenarios_dir: str | None = None          # None: runner.DEFAULT_SCENARIOS
+
+    @property
+    def key(self) -> tuple:
+        """The row's ``ResultsCSV.key``: (planner, predictor, map, scenario, point, seed) as strings."""
+        return tuple(str(v) for v in (self.planner, self.predictor, self.map, self.scenario, self.point, self.seed))
+
+
+def make_task(planner: str, predictor: str, map_kind: str, scenario: str, seed: int, *, point: str = "default",
+              params: dict | None = None, scenarios_dir: Path | None = None) -> Task:
+    """A ``Task`` with ``params`` as a dict (the same arguments as ``runner.run_row``)."""
+    return Task(planner, predictor, map_kind, scenario, point, int(seed), tuple(sorted((params or {}).items())),
+                None if scenarios_dir is None else str(scenarios_dir))
+
+
+def run_task(task: Task) -> dict:
+    """Run one task in this process (the default worker function); returns its CSV row.
+
+    ``runner`` (and so JAX, torch, CommonRoad) is imported here, not at module import, so that a worker
+    process pays for those imports only when it runs an episode."""
+    from runner import DEFAULT_SCENARIOS, run_row
+    return run_row(task.planner, task.predictor, task.map, task.scenario, task.seed, point=task.point,
+                   params=dict(task.params), scenarios_dir=Path(task.scenarios_dir or DEFAULT_SCENARIOS))
+
+
+@dataclasses.dataclass
+class RunReport:
+    """What one ``run`` did: rows written, tasks skipped (already in the CSV), retries, tasks that failed."""
+
+    written: int = 0
+    skipped: int = 0
+    retries: int = 0
+    failed: list = dataclasses.field(default_factory=list)     # (task, last error text)
+
+
+class _Executor:
+    """Shared bookkeeping: dedupe against the CSV, bounded retries, parent-only writes."""
+
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task):
+        if workers is not None and workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        if retries < 0:
+            raise ValueError(f"retries must be >= 0, got {retries}")
+        self.workers = workers or os.cpu_count() or 1
+        self.retries, self.fn = retries, fn
+
+    def run(self, tasks: Iterable[Task], table, *, on_row: Callable[[Task, dict], None] | None = None
+            ) -> RunReport:
+        """Run every task whose key is not in ``table`` (a ``runner.ResultsCSV``) yet; append each row as it
+        arrives, in this process only."""
+        report, done, queue, seen = RunReport(), table.done(), deque(), set()
+        for task in tasks:
+            if task.key in done or task.key in seen:
+                report.skipped += 1
+            else:
+                seen.add(task.key)
+                queue.append((task, 0))
+
+        def finish(task: Task, attempt: int, row: dict | None, error: str | None) -> None:
+            if row is not None:
+                if table.key(row) != task.key:
+                    raise RuntimeError(f"worker returned the row of {row} for task {task.key}")
+                if task.key not in table.done():
+                    table.append(row)
+                    report.written += 1
+                if on_row is not None:
+                    on_row(task, row)
+            elif attempt < self.retries:
+                log.warning("task %s failed (attempt %d): %s; retrying", task.key, attempt + 1, error)
+                report.retries += 1
+                queue.append((task, attempt + 1))
+            else:
+                log.error("task %s failed %d times: %s", task.key, attempt + 1, error)
+                report.failed.append((task, error))
+
+        if queue:
+            self._drain(queue, finish)
+        return report
+
+    def _drain(self, queue: deque, finish) -> None:
+        raise NotImplementedError
+
+
+class InlineExecutor(_Executor):
+    """Runs the tasks one by one in this process."""
+
+    def _drain(self, queue: deque, finish) -> None:
+        while queue:
+            task, attempt = queue.popleft()
+            try:
+                row = self.fn(task)
+            except Exception as exc:  # noqa: BLE001 - any task error is retried and reported, never lost
+                finish(task, attempt, None, f"{type(exc).__name__}: {exc}")
+            else:
+                finish(task, attempt, row, None)
+
+
+class LocalExecutor(_Executor):
+    """A pool of ``workers`` long-lived spawned processes; at most ``workers`` tasks in flight, so a worker
+    that dies takes only the in-flight tasks with it (they are retried in a fresh pool)."""
+
+    def _drain(self, queue: deque, finish) -> None:
+        ctx = mp.get_context("spawn")          # fork after JAX/torch started threads is unsafe
+        pool = cf.ProcessPoolExecutor(self.workers, mp_context=ctx)
+        running: dict[cf.Future, tuple[Task, int]] = {}
+        try:
+            while queue or running:
+                while queue and len(running) < self.workers:
+                    task, attempt = queue.popleft()
+                    running[pool.submit(self.fn, task)] = (task, attempt)
+                ready, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                broken = False
+                for future in ready:
+                    task, attempt = running.pop(future)
+                    exc = future.exception()
+                    broken |= isinstance(exc, cf.process.BrokenProcessPool)
+                    finish(task, attempt, None if exc else future.result(),
+                           f"{type(exc).__name__}: {exc}" if exc else None)
+                if broken:
+                    log.warning("a worker died; restarting the pool")
+                    for future, (task, attempt) in running.items():
+                        finish(task, attempt, None, "BrokenProcessPool: worker died")
+                    running.clear()
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    pool = cf.ProcessPoolExecutor(self.workers, mp_context=ctx)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayExecutor(_Executor):
+    """``workers`` Ray actors (default: the cluster's CPUs), each a long-lived process running tasks.
+
+    ``address``: None starts a local Ray instance (unless one is initialized already), ``"auto"`` or
+    ``"ray://host:10001"`` joins a cluster. This module is shipped to the actors by value; the nodes need
+    ffjax installed and the repository at the same path (``runner`` is imported from there)."""
+
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task,
+                 address: str | None = None):
+        self.ray = import_ray()
+        if not self.ray.is_initialized():
+            self.ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        cpus = int(self.ray.cluster_resources().get("CPU", 1))
+        super().__init__(workers or max(1, cpus), retries=retries, fn=fn)
+
+    def _drain(self, queue: deque, finish) -> None:
+        ray = self.ray
+        ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+        actor_cls = ray.remote(num_cpus=1, max_restarts=-1)(_Worker)
+        idle = [actor_cls.remote(self.fn) for _ in range(self.workers)]
+        running: dict = {}
+        try:
+            while queue or running:
+                while queue and idle:
+                    actor = idle.pop()
+                    task, attempt = queue.popleft()
+                    running[actor.run.remote(task)] = (task, attempt, actor)
+                ready, _ = ray.wait(list(running), num_returns=1)
+                for ref in ready:
+                    task, attempt, actor = running.pop(ref)
+                    idle.append(actor)
+                    try:
+                        row, error = ray.get(ref), None
+                    except Exception as exc:  # noqa: BLE001 - task errors and lost actors are retried
+                        row, error = None, f"{type(exc).__name__}: {exc}"
+                    finish(task, attempt, row, error)
+        finally:
+            for actor in idle + [a for _, _, a in running.values()]:
+                ray.kill(actor)
+
+
+class _Worker:
+    """A Ray actor body: keeps its process (and compiled kernels) across tasks. It puts this folder on its
+    path (so ``runner`` imports; on a multi-node cluster the repository must be at the same path there)."""
+
+    def __init__(self, fn):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        self.fn = fn
+
+    def run(self, task: Task) -> dict:
+        return self.fn(task)
+
+
+def import_ray():
+    """``ray``, or an ``ImportError`` that says how to install it."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("the ray executor needs Ray: pip install 'ray>=2.9' (or the project's [ray] extra)") \
+            from exc
+    return ray
+
+
+def make_executor(kind: str, workers: int | None = None, *, retries: int = 2, address: str | None = None,
+                  fn: Callable[[Task], dict] = run_task) -> _Executor:
+    """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (see the module docstring)."""
+    if kind == "inline":
+        return InlineExecutor(1, retries=retries, fn=fn)
+    if kind == "local":
+        return LocalExecutor(workers, retries=retries, fn=fn)
+    if kind == "ray":
+        return RayExecutor(workers, retries=retries, fn=fn, address=address)
+    raise ValueError(f"executor must be one of {EXECUTORS}, got {kind!r}")

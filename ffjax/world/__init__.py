@@ -13,6 +13,7 @@ from ._lanes import (LaneGeometry, distance_to_intersection, intersection_lanele
                      reference_path, route_to)
 from ._maps import (HIGHWAY_RADIUS, HIGHWAY_START, INTERSECTION_START, LANE_WIDTH_HIGHWAY,
                     LANE_WIDTH_INTERSECTION, TURN_RADIUS, builtin_highway, builtin_intersection)
+from ._map_features import EDGE_TYPES, LINE_MARKINGS, MapFeatures, map_features
 from ._obstacles import ObstacleHistory, ObstacleTrack, histories, obstacle_tracks
 from ._reference import ReferencePath, reference_path_from_polyline
 from ._setups import SETUP_NAMES, ObstacleSpec, PaperSetup, SpeedProfile, load_profile_csv, paper_setup
@@ -26,5 +27,6 @@ __all__ = [
     "ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories",
     "builtin_intersection", "builtin_highway", "TURN_RADIUS", "HIGHWAY_RADIUS", "LANE_WIDTH_HIGHWAY",
     "LANE_WIDTH_INTERSECTION", "INTERSECTION_START", "HIGHWAY_START",
+    "MapFeatures", "map_features", "EDGE_TYPES", "LINE_MARKINGS",
     "SETUP_NAMES", "PaperSetup", "ObstacleSpec", "SpeedProfile", "paper_setup", "load_profile_csv",
 ]

@@ -1,0 +1,91 @@
+"""Windows from a folder of CommonRoad scenarios, split by scenario family.
+
+Windows of one recording are correlated, so train and validation are split by
+*family* (one map/recording, as listed in the folder's ``MANIFEST.md``), never
+by window. ``VALIDATION_FAMILIES`` is the documented held-out set: four NGSIM
+US-101 maps and one highD recording (highway), and two recorded intersections
+(inD Heckstrasse, SinD).
+"""
+from __future__ import annotations
+
+import logging
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from ffjax.world import MapFeatures, ScenarioError, load_scenario, map_features, obstacle_tracks
+
+from ._config import QCNetConfig
+from ._features import Window, make_windows
+
+log = logging.getLogger(__name__)
+
+__all__ = ["VALIDATION_FAMILIES", "HIGHWAY_DATASETS", "ScenarioWindows", "scenario_index", "split_families",
+           "load_windows"]
+
+VALIDATION_FAMILIES = ("USA_US101-9", "USA_US101-15", "USA_US101-22", "USA_US101-26", "highD-LocationC-rec06",
+                       "inD-Heckstrasse", "SinD-834")
+HIGHWAY_DATASETS = ("NGSIM US-101", "highD", "exiD")
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioWindows:
+    """All windows of one scenario file, with its family, dataset and map features."""
+
+    path: Path
+    family: str
+    dataset: str
+    map: MapFeatures
+    windows: list[Window]
+
+    @property
+    def kind(self) -> str:
+        """``"highway"`` for NGSIM US-101/highD/exiD recordings, else ``"intersection"``."""
+        return "highway" if any(self.dataset.startswith(d) for d in HIGHWAY_DATASETS) else "intersection"
+
+
+def scenario_index(data_dir: str | Path) -> dict[str, tuple[str, str]]:
+    """File name → (family, dataset) from ``data_dir/MANIFEST.md``; raises when the folder is absent."""
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        raise FileNotFoundError(f"scenario folder {data_dir} does not exist (pass --data or place ../shared/scenarios)")
+    index = {}
+    manifest = data_dir / "MANIFEST.md"
+    if manifest.is_file():
+        for line in manifest.read_text().splitlines():
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if len(cells) > 4 and cells[0].endswith(".xml"):
+                index[cells[0]] = (cells[3], cells[2])
+    for path in sorted(data_dir.glob("*.xml")):
+        if path.name not in index:
+            index[path.name] = (re.split(r"_\d+_", path.stem)[0], "unknown")
+    return index
+
+
+def split_families(data_dir: str | Path, *, validation=VALIDATION_FAMILIES) -> tuple[list[Path], list[Path]]:
+    """(train files, validation files) of ``data_dir`` split by family."""
+    data_dir = Path(data_dir)
+    index = scenario_index(data_dir)
+    val = [data_dir / n for n, (fam, _) in sorted(index.items()) if fam in validation]
+    train = [data_dir / n for n, (fam, _) in sorted(index.items()) if fam not in validation]
+    return train, val
+
+
+def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, max_agents: int = 16,
+                 min_future_steps: int = 10) -> list[ScenarioWindows]:
+    """Windows of every readable file in ``paths`` (tracks resampled to the model's 10 Hz grid)."""
+    if not paths:
+        return []
+    index = scenario_index(Path(paths[0]).parent)
+    out = []
+    for path in paths:
+        try:
+            loaded = load_scenario(path)
+            tracks = [tr for tr in obstacle_tracks(loaded.scenario, dt=cfg.step_dt) if len(tr.t) > 1]
+        except ScenarioError as err:
+            log.warning("skipping %s: %s", path.name, err)
+            continue
+        wins = make_windows(tracks, cfg, stride=stride, max_agents=max_agents, min_future_steps=min_future_steps)
+        family, dataset = index.get(Path(path).name, (Path(path).stem, "unknown"))
+        out.append(ScenarioWindows(Path(path), family, dataset, map_features(loaded.scenario.lanelet_network), wins))
+    return out

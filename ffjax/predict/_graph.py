@@ -1,0 +1,122 @@
+"""Radius / temporal graphs over a batch of scenes and their raw edge encodings.
+
+A batch holds A agents with T history states each (flattened state id a·T+t),
+L map polygons and Q map points; ``agent_batch``/``pl_batch`` give the scene of
+every agent/polygon so no edge crosses scenes. Radius masks are exact (no
+neighbour cap), which keeps the model SE(2)- and permutation-invariant.
+"""
+from __future__ import annotations
+
+import torch
+
+from ._config import QCNetConfig
+from ._layers import relative_pose
+
+__all__ = ["build_graph"]
+
+
+def _pairs(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_self: bool) -> torch.Tensor:
+    """``[2,E]`` all (src, dst) pairs in the same scene."""
+    same = batch_src[:, None] == batch_dst[None, :]
+    if exclude_self:
+        same &= ~torch.eye(len(batch_src), dtype=torch.bool, device=same.device)
+    return same.nonzero().T
+
+
+def _temporal(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    a, t = valid.shape
+    s_idx, t_idx = torch.meshgrid(torch.arange(t, device=valid.device), torch.arange(t, device=valid.device),
+                                  indexing="ij")
+    keep = (t_idx > s_idx) & (t_idx - s_idx <= cfg.time_span)
+    s_idx, t_idx = s_idx[keep], t_idx[keep]
+    agent = torch.arange(a, device=valid.device)[:, None].expand(-1, len(s_idx))
+    ok = valid[:, s_idx] & valid[:, t_idx]
+    src = (agent * t + s_idx)[ok]
+    dst = (agent * t + t_idx)[ok]
+    pos, head = b["pos"].reshape(-1, 2), b["head"].reshape(-1)
+    r = torch.cat([relative_pose(pos[src], head[src], pos[dst], head[dst]),
+                   ((src % t) - (dst % t)).to(pos.dtype)[:, None]], dim=-1)
+    return torch.stack([src, dst]), r
+
+
+def _per_step(pairs: torch.Tensor, pos_src: torch.Tensor, pos_dst: torch.Tensor, ok: torch.Tensor,
+              radius: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Expand static pairs ``[2,E0]`` to per-step pairs within ``radius``: returns (pair index, step)."""
+    d = torch.linalg.vector_norm(pos_src - pos_dst, dim=-1)  # [E0,T]
+    return ((d <= radius) & ok).nonzero().T
+
+
+def _map_graph(b: dict, cfg: QCNetConfig) -> dict:
+    pl_pos, pl_head = b["pl_pos"], b["pl_head"]
+    pt_pl = b["pt_pl"]
+    e_pt2pl = torch.stack([torch.arange(len(pt_pl), device=pt_pl.device), pt_pl])
+    r_pt2pl = relative_pose(b["pt_pos"], b["pt_head"], pl_pos[pt_pl], pl_head[pt_pl])
+    n = len(pl_pos)
+    kind = torch.full((n, n), -1, dtype=torch.long, device=pl_pos.device)
+    near = (b["pl_batch"][:, None] == b["pl_batch"][None]) & (torch.cdist(pl_pos, pl_pos) <= cfg.r_pl2pl)
+    near &= ~torch.eye(n, dtype=torch.bool, device=pl_pos.device)
+    kind[near] = 0
+    if b["pl_edges"].shape[1]:
+        src, dst = b["pl_edges"]
+        kind[src, dst] = torch.maximum(kind[src, dst], b["pl_edge_type"])
+    e_pl2pl = (kind >= 0).nonzero().T
+    r_pl2pl = relative_pose(pl_pos[e_pl2pl[0]], pl_head[e_pl2pl[0]], pl_pos[e_pl2pl[1]], pl_head[e_pl2pl[1]])
+    return {"pt2pl": (e_pt2pl, r_pt2pl), "pl2pl": (e_pl2pl, r_pl2pl), "pl2pl_type": kind[e_pl2pl[0], e_pl2pl[1]]}
+
+
+def _agent_graph(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> dict:
+    pos, head = b["pos"], b["head"]
+    a, t = valid.shape
+    out = {"t": _temporal(b, cfg, valid)}
+    pairs = _pairs(b["pl_batch"], b["agent_batch"], exclude_self=False)
+    pi, step = _per_step(pairs, b["pl_pos"][pairs[0]][:, None], pos[pairs[1]], valid[pairs[1]], cfg.r_pl2a)
+    l, i = pairs[0, pi], pairs[1, pi]
+    out["pl2a"] = (torch.stack([l, i * t + step]),
+                   relative_pose(b["pl_pos"][l], b["pl_head"][l], pos[i, step], head[i, step]))
+    pairs = _pairs(b["agent_batch"], b["agent_batch"], exclude_self=True)
+    pi, step = _per_step(pairs, pos[pairs[0]], pos[pairs[1]], valid[pairs[0]] & valid[pairs[1]], cfg.r_a2a)
+    j, i = pairs[0, pi], pairs[1, pi]
+    out["a2a"] = (torch.stack([j * t + step, i * t + step]),
+                  relative_pose(pos[j, step], head[j, step], pos[i, step], head[i, step]))
+    return out
+
+
+def _decoder_graph(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> dict:
+    pos, head = b["pos"], b["head"]
+    a, t = valid.shape
+    now_ok = b["valid"][:, -1]
+    p0, h0 = pos[:, -1], head[:, -1]
+    steps = torch.arange(max(t - cfg.t2m_steps, 0), t, device=valid.device)
+    ok = valid[:, steps] & now_ok[:, None]
+    i, k = ok.nonzero().T
+    s = steps[k]
+    r_t2m = torch.cat([relative_pose(pos[i, s], head[i, s], p0[i], h0[i]), (s - (t - 1)).to(pos.dtype)[:, None]], -1)
+    out = {"t2m": (torch.stack([i * t + s, i]), r_t2m)}
+    pairs = _pairs(b["pl_batch"], b["agent_batch"], exclude_self=False)
+    d = torch.linalg.vector_norm(b["pl_pos"][pairs[0]] - p0[pairs[1]], dim=-1)
+    l, i = pairs[:, (d <= cfg.r_pl2m) & now_ok[pairs[1]]]
+    out["pl2m"] = (torch.stack([l, i]), relative_pose(b["pl_pos"][l], b["pl_head"][l], p0[i], h0[i]))
+    pairs = _pairs(b["agent_batch"], b["agent_batch"], exclude_self=True)
+    d = torch.linalg.vector_norm(p0[pairs[0]] - p0[pairs[1]], dim=-1)
+    j, i = pairs[:, (d <= cfg.r_a2m) & valid[pairs[0], -1] & now_ok[pairs[1]]]
+    out["a2m"] = (torch.stack([j * t + t - 1, i]), relative_pose(p0[j], h0[j], p0[i], h0[i]))
+    return out
+
+
+def state_valid(valid: torch.Tensor) -> torch.Tensor:
+    """vector_repr validity ``[A,T]``: a state counts when it and its predecessor were observed."""
+    out = valid.clone()
+    out[:, 0] = False
+    out[:, 1:] &= valid[:, :-1]
+    return out
+
+
+@torch.no_grad()
+def build_graph(b: dict, cfg: QCNetConfig) -> dict:
+    """All edge sets: name → (``edges [2,E]`` int64, raw ``r [E,3|4]``), plus ``state_valid [A,T]``."""
+    valid = state_valid(b["valid"])
+    g = {"state_valid": valid}
+    g.update(_map_graph(b, cfg))
+    g.update(_agent_graph(b, cfg, valid))
+    g.update(_decoder_graph(b, cfg, valid))
+    return g

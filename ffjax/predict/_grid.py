@@ -1,0 +1,96 @@
+"""Hand-off helpers: the planner's time grid, current states, yaw from trajectories."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ffjax.world import ObstacleHistory
+
+__all__ = ["time_grid", "CurrentState", "current_state", "trajectory_yaw", "resample_modes"]
+
+# Below this step length (m) a trajectory is treated as standing still and keeps its previous yaw.
+STANDSTILL_STEP = 0.05
+
+
+def time_grid(dt: float, num_steps: int) -> np.ndarray:
+    """``[S]`` t_k = k·dt, k = 0..num_steps−1, s (t = 0 is now)."""
+    if not dt > 0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    if num_steps < 1:
+        raise ValueError(f"num_steps must be >= 1, got {num_steps}")
+    return dt * np.arange(num_steps, dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class CurrentState:
+    """Last valid state of M obstacles.
+
+    ``xy [M,2]`` m, ``yaw [M]`` rad, ``v [M]`` m/s, ``valid_now [M]`` bool (observed at the
+    history's last step), ``last [M]`` index of the last valid history step (0 if never valid).
+    """
+
+    xy: np.ndarray
+    yaw: np.ndarray
+    v: np.ndarray
+    valid_now: np.ndarray
+    last: np.ndarray
+
+
+def check_history(history: ObstacleHistory) -> None:
+    """Raise ``ValueError`` naming the field when ``history`` arrays disagree in shape."""
+    m, h = np.shape(history.valid)
+    expected = {"ids": (m,), "t": (h,), "xy": (m, h, 2), "yaw": (m, h), "v": (m, h), "length": (m,), "width": (m,)}
+    for name, shape in expected.items():
+        if np.shape(getattr(history, name)) != shape:
+            raise ValueError(f"history.{name}: expected shape {shape} ([M,H]=[{m},{h}]), "
+                             f"got {np.shape(getattr(history, name))}")
+
+
+def current_state(history: ObstacleHistory) -> CurrentState:
+    """Last valid state of every obstacle in ``history`` (not-yet-seen ones: zeros, v = 0)."""
+    check_history(history)
+    valid = np.asarray(history.valid, dtype=bool)
+    m, h = valid.shape
+    last = np.where(valid.any(axis=1), h - 1 - np.argmax(valid[:, ::-1], axis=1), 0) if h else np.zeros(m, int)
+    rows = np.arange(m)
+    ever = valid.any(axis=1) if h else np.zeros(m, bool)
+    xy = np.where(ever[:, None], np.asarray(history.xy, np.float64)[rows, last], 0.0) if h else np.zeros((m, 2))
+    yaw = np.where(ever, np.asarray(history.yaw, np.float64)[rows, last], 0.0) if h else np.zeros(m)
+    v = np.where(ever, np.asarray(history.v, np.float64)[rows, last], 0.0) if h else np.zeros(m)
+    valid_now = valid[:, -1] if h else np.zeros(m, bool)
+    return CurrentState(xy, yaw, np.where(valid_now, v, 0.0), valid_now, last)
+
+
+def trajectory_yaw(xy: np.ndarray, yaw0: np.ndarray) -> np.ndarray:
+    """Heading along trajectories ``xy [...,S,2]`` starting at heading ``yaw0 [...]``, rad ``[...,S]``.
+
+    Central differences inside, one-sided at the end; a step shorter than
+    ``STANDSTILL_STEP`` keeps the previous heading. Unwrapped, continuous from ``yaw0``.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    s = xy.shape[-2]
+    yaw = np.empty(xy.shape[:-1])
+    yaw[..., 0] = yaw0
+    for k in range(1, s):
+        d = xy[..., min(k + 1, s - 1), :] - xy[..., k - 1, :]
+        ang = np.arctan2(d[..., 1], d[..., 0])
+        prev = yaw[..., k - 1]
+        ang = prev + (ang - prev + np.pi) % (2 * np.pi) - np.pi
+        moving = np.linalg.norm(d, axis=-1) >= STANDSTILL_STEP * (2 if k + 1 < s else 1)
+        yaw[..., k] = np.where(moving, ang, prev)
+    return yaw
+
+
+def resample_modes(xy_native: np.ndarray, xy0: np.ndarray, native_dt: float, t: np.ndarray) -> np.ndarray:
+    """Modes ``xy_native [M,K,Sn,2]`` at times native_dt·(1..Sn) → ``[M,K,S,2]`` at times ``t [S]``.
+
+    ``xy0 [M,2]`` is the position at t = 0. Linear interpolation; beyond the
+    native horizon every mode continues with its final velocity.
+    """
+    m, k, sn, _ = xy_native.shape
+    full = np.concatenate([np.broadcast_to(xy0[:, None, None, :], (m, k, 1, 2)), xy_native], axis=2)
+    tn = native_dt * np.arange(sn + 1)
+    idx = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, sn - 1)
+    w = ((t - tn[idx]) / native_dt)[None, None, :, None]
+    return full[:, :, idx] + w * (full[:, :, idx + 1] - full[:, :, idx])

@@ -1,0 +1,168 @@
+"""A QCNet-style query-centric trajectory predictor (map encoder, agent encoder, two-stage decoder).
+
+Shapes: A agents, T history states, L polygons, Q points, K modes, F = future steps.
+Outputs live in each agent's own frame at now (position and heading of its
+last history state); ``_qcnet.py`` maps them back to the scenario frame.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from ffjax.world import EDGE_TYPES, LINE_MARKINGS
+
+from ._config import QCNetConfig
+from ._graph import build_graph
+from ._layers import AttentionLayer, FourierEmbedding, angle_between
+
+__all__ = ["QCNet"]
+
+NUM_POINT_TYPES = len(LINE_MARKINGS) + 1  # boundary markings + centre line
+
+
+def _mlp(hidden: int, out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(hidden, hidden), nn.LayerNorm(hidden), nn.ReLU(inplace=True), nn.Linear(hidden, out))
+
+
+def _init(module: nn.Module) -> None:
+    if isinstance(module, nn.Linear):
+        nn.init.xavier_uniform_(module.weight)
+        if module.bias is not None:
+            nn.init.zeros_(module.bias)
+    elif isinstance(module, nn.Embedding):
+        nn.init.normal_(module.weight, std=0.02)
+    elif isinstance(module, nn.GRU):
+        for name, p in module.named_parameters():
+            if "weight_hh" in name:
+                for chunk in p.data.chunk(3, 0):
+                    nn.init.orthogonal_(chunk)
+            elif "weight_ih" in name:
+                nn.init.xavier_uniform_(p)
+            else:
+                nn.init.zeros_(p)
+
+
+class _Stack(nn.Module):
+    """``layers`` × (t2m → pl2m → a2m) then m2m, over the K·A mode queries."""
+
+    def __init__(self, cfg: QCNetConfig):
+        super().__init__()
+        att = dict(hidden=cfg.hidden, heads=cfg.heads, head_dim=cfg.head_dim, dropout=cfg.dropout)
+        self.ctx = nn.ModuleList(nn.ModuleList(AttentionLayer(**att, bipartite=True, has_r=True) for _ in range(3))
+                                 for _ in range(cfg.dec_layers))
+        self.m2m = AttentionLayer(**att, bipartite=False, has_r=False)
+
+    def forward(self, m: torch.Tensor, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]],
+                e_m2m: torch.Tensor, modes: int) -> torch.Tensor:
+        for layer in self.ctx:
+            for att, (x_src, r, edges) in zip(layer, ctx):
+                m = att(x_src, m, r, edges, modes=modes)
+        return self.m2m(m, m, None, e_m2m)
+
+
+class QCNet(nn.Module):
+    """Query-centric encoder–decoder with K Laplace modes (see ``../shared/reference/qcnet_spec.md``)."""
+
+    def __init__(self, cfg: QCNetConfig):
+        super().__init__()
+        self.cfg = cfg
+        d, nb = cfg.hidden, cfg.bands
+        att = dict(hidden=d, heads=cfg.heads, head_dim=cfg.head_dim, dropout=cfg.dropout)
+        # map encoder
+        self.pt_type, self.pt_side = nn.Embedding(NUM_POINT_TYPES, d), nn.Embedding(3, d)
+        self.pl_inter, self.pl2pl_type = nn.Embedding(2, d), nn.Embedding(len(EDGE_TYPES), d)
+        self.pt_emb, self.pl_emb = FourierEmbedding(1, d, nb), FourierEmbedding(0, d, nb)
+        self.r_pt2pl, self.r_pl2pl = FourierEmbedding(3, d, nb), FourierEmbedding(3, d, nb)
+        self.map_layers = nn.ModuleList(nn.ModuleList([AttentionLayer(**att, bipartite=True, has_r=True),
+                                                       AttentionLayer(**att, bipartite=False, has_r=True)])
+                                        for _ in range(cfg.map_layers))
+        # agent encoder
+        self.x_a_emb, self.r_t = FourierEmbedding(4, d, nb), FourierEmbedding(4, d, nb)
+        self.r_pl2a, self.r_a2a = FourierEmbedding(3, d, nb), FourierEmbedding(3, d, nb)
+        self.agent_layers = nn.ModuleList(
+            nn.ModuleList([AttentionLayer(**att, bipartite=False, has_r=True),
+                           AttentionLayer(**att, bipartite=True, has_r=True),
+                           AttentionLayer(**att, bipartite=False, has_r=True)]) for _ in range(cfg.agent_layers))
+        # decoder
+        self.modes = nn.Embedding(cfg.num_modes, d)
+        self.r_t2m, self.r_pl2m, self.r_a2m = (FourierEmbedding(4, d, nb), FourierEmbedding(3, d, nb),
+                                               FourierEmbedding(3, d, nb))
+        self.propose, self.refine = _Stack(cfg), _Stack(cfg)
+        chunk = cfg.future_steps // cfg.num_recurrent * 2
+        self.loc_prop, self.scale_prop = _mlp(d, chunk), _mlp(d, chunk)
+        self.y_emb = FourierEmbedding(2, d, nb)
+        self.gru = nn.GRU(d, d, num_layers=1, batch_first=True)
+        self.h0 = nn.Parameter(torch.zeros(1, 1, d))
+        self.loc_ref, self.scale_ref = _mlp(d, cfg.future_steps * 2), _mlp(d, cfg.future_steps * 2)
+        self.pi = _mlp(d, 1)
+        self.apply(_init)
+
+    def encode_map(self, b: dict, g: dict) -> torch.Tensor:
+        """``x_pl [L,D]``."""
+        x_pt = self.pt_emb(b["pt_mag"][:, None], [self.pt_type(b["pt_type"]), self.pt_side(b["pt_side"])])
+        x_pl = self.pl_emb(None, [self.pl_inter(b["pl_inter"])])
+        e1, r1 = g["pt2pl"]
+        e2, r2 = g["pl2pl"]
+        r1, r2 = self.r_pt2pl(r1), self.r_pl2pl(r2, [self.pl2pl_type(g["pl2pl_type"])])
+        for pt2pl, pl2pl in self.map_layers:
+            x_pl = pt2pl(x_pt, x_pl, r1, e1)
+            x_pl = pl2pl(x_pl, x_pl, r2, e2)
+        return x_pl
+
+    def encode_agents(self, b: dict, g: dict, x_pl: torch.Tensor) -> torch.Tensor:
+        """``x_a [A·T,D]``, one embedding per history state in its own frame."""
+        pos, head = b["pos"], b["head"]
+        motion = torch.cat([torch.zeros_like(pos[:, :1]), pos[:, 1:] - pos[:, :-1]], dim=1).reshape(-1, 2)
+        h, vel = head.reshape(-1), b["vel"].reshape(-1, 2)
+        feat = torch.stack([torch.linalg.vector_norm(motion, dim=-1), angle_between(h, motion),
+                            torch.linalg.vector_norm(vel, dim=-1), angle_between(h, vel)], dim=-1)
+        feat = torch.where(g["state_valid"].reshape(-1, 1), feat, torch.zeros_like(feat))
+        x_a = self.x_a_emb(feat)
+        (et, rt), (epl, rpl), (ea, ra) = g["t"], g["pl2a"], g["a2a"]
+        rt, rpl, ra = self.r_t(rt), self.r_pl2a(rpl), self.r_a2a(ra)
+        for t_att, pl_att, a_att in self.agent_layers:
+            x_a = t_att(x_a, x_a, rt, et)
+            x_a = pl_att(x_pl, x_a, rpl, epl)
+            x_a = a_att(x_a, x_a, ra, ea)
+        return x_a
+
+    def _mode_context(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int):
+        k = self.cfg.num_modes
+        ctx = [(x_a, self.r_t2m(g["t2m"][1]), g["t2m"][0]), (x_pl, self.r_pl2m(g["pl2m"][1]), g["pl2m"][0]),
+               (x_a, self.r_a2m(g["a2m"][1]), g["a2m"][0])]
+        ar = torch.arange(k, device=x_a.device)
+        i, j = torch.meshgrid(ar, ar, indexing="ij")
+        base = torch.arange(num_agents, device=x_a.device)[:, None] * k
+        e_m2m = torch.stack([(base + i.reshape(1, -1)).reshape(-1), (base + j.reshape(1, -1)).reshape(-1)])
+        return ctx, e_m2m
+
+    def decode(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int) -> dict:
+        """Proposal (recurrent, anchor-free) then refinement (anchor-based); all ``[A,K,F,2]`` + ``pi [A,K]``."""
+        cfg, a = self.cfg, num_agents
+        k, f = cfg.num_modes, cfg.future_steps
+        ctx, e_m2m = self._mode_context(g, x_a, x_pl, a)
+        m = self.modes.weight.repeat(a, 1)
+        locs, scales = [], []
+        for _ in range(cfg.num_recurrent):
+            m = self.propose(m, ctx, e_m2m, k)
+            locs.append(self.loc_prop(m))
+            scales.append(self.scale_prop(m))
+        loc_p = torch.cumsum(torch.cat(locs, -1).view(a, k, f, 2), dim=2)
+        scale_p = torch.cumsum(F.elu(torch.cat(scales, -1).view(a, k, f, 2)) + 1.0, dim=2) + 0.1
+        anchor = loc_p.detach()
+        coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
+        y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
+        _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
+        m = self.refine(hn[-1], ctx, e_m2m, k)
+        loc_r = self.loc_ref(m).view(a, k, f, 2) + anchor
+        scale_r = F.elu(self.scale_ref(m).view(a, k, f, 2)) + 1.1
+        return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,
+                "pi": self.pi(m).view(a, k)}
+
+    def forward(self, b: dict) -> dict:
+        """Batch dict (see ``_features.collate``) → local-frame outputs of every agent."""
+        g = build_graph(b, self.cfg)
+        x_pl = self.encode_map(b, g)
+        x_a = self.encode_agents(b, g, x_pl)
+        return self.decode(g, x_a, x_pl, b["pos"].shape[0])

@@ -1,0 +1,110 @@
+"""The trained QCNet-style model behind the ``Predictor`` interface, and its checkpoints.
+
+Hand-off: the model predicts K = 6 modes at its native 0.1 s grid up to 6 s in
+each agent's frame; ``predict`` maps them to the scenario frame, resamples them
+to t_k = k·dt (linear interpolation, t = 0 = the current position) and beyond
+6 s continues every mode with its final velocity. Yaw comes from the
+trajectory (the model predicts none): central differences, held while a mode
+stands still. Obstacles not observed at now are not fed to the model; they
+hold their last valid state (all K modes identical, probability 1 on mode 0).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ffjax.world import MapFeatures, ObstacleHistory
+
+from ._config import QCNetConfig
+from ._features import collate, model_history, scene_sample
+from ._grid import current_state, resample_modes, time_grid, trajectory_yaw
+from ._model import QCNet
+from ._prediction import Prediction
+
+__all__ = ["QCNetPredictor", "default_checkpoint", "save_checkpoint", "load_model"]
+
+
+def default_checkpoint() -> Path:
+    """The shipped checkpoint inside the package."""
+    return Path(__file__).resolve().parent / "checkpoints" / "qcnet_small.pt"
+
+
+def save_checkpoint(model: QCNet, path: str | Path, **meta) -> Path:
+    """Write ``model`` (config + weights, plus JSON-able ``meta``) to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"config": model.cfg.to_dict(), "state_dict": model.state_dict(), "meta": meta}, path)
+    return path
+
+
+def load_model(path: str | Path | None = None, *, device: str = "cpu") -> QCNet:
+    """The model stored at ``path`` (None: the shipped checkpoint), in eval mode."""
+    path = Path(path) if path is not None else default_checkpoint()
+    if not path.is_file():
+        raise FileNotFoundError(f"QCNet checkpoint {path} does not exist (train one with experiments/train_qcnet.py)")
+    blob = torch.load(path, map_location=device, weights_only=True)
+    if not isinstance(blob, dict) or "config" not in blob or "state_dict" not in blob:
+        raise ValueError(f"{path}: not a QCNet checkpoint (needs 'config' and 'state_dict')")
+    model = QCNet(QCNetConfig.from_dict(blob["config"]))
+    model.load_state_dict(blob["state_dict"])
+    return model.to(device).eval()
+
+
+class QCNetPredictor:
+    """Predicts K modes per obstacle with a trained ``QCNet`` (see the module doc for the hand-off).
+
+    Map pieces within ``map_radius`` m of an observed obstacle are used, nearest
+    first, at most ``max_polygons``.
+    """
+
+    def __init__(self, model: QCNet, *, device: str = "cpu", map_radius: float = 100.0, max_polygons: int = 96):
+        self.model = model.to(device).eval()
+        self.device, self.map_radius, self.max_polygons = device, map_radius, max_polygons
+
+    @staticmethod
+    def from_checkpoint(path: str | Path | None = None, *, device: str = "cpu", **kwargs) -> "QCNetPredictor":
+        """Load ``path`` (None: the shipped ``checkpoints/qcnet_small.pt``)."""
+        return QCNetPredictor(load_model(path, device=device), device=device, **kwargs)
+
+    @torch.no_grad()
+    def predict_native(self, history: ObstacleHistory, map_features: MapFeatures | None) -> dict[str, np.ndarray]:
+        """Scenario-frame modes of the obstacles observed at now, on the model grid.
+
+        Returns ``rows [A]`` (history rows), ``xy [A,K,F,2]`` float64 at t = 0.1·(1..F) s,
+        ``prob [A,K]``, ``xy0 [A,2]``, ``yaw0 [A]``.
+        """
+        cfg = self.model.cfg
+        hist = model_history(history, cfg)
+        rows = np.flatnonzero(np.asarray(history.valid, bool)[:, -1])
+        sub = ObstacleHistory(hist.ids[rows], hist.t, hist.xy[rows], hist.yaw[rows], hist.v[rows], hist.valid[rows],
+                              hist.length[rows], hist.width[rows])
+        sample = scene_sample(sub, map_features, cfg, map_radius=self.map_radius, max_polygons=self.max_polygons)
+        out = self.model(collate([sample], self.device))
+        loc = out["loc_refine"].double().cpu().numpy()
+        prob = torch.softmax(out["pi"].double(), dim=-1).cpu().numpy()
+        xy0 = np.asarray(sub.xy, np.float64)[:, -1]
+        yaw0 = np.asarray(sub.yaw, np.float64)[:, -1]
+        c, s = np.cos(yaw0)[:, None, None], np.sin(yaw0)[:, None, None]
+        glob = np.stack([c * loc[..., 0] - s * loc[..., 1], s * loc[..., 0] + c * loc[..., 1]], -1)
+        return {"rows": rows, "xy": glob + xy0[:, None, None], "prob": prob, "xy0": xy0, "yaw0": yaw0}
+
+    def predict(self, history: ObstacleHistory, map_features: MapFeatures | None = None, *, dt: float,
+                num_steps: int) -> Prediction:
+        """K-mode ``Prediction`` of every history row on t_k = k·dt (t = 0 = now)."""
+        t = time_grid(dt, num_steps)
+        st = current_state(history)
+        m, k = len(st.xy), self.model.cfg.num_modes
+        xy = np.repeat(np.repeat(st.xy[:, None, None], k, axis=1), len(t), axis=2)
+        yaw = np.repeat(np.repeat(st.yaw[:, None, None], k, axis=1), len(t), axis=2)
+        prob = np.zeros((m, k))
+        prob[:, 0] = 1.0
+        if st.valid_now.any():
+            nat = self.predict_native(history, map_features)
+            rows = nat["rows"]
+            xy[rows] = resample_modes(nat["xy"], nat["xy0"], self.model.cfg.step_dt, t)
+            yaw[rows] = trajectory_yaw(xy[rows], nat["yaw0"][:, None])
+            prob[rows] = nat["prob"]
+        return Prediction(t, xy, yaw, prob, np.asarray(history.length), np.asarray(history.width),
+                          np.asarray(history.ids))

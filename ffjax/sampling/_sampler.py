@@ -122,27 +122,31 @@ def _derivative_basis(t: np.ndarray) -> np.ndarray:
     return np.concatenate(blocks, axis=1).astype(np.float32)
 
 
-def _frenet_samples(c_lon, c_lat, T, t: np.ndarray) -> dict:
+def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, t: np.ndarray) -> dict:
     """Frenet samples ``[S]`` of one candidate at the grid times ``t`` (numpy ``[S]``, s),
     with the constant-speed tail past T.
 
-    The polynomials are evaluated as coefficient × basis products (a dot under
-    vmap): XLA:CPU materializes a dot once, whereas elementwise Horner chains
-    are re-fused into, and recomputed by, every consumer.
+    Both polynomials are evaluated in one ``[2, 6] × [6, 4S]`` coefficient ×
+    derivative-basis product (a dot under vmap): XLA:CPU materializes a dot once,
+    whereas elementwise Horner chains are re-fused into, and recomputed by, every
+    consumer. The tail starts from the end conditions themselves (ṡ(T) = v_end,
+    l(T) = l_end, and s(T) = s_end or, for the quartic, its exact displacement
+    T(v0 + v1)/2 + T²(a0 − a1)/12), so it needs no coefficients either.
     """
     num = t.shape[0]
     basis = jnp.asarray(_derivative_basis(t.astype(np.float64)))
-    lon, lat = c_lon @ basis, c_lat @ basis
+    lon, lat = jnp.stack([c_lon, c_lat]) @ basis
+    T = end.T
+    quartic_travel = T * (0.5 * (start.ds + end.v_end) + T * (start.dds - end.a_end) / 12.0)
+    s_T = jnp.where(end.quintic_lon, end.s_end, start.s + quartic_travel)
     past = t > T
     zero = jnp.zeros_like(t)
-    s_T, ds_T = evaluate(c_lon, T)[:2]
-    l_T = evaluate(c_lat, T)[0]
     part = lambda x, m: x[m * num:(m + 1) * num]  # noqa: E731
-    return dict(s=jnp.where(past, s_T + ds_T * (t - T), part(lon, 0)),
-                ds=jnp.where(past, ds_T, part(lon, 1)), dds=jnp.where(past, zero, part(lon, 2)),
-                ddds=jnp.where(past, zero, part(lon, 3)), l=jnp.where(past, l_T, part(lat, 0)),
-                dl=jnp.where(past, zero, part(lat, 1)), ddl=jnp.where(past, zero, part(lat, 2)),
-                dddl=jnp.where(past, zero, part(lat, 3)))
+    return dict(s=jnp.where(past, s_T + end.v_end * (t - T), part(lon, 0)),
+                ds=jnp.where(past, end.v_end, part(lon, 1)),
+                dds=jnp.where(past, zero, part(lon, 2)), ddds=jnp.where(past, zero, part(lon, 3)),
+                l=jnp.where(past, end.l_end, part(lat, 0)), dl=jnp.where(past, zero, part(lat, 1)),
+                ddl=jnp.where(past, zero, part(lat, 2)), dddl=jnp.where(past, zero, part(lat, 3)))
 
 
 def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStart,
@@ -153,7 +157,7 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
                       quintic_coefficients(lon0, (end.s_end, end.v_end, end.a_end), end.T),
                       quartic_coefficients(lon0, (end.v_end, end.a_end), end.T))
     c_lat = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), end.T)
-    fr = _frenet_samples(c_lon, c_lat, end.T, t)
+    fr = _frenet_samples(c_lon, c_lat, start, end, t)
     cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
     e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])

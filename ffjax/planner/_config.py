@@ -66,6 +66,10 @@ class PlannerConfig:
         emergency_decel: when no level finds a plan, one more level lets the yield and stop streams brake up
             to this deceleration (m/s², above the comfort a_max; flagged ``emergency``); the fallback brakes at
             it too. Not in the paper, which brakes at a_max and collides where that is too weak.
+        conflict_reservation, reservation_radius, reservation_margin: the conflict-zone reservation at
+            intersections (see ``_reservation.py``): a mode within half the zone length + its half length +
+            ``reservation_radius`` m of the zone centre reserves the zone, ``reservation_margin`` s earlier and
+            later (not in the paper).
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
     """
@@ -83,6 +87,9 @@ class PlannerConfig:
     follow_time_gap: float = 1.0
     stop_margin: float = 1.0
     emergency_decel: float = 5.0
+    conflict_reservation: bool = True
+    reservation_radius: float = 3.0
+    reservation_margin: float = 1.0
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
     search_weight: float = 1.0

@@ -16,6 +16,7 @@ from ._streams import stream_grids
 
 __all__ = ["sample_level", "footprint_with_brake_tail", "gather_samples", "TRAJECTORY_FIELDS"]
 
+MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
 
 
@@ -33,7 +34,7 @@ def footprint_with_brake_tail(cand: Candidates, path, dt, decel, a_lat_max, zone
 
     After the grid ends the ego brakes at ``decel`` m/s² along the path, holding its offset l, for
     ``steps`` steps of ``dt``. Returns ``x, y, yaw`` ``[B·N, S+E]``, ``lat_ok [B·N]`` (|v²κ| ≤ a_lat_max
-    over the grid) and ``zone_ok [B·N]``: the braking continuation does not come to rest with the ego
+    and |l̇| ≤ tan 15°·ṡ + 0.01 over the grid) and ``zone_ok [B·N]``: the braking continuation does not come to rest with the ego
     (half length ``ego_half``) inside the conflict zone ``zone = (s_start, s_end)`` (never block it).
     """
     s_last, v_last, l_last = cand.s[..., -1:], jnp.maximum(cand.ds[..., -1:], 0.0), cand.l[..., -1:]
@@ -46,7 +47,10 @@ def footprint_with_brake_tail(cand: Candidates, path, dt, decel, a_lat_max, zone
     x = jnp.concatenate([cand.x, tail_x], axis=-1)
     y = jnp.concatenate([cand.y, tail_y], axis=-1)
     yaw = jnp.concatenate([cand.yaw, jnp.broadcast_to(cand.yaw[..., -1:], tail_x.shape)], axis=-1)
-    lat_ok = jnp.all(jnp.abs(cand.v ** 2 * cand.kappa) <= a_lat_max, axis=-1)
+    # Lateral acceleration bound, and no sideways motion: a car's lateral speed is bounded by its
+    # forward speed (heading at most ~15° off the lane), also when it is almost stopped.
+    lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= a_lat_max)
+                     & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01), axis=-1)
     s_rest = s_last[..., 0] + travelled[..., -1]
     zone_ok = (s_rest + ego_half <= zone[0]) | (s_rest - ego_half >= zone[1])
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731

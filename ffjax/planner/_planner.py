@@ -32,6 +32,7 @@ from ffjax.world import FrenetState, to_cartesian
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
 from ._kernels import TRAJECTORY_FIELDS, footprint_with_brake_tail, gather_samples, sample_level
+from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._streams import STREAMS, applicable
 from ._types import Action, Decision, Plan, PlannedTrajectory, WorldView
@@ -222,7 +223,7 @@ class FFStreamsPlanner:
             facts.append(("there_is_front_obs",))
         if scene.before_intersection:
             facts.append(("before_intersection",))
-        names = [f"o{int(i)}" for i in pred.ids]
+        names = [f"o{int(i)}" if i >= 0 else f"zone{-1 - int(i)}" for i in pred.ids]
         problem = graph.to_problem(names, pred.xy[:, 0, 0] if pred.num_obstacles else np.zeros((0, 2)), facts,
                                    name=f"t{view.time:.2f}_level{level}")
         task = ground(problem)
@@ -260,6 +261,11 @@ class FFStreamsPlanner:
         stats["t_prediction"] = time.perf_counter() - t_start
         path = self._path_table(view.lanes.path)
         scene = analyse_scene(view, pred, self.config)
+        if self.config.conflict_reservation:
+            pred = with_conflict_reservation(
+                pred, view.lanes.path, view.conflict_s, float(scene.start.s), scene.ego_half_length,
+                lane_width=view.lanes.width, extra_radius=self.config.reservation_radius,
+                margin_steps=int(round(self.config.reservation_margin / self.config.sampling.dt)))
         st = scene.start
         root = Conf("q0", 0.0, tuple(float(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
                     float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)

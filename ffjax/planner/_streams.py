@@ -7,6 +7,10 @@ planner vmaps them over start configurations and fuses them with sampling in
 one jit call per level. A stream that does not apply where it starts (no lane
 to change to, no leader, no intersection) still returns a grid of the same
 size; ``applicable`` says which ones the planner may certify.
+
+Every stream scores its candidates against the same cruise speed (``v_desired`` in the cost J's
+error term), so slowing down costs what it loses; with a stream-specific target (yield to 0 m/s)
+yielding would look free and the ego would wait forever once it has stopped.
 """
 from __future__ import annotations
 
@@ -99,7 +103,7 @@ def _cruise(ctx, level, lane_l, v_lo, v_hi, v_desired, n=None) -> EndGrid:
 
 def _stop_at(ctx, level, s_stop, n) -> EndGrid:
     return _grid(level.horizons, _lateral(ctx.lane_l, level), s_stop - jnp.linspace(0.0, 8.0, n), quintic=True,
-                 v_end=0.0, v_desired=0.0, l_desired=ctx.lane_l)
+                 v_end=0.0, v_desired=ctx.v_desired, l_desired=ctx.lane_l)
 
 
 def _concat(*grids: EndGrid) -> EndGrid:
@@ -120,11 +124,11 @@ def _yield(ctx, level):
     n_vel = level.n_speeds - n_pos
     gaps = 2.0 + 0.5 * ctx.v0 * jnp.linspace(0.0, 1.0, n_pos)          # close to relaxed following
     behind = _concat(_grid(level.horizons, _lateral(ctx.lane_l, level), ctx.leader_s - gaps, quintic=True,
-                           v_end=ctx.leader_v, v_desired=ctx.leader_v, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
-                     _cruise(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, 0.5), ctx.leader_v, n_vel))
-    slow = _cruise(ctx, level, ctx.lane_l, 0.0, 0.8 * ctx.v0, 0.0, n_vel)
+                           v_end=ctx.leader_v, v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
+                     _cruise(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, 0.5), ctx.v_desired, n_vel))
+    slow = _cruise(ctx, level, ctx.lane_l, 0.0, 0.8 * ctx.v0, ctx.v_desired, n_vel)
     before = _concat(_stop_at(ctx, level, ctx.stop_s, n_pos), slow)
-    brake = _concat(_cruise(ctx, level, ctx.lane_l, 0.0, 0.5 * ctx.v0, 0.0, n_pos), slow)
+    brake = _concat(_cruise(ctx, level, ctx.lane_l, 0.0, 0.5 * ctx.v0, ctx.v_desired, n_pos), slow)
     return _select(ctx.has_leader, behind, _select(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))
 
 

@@ -43,7 +43,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from executors import EXECUTORS, make_executor, make_task  # noqa: E402
 from runner import DEFAULT_SCENARIOS, PREDICTORS, REPO, ResultsCSV, resolve_map  # noqa: E402
-from sweep import point_summary, summary_table  # noqa: E402
+from sweep import jax_cache_arg, point_summary, summary_table  # noqa: E402
 
 from ffjax.planner import DEFAULT_LEVELS  # noqa: E402
 from ffjax.predict import QCNetPredictor  # noqa: E402
@@ -95,6 +95,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
     parser.add_argument("--out", type=Path, default=REPO / "results" / "ablate")
+    parser.add_argument("--jax-cache", default="", help="persistent JAX compilation cache shared by the workers "
+                        "(default: <out>/jax_cache; 'none' = off)")
     parser.add_argument("--json", type=Path, default=None)
     return parser
 
@@ -111,7 +113,8 @@ def main(argv=None) -> dict:
     table = ResultsCSV(args.out / "episodes.csv")
     tasks = variant_tasks(variants, args.scenarios, args.n, predictor=args.predictor, map_kind=map_kind,
                           scenarios_dir=args.scenarios_dir)
-    report = make_executor(args.executor, args.workers, address=args.address).run(tasks, table)
+    executor = make_executor(args.executor, args.workers, jax_cache=jax_cache_arg(args), address=args.address)
+    report = executor.run(tasks, table)
     wanted = {t.key for t in tasks}
     rows = [r for r in table.rows if ResultsCSV.key(r) in wanted]
     flat = {"rows_written": report.written, "failed_tasks": len(report.failed)}

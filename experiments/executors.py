@@ -13,7 +13,8 @@ fails is reported in ``RunReport.failed`` and written nowhere, so a rerun retrie
 
 Executors: ``inline`` (this process, no parallelism: tests and debugging), ``local`` (a spawn process
 pool, default ``os.cpu_count()`` workers) and ``ray`` (actors on a Ray cluster: ``address=None`` starts a
-local instance unless ``ray.init`` was already called; ``"auto"`` joins a running cluster).
+local instance unless ``ray.init`` was already called; ``"auto"`` joins a running cluster). With
+``jax_cache`` the workers share a persistent JAX compilation cache, so only the first compiles.
 """
 from __future__ import annotations
 
@@ -82,13 +83,15 @@ class RunReport:
 class _Executor:
     """Shared bookkeeping: dedupe against the CSV, bounded retries, parent-only writes."""
 
-    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task):
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task,
+                 jax_cache: str | Path | None = None):
         if workers is not None and workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         if retries < 0:
             raise ValueError(f"retries must be >= 0, got {retries}")
         self.workers = workers or os.cpu_count() or 1
         self.retries, self.fn = retries, fn
+        self.jax_cache = None if jax_cache is None else str(jax_cache)
 
     def run(self, tasks: Iterable[Task], table, *, on_row: Callable[[Task, dict], None] | None = None
             ) -> RunReport:
@@ -131,6 +134,7 @@ class InlineExecutor(_Executor):
     """Runs the tasks one by one in this process."""
 
     def _drain(self, queue: deque, finish) -> None:
+        use_jax_cache(self.jax_cache)
         while queue:
             task, attempt = queue.popleft()
             try:
@@ -147,7 +151,12 @@ class LocalExecutor(_Executor):
 
     def _drain(self, queue: deque, finish) -> None:
         ctx = mp.get_context("spawn")          # fork after JAX/torch started threads is unsafe
-        pool = cf.ProcessPoolExecutor(self.workers, mp_context=ctx)
+
+        def new_pool():
+            return cf.ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=use_jax_cache,
+                                          initargs=(self.jax_cache,))
+
+        pool = new_pool()
         running: dict[cf.Future, tuple[Task, int]] = {}
         try:
             while queue or running:
@@ -168,7 +177,7 @@ class LocalExecutor(_Executor):
                         finish(task, attempt, None, "BrokenProcessPool: worker died")
                     running.clear()
                     pool.shutdown(wait=True, cancel_futures=True)
-                    pool = cf.ProcessPoolExecutor(self.workers, mp_context=ctx)
+                    pool = new_pool()
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 
@@ -181,18 +190,18 @@ class RayExecutor(_Executor):
     ffjax installed and the repository at the same path (``runner`` is imported from there)."""
 
     def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task,
-                 address: str | None = None):
+                 jax_cache: str | Path | None = None, address: str | None = None):
         self.ray = import_ray()
         if not self.ray.is_initialized():
             self.ray.init(address=address, include_dashboard=False, log_to_driver=False)
         cpus = int(self.ray.cluster_resources().get("CPU", 1))
-        super().__init__(workers or max(1, cpus), retries=retries, fn=fn)
+        super().__init__(workers or max(1, cpus), retries=retries, fn=fn, jax_cache=jax_cache)
 
     def _drain(self, queue: deque, finish) -> None:
         ray = self.ray
         ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
         actor_cls = ray.remote(num_cpus=1, max_restarts=-1)(_Worker)
-        idle = [actor_cls.remote(self.fn) for _ in range(self.workers)]
+        idle = [actor_cls.remote(self.fn, self.jax_cache) for _ in range(self.workers)]
         running: dict = {}
         try:
             while queue or running:
@@ -203,11 +212,13 @@ class RayExecutor(_Executor):
                 ready, _ = ray.wait(list(running), num_returns=1)
                 for ref in ready:
                     task, attempt, actor = running.pop(ref)
-                    idle.append(actor)
                     try:
                         row, error = ray.get(ref), None
                     except Exception as exc:  # noqa: BLE001 - task errors and lost actors are retried
                         row, error = None, f"{type(exc).__name__}: {exc}"
+                        ray.kill(actor)                      # retry in a fresh process
+                        actor = actor_cls.remote(self.fn, self.jax_cache)
+                    idle.append(actor)
                     finish(task, attempt, row, error)
         finally:
             for actor in idle + [a for _, _, a in running.values()]:
@@ -218,12 +229,30 @@ class _Worker:
     """A Ray actor body: keeps its process (and compiled kernels) across tasks. It puts this folder on its
     path (so ``runner`` imports; on a multi-node cluster the repository must be at the same path there)."""
 
-    def __init__(self, fn):
+    def __init__(self, fn, jax_cache: str | None):
         sys.path.insert(0, str(Path(__file__).resolve().parent))
+        use_jax_cache(jax_cache)
         self.fn = fn
 
     def run(self, task: Task) -> dict:
         return self.fn(task)
+
+
+def use_jax_cache(path: str | None) -> None:
+    """Point this process's JAX at a persistent compilation cache ``path`` (None: leave JAX as it is).
+
+    Workers that share one cache compile each kernel once between them: a fresh worker then loads its
+    kernels in seconds instead of compiling for ~20-80 s. Set before JAX compiles anything."""
+    if path is None:
+        return
+    Path(path).mkdir(parents=True, exist_ok=True)
+    settings = {"jax_compilation_cache_dir": str(path), "jax_persistent_cache_min_compile_time_secs": 0,
+                "jax_persistent_cache_min_entry_size_bytes": 0}
+    for name, value in settings.items():
+        os.environ[name.upper()] = str(value)
+    if "jax" in sys.modules:
+        for name, value in settings.items():
+            sys.modules["jax"].config.update(name, value)
 
 
 def import_ray():
@@ -237,12 +266,13 @@ def import_ray():
 
 
 def make_executor(kind: str, workers: int | None = None, *, retries: int = 2, address: str | None = None,
-                  fn: Callable[[Task], dict] = run_task) -> _Executor:
-    """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (see the module docstring)."""
+                  jax_cache: str | Path | None = None, fn: Callable[[Task], dict] = run_task) -> _Executor:
+    """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (see the module docstring); ``jax_cache``:
+    a persistent JAX compilation cache folder shared by the workers (``use_jax_cache``)."""
     if kind == "inline":
-        return InlineExecutor(1, retries=retries, fn=fn)
+        return InlineExecutor(1, retries=retries, fn=fn, jax_cache=jax_cache)
     if kind == "local":
-        return LocalExecutor(workers, retries=retries, fn=fn)
+        return LocalExecutor(workers, retries=retries, fn=fn, jax_cache=jax_cache)
     if kind == "ray":
-        return RayExecutor(workers, retries=retries, fn=fn, address=address)
+        return RayExecutor(workers, retries=retries, fn=fn, jax_cache=jax_cache, address=address)
     raise ValueError(f"executor must be one of {EXECUTORS}, got {kind!r}")

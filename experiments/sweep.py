@@ -208,6 +208,13 @@ def horizon_figure(points, summaries, path: Path) -> Path:
     return path
 
 
+def jax_cache_arg(args) -> Path | None:
+    """``--jax-cache``: '' -> <out>/jax_cache, 'none' -> None."""
+    if args.jax_cache.lower() == "none":
+        return None
+    return Path(args.jax_cache) if args.jax_cache else args.out / "jax_cache"
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--param", action="append", default=[], help="NAME=v1,v2,... (repeatable: a grid)")
@@ -223,6 +230,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--retries", type=int, default=2)
     parser.add_argument("--out", type=Path, default=REPO / "results" / "sweep")
     parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--jax-cache", default="", help="persistent JAX compilation cache shared by the workers "
+                        "(default: <out>/jax_cache; 'none' = off)")
     parser.add_argument("--json", type=Path, default=None)
     return parser
 
@@ -237,7 +246,9 @@ def main(argv=None) -> dict:
     table = ResultsCSV(args.out / "episodes.csv")
     tasks = [make_task(args.planner, args.predictor, map_kind, args.scenario, seed, point=point, params=values,
                        scenarios_dir=args.scenarios_dir) for point, values in points for seed in range(args.n)]
-    report = make_executor(args.executor, args.workers, retries=args.retries, address=args.address).run(
+    executor = make_executor(args.executor, args.workers, jax_cache=jax_cache_arg(args), retries=args.retries,
+                             address=args.address)
+    report = executor.run(
         tasks, table, on_row=lambda task, row: log.info("%s seed %s: %s", task.point, task.seed, row["outcome"]))
     wanted = {t.key for t in tasks}
     rows = [r for r in table.rows if ResultsCSV.key(r) in wanted]

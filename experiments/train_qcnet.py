@@ -15,7 +15,6 @@ On a GPU machine use e.g. ``--config small --device cuda --batch-size 32``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import pickle
 import shlex
@@ -74,19 +73,8 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
-def main(argv=None):
-    args = parse_args(argv)
-    if not args.data.is_dir():
-        sys.exit(f"error: scenario folder {args.data} does not exist (pass --data DIR)")
-    torch.set_num_threads(args.threads)
-    cfg = TINY if args.config == "tiny" else SMALL
-    blob = build_samples(args.data, cfg, args.cache, args.stride)
-    train = [r["sample"] for r in blob["train"]]
-    val = [r["sample"] for r in blob["val"]]
-    torch.manual_seed(args.seed)
-    model = QCNet(cfg).to(args.device)
-    opt = make_optimizer(model, lr=args.lr, weight_decay=args.weight_decay)
-    rng = np.random.default_rng(args.seed)
+def resume(args, cfg: QCNetConfig, model, opt, rng) -> dict:
+    """Load ``args.state`` when it matches ``cfg``; returns the loop state (epoch, step, history, seconds)."""
     state = {"epoch": 0, "step": 0, "history": [], "seconds": 0.0}
     if args.state.is_file():
         saved = torch.load(args.state, map_location=args.device, weights_only=False)
@@ -96,6 +84,11 @@ def main(argv=None):
             rng.bit_generator.state = saved["rng"]
             state = saved["state"]
             print(f"resumed from {args.state} at epoch {state['epoch']}")
+    return state
+
+
+def train_loop(args, cfg, model, opt, rng, train, val, state) -> dict:
+    """Epochs until ``args.epochs`` or ``args.max_minutes``; saves the full state after every epoch."""
     steps_per_epoch = -(-len(train) // args.batch_size)
     total = steps_per_epoch * args.epochs
     start = time.time()
@@ -110,27 +103,51 @@ def main(argv=None):
         state["history"].append({"epoch": state["epoch"], "train_loss": loss, "val_minFDE_6s": metrics["minFDE_6s"],
                                  "val_minADE_6s": metrics["minADE_6s"], "val_MR_6s": metrics["miss_6s"]})
         print(json.dumps(state["history"][-1]))
-        elapsed = state["seconds"] + time.time() - start
         args.state.parent.mkdir(parents=True, exist_ok=True)
         torch.save({"config": cfg.to_dict(), "model": model.state_dict(), "opt": opt.state_dict(),
-                    "rng": rng.bit_generator.state, "state": {**state, "seconds": elapsed}}, args.state)
+                    "rng": rng.bit_generator.state,
+                    "state": {**state, "seconds": state["seconds"] + time.time() - start}}, args.state)
     state["seconds"] += time.time() - start
-    metrics = evaluate_samples(model, val, device=args.device)
+    return state
+
+
+def write_outputs(args, cfg, model, blob, state, metrics) -> None:
+    """Checkpoint + JSON (command, split, metrics) beside it, and a metric table on stdout."""
     fams = lambda rows: sorted({r["family"] for r in rows})  # noqa: E731
     meta = {"command": "python " + shlex.join(sys.argv), "config": cfg.to_dict(),
             "args": {k: str(v) for k, v in vars(args).items()},
-            "split": {"rule": "by scenario family (MANIFEST.md), ffjax.predict.VALIDATION_FAMILIES held out",
+            "split": {"rule": "by scenario family (MANIFEST.md), ffjax.predict.VALIDATION_FAMILIES held out; "
+                              "files whose recorded speed disagrees with their positions are skipped",
                       "train_families": fams(blob["train"]), "val_families": fams(blob["val"]),
-                      "train_windows": len(train), "val_windows": len(val)},
+                      "train_files": sorted({r["file"] for r in blob["train"]}),
+                      "val_files": sorted({r["file"] for r in blob["val"]}),
+                      "train_windows": len(blob["train"]), "val_windows": len(blob["val"])},
             "epochs_done": state["epoch"], "steps": state["step"], "train_seconds": round(state["seconds"], 1),
             "params": sum(p.numel() for p in model.parameters()), "history": state["history"],
             "val_metrics": metrics}
-    save_checkpoint(model.cpu(), args.out, **{k: v for k, v in meta.items() if k in ("command", "epochs_done")})
+    save_checkpoint(model.cpu(), args.out, command=meta["command"], epochs_done=state["epoch"])
     args.out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
-    print(f"{'metric':<16}{'1s':>8}{'2s':>8}{'3s':>8}{'4s':>8}{'5s':>8}{'6s':>8}")
+    print(f"{'metric':<16}" + "".join(f"{h}s".rjust(8) for h in range(1, 7)))
     for key in ("minADE", "minFDE", "miss", "top1_FDE", "brier_minFDE"):
         print(f"{key:<16}" + "".join(f"{metrics[f'{key}_{h}s']:>8.3f}" for h in range(1, 7)))
     print(f"saved {args.out} ({state['epoch']} epochs, {state['seconds'] / 60:.1f} min)")
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    if not args.data.is_dir():
+        sys.exit(f"error: scenario folder {args.data} does not exist (pass --data DIR)")
+    torch.set_num_threads(args.threads)
+    cfg = TINY if args.config == "tiny" else SMALL
+    blob = build_samples(args.data, cfg, args.cache, args.stride)
+    train = [r["sample"] for r in blob["train"]]
+    val = [r["sample"] for r in blob["val"]]
+    torch.manual_seed(args.seed)
+    model = QCNet(cfg).to(args.device)
+    opt = make_optimizer(model, lr=args.lr, weight_decay=args.weight_decay)
+    rng = np.random.default_rng(args.seed)
+    state = train_loop(args, cfg, model, opt, rng, train, val, resume(args, cfg, model, opt, rng))
+    write_outputs(args, cfg, model, blob, state, evaluate_samples(model, val, device=args.device))
 
 
 if __name__ == "__main__":

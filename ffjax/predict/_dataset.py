@@ -4,7 +4,10 @@ Windows of one recording are correlated, so train and validation are split by
 *family* (one map/recording, as listed in the folder's ``MANIFEST.md``), never
 by window. ``VALIDATION_FAMILIES`` is the documented held-out set: four NGSIM
 US-101 maps and one highD recording (highway), and two recorded intersections
-(inD Heckstrasse, SinD).
+(inD Heckstrasse, SinD). Files whose recorded speeds disagree with their
+positions (the shipped SinD files and the drivability-checker highD windows
+state 0.2–0.5 × the positions' speed) are skipped by ``load_windows``, so in
+the shared folder SinD drops out and inD Heckstrasse is the intersection set.
 """
 from __future__ import annotations
 
@@ -13,7 +16,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ffjax.world import MapFeatures, ScenarioError, load_scenario, map_features, obstacle_tracks
+import numpy as np
+
+from ffjax.world import MapFeatures, ObstacleTrack, ScenarioError, load_scenario, map_features, obstacle_tracks
 
 from ._config import QCNetConfig
 from ._features import Window, make_windows
@@ -21,7 +26,7 @@ from ._features import Window, make_windows
 log = logging.getLogger(__name__)
 
 __all__ = ["VALIDATION_FAMILIES", "HIGHWAY_DATASETS", "ScenarioWindows", "scenario_index", "split_families",
-           "load_windows"]
+           "load_windows", "speed_consistency"]
 
 VALIDATION_FAMILIES = ("USA_US101-9", "USA_US101-15", "USA_US101-22", "USA_US101-26", "highD-LocationC-rec06",
                        "inD-Heckstrasse", "SinD-834")
@@ -71,9 +76,29 @@ def split_families(data_dir: str | Path, *, validation=VALIDATION_FAMILIES) -> t
     return train, val
 
 
+def speed_consistency(tracks: list[ObstacleTrack], *, moving: float = 1.0) -> float:
+    """Median ratio of the recorded speed to the speed implied by consecutive positions (moving states).
+
+    1.0 for consistent files; some converted recordings state a time step that
+    does not match their positions (e.g. a ratio of 0.5), which corrupts both
+    the velocity features and the constant-velocity baseline.
+    """
+    ratios = []
+    for tr in tracks:
+        if len(tr.t) < 3:
+            continue
+        v_pos = np.hypot(np.gradient(tr.x, tr.t), np.gradient(tr.y, tr.t))
+        ok = v_pos > moving
+        ratios.append(tr.v[ok] / v_pos[ok])
+    return float(np.median(np.concatenate(ratios))) if ratios and sum(map(len, ratios)) else 1.0
+
+
 def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, max_agents: int = 16,
-                 min_future_steps: int = 10) -> list[ScenarioWindows]:
-    """Windows of every readable file in ``paths`` (tracks resampled to the model's 10 Hz grid)."""
+                 min_future_steps: int = 10, speed_tolerance: float = 0.25) -> list[ScenarioWindows]:
+    """Windows of every readable file in ``paths`` (tracks resampled to the model's 10 Hz grid).
+
+    Files whose ``speed_consistency`` is off 1 by more than ``speed_tolerance`` are skipped (logged).
+    """
     if not paths:
         return []
     index = scenario_index(Path(paths[0]).parent)
@@ -83,7 +108,11 @@ def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, ma
             loaded = load_scenario(path)
             tracks = [tr for tr in obstacle_tracks(loaded.scenario, dt=cfg.step_dt) if len(tr.t) > 1]
         except ScenarioError as err:
-            log.warning("skipping %s: %s", path.name, err)
+            log.warning("skipping %s: %s", Path(path).name, err)
+            continue
+        ratio = speed_consistency(tracks)
+        if abs(ratio - 1.0) > speed_tolerance:
+            log.warning("skipping %s: recorded speed is %.2f x the positions' speed", Path(path).name, ratio)
             continue
         wins = make_windows(tracks, cfg, stride=stride, max_agents=max_agents, min_future_steps=min_future_steps)
         family, dataset = index.get(Path(path).name, (Path(path).stem, "unknown"))

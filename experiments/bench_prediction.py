@@ -1,0 +1,82 @@
+"""Inference latency of every predictor on real scenes with ≤ 16 agents (median over repeats).
+
+    python experiments/bench_prediction.py --scenarios ../shared/scenarios --json results/bench_prediction.json
+
+Scenes: the recorded NGSIM US-101 and inD/SinD files, sampled at several times,
+the 16 obstacles nearest to the scene centre (plus the whole map, cropped to
+100 m by the predictor). Each call asks for the planner's grid (dt 0.2 s,
+51 steps). The machine's CPU is shared, so timings are noisy; the median is
+reported. JSON keys: ``<predictor>_median_ms``, ``<predictor>_p90_ms``,
+``agents_median``, ``threads``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor
+from ffjax.world import ObstacleHistory, histories, load_scenario, map_features, obstacle_tracks
+
+REPO = Path(__file__).resolve().parents[1]
+FILES = ("USA_US101-22_1_T-1.xml", "USA_US101-26_1_T-1.xml", "DEU_AachenHeckstrasse-1_30300_T-600.xml",
+         "CHN_SIND-834_1052_T-1127.cr.xml")
+
+
+def scenes(data: Path, max_agents: int):
+    for name in FILES:
+        sc = load_scenario(data / name).scenario
+        tracks = [tr for tr in obstacle_tracks(sc, dt=0.1) if len(tr.t) > 1]
+        mf = map_features(sc.lanelet_network)
+        for now in (2.0, 3.0, 4.0):
+            h = histories(tracks, now, duration=2.0, dt=0.1)
+            ok = np.flatnonzero(h.valid[:, -1])
+            if not len(ok):
+                continue
+            centre = h.xy[ok, -1].mean(axis=0)
+            pick = ok[np.argsort(np.linalg.norm(h.xy[ok, -1] - centre, axis=1))[:max_agents]]
+            yield ObstacleHistory(h.ids[pick], h.t, h.xy[pick], h.yaw[pick], h.v[pick], h.valid[pick],
+                                  h.length[pick], h.width[pick]), mf
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenarios", type=Path, default=REPO.parent / "shared" / "scenarios")
+    p.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped checkpoint")
+    p.add_argument("--repeats", type=int, default=10)
+    p.add_argument("--max-agents", type=int, default=16)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    if not args.scenarios.is_dir():
+        p.error(f"scenario folder {args.scenarios} does not exist")
+    torch.set_num_threads(args.threads)
+    predictors = {"qcnet": QCNetPredictor.from_checkpoint(args.checkpoint), "cv": ConstantVelocityPredictor(),
+                  "ca": ConstantAccelerationPredictor()}
+    data = list(scenes(args.scenarios, args.max_agents))
+    times = {k: [] for k in predictors}
+    for hist, mf in data:
+        for name, pred in predictors.items():
+            pred.predict(hist, mf, dt=0.2, num_steps=51)  # warm-up
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                pred.predict(hist, mf, dt=0.2, num_steps=51)
+                times[name].append(1e3 * (time.perf_counter() - t0))
+    out = {"agents_median": float(np.median([len(h.ids) for h, _ in data])), "threads": args.threads,
+           "scenes": len(data)}
+    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}   ({len(data)} scenes, median "
+          f"{out['agents_median']:.0f} agents, {args.threads} thread(s), shared CPU: noisy)")
+    for name, ts in times.items():
+        out[f"{name}_median_ms"], out[f"{name}_p90_ms"] = float(np.median(ts)), float(np.percentile(ts, 90))
+        print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -23,7 +23,6 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from ffjax.collision import check_collisions
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
@@ -31,7 +30,7 @@ from ffjax.world import FrenetState, to_cartesian
 
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
-from ._kernels import TRAJECTORY_FIELDS, footprint_with_brake_tail, gather_samples, sample_level
+from ._kernels import TRAJECTORY_FIELDS, evaluate_level, resample_picks
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._streams import STREAMS, applicable
@@ -119,56 +118,47 @@ class FFStreamsPlanner:
         cfg = self.config
         dt, steps = cfg.sampling.dt, cfg.sampling.num_steps
         starts = [graph.root] + chain
-        n_chain = level.chain_starts
-        starts = starts + [graph.root] * (1 + n_chain - len(starts))          # static B, padding ignored
+        starts = starts + [graph.root] * (1 + level.chain_starts - len(starts))   # static B, padding ignored
         t0 = time.perf_counter()
         contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
         usable = [applicable(c) & (np.isin(STREAMS, list(only)) if only else True) for c in contexts]
         stack = lambda items: jax.tree.map(lambda *x: np.stack(x), *items)  # noqa: E731
         batch_start = stack([FrenetStart(*(np.float32(v) for v in q.frenet)) for q in starts])
-        cand = sample_level(sampling or cfg.sampling, path, batch_start, stack(contexts), level=level)
+        batch_ctx = stack(contexts)
+        # Chained starts all begin at the grid horizon: they are checked against the prediction from then on.
+        windows = tuple(_pad_obstacles(*prediction_window(pred, k0, steps + cfg.brake_steps), pred.prob, pred.length,
+                                       pred.width) for k0 in (0, round(cfg.sampling.grid_horizon / dt)))
         zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
-        ex, ey, eyaw, lat_ok, zone_ok = footprint_with_brake_tail(
-            cand, path, dt, cfg.brake_decel, cfg.a_lat_max, zone, np.float32(scene.ego_half_length),
-            steps=cfg.brake_steps)
-        feasible = np.asarray(cand.feasible).reshape(-1) & np.asarray(lat_ok)
-        stats["t_sampling"] += time.perf_counter() - t0
-        t0 = time.perf_counter()
-        # Two calls of static shape: the root's candidates against the prediction from now on, the
-        # chained ones (all starting at the grid horizon) against the prediction from then on.
-        per_start = feasible.size // len(starts)
-        groups = [(0, slice(0, per_start))]
-        if n_chain:
-            groups.append((round(cfg.sampling.grid_horizon / dt), slice(per_start, None)))
-        first = np.empty((len(feasible), pred.num_obstacles), np.int32)
-        for k0, rows in groups:
-            xy, yaw = prediction_window(pred, k0, steps + cfg.brake_steps)
-            res = check_collisions(cfg.collision, ex[rows], ey[rows], eyaw[rows], *_pad_obstacles(
-                xy, yaw, pred.prob, pred.length, pred.width))
-            first[rows] = np.asarray(res.first_collision_step)[:, : pred.num_obstacles]
-        stats["t_collision"] += time.perf_counter() - t0
-        self._count(stats, cand, feasible, first, len(starts), steps)
-        return self._certify(index, graph, starts, np.array(usable), cand, feasible, first, np.asarray(zone_ok))
+        params = dict(dt=np.float32(dt), decel=np.float32(cfg.brake_decel), a_lat_max=np.float32(cfg.a_lat_max),
+                      zone=zone, ego_half=np.float32(scene.ego_half_length))
+        out = evaluate_level(sampling or cfg.sampling, cfg.collision, path, batch_start, batch_ctx, windows, params,
+                             level=level, brake_steps=cfg.brake_steps)
+        out = jax.tree.map(np.asarray, out)
+        out["first"] = out["first"][:, : pred.num_obstacles]
+        stats["t_sampling_collision"] += time.perf_counter() - t0
+        self._count(stats, out, len(starts), steps)
+        return self._certify(index, graph, starts, batch_start, batch_ctx, np.array(usable), out, sampling, stats)
 
-    def _count(self, stats, cand, feasible, first, n_starts, steps):
+    def _count(self, stats, out, n_starts, steps):
+        feasible, first = out["feasible"], out["first"]
         n_s = feasible.size // (n_starts * len(STREAMS))
         clear = (first >= steps).all(axis=1)
         for j, name in enumerate(STREAMS):
-            sl = (feasible.reshape(n_starts, len(STREAMS), n_s)[:, j], clear.reshape(n_starts, len(STREAMS), n_s)[:, j])
+            f = feasible.reshape(n_starts, len(STREAMS), n_s)[:, j]
+            c = clear.reshape(n_starts, len(STREAMS), n_s)[:, j]
             stats["candidates"][name] += n_s * n_starts
-            stats["feasible"][name] += int(sl[0].sum())
-            stats["collision_free"][name] += int((sl[0] & sl[1]).sum())
-        for mask in _REJECTIONS:
-            stats["rejected"][mask] += int((~np.asarray(getattr(cand, mask))).sum())
+            stats["feasible"][name] += int(f.sum())
+            stats["collision_free"][name] += int((f & c).sum())
+        for mask, count in out["rejected"].items():
+            stats["rejected"][mask] += int(count)
 
-    def _certify(self, index, graph, starts, applicable, cand, feasible, first, zone_ok) -> list[Conf]:
+    def _certify(self, index, graph, starts, batch_start, batch_ctx, applicable, out, sampling, stats) -> list[Conf]:
         cfg, level = self.config, self.config.levels[index]
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
         chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
-        cost = np.asarray(cand.cost).reshape(-1)
-        T = np.asarray(cand.T).reshape(-1)
+        cost, T, feasible, first = out["cost"], out["T"], out["feasible"], out["first"]
         clear = (first >= steps).all(axis=1)
-        safe = (first >= steps + cfg.brake_steps).all(axis=1) & zone_ok
+        safe = (first >= steps + cfg.brake_steps).all(axis=1) & out["zone_ok"]
         n_s = level.size
         picks: list[tuple[int, int, str, bool]] = []       # (start b, flat index, stream, is chain candidate)
         seen_starts = set()
@@ -196,7 +186,11 @@ class FFStreamsPlanner:
         cap = max(1, len(starts) * len(STREAMS) * (2 * level.top_k + 1))
         padded = np.zeros(cap, np.int32)
         padded[: len(flat)] = flat
-        samples = {k: np.asarray(v)[: len(flat)] for k, v in gather_samples(cand, padded).items()}
+        t0 = time.perf_counter()
+        samples = resample_picks(sampling or cfg.sampling, self._path_memo[1], batch_start, batch_ctx, padded,
+                                 level=level)
+        samples = {k: np.asarray(v)[: len(flat)] for k, v in samples.items()}
+        stats["t_certify"] += time.perf_counter() - t0
         chain_confs = []
         t_grid = cfg.sampling.times()
         for p, (b, i, name, is_chain) in enumerate(picks):
@@ -253,7 +247,8 @@ class FFStreamsPlanner:
         self._cycle(view, prediction, search=False)
 
     def _cycle(self, view: WorldView, prediction: Prediction, *, search: bool) -> Plan:
-        stats = {"t_prediction": 0.0, "t_sampling": 0.0, "t_collision": 0.0, "t_grounding": 0.0, "t_search": 0.0,
+        stats = {"t_prediction": 0.0, "t_sampling_collision": 0.0, "t_certify": 0.0, "t_grounding": 0.0,
+                 "t_search": 0.0,
                  "expansions": 0, "candidates": dict.fromkeys(STREAMS, 0), "feasible": dict.fromkeys(STREAMS, 0),
                  "collision_free": dict.fromkeys(STREAMS, 0), "rejected": dict.fromkeys(_REJECTIONS, 0)}
         t_start = time.perf_counter()
@@ -333,7 +328,7 @@ class FFStreamsPlanner:
     def _diagnostics(stats: dict, level: int, *, fallback: bool, cost: float, maneuvers: list) -> dict:
         flat = {"level": level, "fallback": fallback, "emergency": stats.get("emergency", False),
                 "plan_cost": float(cost), "maneuvers": "+".join(maneuvers), "expansions": stats["expansions"]}
-        for key in ("t_prediction", "t_sampling", "t_collision", "t_grounding", "t_search", "t_total"):
+        for key in ("t_prediction", "t_sampling_collision", "t_certify", "t_grounding", "t_search", "t_total"):
             flat[key] = stats.get(key, 0.0)
         for group in ("candidates", "feasible", "collision_free", "rejected"):
             for name, value in stats[group].items():

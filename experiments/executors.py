@@ -109,8 +109,9 @@ class _Executor:
             if row is not None:
                 if table.key(row) != task.key:
                     raise RuntimeError(f"worker returned the row of {row} for task {task.key}")
-                if task.key not in table.done():
+                if task.key not in done:
                     table.append(row)
+                    done.add(task.key)
                     report.written += 1
                 if on_row is not None:
                     on_row(task, row)

@@ -83,7 +83,7 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def _floats(rows, field):
@@ -150,8 +150,8 @@ def sweep_figures(points, summaries, out: Path) -> list[Path]:
             items.sort(key=lambda t: t[0])
             x = [i for i, _ in items]
             rate = [s["success_rate"] for _, s in items]
-            err = [[r - s["success_ci_lo"] for r, (_, s) in zip(rate, items)],
-                   [s["success_ci_hi"] - r for r, (_, s) in zip(rate, items)]]
+            err = [[max(0.0, r - s["success_ci_lo"]) for r, (_, s) in zip(rate, items)],
+                   [max(0.0, s["success_ci_hi"] - r) for r, (_, s) in zip(rate, items)]]
             ax1.errorbar(x, rate, yerr=err, marker="o", capsize=3, label=rest)
             ax2.plot(x, [s["jerk_integral_mean"] for _, s in items], marker="o", label=rest)
         for ax, ylabel in ((ax1, "success rate (95% CI)"), (ax2, "mean jerk integral")):

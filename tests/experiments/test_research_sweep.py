@@ -77,8 +77,7 @@ def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir)
 
 def test_parse_grid_is_the_ordered_product():
     points = sweep.parse_grid(["horizon=3,5", "sampling.w_jerk=0.1,x", "flag=true"])
-    assert [p for p, _ in points] == ["horizon=3;sampling.w_jerk=0.1;flag=true", "horizon=3;sampling.w_jerk=x;flag=true",
-                                      "horizon=5;sampling.w_jerk=0.1;flag=true", "horizon=5;sampling.w_jerk=x;flag=true"]
+    assert [p for p, _ in points] == [f"horizon={h};sampling.w_jerk={j};flag=true" for h in (3, 5) for j in ("0.1", "x")]
     assert points[0][1] == {"horizon": 3, "sampling.w_jerk": 0.1, "flag": True}
     assert sweep.parse_grid([]) == [("default", {})]
     for bad in (["horizon"], ["=1"], ["a=1", "a=2"]):
@@ -90,7 +89,7 @@ def test_wilson_interval():
     lo, hi = sweep.wilson(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
     assert sweep.wilson(0, 0) == (0.0, 1.0)
-    assert sweep.wilson(10, 10)[1] == pytest.approx(1.0) and sweep.wilson(0, 10)[0] == 0.0
+    assert sweep.wilson(10, 10)[1] == 1.0 and sweep.wilson(0, 10)[0] == 0.0
 
 
 @pytest.mark.parametrize("horizon", [3, 4, 5, 6, 7])

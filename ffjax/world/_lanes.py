@@ -100,9 +100,24 @@ def neighbour_sequence(network: LaneletNetwork, sequence: list[int], side: str) 
     return []
 
 
+STRAIGHT_SMOOTHING = 8.0    # m, for nearly straight routes (all curvature below STRAIGHT_KAPPA)
+STRAIGHT_KAPPA = 0.02       # 1/m (radius 50 m)
+
+
 def reference_path(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5,
-                   smoothing: float = 2.0) -> ReferencePath:
-    """``ReferencePath`` along the centre lines of a lanelet sequence."""
+                   smoothing: float | str = "auto") -> ReferencePath:
+    """``ReferencePath`` along the centre lines of a lanelet sequence.
+
+    ``smoothing`` is the Gaussian smoothing of the centre line in metres; ``"auto"`` uses 2 m, and
+    ``STRAIGHT_SMOOTHING`` for routes without turns (|κ| < ``STRAIGHT_KAPPA`` everywhere): recorded
+    highway maps have jagged vertices whose curvature noise would otherwise reach the jerk of every
+    trajectory planned in their Frenet frame.
+    """
+    if smoothing == "auto":
+        path = reference_path(network, sequence, ds=ds, smoothing=2.0)
+        if np.abs(path.kappa).max() >= STRAIGHT_KAPPA:
+            return path
+        smoothing = STRAIGHT_SMOOTHING
     if not sequence:
         raise ScenarioError("lanelet network", "empty lanelet sequence")
     pts, ids = [], []

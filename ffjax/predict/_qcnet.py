@@ -68,7 +68,7 @@ class QCNetPredictor:
         """Load ``path`` (None: the shipped ``checkpoints/qcnet_small.pt``)."""
         return QCNetPredictor(load_model(path, device=device), device=device, **kwargs)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def predict_native(self, history: ObstacleHistory, map_features: MapFeatures | None) -> dict[str, np.ndarray]:
         """Scenario-frame modes of the obstacles observed at now, on the model grid.
 

@@ -7,7 +7,8 @@ interpolated at +0.1 s and +0.2 s). Collisions are judged by the
 drivability-checker adapter against the obstacles' true boxes at 0.1 s, and
 off-road against the road boundary; the episode ends on success (goal region
 reached; on the highway also the front obstacle overtaken), collision,
-off-road or time-out. Every cycle is logged.
+off-road (the footprint touches the road boundary, or its centre is on no
+lanelet, e.g. past an open end of the map) or time-out. Every cycle is logged.
 """
 from __future__ import annotations
 
@@ -130,7 +131,8 @@ def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
             result.outcome = "collision"
             result.metrics["collided_with"] = episode.names[hit.obstacle]
             break
-        if any(bool(boundary.collides(p[0], p[1], p[2], EGO_LENGTH, EGO_WIDTH)) for p in ego_pose):
+        if any(bool(boundary.collides(p[0], p[1], p[2], EGO_LENGTH, EGO_WIDTH)) for p in ego_pose) or \
+                not net.find_lanelet_by_position([ego_pose[-1, :2]])[0]:      # beyond the map's open ends
             result.outcome = "offroad"
             break
         front_passed = front_passed or _front_passed(episode, result.time, ego)

@@ -15,6 +15,7 @@ On a GPU machine use e.g. ``--config small --device cuda --batch-size 32``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pickle
 import shlex
@@ -64,6 +65,7 @@ def parse_args(argv=None):
     p.add_argument("--weight-decay", type=float, default=1e-4)
     p.add_argument("--stride", type=float, default=1.0, help="window stride, s")
     p.add_argument("--max-minutes", type=float, default=25.0, help="stop (and save) after this wall time")
+    p.add_argument("--cv-prior", action="store_true", help="proposal offsets from constant velocity (QCNetConfig.cv_prior)")
     p.add_argument("--seed", type=int, default=2023)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--device", default="cpu")
@@ -138,7 +140,7 @@ def main(argv=None):
     if not args.data.is_dir():
         sys.exit(f"error: scenario folder {args.data} does not exist (pass --data DIR)")
     torch.set_num_threads(args.threads)
-    cfg = TINY if args.config == "tiny" else SMALL
+    cfg = dataclasses.replace(TINY if args.config == "tiny" else SMALL, cv_prior=args.cv_prior)
     blob = build_samples(args.data, cfg, args.cache, args.stride)
     train = [r["sample"] for r in blob["train"]]
     val = [r["sample"] for r in blob["val"]]

@@ -36,6 +36,7 @@ class QCNetConfig:
     r_a2m: float = 50.0
     dropout: float = 0.1
     anchor_stride: int = 5  # the refinement GRU reads every n-th proposal step (1 = all, as in QCNet)
+    cv_prior: bool = False  # proposal = constant-velocity extrapolation + learned displacements (not in QCNet)
 
     def __post_init__(self):
         if self.future_steps % self.num_recurrent:

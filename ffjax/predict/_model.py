@@ -137,8 +137,13 @@ class QCNet(nn.Module):
         e_m2m = torch.stack([(base + i.reshape(1, -1)).reshape(-1), (base + j.reshape(1, -1)).reshape(-1)])
         return ctx, e_m2m
 
-    def decode(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int) -> dict:
-        """Proposal (recurrent, anchor-free) then refinement (anchor-based); all ``[A,K,F,2]`` + ``pi [A,K]``."""
+    def decode(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int,
+               speed: torch.Tensor | None = None) -> dict:
+        """Proposal (recurrent, anchor-free) then refinement (anchor-based); all ``[A,K,F,2]`` + ``pi [A,K]``.
+
+        With ``cfg.cv_prior`` the proposal is offset by the constant-velocity path (``speed [A]`` m/s
+        along the agent's heading), so the network only learns deviations from it.
+        """
         cfg, a = self.cfg, num_agents
         k, f = cfg.num_modes, cfg.future_steps
         ctx, e_m2m = self._mode_context(g, x_a, x_pl, a)
@@ -149,6 +154,10 @@ class QCNet(nn.Module):
             locs.append(self.loc_prop(m))
             scales.append(self.scale_prop(m))
         loc_p = torch.cumsum(torch.cat(locs, -1).view(a, k, f, 2), dim=2)
+        if cfg.cv_prior and speed is not None:
+            t = cfg.step_dt * torch.arange(1, f + 1, device=speed.device, dtype=speed.dtype)
+            along = speed[:, None, None] * t[None, None, :]
+            loc_p = loc_p + torch.stack([along, torch.zeros_like(along)], dim=-1)
         scale_p = torch.cumsum(F.elu(torch.cat(scales, -1).view(a, k, f, 2)) + 1.0, dim=2) + 0.1
         anchor = loc_p.detach()
         coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
@@ -165,4 +174,5 @@ class QCNet(nn.Module):
         g = build_graph(b, self.cfg)
         x_pl = self.encode_map(b, g)
         x_a = self.encode_agents(b, g, x_pl)
-        return self.decode(g, x_a, x_pl, b["pos"].shape[0])
+        speed = torch.linalg.vector_norm(b["vel"][:, -1], dim=-1)
+        return self.decode(g, x_a, x_pl, b["pos"].shape[0], speed)

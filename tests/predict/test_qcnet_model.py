@@ -1,6 +1,8 @@
 """QCNet-style model contracts: SE(2) invariance, permutation, masking, empty neighbourhoods, overfitting."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -30,8 +32,9 @@ def test_segment_softmax_sums_to_one_and_ignores_empty_segments():
     np.testing.assert_allclose(out[2:].sum().item(), 1.0, rtol=1e-6)
 
 
-def test_se2_invariance(micro_config, scene_tools):
-    cfg = micro_config
+@pytest.mark.parametrize("cv_prior", [False, True])
+def test_se2_invariance(micro_config, scene_tools, cv_prior):
+    cfg = dataclasses.replace(micro_config, cv_prior=cv_prior)
     rng = np.random.default_rng(0)
     hist = scene_tools.random_history(rng, 5, cfg.hist_steps)
     mf = scene_tools.straight_map(3)
@@ -69,8 +72,9 @@ def test_map_permutation_changes_nothing(micro_config, scene_tools):
                                atol=1e-8)
 
 
-def test_garbage_in_invalid_steps_changes_nothing(micro_config, scene_tools):
-    cfg = micro_config
+@pytest.mark.parametrize("cv_prior", [False, True])
+def test_garbage_in_invalid_steps_changes_nothing(micro_config, scene_tools, cv_prior):
+    cfg = dataclasses.replace(micro_config, cv_prior=cv_prior)
     hist = scene_tools.random_history(np.random.default_rng(4), 4, cfg.hist_steps)
     valid = hist.valid.copy()
     valid[0, :4] = False
@@ -124,7 +128,7 @@ def test_micro_model_overfits_sixteen_windows(micro_config, scene_tools):
         opt.zero_grad()
         loss.backward()
         opt.step()
-        if it % 50 == 49 and evaluate_samples(model, samples)["minFDE_3s"] < 0.5:
+        if it % 25 == 24 and evaluate_samples(model, samples)["minFDE_3s"] < 0.5:
             break
     assert evaluate_samples(model, samples)["minFDE_3s"] < 0.5
 

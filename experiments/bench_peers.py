@@ -1,7 +1,7 @@
 """ffjax's planning cycle against CommonRoad's reactive planner on the same scenario states, in one run.
 
     python experiments/bench_peers.py [--scenario overtake] [--map auto|builtin|real] [--seed 0]
-        [--states 12] [--every 5] [--rp-levels 1 2] [--dense-scale 10] [--repeats 3] [--csv PATH] [--json PATH]
+        [--states 12] [--every 4] [--rp-levels 1 2] [--dense-scale 10] [--repeats 3] [--csv PATH] [--json PATH]
 
 Needs the peers extra: ``pip install commonroad-reactive-planner==2025.1`` (it keeps the pinned
 commonroad-io / drivability-checker versions).
@@ -23,7 +23,8 @@ of them. At each state, timed after warm-up and in the same process:
 Per state and pair, ratios are taken pair by pair, then their median over the states: time per evaluated
 trajectory (``rp_L<i>`` / ``ffjax``), cycle time (``rp_L1`` / ``ffjax_dense``), and collision checking per
 checked trajectory (the reactive planner's loop of one ``pycrcc`` OBB query per step over the trajectories
-it checks, against ffjax's batched checker: ``t_collision`` / candidates). Timings on a shared CPU are noisy.
+it checks, against ffjax's batched checker per candidate; the planner runs it fused with sampling in one jit
+per level, so ffjax's number is sampling + collision, an upper bound). Timings on a shared CPU are noisy.
 
 JSON keys (flat): ``states``; ``<p>_cycle_ms_median``, ``<p>_traj_per_cycle_median``,
 ``<p>_us_per_traj_median`` for p in ffjax, ffjax_dense, rp_L<i>; ``ratio_us_per_traj_rp_L<i>_vs_ffjax``,
@@ -102,7 +103,9 @@ def time_ffjax(planner, states, repeats: int) -> list[dict]:
             times.append(time.perf_counter() - t0)
         d = plan.diagnostics
         n = sum(v for k, v in d.items() if k.startswith("candidates_"))
-        out.append(dict(cycle_ms=1e3 * statistics.median(times), traj=n, collision_ms=1e3 * d["t_collision"]))
+        # the collision test runs fused with sampling in one jit per level: their joint time bounds it
+        t_coll = d["t_collision"] if "t_collision" in d else d.get("t_sampling_collision", float("nan"))
+        out.append(dict(cycle_ms=1e3 * statistics.median(times), traj=n, collision_ms=1e3 * t_coll))
     return out
 
 
@@ -168,11 +171,12 @@ def time_rp(episode, states, levels) -> list[dict]:
             planner.set_reference_path(coordinate_system=cs)
             planner.reset(initial_state_cart=planner.x_0)     # curvilinear start on the new path
             planner.set_desired_velocity(desired_velocity=episode.v_desired, current_speed=float(view.ego.v))
+            coll0 = planner.journal["collision_check"]     # a module-level dict in commonroad_rp: use deltas
             t0 = time.perf_counter()
             planner.plan(level)
             cycle = time.perf_counter() - t0
             row[f"rp_L{level}"] = dict(cycle_ms=1e3 * cycle, traj=planner.total_count_samples,
-                                       collision_ms=1e3 * planner._journal["collision_check"],
+                                       collision_ms=1e3 * (planner.journal["collision_check"] - coll0),
                                        checked=planner.infeasible_count_collision + 1)
         out.append(row)
     return out
@@ -222,7 +226,8 @@ def table(summary: dict, levels) -> str:
     lines.append("")
     lines += [f"{k:44s} {v:10.1f}" for k, v in summary.items() if k.startswith("ratio_")]
     if "rp_collision_us_per_checked_median" in summary:
-        lines.append(f"{'collision us/traj: ffjax batched':44s} {summary['ffjax_collision_us_per_traj_median']:10.2f}")
+        lines.append(f"{'collision us/traj: ffjax (fused w/ sampling)':44s} "
+                     f"{summary['ffjax_collision_us_per_traj_median']:10.2f}")
         lines.append(f"{'collision us/checked traj: rp pycrcc loop':44s} "
                      f"{summary['rp_collision_us_per_checked_median']:10.1f}")
     return "\n".join(lines)
@@ -235,7 +240,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--scenarios-dir", type=Path, default=DEFAULT_SCENARIOS)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--states", type=int, default=12)
-    parser.add_argument("--every", type=int, default=5, help="cycles between kept states")
+    parser.add_argument("--every", type=int, default=4, help="cycles between kept states")
     parser.add_argument("--rp-levels", type=int, nargs="+", default=[1, 2], choices=(1, 2, 3))
     parser.add_argument("--dense-scale", type=float, default=10.0)
     parser.add_argument("--repeats", type=int, default=3)

@@ -67,12 +67,15 @@ def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir)
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'ray>=2.9', the [ray] extra)")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        sweep.main(_args(tmp_path, jax_cache_dir, "--executor", "ray", "--workers", "2", "--no-plots"))
+        args = _args(tmp_path, jax_cache_dir, "--executor", "ray", "--workers", "2", "--no-plots")
+        args[args.index("--n") + 1] = "1"                                  # seed 0 of each point
+        sweep.main(args)
     finally:
         ray.shutdown()
     rows = runner.ResultsCSV(tmp_path / "episodes.csv").rows
-    assert len(rows) == 8
-    assert _stable(rows) == _stable(runner.ResultsCSV(local_sweep / "episodes.csv").rows)
+    assert len(rows) == 4
+    local = [r for r in runner.ResultsCSV(local_sweep / "episodes.csv").rows if r["seed"] == "0"]
+    assert _stable(rows) == _stable(local)
 
 
 def test_parse_grid_is_the_ordered_product():

@@ -21,7 +21,7 @@ from commonroad.geometry.shape import Rectangle
 from commonroad.planning.goal import GoalRegion
 from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
 from commonroad.scenario.intersection import Intersection, IntersectionIncomingElement
-from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
+from commonroad.scenario.lanelet import Lanelet, LaneletNetwork, LaneletType
 from commonroad.scenario.scenario import Scenario, ScenarioID
 from commonroad.scenario.state import CustomState, InitialState
 
@@ -55,11 +55,12 @@ def _bounds(centre: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
     return centre + 0.5 * width * normal, centre - 0.5 * width * normal
 
 
-def _lanelet(lanelet_id: int, centre: np.ndarray, width: float, *, part: slice = slice(None), **links) -> Lanelet:
+def _lanelet(lanelet_id: int, centre: np.ndarray, width: float, *, part: slice = slice(None),
+             kind: LaneletType = LaneletType.URBAN, **links) -> Lanelet:
     """A lanelet on ``centre[part]``; bounds come from the whole centre line so that consecutive
     parts share their joint vertices exactly (no gaps for the road boundary)."""
     left, right = _bounds(centre, width)
-    return Lanelet(left[part], centre[part], right[part], lanelet_id, **links)
+    return Lanelet(left[part], centre[part], right[part], lanelet_id, lanelet_type={kind}, **links)
 
 
 def _initial_state(x: float, y: float, yaw: float, v: float) -> InitialState:
@@ -139,7 +140,8 @@ def builtin_highway() -> LoadedScenario:
                 links.update(adjacent_left=lid + 100, adjacent_left_same_direction=True)
             if k - 1 in lane_offsets:
                 links.update(adjacent_right=lid - 100, adjacent_right_same_direction=True)
-            lanes.append(_lanelet(lid, centre, w, part=slice(bounds[j], bounds[j + 1] + 1), **links))
+            lanes.append(_lanelet(lid, centre, w, part=slice(bounds[j], bounds[j + 1] + 1), kind=LaneletType.HIGHWAY,
+                                  **links))
     network = LaneletNetwork.create_from_lanelet_list(lanes)
     scenario = Scenario(0.1, ScenarioID(country_id="ZAM", map_name="FFJaxHighway", map_id=1))
     scenario.add_objects(network)

@@ -51,9 +51,7 @@ def make_planner(name: str, params: dict | None = None):
     key = (name, tuple(sorted(params.items())))
     if key not in _Cache.planners:
         if name == "ffstreams":
-            off = params.pop(STREAMS_OFF, "")
-            config = planner_config(params)
-            _Cache.planners[key] = StreamSubsetPlanner(config, off) if off else FFStreamsPlanner(config)
+            _Cache.planners[key] = FFStreamsPlanner(planner_config(params))
         elif name == "baseline":
             _Cache.planners[key] = MotionPrimitivePlanner(dataclasses.replace(BaselineConfig(), **params))
         else:
@@ -91,8 +89,14 @@ STREAMS_OFF = "streams_off"
 
 
 def expand_params(params: dict) -> dict:
-    """Planner overrides with the pseudo-parameters (but ``streams_off``) replaced by real config fields."""
+    """Planner overrides with the pseudo-parameters replaced by real config fields."""
     params = dict(params)
+    off = params.pop(STREAMS_OFF, "")
+    if off:
+        names = tuple(n for n in str(off).split("+") if n)
+        if any(n not in STREAMS for n in names) or len(names) >= len(STREAMS):
+            raise ValueError(f"streams_off: {off!r} must name some (not all) of {STREAMS}")
+        params["streams"] = tuple(n for n in STREAMS if n not in names)
     horizon, max_level = params.pop("horizon", None), params.pop("max_level", None)
     scale = params.pop("n_speeds_scale", None)
     if horizon is None and max_level is None and scale is None:
@@ -122,24 +126,6 @@ def _scaled(horizons, factor: float, dt: float) -> tuple[float, ...]:
     """Horizons times ``factor``, rounded to multiples of dt (at least dt), duplicates dropped."""
     steps = sorted({max(1, round(T * factor)) for T in horizons})
     return tuple(round(k * dt, 6) for k in steps)
-
-
-class StreamSubsetPlanner(FFStreamsPlanner):
-    """FFStreams++ whose streams in ``off`` (names of ``STREAMS`` joined by "+") still sample but are never
-    certified, so no plan uses them (the stream-set ablation). ``PlannerConfig`` has no stream switch: this
-    restricts the ``only`` argument of the planner's per-level step, the one the emergency level uses."""
-
-    def __init__(self, config: PlannerConfig, off: str):
-        names = tuple(n for n in str(off).split("+") if n)
-        unknown = [n for n in names if n not in STREAMS]
-        if unknown or len(names) >= len(STREAMS):
-            raise ValueError(f"streams_off: {off!r} must name some (not all) of {STREAMS}")
-        super().__init__(config)
-        self.allowed = tuple(n for n in STREAMS if n not in names)
-
-    def _level(self, *args, only=None, **kwargs):
-        kept = tuple(n for n in (only or STREAMS) if n in self.allowed) or ("<none>",)   # () would mean all
-        return super()._level(*args, only=kept, **kwargs)
 
 
 def make_predictor(name: str, episode):

@@ -7,7 +7,10 @@ from pathlib import Path
 from ffjax.collision import CollisionConfig
 from ffjax.sampling import SamplingConfig
 
-__all__ = ["LevelGrid", "PlannerConfig", "DEFAULT_LEVELS"]
+__all__ = ["LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
+
+#: The maneuver streams, in the order their grids are concatenated.
+STREAMS = ("follow", "yield", "left", "right", "overtake", "stop")
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,8 @@ class PlannerConfig:
             later (not in the paper).
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
+        streams: the streams whose candidates may be certified (all six by default; the others still
+            sample, so shapes and compiled kernels stay the same — for stream-set ablations).
     """
 
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
@@ -95,8 +100,12 @@ class PlannerConfig:
     search_weight: float = 1.0
     max_expansions: int = 20000
     write_problems: Path | None = None
+    streams: tuple[str, ...] = STREAMS
 
     def __post_init__(self):
+        unknown = [s for s in self.streams if s not in STREAMS]
+        if unknown or not self.streams:
+            raise ValueError(f"PlannerConfig.streams: {self.streams!r} must be a non-empty subset of {STREAMS}")
         if not self.levels:
             raise ValueError("PlannerConfig.levels: at least one level is needed")
         horizon = self.sampling.grid_horizon

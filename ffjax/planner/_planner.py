@@ -121,7 +121,8 @@ class FFStreamsPlanner:
         starts = starts + [graph.root] * (1 + level.chain_starts - len(starts))   # static B, padding ignored
         t0 = time.perf_counter()
         contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
-        usable = [applicable(c) & (np.isin(STREAMS, list(only)) if only else True) for c in contexts]
+        allowed = [s for s in cfg.streams if not only or s in only]
+        usable = [applicable(c) & np.isin(STREAMS, allowed) for c in contexts]
         stack = lambda items: jax.tree.map(lambda *x: np.stack(x), *items)  # noqa: E731
         batch_start = stack([FrenetStart(*(np.float32(v) for v in q.frenet)) for q in starts])
         batch_ctx = stack(contexts)

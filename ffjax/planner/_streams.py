@@ -21,11 +21,10 @@ from flax import struct
 
 from ffjax.sampling import EndGrid
 
-from ._config import LevelGrid
+from ._config import STREAMS, LevelGrid
 
 __all__ = ["STREAMS", "ACTION_OF", "TYPE_FACT_OF", "StreamContext", "stream_grids", "applicable"]
 
-STREAMS = ("follow", "yield", "left", "right", "overtake", "stop")
 ACTION_OF = {"follow": "keep_speed", "yield": "keep_lane_yield", "left": "left_change",
              "right": "right_change", "overtake": "overtake", "stop": "stop"}
 TYPE_FACT_OF = {"follow": "keep_speed_traj", "yield": "yield_traj", "left": "left_traj",

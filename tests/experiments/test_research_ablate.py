@@ -26,15 +26,8 @@ def test_variant_runs_one_episode(variant, tmp_path, jax_cache_dir):
 
 def test_variants_without_overtake_never_plan_it():
     planner = runner.make_planner("ffstreams", {"streams_off": "overtake"})
-    assert isinstance(planner, runner.StreamSubsetPlanner) and "overtake" not in planner.allowed
-
-
-def test_stream_subset_restricts_every_level_and_the_emergency_level(monkeypatch):
-    from ffjax.planner import FFStreamsPlanner
-    seen = []
-    monkeypatch.setattr(FFStreamsPlanner, "_level", lambda self, *a, only=None, **kw: seen.append(only) or [])
-    planner = runner.StreamSubsetPlanner(runner.planner_config({}), "overtake+yield")
-    planner._level(0, None, None, None, None, None, [], {})                              # a normal level
-    planner._level(0, None, None, None, None, None, [], {}, only=("yield", "stop"))      # the emergency level
-    planner._level(0, None, None, None, None, None, [], {}, only=("yield",))
-    assert seen == [("follow", "left", "right", "stop"), ("stop",), ("<none>",)]
+    assert "overtake" not in planner.config.streams and "yield" in planner.config.streams
+    both = runner.planner_config({"streams_off": "overtake+yield"})
+    assert both.streams == ("follow", "left", "right", "stop")
+    with pytest.raises(ValueError, match="streams_off"):
+        runner.planner_config({"streams_off": "teleport"})

@@ -161,3 +161,16 @@ def test_no_recompilation_over_fifty_cycles(planner):
         jax.config.update("jax_log_compiles", False)
         logger.removeHandler(counter)
     assert counter.count == 0, f"{counter.count} compilations during 50 cycles (levels seen: {levels})"
+
+
+def test_stream_set_restriction_is_respected():
+    """Without the lane-change streams the slow front obstacle is followed, not overtaken."""
+    import dataclasses
+    planner = FFStreamsPlanner(dataclasses.replace(PlannerConfig(), streams=("follow", "yield", "stop")))
+    view, episode = view_of("overtake", 13.0)
+    s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
+    plan = planner.plan(view, straight_prediction([lane_pose(episode.lanes, s0 + 30.0)], [4.0]))
+    assert plan.decision in (Decision.YIELD, Decision.FALLBACK)
+    assert plan.diagnostics["maneuvers"] in ("yield", "")
+    with pytest.raises(ValueError, match="streams"):
+        PlannerConfig(streams=("teleport",))

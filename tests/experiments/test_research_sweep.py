@@ -116,6 +116,5 @@ def test_pseudo_parameters_and_their_errors():
     with pytest.raises(ValueError, match="max_level"):
         runner.planner_config({"max_level": 4})
     with pytest.raises(ValueError, match="streams_off"):
-        runner.StreamSubsetPlanner(runner.planner_config({}), "overtake+fly")
-    assert runner.StreamSubsetPlanner(runner.planner_config({}), "overtake+yield").allowed == \
-        ("follow", "left", "right", "stop")
+        runner.planner_config({"streams_off": "overtake+fly"})
+    assert runner.planner_config({"streams_off": "overtake+yield"}).streams == ("follow", "left", "right", "stop")

@@ -23,8 +23,7 @@ Every variant changes one thing against the full planner (3 levels, all streams)
 switch for it): one level, no chaining, and only the cheapest collision-free candidate of each stream
 certified, so the FF search can only return one single-maneuver plan made of one stream's cheapest
 candidate, the cheapest one that reaches the goal. The emergency braking level is kept in every variant.
-``streams_off`` lets those streams sample but never certifies them (``runner.StreamSubsetPlanner``, since
-``PlannerConfig`` has no stream switch). The QCNet variants need a trained checkpoint
+``streams_off`` lets those streams sample but never certifies them (``PlannerConfig.streams``). The QCNet variants need a trained checkpoint
 (``experiments/train_qcnet.py``); without one they are skipped with a note.
 
 Rows go to ``<out>/episodes.csv`` (point = variant name; resumable). ``--json`` keys:

@@ -159,26 +159,37 @@ class LocalExecutor(_Executor):
 
         pool = new_pool()
         running: dict[cf.Future, tuple[Task, int]] = {}
+
+        def restart():
+            nonlocal pool
+            log.warning("a worker died; restarting the pool")
+            for task, attempt in running.values():
+                finish(task, attempt, None, "BrokenProcessPool: worker died")
+            running.clear()
+            pool.shutdown(wait=True, cancel_futures=True)
+            pool = new_pool()
+
         try:
             while queue or running:
+                broken = False
                 while queue and len(running) < self.workers:
                     task, attempt = queue.popleft()
-                    running[pool.submit(self.fn, task)] = (task, attempt)
-                ready, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-                broken = False
-                for future in ready:
-                    task, attempt = running.pop(future)
-                    exc = future.exception()
-                    broken |= isinstance(exc, cf.process.BrokenProcessPool)
-                    finish(task, attempt, None if exc else future.result(),
-                           f"{type(exc).__name__}: {exc}" if exc else None)
+                    try:
+                        running[pool.submit(self.fn, task)] = (task, attempt)
+                    except cf.process.BrokenProcessPool:   # the pool broke before wait() saw it
+                        queue.appendleft((task, attempt))  # never started: not an attempt
+                        broken = True
+                        break
+                if not broken:
+                    ready, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                    for future in ready:
+                        task, attempt = running.pop(future)
+                        exc = future.exception()
+                        broken |= isinstance(exc, cf.process.BrokenProcessPool)
+                        finish(task, attempt, None if exc else future.result(),
+                               f"{type(exc).__name__}: {exc}" if exc else None)
                 if broken:
-                    log.warning("a worker died; restarting the pool")
-                    for future, (task, attempt) in running.items():
-                        finish(task, attempt, None, "BrokenProcessPool: worker died")
-                    running.clear()
-                    pool.shutdown(wait=True, cancel_futures=True)
-                    pool = new_pool()
+                    restart()
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 

@@ -127,8 +127,11 @@ class FFStreamsPlanner:
         batch_start = stack([FrenetStart(*(np.float32(v) for v in q.frenet)) for q in starts])
         batch_ctx = stack(contexts)
         # Chained starts all begin at the grid horizon: they are checked against the prediction from then on.
-        windows = tuple(_pad_obstacles(*prediction_window(pred, k0, steps + cfg.brake_steps), pred.prob, pred.length,
-                                       pred.width) for k0 in (0, round(cfg.sampling.grid_horizon / dt)))
+        root = _pad_obstacles(*prediction_window(pred, 0, steps + cfg.brake_steps), pred.prob, pred.length, pred.width)
+        chained = root if not level.chain_starts else _pad_obstacles(   # unused without chained starts
+            *prediction_window(pred, round(cfg.sampling.grid_horizon / dt), steps + cfg.brake_steps),
+            pred.prob, pred.length, pred.width)
+        windows = (root, chained)
         zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
         params = dict(dt=np.float32(dt), decel=np.float32(cfg.brake_decel), a_lat_max=np.float32(cfg.a_lat_max),
                       zone=zone, ego_half=np.float32(scene.ego_half_length))
@@ -138,7 +141,8 @@ class FFStreamsPlanner:
         out["first"] = out["first"][:, : pred.num_obstacles]
         stats["t_sampling_collision"] += time.perf_counter() - t0
         self._count(stats, out, len(starts), steps)
-        return self._certify(index, graph, starts, batch_start, batch_ctx, np.array(usable), out, sampling, stats)
+        return self._certify(index, graph, starts, (path, batch_start, batch_ctx), np.array(usable), out, sampling,
+                             stats)
 
     def _count(self, stats, out, n_starts, steps):
         feasible, first = out["feasible"], out["first"]
@@ -153,7 +157,8 @@ class FFStreamsPlanner:
         for mask, count in out["rejected"].items():
             stats["rejected"][mask] += int(count)
 
-    def _certify(self, index, graph, starts, batch_start, batch_ctx, applicable, out, sampling, stats) -> list[Conf]:
+    def _certify(self, index, graph, starts, batch, applicable, out, sampling, stats) -> list[Conf]:
+        """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call."""
         cfg, level = self.config, self.config.levels[index]
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
         chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
@@ -188,7 +193,7 @@ class FFStreamsPlanner:
         padded = np.zeros(cap, np.int32)
         padded[: len(flat)] = flat
         t0 = time.perf_counter()
-        samples = resample_picks(sampling or cfg.sampling, self._path_memo[1], batch_start, batch_ctx, padded,
+        samples = resample_picks(sampling or cfg.sampling, *batch, padded,
                                  level=level)
         samples = {k: np.asarray(v)[: len(flat)] for k, v in samples.items()}
         stats["t_certify"] += time.perf_counter() - t0

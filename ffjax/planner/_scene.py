@@ -80,7 +80,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
         s_o, l_o = s_o[:, 0], l_o[:, 0]
     else:
         s_o = l_o = speed = np.zeros(0)
-    obstacle_lane = [_lane_of(l, lanes) if abs(l - lanes[_lane_of(l, lanes)]) < 2.5 else "off" for l in l_o]
+    nearest = [_lane_of(l, lanes) for l in l_o]
+    obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
     ego_half = 0.5 * view.ego_length
     v_des = min(view.v_desired, _curve_speed(route, s0, float(start.ds), config.a_lat_max))

@@ -62,10 +62,10 @@ def _obstacle_poses(episode: Episode, times) -> np.ndarray:
         if episode.tracks else np.zeros((0, len(times), 3))
 
 
-def _view(episode: Episode, now: float, ego: dict) -> WorldView:
+def _view(episode: Episode, now: float, ego: dict, s: float) -> WorldView:
+    """The planner's view with the ego at arclength ``s`` of its route."""
     net = episode.setup.loaded.scenario.lanelet_network
     state = CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], ego["a"], ego["kappa"])
-    s, _ = project(episode.lanes.path, ego["x"], ego["y"])
     return WorldView(time=now, ego=state, lanes=episode.lanes, ego_length=EGO_LENGTH, ego_width=EGO_WIDTH,
                      distance_to_intersection=distance_to_intersection(net, episode.lanes.path, float(s)),
                      conflict_s=episode.conflict_s, goal=episode.setup.goal, v_desired=episode.v_desired,
@@ -95,7 +95,8 @@ def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
     first_change_time, front_passed = None, False
     for k in range(n_cycles):
         now = round(k * CYCLE_DT, 6)
-        view = _view(episode, now, ego)
+        s_ego, l_ego = project(episode.lanes.path, ego["x"], ego["y"])
+        view = _view(episode, now, ego, float(s_ego))
         history = histories(episode.tracks, now, duration=2.0, dt=0.1)
         t0 = time.perf_counter()
         prediction = predictor.predict(history, features, dt=CYCLE_DT, num_steps=PREDICTION_STEPS)
@@ -105,7 +106,6 @@ def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
         t0 = time.perf_counter()
         plan = planner.plan(view, prediction)
         latency = time.perf_counter() - t0
-        s_ego, l_ego = project(episode.lanes.path, ego["x"], ego["y"])
         row = dict(time=now, **{f"ego_{k2}": v for k2, v in ego.items()}, ego_s=float(s_ego), ego_l=float(l_ego),
                    decision=plan.decision.value, level=plan.diagnostics.get("level", 0),
                    fallback=bool(plan.diagnostics.get("fallback", plan.is_fallback)),

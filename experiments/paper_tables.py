@@ -3,6 +3,11 @@
     python experiments/paper_tables.py [--n 100] [--scenarios left_turn straight overtake]
         [--map auto|builtin|real] [--planner ffstreams|baseline] [--predictor cv|ca|gt|qcnet]
         [--out results/paper] [--figures] [--json PATH]
+        [--set KEY=VALUE ...] [--point NAME]
+
+``--set`` overrides planner config fields for every episode (``search.heuristic=route`` for the
+baseline's nested search config, ``sampling.w_jerk=0.2`` for FFStreams++'s); such rows are stored
+under ``--point`` (required with ``--set``) so that they never mix with the defaults.
 
 One CSV row per episode is appended to ``<out>/episodes.csv`` as it finishes (seeds 0..N-1); a rerun
 resumes where an interrupted one stopped. The tables are computed from every row of the CSV that
@@ -65,6 +70,20 @@ def summarize(rows: list[dict], planner: str) -> tuple[str, dict]:
     return "\n".join(lines), summary
 
 
+def parse_overrides(items: list[str]) -> dict:
+    """``["search.heuristic=route", "commit=false"]`` -> ``{"search.heuristic": "route", "commit": False}``."""
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            params[key] = json.loads(value)
+        except json.JSONDecodeError:
+            params[key] = value
+    return params
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=100, help="episodes per scenario (seeds 0..n-1)")
@@ -76,7 +95,13 @@ def main(argv=None) -> dict:
     parser.add_argument("--out", type=Path, default=REPO / "results" / "paper")
     parser.add_argument("--figures", action="store_true", help="figures and a GIF of seed 0 of each scenario")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="planner config override (repeatable); VALUE is read as JSON, else as a string")
+    parser.add_argument("--point", default="default", help="label of the rows (required with --set)")
     args = parser.parse_args(argv)
+    params = parse_overrides(args.overrides)
+    if params and args.point == "default":
+        parser.error("--set needs --point NAME: rows with overrides must not be stored as the defaults")
     logging.basicConfig(level=logging.WARNING)
     map_kind = resolve_map(args.map, args.scenarios_dir)
     if args.map == "auto" and map_kind == "builtin":
@@ -85,24 +110,27 @@ def main(argv=None) -> dict:
     done = table.done()
     todo = [(s, seed) for s in args.scenarios for seed in range(args.n)
             if ResultsCSV.key(dict(planner=args.planner, predictor=args.predictor, map=map_kind, scenario=s,
-                                   point="default", seed=seed)) not in done]
+                                   point=args.point, seed=seed)) not in done]
     with tqdm(total=len(todo), desc=f"{args.planner}/{args.predictor}/{map_kind}", unit="ep") as bar:
         for scenario, seed in todo:
-            row = run_row(args.planner, args.predictor, map_kind, scenario, seed, scenarios_dir=args.scenarios_dir)
+            row = run_row(args.planner, args.predictor, map_kind, scenario, seed, point=args.point, params=params,
+                          scenarios_dir=args.scenarios_dir)
             table.append(row)
             bar.set_postfix_str(f"{scenario} seed {seed}: {row['outcome']}")
             bar.update()
     rows = [r for r in table.rows if r["planner"] == args.planner and r["predictor"] == args.predictor
             and r["map"] == map_kind and r["scenario"] in args.scenarios and int(r["seed"]) < args.n
-            and r["point"] == "default"]
+            and r["point"] == args.point]
     text, summary = summarize(rows, args.planner)
-    print(f"\n{args.planner} with {args.predictor} prediction on the {map_kind} maps, {args.n} episodes per scenario\n")
+    label = "" if args.point == "default" else f" ({args.point}: {params})"
+    print(f"\n{args.planner}{label} with {args.predictor} prediction on the {map_kind} maps, "
+          f"{args.n} episodes per scenario\n")
     print(text)
     print(f"\nrows: {table.path}")
     if args.figures:
         from figures import episode_gif, profile_figure, scene_figure
         for scenario in args.scenarios:
-            _, result, episode = run_row(args.planner, args.predictor, map_kind, scenario, 0,
+            _, result, episode = run_row(args.planner, args.predictor, map_kind, scenario, 0, params=params,
                                          scenarios_dir=args.scenarios_dir, keep=True, snapshot=2.0)
             stem = args.out / f"{args.planner}_{args.predictor}_{map_kind}_{scenario}_seed0"
             for path in (scene_figure(episode, result, Path(f"{stem}_scene.png")),

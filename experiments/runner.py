@@ -53,13 +53,26 @@ def make_planner(name: str, params: dict | None = None):
         if name == "ffstreams":
             _Cache.planners[key] = FFStreamsPlanner(planner_config(params))
         elif name == "baseline":
-            _Cache.planners[key] = MotionPrimitivePlanner(dataclasses.replace(BaselineConfig(), **params))
+            _Cache.planners[key] = MotionPrimitivePlanner(baseline_config(params))
         else:
             raise ValueError(f"unknown planner {name!r}; choose one of {PLANNERS}")
     planner = _Cache.planners[key]
     if hasattr(planner, "reset"):
         planner.reset()
     return planner
+
+
+def baseline_config(params: dict) -> BaselineConfig:
+    """``BaselineConfig`` with overrides; ``search.heuristic``-style keys reach its ``SearchConfig``."""
+    config = BaselineConfig()
+    flat = {k: v for k, v in params.items() if "." not in k}
+    search = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("search.")}
+    unknown = [k for k in params if "." in k and not k.startswith("search.")]
+    if unknown:
+        raise ValueError(f"baseline parameters: only search.* keys may be dotted, got {unknown}")
+    if search:
+        flat["search"] = dataclasses.replace(config.search, **search)
+    return dataclasses.replace(config, **flat)
 
 
 def planner_config(params: dict) -> PlannerConfig:

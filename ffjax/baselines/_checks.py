@@ -12,6 +12,7 @@ closed loop only the first 0.2 s of a plan is executed before replanning).
 from __future__ import annotations
 
 import copy
+import functools
 from typing import Literal
 
 import numpy as np
@@ -109,8 +110,10 @@ class ObstacleChecker:
         return out
 
     def _pad_obstacles(self) -> tuple:
-        """Obstacles padded to a power-of-two count (at least 4) with parked dummies, so the jitted
-        checker compiles once per size class rather than once per obstacle count."""
+        """Obstacles padded to a power-of-two count (at least 4) with parked dummies and put on the
+        device once per prediction, so the jitted checker compiles once per size class and an
+        expansion only transfers its own segments."""
+        import jax.numpy as jnp  # noqa: PLC0415
         m, k, t, _ = self.xy.shape
         cap = max(4, 1 << (m - 1).bit_length())
         xy = np.full((cap, k, t, 2), _FAR)
@@ -121,22 +124,44 @@ class ObstacleChecker:
         prob[:, 0] = 1.0
         prob[:m] = self._prob
         size = np.zeros(cap, dtype=np.float32)
-        return xy, yaw, prob, np.concatenate([self.length, size[m:]]), np.concatenate([self.width, size[m:]])
+        return tuple(jnp.asarray(a, jnp.float32) for a in
+                     (xy, yaw, prob, np.concatenate([self.length, size[m:]]),
+                      np.concatenate([self.width, size[m:]])))
 
     def _free_batched(self, x, y, yaw, first_step: int) -> np.ndarray:
-        from ffjax.collision import check_collisions  # noqa: PLC0415
-        n, s = x.shape
-        xy_all, yaw_all, prob, length, width = self._padded
-        steps = first_step + np.arange(s)
-        inside = steps <= self.horizon_steps
-        idx = np.minimum(steps, self.horizon_steps)
-        pred_xy = np.where(inside[None, None, :, None], xy_all[:, :, idx], _FAR)
+        n = len(x)
         size = max(self.pad_to, n)
-        pad = lambda a: np.concatenate([a, np.repeat(a[:1], size - n, axis=0)]).astype(np.float32)  # noqa: E731
-        res = check_collisions(self._config, pad(x), pad(y), pad(yaw), pred_xy.astype(np.float32),
-                               yaw_all[:, :, idx].astype(np.float32), prob, length.astype(np.float32),
-                               width.astype(np.float32))
-        return np.asarray(res.collision_free)[:n, :self.num_obstacles].all(axis=1)
+        ego = np.empty((3, size, x.shape[1]), dtype=np.float32)
+        for row, a in zip(ego, (x, y, yaw)):
+            row[:n], row[n:] = a, a[:1]
+        free = _segments_free(self._config, ego, np.int32(first_step), *self._padded)
+        return np.asarray(free)[:n, :self.num_obstacles].all(axis=1)
+
+
+@functools.cache
+def _segments_free_kernel():
+    """The jitted segment test (built on first use: jax is imported only where it is used)."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from ffjax.collision import check_collisions  # noqa: PLC0415
+
+    @jax.jit
+    def kernel(config, ego, first_step, xy_all, yaw_all, prob, length, width):
+        steps = first_step + jnp.arange(ego.shape[2])
+        last = xy_all.shape[2] - 1
+        idx = jnp.minimum(steps, last)
+        pred_xy = jnp.where((steps <= last)[None, None, :, None], xy_all[:, :, idx], _FAR)
+        res = check_collisions(config, ego[0], ego[1], ego[2], pred_xy, yaw_all[:, :, idx], prob, length, width)
+        return res.collision_free
+
+    return kernel
+
+
+def _segments_free(config, ego, first_step, xy_all, yaw_all, prob, length, width):
+    """``[N,M]`` bool: ego centre poses ``ego [3,N,S]`` (x, y, yaw) at prediction steps
+    ``first_step ..`` against the padded obstacles ``xy_all [M,K,T,2]``, ``yaw_all [M,K,T]``
+    (steps past T - 1 are unchecked: the obstacles are parked far away there)."""
+    return _segments_free_kernel()(config, ego, first_step, xy_all, yaw_all, prob, length, width)
 
 
 def road_boundary(scenario, *, method: Literal["aligned_triangulation", "obb_rectangles"] = "aligned_triangulation"
@@ -231,6 +256,22 @@ class GoalTest:
     def last_step(self) -> float:
         """The latest time step at which the goal can still be reached."""
         return float(self.times[:, 1].max())
+
+    def entry_arclength(self, path) -> float | None:
+        """Arclength (m) where ``path`` (a ``ReferencePath``) first enters a goal position box;
+        without one on the path, the foot point of the nearest box centre; None without goal positions."""
+        if not self.has_position:
+            return None
+        px, py = np.asarray(path.x), np.asarray(path.y)
+        inside = np.zeros(len(px), dtype=bool)
+        for x0, y0, x1, y1 in self.boxes:
+            inside |= (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
+        if inside.any():
+            return float(np.asarray(path.s)[np.argmax(inside)])
+        from ffjax.world import project  # noqa: PLC0415
+        centres = 0.5 * (self.boxes[:, :2] + self.boxes[:, 2:])
+        s, _ = project(path, centres[:, 0], centres[:, 1])
+        return float(np.min(s))
 
     def distance(self, x, y) -> np.ndarray:
         """Distance from centre positions to the nearest goal bounding box (0 inside), m."""

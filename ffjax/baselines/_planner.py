@@ -217,8 +217,10 @@ class MotionPrimitivePlanner:
                                         num_modes=cfg.num_modes, backend=cfg.collision_backend,
                                         pad_to=self.primitives.max_successors, dt=self.primitives.dt)
         boundary = road_boundary(scenario) if cfg.use_road_boundary and scenario is not None else None
-        return dict(goal=GoalTest(view.goal), obstacles=obstacles, boundary=boundary,
-                    step=int(round(view.time / dt)))
+        goal = GoalTest(view.goal)
+        route = getattr(view.lanes, "path", None)
+        return dict(goal=goal, obstacles=obstacles, boundary=boundary, step=int(round(view.time / dt)),
+                    route=route, route_goal_s=goal.entry_arclength(route) if route is not None else None)
 
     def _committed_start(self, view: WorldView, context: dict):
         """(prefix centre states ``[5,c+1]``, end primitive) when the ego is on the remembered plan inside a
@@ -256,7 +258,8 @@ class MotionPrimitivePlanner:
                                 context["goal"], start_step=context["step"] + offset,
                                 obstacles=context["obstacles"], boundary=context["boundary"],
                                 ego_length=view.ego_length, ego_width=view.ego_width, rear_to_center=b,
-                                prediction_step=context["step"])
+                                prediction_step=context["step"], route=context["route"],
+                                route_goal_s=context["route_goal_s"])
         result = search(problem, search_config)
         if committed is not None and not self._usable(result):
             return None

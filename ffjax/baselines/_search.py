@@ -7,13 +7,23 @@ One search, four priorities (``SearchConfig.algorithm``):
 * ``"astar"``: f = g + h
 * ``"wastar"``: f = g + weight * h   (weighted A*, weight > 1)
 
-g is the elapsed time in seconds (5 states x 0.1 s per primitive). h is the
-original's heuristic: 0 once the goal is reached, else the distance from the
-footprint centre of the segment's last state to the nearest goal-position
-bounding box (per axis, 0 inside) divided by the current speed, i.e. the
-time to go at the current speed (h = inf at standstill); with no goal
-position, the time left until the goal's time interval starts (the original
-counts it in time steps; here in seconds, the unit of g).
+g is the elapsed time in seconds (5 states x 0.1 s per primitive). h, in
+seconds, is 0 once the goal is reached, else (``SearchConfig.heuristic``):
+
+* ``"time_to_go"`` (default, the original's): the distance from the footprint
+  centre of the segment's last state to the nearest goal-position bounding
+  box (per axis, 0 inside) divided by the current speed, i.e. the time to go
+  at the current speed (h = inf at standstill);
+* ``"distance"``: that distance divided by a fixed ``v_ref`` (speed no longer
+  lowers h; the old GS A*'s Euclidean term);
+* ``"route"`` (not in the original; a lane-aware variant in the spirit of the
+  tutorial's student heuristic): the time along the episode's route to where
+  it enters the goal, driving each curve at most at sqrt(a_lat / kappa), plus
+  the lateral offset from the route, plus the time to shed any speed that
+  cannot be braked below a curve's limit before the curve.
+
+With no goal position: the time left until the goal's time interval starts
+(the original counts it in time steps; here in seconds, the unit of g).
 
 Like the original it is a tree search: no closed set, duplicates are
 re-expanded, ties in f go to the earlier inserted node, successors of a node
@@ -31,6 +41,8 @@ from typing import Literal
 
 import numpy as np
 
+from ffjax.world import project
+
 from ._checks import GoalTest, ObstacleChecker, boundary_free
 from ._primitives import MotionPrimitives
 
@@ -41,16 +53,29 @@ Status = Literal["goal", "exhausted", "budget"]
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Search variant and budgets (defaults suit closed-loop use, ~0.5 s per cycle)."""
+    """Search variant, heuristic and budgets (defaults suit closed-loop use, ~0.2 s per cycle).
+
+    The expansion budget, not the wall clock, is meant to bind, so that a run can be repeated exactly
+    on another machine or under another load.
+    """
 
     algorithm: Literal["gbfs", "astar", "wastar", "ucs"] = "gbfs"
     weight: float = 3.0            # weighted A*: f = g + weight * h
-    max_expansions: int = 2000
-    time_budget: float = 0.5       # s of wall-clock time per search
+    max_expansions: int = 250      # ~0.2 s here, the closed loop's cycle; the budget that binds (reproducible)
+    time_budget: float = 2.0       # s of wall-clock time per search: a guard, not the intended limit
     max_depth: int = 100           # primitives (50 s), as commonroad-search's batch config
     partial_depth: int = 2         # a returned partial branch should hold at least this many primitives
+    heuristic: Literal["time_to_go", "distance", "route"] = "time_to_go"
+    v_ref: float = 20.0            # m/s, speed that turns the "distance" / "route" heuristics into seconds
+    lateral_weight: float = 2.0    # "route": metres of progress one metre of lateral offset costs
+    route_lat_acc: float = 4.0     # "route": m/s², lateral acceleration that sets the speed limit in curves
+    route_decel: float = 4.0       # "route": m/s², braking assumed when judging overspeed before a curve
 
     def __post_init__(self):
+        if self.heuristic not in ("time_to_go", "distance", "route"):
+            raise ValueError(f"SearchConfig.heuristic: unknown {self.heuristic!r}")
+        if self.v_ref <= 0:
+            raise ValueError(f"SearchConfig.v_ref must be positive, got {self.v_ref}")
         if self.algorithm not in ("gbfs", "astar", "wastar", "ucs"):
             raise ValueError(f"SearchConfig.algorithm: unknown {self.algorithm!r}")
         if self.algorithm == "wastar" and self.weight <= 1.0:
@@ -87,6 +112,8 @@ class SearchProblem:
     ego_width: float = 1.610
     rear_to_center: float = 1.4227170936       # b, m (CommonRoad KS convention)
     prediction_step: int | None = None         # absolute step of the prediction's t = 0 (None: start_step)
+    route: object = None                       # ReferencePath to the goal (the "route" heuristic)
+    route_goal_s: float | None = None          # arclength (m) on ``route`` where the goal region begins
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,7 +161,54 @@ class _Tree:
         return len(self.parent) - 1
 
 
-def _children(problem: SearchProblem, tree: _Tree, node: int, succ: np.ndarray) -> dict:
+def _heuristic(problem: SearchProblem, config: SearchConfig, x, y, v, last_step: int) -> np.ndarray:
+    """h of segment ends (centre ``x, y`` m, speed ``v`` m/s), seconds (see module doc)."""
+    goal = problem.goal
+    if not goal.has_position:
+        return np.maximum(goal.times[:, 0].min() - last_step, 0.0) * problem.primitives.dt * np.ones(len(x))
+    if config.heuristic == "route":
+        return _route_heuristic(problem, config, x, y, v)
+    distance = goal.distance(x, y)
+    if config.heuristic == "distance":
+        return distance / config.v_ref
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isclose(v, 0.0), np.where(distance > 0, np.inf, 0.0), distance / np.abs(v))
+
+
+def _route_profile(problem: SearchProblem, config: SearchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Route samples ``s [P]`` (m), their speed limit ``v_lim [P]`` = min(v_ref, sqrt(a_lat / |kappa|))
+    and the time to the goal entry at that limit ``t_go [P]`` (s); memoised on the problem."""
+    cached = problem.__dict__.get("_route_profile")
+    if cached is None:
+        route = problem.route
+        s = np.asarray(route.s, dtype=np.float64)
+        kappa = np.abs(np.asarray(route.interpolate(s)[3], dtype=np.float64))
+        v_lim = np.minimum(config.v_ref, np.sqrt(config.route_lat_acc / np.maximum(kappa, 1e-9)))
+        ds = np.diff(s, append=s[-1])
+        dt = np.where(s < problem.route_goal_s, ds / v_lim, 0.0)
+        t_go = np.cumsum(dt[::-1])[::-1]
+        cached = (s, v_lim, t_go)
+        problem.__dict__["_route_profile"] = cached          # a private memo on the frozen problem
+    return cached
+
+
+def _route_heuristic(problem: SearchProblem, config: SearchConfig, x, y, v) -> np.ndarray:
+    """Time to the goal entry along the route at its curve speed limits, plus the lateral offset
+    (``lateral_weight`` metres of route per metre, at v_ref), plus the time needed to shed the speed that
+    braking at ``route_decel`` cannot bring under a limit ahead (a greedy search otherwise arrives at a
+    curve too fast to turn)."""
+    if problem.route is None or problem.route_goal_s is None:
+        raise ValueError("SearchConfig.heuristic='route' needs SearchProblem.route and route_goal_s")
+    s_route, v_lim, t_go = _route_profile(problem, config)
+    s, l = project(problem.route, x, y)
+    ahead = np.maximum(s_route[None, :] - s[:, None], 0.0)                       # [n,P]
+    reachable = np.sqrt(np.maximum(np.asarray(v)[:, None] ** 2 - 2 * config.route_decel * ahead, 0.0))
+    excess = np.where(s_route[None, :] >= s[:, None], reachable - v_lim[None, :], 0.0).max(axis=1)
+    return np.interp(s, s_route, t_go) + config.lateral_weight * np.abs(l) / config.v_ref + \
+        np.maximum(excess, 0.0) / config.route_decel
+
+
+def _children(problem: SearchProblem, config: SearchConfig, tree: _Tree, node: int, succ: np.ndarray) -> dict:
     """Place the successor primitives at the node, run all checks, score survivors."""
     p, last = problem.primitives, tree.seg[node][:, -1]
     c, s = np.cos(last[2]), np.sin(last[2])
@@ -153,13 +227,8 @@ def _children(problem: SearchProblem, tree: _Tree, node: int, succ: np.ndarray) 
                              ego_length=problem.ego_length, ego_width=problem.ego_width)
     keep = np.flatnonzero(ok)
     goal_at = problem.goal.first_reached(xc[keep], yc[keep], yaw[keep], v[keep], steer[keep], steps=steps)
-    if problem.goal.has_position:
-        with np.errstate(divide="ignore"):
-            h = np.where(np.isclose(v[keep, -1], 0.0), np.inf,
-                         problem.goal.distance(xc[keep, -1], yc[keep, -1]) / np.abs(v[keep, -1]))
-    else:
-        h = np.maximum(problem.goal.times[:, 0].min() - steps[-1], 0.0) * p.dt * np.ones(len(keep))
-    h = np.where(goal_at >= 0, 0.0, h)
+    h = np.where(goal_at >= 0, 0.0, _heuristic(problem, config, xc[keep, -1], yc[keep, -1], v[keep, -1],
+                                                int(steps[-1])))
     seg = np.stack([xr[keep], yr[keep], yaw[keep], v[keep], steer[keep]], axis=1)   # [n,5,S]
     return dict(prim=succ[keep], seg=seg, h=h, goal_at=goal_at, step=int(steps[-1]),
                 g=tree.g[node] + px.shape[1] * p.dt, rejected=int(len(succ) - len(keep)))
@@ -218,7 +287,7 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
             continue
         counters["expansions"] += 1
         succ = problem.first if node == 0 else problem.primitives.successors(tree.prim[node])
-        kids = _children(problem, tree, node, succ)
+        kids = _children(problem, config, tree, node, succ)
         counters["rejected"] += kids["rejected"]
         f = config.priority(np.full(len(kids["h"]), kids["g"]), kids["h"])
         for i in range(len(kids["prim"])):

@@ -58,7 +58,8 @@ class BaselineConfig:
 
     Attributes:
         primitives: the automaton; None = the paper-like generated set (21 speeds x 17 angles).
-        search: algorithm and budgets (default GBFS, 2000 expansions, 0.5 s).
+        search: algorithm, heuristic and budgets (default GBFS with the original time-to-go heuristic,
+            250 expansions per search, a 2 s wall-clock guard; see ``SearchConfig``).
         snap: how an off-grid start state maps onto the automaton (see module doc).
         commit: finish the primitive being executed and plan from its end (see module doc).
         num_modes: prediction modes per obstacle that count (most probable first).

@@ -5,13 +5,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-from commonroad.scenario.state import KSState
+from commonroad.common.util import Interval
+from commonroad.geometry.shape import Rectangle
+from commonroad.planning.goal import GoalRegion
+from commonroad.scenario.state import CustomState, KSState
 
-from ffjax.baselines import (BaselineConfig, GoalTest, MotionPrimitivePlanner, SearchConfig, load_primitives,
-                             resample_prediction, road_boundary)
+from ffjax.baselines import (BaselineConfig, GoalTest, MotionPrimitivePlanner, SearchConfig, SearchProblem,
+                             load_primitives, resample_prediction, road_boundary)
 from ffjax.collision import ALL_MODES, CollisionConfig, RoadBoundaryChecker, dc_collision_free
 from ffjax.planner import Decision, PlannedTrajectory
 from ffjax.predict import Prediction
+from ffjax.world import ReferencePath
 
 from _baseline_world import (LANE_WIDTH, SET_167, goal_ahead, moving_obstacles, primitive_file, static_obstacle,
                              straight_road, view_on)
@@ -193,3 +197,65 @@ def test_resample_prediction_is_linear_in_time():
     np.testing.assert_allclose(t_f, np.arange(21) * 0.1)
     np.testing.assert_allclose(xy_f[0, 0, :, 0], 3.0 * t_f, atol=1e-5)
     np.testing.assert_allclose(yaw_f, np.pi - 0.1, atol=1e-6)
+
+
+def _curve_route(straight: float = 40.0, radius: float = 10.0):
+    """A ReferencePath along +x for ``straight`` m, then a left quarter circle of ``radius``."""
+    ds = 0.5
+    s = np.arange(0.0, straight + 0.5 * np.pi * radius + 30.0, ds)
+    kappa = np.where((s >= straight) & (s < straight + 0.5 * np.pi * radius), 1.0 / radius, 0.0)
+    theta = np.concatenate([[0.0], np.cumsum(kappa[:-1] * ds)])
+    x = np.concatenate([[0.0], np.cumsum(np.cos(theta[:-1]) * ds)])
+    y = np.concatenate([[0.0], np.cumsum(np.sin(theta[:-1]) * ds)])
+    return ReferencePath(s, x, y, theta, kappa)
+
+
+def _route_problem(prims, route, goal):
+    test = GoalTest(goal)
+    return SearchProblem(prims, (0.0, 0.0, 0.0, 8.0, 0.0), prims.starting_with(8.0, 0.0), test, route=route,
+                         route_goal_s=test.entry_arclength(route))
+
+
+def test_route_heuristic_progress_lateral_offset_and_overspeed(prims):
+    """The lane-aware heuristic falls with progress, grows with lateral offset, and charges a speed that
+    cannot be braked (at route_decel) below a curve's sqrt(a_lat / kappa) before the curve."""
+    from ffjax.baselines._search import _heuristic
+    route = _curve_route()
+    gx, gy = route.interpolate(np.array([route.length - 10.0]))[:2]
+    goal = GoalRegion([CustomState(position=Rectangle(6.0, 6.0, np.array([gx[0], gy[0]]), 0.0),
+                                   time_step=Interval(0, 500))])
+    problem = _route_problem(prims, route, goal)
+    config = SearchConfig(heuristic="route")
+    h = lambda x, y, v: _heuristic(problem, config, np.atleast_1d(x), np.atleast_1d(y), np.atleast_1d(v), 0)  # noqa: E731
+    assert h(10.0, 0.0, 5.0)[0] > h(20.0, 0.0, 5.0)[0] > 0.0                     # progress lowers h
+    assert h(20.0, 1.0, 5.0)[0] == pytest.approx(h(20.0, 0.0, 5.0)[0] + config.lateral_weight / config.v_ref,
+                                                 abs=1e-6)
+    # 10 m before a curve with limit sqrt(4 * 10) = 6.3 m/s: 9 m/s brakes to 3.9 m/s (free), 14 m/s
+    # only to sqrt(196 - 80) = 10.8 m/s, an excess of 4.4 m/s = 1.1 s at 4 m/s²
+    v_lim = np.sqrt(config.route_lat_acc * 10.0)
+    assert h(30.0, 0.0, 9.0)[0] == pytest.approx(h(30.0, 0.0, 1.0)[0], abs=1e-9)
+    assert h(30.0, 0.0, 14.0)[0] - h(30.0, 0.0, 1.0)[0] == pytest.approx(
+        (np.sqrt(14.0 ** 2 - 2 * config.route_decel * 10.0) - v_lim) / config.route_decel, abs=0.05)
+    inside = np.array([gx[0], gy[0]])
+    assert h(*inside, 5.0)[0] == pytest.approx(0.0, abs=0.1)                       # at the goal entry: ~0
+    with pytest.raises(ValueError, match="route"):
+        bare = SearchProblem(prims, (0.0, 0.0, 0.0, 8.0, 0.0), prims.starting_with(8.0, 0.0), GoalTest(goal))
+        _heuristic(bare, config, np.zeros(1), np.zeros(1), np.ones(1), 0)
+
+
+@pytest.mark.parametrize("heuristic", ["distance", "route"])
+def test_other_heuristics_reach_goal_ahead(prims, road, heuristic):
+    goal = goal_ahead(60.0)
+    search = dataclasses.replace(FAST, heuristic=heuristic, max_expansions=3000, time_budget=10.0)
+    plan = _planner(prims, search=search).plan(view_on(road, goal), None)
+    assert plan.diagnostics["status"] == "goal" and not plan.diagnostics["fallback"]
+    traj = plan.trajectory
+    assert goal.is_reached(KSState(position=np.array([traj.x[-1], traj.y[-1]]), orientation=traj.yaw[-1],
+                                   velocity=traj.v[-1], steering_angle=0.0, time_step=len(traj) - 1))
+
+
+def test_search_config_rejects_unknown_heuristic():
+    with pytest.raises(ValueError, match="heuristic"):
+        SearchConfig(heuristic="euclid")
+    with pytest.raises(ValueError, match="v_ref"):
+        SearchConfig(v_ref=0.0)

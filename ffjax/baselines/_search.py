@@ -67,8 +67,8 @@ class SearchConfig:
     partial_depth: int = 2         # a returned partial branch should hold at least this many primitives
     heuristic: Literal["time_to_go", "distance", "route"] = "time_to_go"
     v_ref: float = 20.0            # m/s, speed that turns the "distance" / "route" heuristics into seconds
-    lateral_weight: float = 2.0    # "route": metres of progress one metre of lateral offset costs
-    route_lat_acc: float = 4.0     # "route": m/s², lateral acceleration that sets the speed limit in curves
+    lateral_weight: float = 10.0   # "route": metres of progress one metre of lateral offset costs
+    route_lat_acc: float = 2.5     # "route": m/s², lateral acceleration that sets the speed limit in curves
     route_decel: float = 4.0       # "route": m/s², braking assumed when judging overspeed before a curve
 
     def __post_init__(self):

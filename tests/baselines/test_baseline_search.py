@@ -230,8 +230,8 @@ def test_route_heuristic_progress_lateral_offset_and_overspeed(prims):
     assert h(10.0, 0.0, 5.0)[0] > h(20.0, 0.0, 5.0)[0] > 0.0                     # progress lowers h
     assert h(20.0, 1.0, 5.0)[0] == pytest.approx(h(20.0, 0.0, 5.0)[0] + config.lateral_weight / config.v_ref,
                                                  abs=1e-6)
-    # 10 m before a curve with limit sqrt(4 * 10) = 6.3 m/s: 9 m/s brakes to 3.9 m/s (free), 14 m/s
-    # only to sqrt(196 - 80) = 10.8 m/s, an excess of 4.4 m/s = 1.1 s at 4 m/s²
+    # 10 m before a curve with limit sqrt(2.5 * 10) = 5 m/s: 9 m/s brakes to 1 m/s (free), 14 m/s
+    # only to sqrt(196 - 80) = 10.8 m/s, an excess of 5.8 m/s = 1.4 s at 4 m/s²
     v_lim = np.sqrt(config.route_lat_acc * 10.0)
     assert h(30.0, 0.0, 9.0)[0] == pytest.approx(h(30.0, 0.0, 1.0)[0], abs=1e-9)
     assert h(30.0, 0.0, 14.0)[0] - h(30.0, 0.0, 1.0)[0] == pytest.approx(

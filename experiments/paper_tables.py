@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from runner import (DEFAULT_SCENARIOS, PLANNERS, PREDICTORS, REPO, ResultsCSV, resolve_map,  # noqa: E402
                     run_row)
 
-from ffjax.sim import OPM_CLASSES  # noqa: E402
+from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class  # noqa: E402
 from ffjax.world import SETUP_NAMES  # noqa: E402
 
 PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "waited": 0.47},
@@ -67,6 +67,18 @@ def summarize(rows: list[dict], planner: str) -> tuple[str, dict]:
             lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
             for c in OPM_CLASSES:
                 summary[f"opm_{c}_{scenario}"] = counts[c] / len(sel)
+    lines.append("")
+    lines.append("OPM class from the accelerations alone (both jerk maxima set to 0; not the paper's metric, it")
+    lines.append("shows how much of the class above is the finite-difference jerk of the 0.2 s driven states)")
+    lines.append(f"{'scenario':10s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario and r.get("max_acc") not in (None, "")]
+        if sel:
+            counts = Counter(opm_class(ComfortMaxima(float(r["max_acc"]), float(r["max_dec"]),
+                                                     float(r["max_lat_acc"]), 0.0, 0.0)) for r in sel)
+            lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
+            for c in OPM_CLASSES:
+                summary[f"opm_no_jerk_{c}_{scenario}"] = counts[c] / len(sel)
     return "\n".join(lines), summary
 
 

@@ -29,3 +29,12 @@ def test_baseline_config_reaches_the_nested_search_config():
         runner.baseline_config({"collision.margin": 1.0})
     with pytest.raises(ValueError, match="heuristic"):
         runner.baseline_config({"search.heuristic": "euclid"})
+
+
+def test_summary_separates_the_jerk_from_the_acceleration_classes():
+    row = dict(scenario="straight", outcome="success", success="1", waited_for_obstacle2="", opm_class="abnormal",
+               max_acc="1.0", max_dec="1.5", max_lat_acc="2.0", max_lon_jerk="25.0", max_lat_jerk="0.5")
+    text, summary = paper_tables.summarize([row, dict(row, max_dec="9.0")], "baseline")
+    assert summary["opm_abnormal_straight"] == 1.0
+    assert summary["opm_no_jerk_normal_straight"] == 0.5 and summary["opm_no_jerk_abnormal_straight"] == 0.5
+    assert "accelerations alone" in text

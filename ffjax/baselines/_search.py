@@ -13,7 +13,7 @@ seconds, is 0 once the goal is reached, else (``SearchConfig.heuristic``):
 * ``"time_to_go"`` (default, the original's): the distance from the footprint
   centre of the segment's last state to the nearest goal-position bounding
   box (per axis, 0 inside) divided by the current speed, i.e. the time to go
-  at the current speed (h = inf at standstill);
+  at the current speed (h = inf at standstill outside the box);
 * ``"distance"``: that distance divided by a fixed ``v_ref`` (speed no longer
   lowers h; the old GS A*'s Euclidean term);
 * ``"route"`` (not in the original; a lane-aware variant in the spirit of the
@@ -177,9 +177,10 @@ def _heuristic(problem: SearchProblem, config: SearchConfig, x, y, v, last_step:
 
 def _route_profile(problem: SearchProblem, config: SearchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Route samples ``s [P]`` (m), their speed limit ``v_lim [P]`` = min(v_ref, sqrt(a_lat / |kappa|))
-    and the time to the goal entry at that limit ``t_go [P]`` (s); memoised on the problem."""
+    and the time to the goal entry at that limit ``t_go [P]`` (s); memoised on the problem per config."""
+    key = (config.v_ref, config.route_lat_acc)
     cached = problem.__dict__.get("_route_profile")
-    if cached is None:
+    if cached is None or cached[0] != key:
         route = problem.route
         s = np.asarray(route.s, dtype=np.float64)
         kappa = np.abs(np.asarray(route.interpolate(s)[3], dtype=np.float64))
@@ -187,9 +188,9 @@ def _route_profile(problem: SearchProblem, config: SearchConfig) -> tuple[np.nda
         ds = np.diff(s, append=s[-1])
         dt = np.where(s < problem.route_goal_s, ds / v_lim, 0.0)
         t_go = np.cumsum(dt[::-1])[::-1]
-        cached = (s, v_lim, t_go)
+        cached = (key, (s, v_lim, t_go))
         problem.__dict__["_route_profile"] = cached          # a private memo on the frozen problem
-    return cached
+    return cached[1]
 
 
 def _route_heuristic(problem: SearchProblem, config: SearchConfig, x, y, v) -> np.ndarray:

@@ -62,35 +62,36 @@ def make_planner(name: str, params: dict | None = None):
     return planner
 
 
+def apply_overrides(config, params: dict):
+    """``config`` (a dataclass) with ``params`` replaced; a dotted key (``search.heuristic``) reaches the
+    nested dataclass field named before the dot."""
+    flat, nested = {}, {}
+    for key, value in params.items():
+        outer, dot, inner = key.partition(".")
+        if dot:
+            nested.setdefault(outer, {})[inner] = value
+        else:
+            flat[key] = value
+    for outer, values in nested.items():
+        inner_config = getattr(config, outer, None)
+        if not dataclasses.is_dataclass(inner_config):
+            choices = [f.name for f in dataclasses.fields(config)
+                       if dataclasses.is_dataclass(getattr(config, f.name))]
+            raise ValueError(f"{type(config).__name__}: {outer!r} (in {sorted(values)}) names no nested config; "
+                             f"nested configs: {choices}")
+        flat[outer] = dataclasses.replace(inner_config, **values)
+    return dataclasses.replace(config, **flat)
+
+
 def baseline_config(params: dict) -> BaselineConfig:
     """``BaselineConfig`` with overrides; ``search.heuristic``-style keys reach its ``SearchConfig``."""
-    config = BaselineConfig()
-    flat = {k: v for k, v in params.items() if "." not in k}
-    search = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("search.")}
-    unknown = [k for k in params if "." in k and not k.startswith("search.")]
-    if unknown:
-        raise ValueError(f"baseline parameters: only search.* keys may be dotted, got {unknown}")
-    if search:
-        flat["search"] = dataclasses.replace(config.search, **search)
-    return dataclasses.replace(config, **flat)
+    return apply_overrides(BaselineConfig(), params)
 
 
 def planner_config(params: dict) -> PlannerConfig:
     """``PlannerConfig`` with overrides; ``sampling.w_jerk``-style keys reach the nested configs, and the
     pseudo-parameters of ``expand_params`` (``horizon``, ``max_level``, ``n_speeds_scale``) are expanded."""
-    params = expand_params(params)
-    config = PlannerConfig()
-    nested: dict[str, dict] = {}
-    flat = {}
-    for k, v in params.items():
-        if "." in k:
-            outer, inner = k.split(".", 1)
-            nested.setdefault(outer, {})[inner] = v
-        else:
-            flat[k] = v
-    for outer, values in nested.items():
-        flat[outer] = getattr(config, outer).replace(**values)
-    return dataclasses.replace(config, **flat)
+    return apply_overrides(PlannerConfig(), expand_params(params))
 
 
 #: Pseudo-parameters: ``horizon`` (s) sets ``sampling.num_steps`` = horizon/dt + 1 and scales every level's

@@ -134,13 +134,16 @@ class ObstacleChecker:
         ego = np.empty((3, size, x.shape[1]), dtype=np.float32)
         for row, a in zip(ego, (x, y, yaw)):
             row[:n], row[n:] = a, a[:1]
-        free = _segments_free(self._config, ego, np.int32(first_step), *self._padded)
+        free = _segments_free()(self._config, ego, np.int32(first_step), *self._padded)
         return np.asarray(free)[:n, :self.num_obstacles].all(axis=1)
 
 
 @functools.cache
-def _segments_free_kernel():
-    """The jitted segment test (built on first use: jax is imported only where it is used)."""
+def _segments_free():
+    """The jitted segment test ``(config, ego [3,N,S], first_step, xy_all [M,K,T,2], yaw_all [M,K,T], prob,
+    length, width) -> [N,M]`` bool: ego centre poses (x, y, yaw) at prediction steps ``first_step ..``
+    against the padded obstacles; steps past T - 1 are unchecked (the obstacles are parked far away there).
+    Built on first use: jax is imported only where it is used."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
     from ffjax.collision import check_collisions  # noqa: PLC0415
@@ -155,13 +158,6 @@ def _segments_free_kernel():
         return res.collision_free
 
     return kernel
-
-
-def _segments_free(config, ego, first_step, xy_all, yaw_all, prob, length, width):
-    """``[N,M]`` bool: ego centre poses ``ego [3,N,S]`` (x, y, yaw) at prediction steps
-    ``first_step ..`` against the padded obstacles ``xy_all [M,K,T,2]``, ``yaw_all [M,K,T]``
-    (steps past T - 1 are unchecked: the obstacles are parked far away there)."""
-    return _segments_free_kernel()(config, ego, first_step, xy_all, yaw_all, prob, length, width)
 
 
 def road_boundary(scenario, *, method: Literal["aligned_triangulation", "obb_rectangles"] = "aligned_triangulation"

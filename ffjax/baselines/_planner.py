@@ -219,7 +219,7 @@ class MotionPrimitivePlanner:
                                         pad_to=self.primitives.max_successors, dt=self.primitives.dt)
         boundary = road_boundary(scenario) if cfg.use_road_boundary and scenario is not None else None
         goal = GoalTest(view.goal)
-        route = getattr(view.lanes, "path", None)
+        route = getattr(view.lanes, "path", None) if cfg.search.heuristic == "route" else None
         return dict(goal=goal, obstacles=obstacles, boundary=boundary, step=int(round(view.time / dt)),
                     route=route, route_goal_s=goal.entry_arclength(route) if route is not None else None)
 

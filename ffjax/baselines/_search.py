@@ -34,6 +34,7 @@ successors starting after the goal's last admissible time step are pruned.
 """
 from __future__ import annotations
 
+import functools
 import heapq
 import time
 from dataclasses import dataclass, field
@@ -175,22 +176,16 @@ def _heuristic(problem: SearchProblem, config: SearchConfig, x, y, v, last_step:
         return np.where(np.isclose(v, 0.0), np.where(distance > 0, np.inf, 0.0), distance / np.abs(v))
 
 
-def _route_profile(problem: SearchProblem, config: SearchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Route samples ``s [P]`` (m), their speed limit ``v_lim [P]`` = min(v_ref, sqrt(a_lat / |kappa|))
-    and the time to the goal entry at that limit ``t_go [P]`` (s); memoised on the problem per config."""
-    key = (config.v_ref, config.route_lat_acc)
-    cached = problem.__dict__.get("_route_profile")
-    if cached is None or cached[0] != key:
-        route = problem.route
-        s = np.asarray(route.s, dtype=np.float64)
-        kappa = np.abs(np.asarray(route.interpolate(s)[3], dtype=np.float64))
-        v_lim = np.minimum(config.v_ref, np.sqrt(config.route_lat_acc / np.maximum(kappa, 1e-9)))
-        ds = np.diff(s, append=s[-1])
-        dt = np.where(s < problem.route_goal_s, ds / v_lim, 0.0)
-        t_go = np.cumsum(dt[::-1])[::-1]
-        cached = (key, (s, v_lim, t_go))
-        problem.__dict__["_route_profile"] = cached          # a private memo on the frozen problem
-    return cached[1]
+@functools.lru_cache(maxsize=8)
+def _route_profile(route, goal_s: float, v_ref: float, lat_acc: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Route samples ``s [P]`` (m), their speed limit ``v_lim [P]`` = min(v_ref, sqrt(lat_acc / |kappa|))
+    and the time to the goal entry ``goal_s`` at that limit ``t_go [P]`` (s). Memoised: one route serves
+    every search of an episode (a ``ReferencePath`` hashes by identity)."""
+    s = np.asarray(route.s, dtype=np.float64)
+    kappa = np.abs(np.asarray(route.kappa, dtype=np.float64))
+    v_lim = np.minimum(v_ref, np.sqrt(lat_acc / np.maximum(kappa, 1e-9)))
+    dt = np.where(s < goal_s, np.diff(s, append=s[-1]) / v_lim, 0.0)
+    return s, v_lim, np.cumsum(dt[::-1])[::-1]
 
 
 def _route_heuristic(problem: SearchProblem, config: SearchConfig, x, y, v) -> np.ndarray:
@@ -200,7 +195,8 @@ def _route_heuristic(problem: SearchProblem, config: SearchConfig, x, y, v) -> n
     curve too fast to turn)."""
     if problem.route is None or problem.route_goal_s is None:
         raise ValueError("SearchConfig.heuristic='route' needs SearchProblem.route and route_goal_s")
-    s_route, v_lim, t_go = _route_profile(problem, config)
+    s_route, v_lim, t_go = _route_profile(problem.route, float(problem.route_goal_s), config.v_ref,
+                                          config.route_lat_acc)
     s, l = project(problem.route, x, y)
     ahead = np.maximum(s_route[None, :] - s[:, None], 0.0)                       # [n,P]
     reachable = np.sqrt(np.maximum(np.asarray(v)[:, None] ** 2 - 2 * config.route_decel * ahead, 0.0))

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import sys
 from pathlib import Path
@@ -47,6 +46,7 @@ from sweep import jax_cache_arg, point_summary, summary_table  # noqa: E402
 from ffjax.planner import DEFAULT_LEVELS  # noqa: E402
 from ffjax.predict import QCNetPredictor  # noqa: E402
 from ffjax.world import SETUP_NAMES  # noqa: E402
+from outputs import write_json  # noqa: E402
 
 log = logging.getLogger("ablate")
 #: variant -> (predictor or None for --predictor, planner overrides)
@@ -129,8 +129,7 @@ def main(argv=None) -> dict:
     if report.failed:
         print(f"{len(report.failed)} task(s) failed after retries (rerun to retry)")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(flat, indent=2))
+        write_json(args.json, flat)
     return flat
 
 

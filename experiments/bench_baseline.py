@@ -33,8 +33,6 @@ overtake_blocked):
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import time
 from pathlib import Path
 
@@ -47,6 +45,7 @@ from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
 from ffjax.planner import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry, paper_setup, project
+from outputs import write_csv, write_json
 
 FILES = {"p167": "V_0.0_20.0_Vstep_4.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml",
          "p524": "V_0.0_20.0_Vstep_2.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml"}
@@ -191,12 +190,9 @@ def main() -> None:
         summary.update(row)
         print("  " + f"{name:10s} " + " ".join(f"{k.split('_' + name)[0][5:]}={v}" for k, v in row.items()))
     if args.json:
-        args.json.write_text(json.dumps(summary, indent=1, sort_keys=True))
+        write_json(args.json, summary)
     if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=header)
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(args.csv, rows, header)
 
 
 if __name__ == "__main__":

@@ -25,14 +25,13 @@ sparse scene, where the broad phase has work to save).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import time
 
 import jax
 import numpy as np
 
 from ffjax.collision import CollisionConfig, check_collisions, dc_collision_free, heading_from_positions
+from outputs import write_csv, write_json
 
 DT, NUM_STEPS, NUM_MODES, LANES = 0.2, 25, 2, np.array([-3.5, 0.0, 3.5])
 
@@ -149,14 +148,10 @@ def main(argv=None) -> dict:
             f"{r['candidates_per_s_nobroad']:.3e}", f"{r['dc_candidates_per_s']:.3e}", f"{r['ratio']:.0f}",
             f"{r['exact_pair_fraction']:.3f}", r["dc_mismatches"])))
     if args.csv:
-        with open(args.csv, "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(args.csv, rows)
     summary = {f"{key}_n{r['N']}_m{r['M']}": r[key] for r in rows for key in r if key not in ("N", "M")}
     if args.json:
-        with open(args.json, "w") as handle:
-            json.dump(summary, handle, indent=1, sort_keys=True)
+        write_json(args.json, summary)
     return summary
 
 

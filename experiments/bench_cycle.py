@@ -10,9 +10,7 @@ sideways). Two planner configurations: the default and one whose level-1 streams
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import json
 import os
 import time
 from pathlib import Path
@@ -23,6 +21,7 @@ from ffjax.planner import FFStreamsPlanner, LevelGrid, PlannerConfig, WorldView
 from ffjax.predict import Prediction
 from ffjax.sim import make_episode
 from ffjax.world import CartesianState, paper_setup, project
+from outputs import write_csv, write_json
 
 STAGES = ("t_prediction", "t_sampling_collision", "t_certify", "t_grounding", "t_search", "t_total")
 
@@ -120,14 +119,11 @@ def main() -> None:
                   f"{r['median_ms']:9.2f} {r['p95_ms']:7.2f} {r['level1_share']:8.0%} "
                   + " ".join(f"{r[f'{s[2:]}_median_ms']:10.2f}" for s in STAGES[:-1]))
     if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(args.csv, rows)
     if args.json:
         flat = {f"{k}_{r['config']}_{r['scenario']}": v for r in rows for k, v in r.items()
                 if k not in ("config", "scenario")}
-        args.json.write_text(json.dumps(flat, indent=2))
+        write_json(args.json, flat)
 
 
 if __name__ == "__main__":

@@ -35,8 +35,6 @@ JSON keys (flat): ``states``; ``<p>_cycle_ms_median``, ``<p>_traj_per_cycle_medi
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import logging
 import statistics
 import sys
@@ -50,6 +48,7 @@ from runner import DEFAULT_SCENARIOS, make_planner, make_predictor, resolve_map 
 
 from ffjax.sim import make_episode, run_episode  # noqa: E402
 from ffjax.world import SETUP_NAMES, paper_setup  # noqa: E402
+from outputs import write_csv, write_json  # noqa: E402
 
 RP_DT, RP_STEPS, EXTEND_M = 0.1, 70, 200.0
 
@@ -263,14 +262,9 @@ def main(argv=None) -> dict:
           f"seed {args.seed}); medians over states, ratios pair by pair; shared CPU, noisy\n")
     print(table(summary, args.rp_levels))
     if args.csv:
-        args.csv.parent.mkdir(parents=True, exist_ok=True)
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(args.csv, rows)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
+        write_json(args.json, summary)
     return summary
 
 

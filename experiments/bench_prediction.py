@@ -12,7 +12,6 @@ reported. JSON keys: ``<predictor>_median_ms``, ``<predictor>_p90_ms``,
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import torch
 
 from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor
 from ffjax.world import ObstacleHistory, histories, load_scenario, map_features, obstacle_tracks
+from outputs import write_json
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = ("USA_US101-22_1_T-1.xml", "USA_US101-26_1_T-1.xml", "DEU_AachenHeckstrasse-1_30300_T-600.xml",
@@ -74,8 +74,7 @@ def main(argv=None):
         out[f"{name}_median_ms"], out[f"{name}_p90_ms"] = float(np.median(ts)), float(np.percentile(ts, 90))
         print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=1))
+        write_json(args.json, out)
 
 
 if __name__ == "__main__":

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import csv
-import json
 import os
 import time
 
@@ -38,6 +36,7 @@ import numpy as np
 
 from ffjax.sampling import (FrenetStart, PathTable, SamplingConfig, concat_grids, position_grid,
                             sample_candidates, sample_candidates_numpy, velocity_keeping_grid)
+from outputs import write_csv, write_json
 
 
 def curved_path(length: float = 400.0, ds: float = 0.5) -> PathTable:
@@ -133,10 +132,7 @@ def main() -> None:
               f"{r['candidates_per_s']:>12.3e} {r['numpy_ms']:>10.1f} "
               f"{r['speedup_vs_numpy']:>8.0f}")
     if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(args.csv, rows)
     if args.json:
         summary = dict(numpy_us_per_candidate=1e6 * per_candidate_np, num_steps=args.steps,
                        repeats=args.repeats, cpu_count=os.cpu_count(),
@@ -144,8 +140,7 @@ def main() -> None:
         for r in rows:
             for key in ("candidates_per_s", "median_ms", "p10_ms", "p90_ms", "speedup_vs_numpy"):
                 summary[f"{key}_n{r['N']}"] = r[key]
-        with open(args.json, "w") as f:
-            json.dump(summary, f, indent=2)
+        write_json(args.json, summary)
 
 
 if __name__ == "__main__":

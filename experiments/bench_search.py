@@ -24,12 +24,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import statistics
 import time
 
 from ffjax.search import enhsp_available, ground, layered_driving_problem, run_enhsp, solve
+from outputs import write_json
 
 SETTINGS = {"wastar1": dict(algorithm="wastar", heuristic="ff", weight=1.0),
             "wastar3": dict(algorithm="wastar", heuristic="ff", weight=3.0),
@@ -128,8 +128,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         print("ENHSP skipped (no java / up-enhsp, or --no-enhsp)")
     flat = {_key(k, n): v for n, row in summary.items() for k, v in row.items()}
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(flat, fh, indent=1, sort_keys=True)
+        write_json(args.json, flat)
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             writer = csv.writer(fh)

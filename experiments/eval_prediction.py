@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ from tqdm import tqdm
 
 from ffjax.predict import (HORIZONS, TINY, ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor,
                            load_windows, mode_metrics, split_families)
+from outputs import write_json
 
 REPO = Path(__file__).resolve().parents[1]
 METRICS = ("minADE", "minFDE", "miss", "top1_ADE", "top1_FDE", "brier_minFDE")
@@ -139,8 +139,7 @@ def main(argv=None):
             w.writerow(["kind", "predictor", "metric"] + [f"{h}s" for h in HORIZONS])
             w.writerows(csv_rows)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(table, indent=1))
+        write_json(args.json, table)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from runner import (DEFAULT_SCENARIOS, PLANNERS, PREDICTORS, REPO, ResultsCSV, r
 
 from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class  # noqa: E402
 from ffjax.world import SETUP_NAMES  # noqa: E402
+from outputs import write_json  # noqa: E402
 
 PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "waited": 0.47},
          "baseline": {"straight": 0.75, "left_turn": 0.53, "overtake": 0.34, "waited": 0.16}}
@@ -150,8 +151,7 @@ def main(argv=None) -> dict:
                          episode_gif(episode, result, Path(f"{stem}.gif"))):
                 print(f"figure: {path}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
+        write_json(args.json, summary)
     return summary
 
 

@@ -6,7 +6,6 @@ reference paths of the paper's set-ups, print a summary and save a PNG of each m
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import matplotlib
@@ -16,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ffjax.world import SETUP_NAMES, lane_geometry, paper_setup, reference_path  # noqa: E402
+from outputs import write_json  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -74,7 +74,7 @@ def main() -> None:
             print(f"  wrote {png}")
     assert all(n in SETUP_NAMES for n in ("left_turn", "straight", "overtake"))
     if args.json:
-        args.json.write_text(json.dumps(summary, indent=2))
+        write_json(args.json, summary)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import logging
 import math
 import sys
@@ -42,6 +41,7 @@ from runner import DEFAULT_SCENARIOS, PLANNERS, PREDICTORS, REPO, ResultsCSV, re
 
 from ffjax.sim import OPM_CLASSES  # noqa: E402
 from ffjax.world import SETUP_NAMES  # noqa: E402
+from outputs import write_json  # noqa: E402
 
 log = logging.getLogger("sweep")
 
@@ -265,8 +265,7 @@ def main(argv=None) -> dict:
         flat[f"point_{i}"] = point
         flat.update({f"{k}_{i}": v for k, v in s.items()})
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(flat, indent=2))
+        write_json(args.json, flat)
     if report.failed:
         print(f"{len(report.failed)} task(s) failed after retries (rerun to retry): "
               + "; ".join(f"{t.point} seed {t.seed}: {e}" for t, e in report.failed[:5]))

@@ -42,6 +42,7 @@ from typing import Literal
 
 import numpy as np
 
+from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free
@@ -109,8 +110,8 @@ class SearchProblem:
     start_step: int = 0
     obstacles: ObstacleChecker | None = None
     boundary: object = None                    # pycrcc.ShapeGroup of the road boundary, or None
-    ego_length: float = 4.508
-    ego_width: float = 1.610
+    ego_length: float = EGO_VEHICLE.length
+    ego_width: float = EGO_VEHICLE.width
     rear_to_center: float = 1.4227170936       # b, m (CommonRoad KS convention)
     prediction_step: int | None = None         # absolute step of the prediction's t = 0 (None: start_step)
     route: object = None                       # ReferencePath to the goal (the "route" heuristic)

@@ -25,6 +25,7 @@ import numpy as np
 
 from ffjax.collision._types import CollisionConfig
 from ffjax.collision._validate import validate_inputs
+from ffjax.vehicle import EGO_VEHICLE
 
 
 def _pycrcc():
@@ -102,7 +103,7 @@ def _valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
 
 
 def boxes_collide_dc(ego_pose, obstacle_pose, obstacle_length, obstacle_width, *,
-                     ego_length: float = 4.508, ego_width: float = 1.610) -> DCHit | None:
+                     ego_length: float = EGO_VEHICLE.length, ego_width: float = EGO_VEHICLE.width) -> DCHit | None:
     """First collision of one ego trajectory with obstacles' true boxes over time.
 
     Args:

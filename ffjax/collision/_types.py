@@ -9,6 +9,8 @@ from __future__ import annotations
 import jax
 from flax import struct
 
+from ffjax.vehicle import EGO_VEHICLE
+
 #: ``num_modes`` value meaning "every prediction mode counts" (clipped to K).
 ALL_MODES = 1 << 20
 
@@ -21,7 +23,7 @@ class CollisionConfig:
     leaf, so a sweep over margins or modes does not recompile.
 
     Attributes:
-      ego_length: ego footprint length, m (default: the CommonRoad BMW 320i).
+      ego_length: ego footprint length, m (default: ``ffjax.vehicle.EGO_VEHICLE``, the CommonRoad BMW 320i).
       ego_width: ego footprint width, m.
       margin_lon: longitudinal inflation **per side**, m: the ego box becomes
         ``ego_length + 2 * margin_lon`` long.
@@ -39,8 +41,8 @@ class CollisionConfig:
         does, every pair is tested (same answer, no saving).
     """
 
-    ego_length: float = 4.508
-    ego_width: float = 1.610
+    ego_length: float = EGO_VEHICLE.length
+    ego_width: float = EGO_VEHICLE.width
     margin_lon: float = 0.0
     margin_lat: float = 0.0
     num_modes: int = ALL_MODES

@@ -37,7 +37,7 @@ from typing import Literal
 
 import numpy as np
 
-from ffjax.planner import Action, Decision, Plan, PlannedTrajectory, WorldView
+from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, PlannerTiming, WorldView
 from ffjax.predict import Prediction
 from ffjax.world import project
 
@@ -50,6 +50,11 @@ from ._search import SearchConfig, SearchProblem, SearchResult, search
 log = logging.getLogger(__name__)
 
 __all__ = ["BaselineConfig", "MotionPrimitivePlanner"]
+
+#: Closed-loop timing (``MotionPrimitivePlanner.timing``): replanning every 0.2 s (spec section 5) on the
+#: prediction FFStreams++ reads with its default configuration, 12 s at 0.2 s, so that both planners see the
+#: same futures; the search resamples it to the primitives' 0.1 s, and segments past its end count as free.
+TIMING = PlannerTiming(cycle_dt=0.2, prediction_dt=0.2, prediction_steps=61)
 
 
 @dataclass(frozen=True)
@@ -158,6 +163,14 @@ class MotionPrimitivePlanner:
     def reset(self) -> None:
         """Forget the previous plan (start of a new episode)."""
         self._memory = None
+
+    @property
+    def timing(self) -> PlannerTiming:
+        return TIMING
+
+    def warmup(self, view: WorldView, prediction: Prediction | None) -> None:
+        """Nothing to prepare: the primitives are built in ``__init__``. (The batched checker still compiles
+        in the first cycle of a process; warming it here would change that cycle's search budget.)"""
 
     def plan(self, view: WorldView, prediction: Prediction | None) -> Plan:
         """One planning cycle: search from ``view.ego`` to ``view.goal`` against ``prediction``.

@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ffjax.collision import CollisionConfig
+from ffjax.interface import PlannerTiming
 from ffjax.sampling import SamplingConfig
 
 __all__ = ["LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
@@ -123,3 +124,17 @@ class PlannerConfig:
     @property
     def max_level(self) -> int:
         return len(self.levels)
+
+    @property
+    def prediction_steps(self) -> int:
+        """Grid points of the prediction a cycle reads: a chained segment starts at the grid horizon and is
+        checked, like the first, over ``num_steps`` points plus the ``brake_steps`` braking tail
+        (25 + 26 + 10 = 61, i.e. 12 s at 0.2 s, by default). Planning windows past the end of a
+        shorter prediction continue it at constant velocity (``prediction_window``)."""
+        return round(self.sampling.grid_horizon / self.sampling.dt) + self.sampling.num_steps + self.brake_steps
+
+    @property
+    def timing(self) -> PlannerTiming:
+        """Closed-loop timing: replan every grid step, on a prediction on the planner's grid."""
+        dt = self.sampling.dt
+        return PlannerTiming(cycle_dt=dt, prediction_dt=dt, prediction_steps=self.prediction_steps)

@@ -252,6 +252,14 @@ class FFStreamsPlanner:
         """Compile every level's kernels for this map and obstacle count (runs all levels, no search)."""
         self._cycle(view, prediction, search=False)
 
+    def reset(self) -> None:
+        """Nothing to forget between episodes: a cycle depends only on its view and prediction."""
+
+    @property
+    def timing(self):
+        """``PlannerConfig.timing``: how the simulator drives this planner (an ``ffjax.interface.PlannerTiming``)."""
+        return self.config.timing
+
     def _cycle(self, view: WorldView, prediction: Prediction, *, search: bool) -> Plan:
         stats = {"t_prediction": 0.0, "t_sampling_collision": 0.0, "t_certify": 0.0, "t_grounding": 0.0,
                  "t_search": 0.0,

@@ -1,7 +1,11 @@
-"""ffjax.sim: closed-loop episodes of the paper's set-ups, success criteria, OPM comfort."""
-from ._episode import CYCLE_DT, EGO_LENGTH, EGO_WIDTH, EpisodeResult, run_episode
-from ._opm import OPM_CLASSES, OPM_THRESHOLDS, ComfortMaxima, comfort_maxima, opm_class
-from ._scenarios import HISTORY, V_DESIRED, Episode, make_episode
+"""ffjax.sim: closed-loop episodes of the paper's set-ups, success criteria, OPM comfort.
 
-__all__ = ["CYCLE_DT", "EGO_LENGTH", "EGO_WIDTH", "Episode", "EpisodeResult", "HISTORY", "OPM_CLASSES",
-           "OPM_THRESHOLDS", "ComfortMaxima", "V_DESIRED", "comfort_maxima", "make_episode", "opm_class", "run_episode"]
+``run_episode(make_episode(setup, seed), planner, predictor)`` drives any ``ffjax.interface.Planner`` at
+its own ``timing``; the ego footprint is ``ffjax.vehicle.EGO_VEHICLE``.
+"""
+from ._episode import EpisodeResult, run_episode
+from ._opm import OPM_CLASSES, OPM_THRESHOLDS, ComfortMaxima, comfort_maxima, opm_class
+from ._scenarios import HISTORY, HISTORY_DT, V_DESIRED, Episode, make_episode
+
+__all__ = ["Episode", "EpisodeResult", "HISTORY", "HISTORY_DT", "OPM_CLASSES", "OPM_THRESHOLDS", "ComfortMaxima",
+           "V_DESIRED", "comfort_maxima", "make_episode", "opm_class", "run_episode"]

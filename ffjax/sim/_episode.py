@@ -1,12 +1,16 @@
-"""Closed-loop episodes: plan every 0.2 s, follow the plan, judge independently.
+"""Closed-loop episodes: plan every cycle, follow the plan, judge independently.
+
+The planner sets the pace (``Planner.timing``: every 0.2 s, on a 61-step prediction at 0.2 s for
+both planners by default).
 
 Each cycle the planner gets the current world view and a prediction made from
 the obstacles' *past* states only (``ffjax.world.histories``). The ego follows
 the planned trajectory perfectly until the next cycle (its state is the plan
-interpolated at +0.1 s and +0.2 s). Collisions are judged by the
+interpolated every 0.1 s up to the next cycle). Collisions are judged by the
 drivability-checker adapter against the obstacles' true boxes at 0.1 s, and
 off-road against the road boundary; the episode ends on success (goal region
-reached; on the highway also the front obstacle overtaken), collision,
+reached; where the set-up names an obstacle to pass, ``PaperSetup.requires_passing``
+— the highway's front obstacle —, also that one passed), collision,
 off-road (the footprint touches the road boundary, or its centre is on no
 lanelet, e.g. past an open end of the map) or time-out. Every cycle is logged.
 """
@@ -19,18 +23,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ffjax.collision import RoadBoundaryChecker, boxes_collide_dc
-from ffjax.planner import WorldView
+from ffjax.interface import Planner, WorldView
+from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import CartesianState, distance_to_intersection, histories, map_features, project
 
 from ._opm import comfort_maxima, opm_class
-from ._scenarios import Episode
+from ._scenarios import HISTORY, HISTORY_DT, Episode
 
-__all__ = ["EpisodeResult", "run_episode", "CYCLE_DT", "EGO_LENGTH", "EGO_WIDTH"]
+__all__ = ["EpisodeResult", "run_episode"]
 
-CYCLE_DT = 0.2
-SUBSTEPS = 2                      # collision judged every 0.1 s
-EGO_LENGTH, EGO_WIDTH = 4.508, 1.610
-PREDICTION_STEPS = 61             # 12 s at 0.2 s: two chained 5 s segments plus the braking tail
+JUDGE_DT = 0.1                    # s: collisions and road departures are judged on this grid within a cycle
 
 
 @dataclass
@@ -66,7 +68,8 @@ def _view(episode: Episode, now: float, ego: dict, s: float) -> WorldView:
     """The planner's view with the ego at arclength ``s`` of its route."""
     net = episode.setup.loaded.scenario.lanelet_network
     state = CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], ego["a"], ego["kappa"])
-    return WorldView(time=now, ego=state, lanes=episode.lanes, ego_length=EGO_LENGTH, ego_width=EGO_WIDTH,
+    return WorldView(time=now, ego=state, lanes=episode.lanes, ego_length=EGO_VEHICLE.length,
+                     ego_width=EGO_VEHICLE.width,
                      distance_to_intersection=distance_to_intersection(net, episode.lanes.path, float(s)),
                      conflict_s=episode.conflict_s, goal=episode.setup.goal, v_desired=episode.v_desired,
                      scenario=episode.setup.loaded)
@@ -77,12 +80,24 @@ def _in_goal(episode: Episode, x: float, y: float) -> bool:
                if getattr(st, "position", None) is not None)
 
 
-def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
+def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool = True,
                 snapshot_every: float | None = None) -> EpisodeResult:
     """Run one closed-loop episode (see the module docstring).
 
+    The planner is ``reset`` first, ``warmup`` once on the first cycle (unless ``warmup`` is False), and
+    called every ``planner.timing.cycle_dt`` with a prediction of ``timing.prediction_steps`` steps.
     ``snapshot_every`` (s) keeps the plan and the prediction of every such cycle for figures.
+
+    Raises:
+        TypeError: ``planner`` does not implement ``ffjax.interface.Planner``.
     """
+    if not isinstance(planner, Planner):
+        raise TypeError(f"planner: {type(planner).__name__} does not implement ffjax.interface.Planner "
+                        "(timing, plan, warmup, reset)")
+    timing = planner.timing
+    cycle_dt = timing.cycle_dt
+    substeps = max(int(round(cycle_dt / JUDGE_DT)), 1)
+    planner.reset()
     x0, y0, yaw0 = episode.setup.ego_start
     ego = dict(x=x0, y=y0, yaw=yaw0, v=episode.ego_speed, a=0.0, kappa=0.0)
     net = episode.setup.loaded.scenario.lanelet_network
@@ -91,17 +106,17 @@ def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
     lengths = np.array([tr.length for tr in episode.tracks])
     widths = np.array([tr.width for tr in episode.tracks])
     result = EpisodeResult("timeout", 0.0)
-    n_cycles = int(round(episode.time_limit / CYCLE_DT))
-    first_change_time, front_passed = None, False
+    n_cycles = int(round(episode.time_limit / cycle_dt))
+    first_change_time, passed = None, False
     for k in range(n_cycles):
-        now = round(k * CYCLE_DT, 6)
+        now = round(k * cycle_dt, 6)
         s_ego, l_ego = project(episode.lanes.path, ego["x"], ego["y"])
         view = _view(episode, now, ego, float(s_ego))
-        history = histories(episode.tracks, now, duration=2.0, dt=0.1)
+        history = histories(episode.tracks, now, duration=HISTORY, dt=HISTORY_DT)
         t0 = time.perf_counter()
-        prediction = predictor.predict(history, features, dt=CYCLE_DT, num_steps=PREDICTION_STEPS)
+        prediction = predictor.predict(history, features, dt=timing.prediction_dt, num_steps=timing.prediction_steps)
         t_pred = time.perf_counter() - t0
-        if warmup and k == 0 and hasattr(planner, "warmup"):
+        if warmup and k == 0:
             planner.warmup(view, prediction)
         t0 = time.perf_counter()
         plan = planner.plan(view, prediction)
@@ -114,45 +129,48 @@ def run_episode(episode: Episode, planner, predictor, *, warmup: bool = True,
         for name, pose in zip(episode.names, obs_now):
             row.update({f"{name}_x": float(pose[0]), f"{name}_y": float(pose[1])})
         result.log.append(row)
-        if snapshot_every and k % max(int(round(snapshot_every / CYCLE_DT)), 1) == 0:
+        if snapshot_every and k % max(int(round(snapshot_every / cycle_dt)), 1) == 0:
             result.snapshots.append((now, np.stack([plan.trajectory.x, plan.trajectory.y], 1), prediction.xy.copy(),
                                      plan.decision.value))
         if first_change_time is None and abs(l_ego) > 0.5 * episode.lanes.width:
             first_change_time = now
         # advance: perfect tracking of the plan
-        sub = [CYCLE_DT * (j + 1) / SUBSTEPS for j in range(SUBSTEPS)]
+        sub = [cycle_dt * (j + 1) / substeps for j in range(substeps)]
         states = [_state_at(plan.trajectory, dt) for dt in sub]
         ego_pose = np.array([[st["x"], st["y"], st["yaw"]] for st in states])
         hit = boxes_collide_dc(ego_pose, _obstacle_poses(episode, [now + dt for dt in sub]), lengths, widths,
-                               ego_length=EGO_LENGTH, ego_width=EGO_WIDTH) if len(lengths) else None
+                               ego_length=EGO_VEHICLE.length, ego_width=EGO_VEHICLE.width) if len(lengths) else None
         ego = states[-1]
-        result.time = now + CYCLE_DT
+        result.time = now + cycle_dt
         if hit is not None:
             result.outcome = "collision"
             result.metrics["collided_with"] = episode.names[hit.obstacle]
             break
-        if any(bool(boundary.collides(p[0], p[1], p[2], EGO_LENGTH, EGO_WIDTH)) for p in ego_pose) or \
+        if any(bool(boundary.collides(p[0], p[1], p[2], EGO_VEHICLE.length, EGO_VEHICLE.width)) for p in ego_pose) or \
                 not net.find_lanelet_by_position([ego_pose[-1, :2]])[0]:      # beyond the map's open ends
             result.outcome = "offroad"
             break
-        front_passed = front_passed or _front_passed(episode, result.time, ego)
-        if _in_goal(episode, ego["x"], ego["y"]) and (episode.setup.name != "overtake" or front_passed):
+        passed = passed or _passed(episode, result.time, ego)
+        if _in_goal(episode, ego["x"], ego["y"]) and (episode.setup.requires_passing is None or passed):
             result.outcome = "success"
             break
-    result.metrics.update(_metrics(episode, result, first_change_time, front_passed))
+    result.metrics.update(_metrics(episode, result, first_change_time, passed))
     return result
 
 
-def _front_passed(episode: Episode, now: float, ego: dict) -> bool:
-    if "front" not in episode.names:
+def _passed(episode: Episode, now: float, ego: dict) -> bool:
+    """Whether the ego's rear is ahead of the set-up's ``requires_passing`` obstacle's front (True when the
+    set-up names none, or the episode does not hold it)."""
+    name = episode.setup.requires_passing
+    if name is None or name not in episode.names:
         return True
-    tr = episode.tracks[episode.names.index("front")]
+    tr = episode.tracks[episode.names.index(name)]
     s_o, _ = project(episode.lanes.path, np.interp(now, tr.t, tr.x), np.interp(now, tr.t, tr.y))
     s_e, _ = project(episode.lanes.path, ego["x"], ego["y"])
-    return bool(s_e - EGO_LENGTH / 2 > s_o + tr.length / 2)
+    return bool(s_e - EGO_VEHICLE.length / 2 > s_o + tr.length / 2)
 
 
-def _metrics(episode: Episode, result: EpisodeResult, first_change_time, front_passed) -> dict:
+def _metrics(episode: Episode, result: EpisodeResult, first_change_time, passed) -> dict:
     log = result.log
     t = np.array([r["time"] for r in log])
     maxima = comfort_maxima(t, [r["ego_v"] for r in log], [r["ego_a"] for r in log], [r["ego_kappa"] for r in log])
@@ -165,10 +183,13 @@ def _metrics(episode: Episode, result: EpisodeResult, first_change_time, front_p
         ("acc", "dec", "lat_acc", "lon_jerk", "lat_jerk"), maxima.as_tuple())},
         jerk_integral=jerk_integral, cycles=len(log), latency_mean_ms=float(latency.mean()), latency_p95_ms=float(np.percentile(latency, 95)),
         fallback_cycles=int(sum(r["fallback"] for r in log)), max_level=int(max(r["level"] for r in log)),
-        overtook=bool(front_passed) if episode.setup.name == "overtake" else None)
+        overtook=bool(passed) if episode.setup.requires_passing is not None else None)
+    # Did the ego let the set-up's waiting reference (the highway's left_behind car) go by before its first
+    # lane change?
     metrics["waited_for_obstacle2"] = None
-    if episode.setup.name == "overtake" and "left_behind" in episode.names and first_change_time is not None:
-        tr = episode.tracks[episode.names.index("left_behind")]
+    waiting = episode.setup.waiting_reference
+    if waiting is not None and waiting in episode.names and first_change_time is not None:
+        tr = episode.tracks[episode.names.index(waiting)]
         row = next(r for r in log if r["time"] == first_change_time)
         s_o, _ = project(episode.lanes.path, np.interp(first_change_time, tr.t, tr.x),
                          np.interp(first_change_time, tr.t, tr.y))

@@ -15,9 +15,12 @@ import numpy as np
 from ffjax.world import (LaneGeometry, ObstacleTrack, PaperSetup, lane_geometry, path_crossing, project,
                          reference_path)
 
-__all__ = ["Episode", "make_episode", "HISTORY", "V_DESIRED"]
+__all__ = ["Episode", "make_episode", "HISTORY", "HISTORY_DT", "V_DESIRED"]
 
-HISTORY = 2.0          # s of obstacle history before t = 0
+#: The obstacle history every predictor gets each cycle: 2 s at 0.1 s (21 states, the QCNet model's
+#: ``hist_steps``); the tracks start that long before t = 0.
+HISTORY = 2.0          # s
+HISTORY_DT = 0.1       # s
 TRACK_DT = 0.1
 V_DESIRED = {"left_turn": 10.0, "straight": 11.0, "overtake": 15.0}   # m/s cruise targets (choice, see README)
 

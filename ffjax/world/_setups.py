@@ -75,7 +75,14 @@ class ObstacleSpec:
 
 @dataclass(frozen=True)
 class PaperSetup:
-    """One of the paper's scenario types on one map."""
+    """One of the paper's scenario types on one map.
+
+    Success and metric rules are data here, not checks of ``name``: ``requires_passing`` names the
+    obstacle the ego must have passed (its rear ahead of the obstacle's front) for the goal to count as
+    success, and the episode's ``overtook`` metric; ``waiting_reference`` names the obstacle whose
+    position at the ego's first lane change says whether the ego waited for it (``waited_for_obstacle2``).
+    Both are names in ``obstacles`` or None.
+    """
 
     name: str
     map_kind: Literal["builtin", "real"]
@@ -86,6 +93,15 @@ class PaperSetup:
     goal: GoalRegion
     obstacles: list[ObstacleSpec] = field(default_factory=list)
     time_limit: float = 30.0
+    requires_passing: str | None = None
+    waiting_reference: str | None = None
+
+    def __post_init__(self):
+        names = [o.name for o in self.obstacles]
+        for field_name in ("requires_passing", "waiting_reference"):
+            value = getattr(self, field_name)
+            if value is not None and value not in names:
+                raise ValueError(f"PaperSetup({self.name!r}).{field_name}: {value!r} is none of its obstacles {names}")
 
     def draw_ego_speed(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(*self.speed_range))
@@ -205,8 +221,9 @@ def _highway(map_kind, loaded, profiles) -> PaperSetup:
         ObstacleSpec("left_far_2", far_routes[1], _parametric(40.0, [0, 40], [15.0, 15.0]), 4.8, 1.9,
                      (x0 + 190.0, x0 + 190.0)),
     ]
+    # Success needs the slow front car overtaken; the "waited" metric looks at the car coming from behind.
     return PaperSetup("overtake", map_kind, loaded, route, HIGHWAY_START, (12.0, 14.0), goal, obstacles,
-                      time_limit=40.0)
+                      time_limit=40.0, requires_passing="front", waiting_reference="left_behind")
 
 
 def _start_s(loaded: LoadedScenario, route: list[int], start) -> float:

@@ -96,7 +96,7 @@ def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool =
                         "(timing, plan, warmup, reset)")
     timing = planner.timing
     cycle_dt = timing.cycle_dt
-    substeps = max(int(round(cycle_dt / JUDGE_DT)), 1)
+    substeps = max(round(cycle_dt / JUDGE_DT), 1)
     planner.reset()
     x0, y0, yaw0 = episode.setup.ego_start
     ego = dict(x=x0, y=y0, yaw=yaw0, v=episode.ego_speed, a=0.0, kappa=0.0)

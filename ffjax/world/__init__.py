@@ -1,13 +1,14 @@
 """ffjax.world: CommonRoad scenarios -> what the planner consumes.
 
-Loading (with clear ``ScenarioError``s), reference paths on a uniform ds,
+Loading (with clear ``ScenarioError``s; the ``InputError`` family of the cycle's
+input checks lives here too), reference paths on a uniform ds,
 Cartesian <-> Frenet conversion, neighbour lanes and intersection distances,
 obstacle tracks and histories, the built-in default maps and the paper's
 experiment set-ups.
 """
-from ._errors import ScenarioError
+from ._errors import HistoryError, HistoryWarning, InputError, PredictionError, ScenarioError, WorldViewError
 from ._frenet import CartesianState, FrenetState, project, to_cartesian, to_frenet
-from ._io import LoadedScenario, load_scenario, write_scenario
+from ._io import MAX_COORDINATE, LoadedScenario, load_scenario, write_scenario
 from ._lanes import (LaneGeometry, distance_to_intersection, intersection_lanelets, lane_geometry,
                      lane_sequence, lane_width, locate_lanelet, neighbour_sequence, path_crossing,
                      reference_path, route_to)
@@ -19,7 +20,8 @@ from ._reference import ReferencePath, reference_path_from_polyline
 from ._setups import SETUP_NAMES, ObstacleSpec, PaperSetup, SpeedProfile, load_profile_csv, paper_setup
 
 __all__ = [
-    "ScenarioError", "LoadedScenario", "load_scenario", "write_scenario",
+    "ScenarioError", "InputError", "WorldViewError", "PredictionError", "HistoryError", "HistoryWarning",
+    "LoadedScenario", "load_scenario", "write_scenario", "MAX_COORDINATE",
     "ReferencePath", "reference_path_from_polyline", "reference_path", "lane_sequence", "route_to",
     "neighbour_sequence", "lane_width", "lane_geometry", "LaneGeometry", "locate_lanelet",
     "intersection_lanelets", "distance_to_intersection", "path_crossing",

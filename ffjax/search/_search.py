@@ -13,7 +13,7 @@ import logging
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from heapq import heappop, heappush
 from typing import Literal
 
@@ -26,6 +26,8 @@ log = logging.getLogger(__name__)
 INF = math.inf
 Status = Literal["solved", "unsolvable", "budget"]
 ALGORITHMS = ("wastar", "astar", "gbfs", "ehc")
+#: Above this largest action cost the search runs on costs scaled by a power of two (see ``_cost_scale``).
+COST_SCALE_ABOVE = 2.0 ** 64
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -195,6 +197,9 @@ def solve(task: Task, *, algorithm: str = "wastar", heuristic: str = "ff", weigh
     """
     _check_args(algorithm, heuristic, weight, max_expansions)
     t0 = time.perf_counter()
+    original, scale = task, _cost_scale(task)
+    if scale != 1.0:
+        task = _scaled(task, scale)
     counters = _Counters(max_expansions, time_limit)
     h = _Evaluator(make_heuristic(task, heuristic), counters)
     times: dict[str, float] = {}
@@ -215,8 +220,29 @@ def solve(task: Task, *, algorithm: str = "wastar", heuristic: str = "ff", weigh
         status = "budget"
     times["search"] = time.perf_counter() - t0
     plan = plan if status == "solved" else None
+    if plan is not None and scale != 1.0:
+        index = {id(op): i for i, op in enumerate(task.operators)}
+        plan = [original.operators[index[id(op)]] for op in plan]
     return SearchResult(status=status, plan=tuple((op.name, op.args) for op in plan or ()),
                         cost=sum(op.cost for op in plan) if plan is not None else INF,
                         expansions=counters.expansions, generated=counters.generated,
                         evaluations=counters.evaluations, times=times, algorithm=algorithm, heuristic=heuristic,
-                        weight=weight, initial_h=h.cache.get(task.init, INF))
+                        weight=weight, initial_h=h.cache.get(task.init, INF) / scale)
+
+
+def _cost_scale(task: Task) -> float:
+    """A power of two that brings the largest action cost to about 1 when it exceeds ``COST_SCALE_ABOVE``.
+
+    Sums of costs near 1e308 (g + w*h, h_add's precondition sums) overflow to inf, which the search reads
+    as a dead end. Scaling every cost by the same power of two is exact, so it changes no ordering, and
+    tasks with ordinary costs are searched unscaled."""
+    largest = max((op.cost for op in task.operators if math.isfinite(op.cost)), default=0.0)
+    if largest <= COST_SCALE_ABOVE:
+        return 1.0
+    return math.ldexp(1.0, -math.frexp(largest)[1])
+
+
+def _scaled(task: Task, scale: float) -> Task:
+    """``task`` with every operator cost multiplied by ``scale`` (same facts, conditions, init and goal)."""
+    return replace(task, operators=tuple(op._replace(cost=op.cost * scale) for op in task.operators),
+                   _by_first_pre={})

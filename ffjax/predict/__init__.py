@@ -11,7 +11,7 @@ from ._config import SMALL, TINY, QCNetConfig
 from ._dataset import (HIGHWAY_DATASETS, VALIDATION_FAMILIES, ScenarioWindows, load_windows, scenario_index,
                        split_families)
 from ._features import Window, collate, make_windows, model_history, scene_sample
-from ._grid import current_state, resample_modes, time_grid, trajectory_yaw
+from ._grid import checked_history, current_state, resample_modes, time_grid, trajectory_yaw
 from ._loss import local_targets, mode_metrics, qcnet_loss
 from ._model import QCNet
 from ._prediction import Prediction
@@ -22,7 +22,7 @@ __all__ = [
     "Prediction", "Predictor", "ConstantVelocityPredictor", "ConstantAccelerationPredictor", "GroundTruthPredictor",
     "QCNetPredictor", "QCNet", "QCNetConfig", "TINY", "SMALL", "default_checkpoint", "load_model", "save_checkpoint",
     "Window", "make_windows", "model_history", "scene_sample", "collate", "local_targets", "qcnet_loss",
-    "mode_metrics", "time_grid", "current_state", "resample_modes", "trajectory_yaw",
+    "mode_metrics", "time_grid", "current_state", "checked_history", "resample_modes", "trajectory_yaw",
     "VALIDATION_FAMILIES", "HIGHWAY_DATASETS", "ScenarioWindows", "scenario_index", "split_families", "load_windows",
     "HORIZONS", "make_optimizer", "cosine_lr", "train_epoch", "evaluate_samples", "predict_local",
 ]

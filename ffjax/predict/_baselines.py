@@ -4,7 +4,8 @@ Every predictor answers on the grid t_k = k·dt, k = 0..num_steps−1, where
 t = 0 is the history's last step (now). Obstacles not observed at now keep
 their row (M is fixed for the planner) and *hold their last valid state*
 (standing still, one mode); obstacles never observed stand still at the
-origin of their history arrays.
+origin of their history arrays. An observed step whose state is NaN/inf counts as
+unobserved (``checked_history`` warns naming the agent), so it never reaches the others.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from ffjax.world import MapFeatures, ObstacleHistory, ObstacleTrack
 
-from ._grid import CurrentState, current_state, time_grid
+from ._grid import CurrentState, checked_history, current_state, time_grid
 from ._prediction import Prediction
 
 __all__ = ["Predictor", "ConstantVelocityPredictor", "ConstantAccelerationPredictor", "GroundTruthPredictor"]
@@ -60,6 +61,7 @@ class ConstantVelocityPredictor:
 
     def predict(self, history: ObstacleHistory, map_features: MapFeatures | None = None, *, dt: float,
                 num_steps: int) -> Prediction:
+        history = checked_history(history)
         t = time_grid(dt, num_steps)
         st = current_state(history)
         direction = np.stack([np.cos(st.yaw), np.sin(st.yaw)], axis=-1)
@@ -98,6 +100,7 @@ class ConstantAccelerationPredictor:
 
     def predict(self, history: ObstacleHistory, map_features: MapFeatures | None = None, *, dt: float,
                 num_steps: int) -> Prediction:
+        history = checked_history(history)
         t = time_grid(dt, num_steps)
         st = current_state(history)
         accel = np.clip(_slope(history, np.asarray(history.v, np.float64), st, self.window), *self.accel_limits)
@@ -120,6 +123,7 @@ class GroundTruthPredictor:
 
     def predict(self, history: ObstacleHistory, map_features: MapFeatures | None = None, *, dt: float,
                 num_steps: int) -> Prediction:
+        history = checked_history(history)
         fallback = ConstantVelocityPredictor().predict(history, None, dt=dt, num_steps=num_steps)
         t = fallback.t
         xy, yaw = fallback.xy[:, 0].astype(np.float64), fallback.yaw[:, 0].astype(np.float64)

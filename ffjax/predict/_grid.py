@@ -1,13 +1,14 @@
 """Hand-off helpers: the planner's time grid, current states, yaw from trajectories."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ffjax.world import ObstacleHistory
+from ffjax.world import HistoryError, HistoryWarning, ObstacleHistory
 
-__all__ = ["time_grid", "CurrentState", "current_state", "trajectory_yaw", "resample_modes"]
+__all__ = ["time_grid", "CurrentState", "current_state", "checked_history", "trajectory_yaw", "resample_modes"]
 
 # Below this step length (m) a trajectory is treated as standing still and keeps its previous yaw.
 STANDSTILL_STEP = 0.05
@@ -38,18 +39,58 @@ class CurrentState:
 
 
 def check_history(history: ObstacleHistory) -> None:
-    """Raise ``ValueError`` naming the field when ``history`` arrays disagree in shape."""
+    """Raise ``HistoryError`` (a ``ValueError``) naming the field when ``history`` arrays disagree in shape,
+    its time grid is not finite, or an agent's size is not finite and positive."""
     m, h = np.shape(history.valid)
     expected = {"ids": (m,), "t": (h,), "xy": (m, h, 2), "yaw": (m, h), "v": (m, h), "length": (m,), "width": (m,)}
     for name, shape in expected.items():
         if np.shape(getattr(history, name)) != shape:
-            raise ValueError(f"history.{name}: expected shape {shape} ([M,H]=[{m},{h}]), "
-                             f"got {np.shape(getattr(history, name))}")
+            raise HistoryError("history", name, f"expected shape {shape} ([M,H]=[{m},{h}]), "
+                                                f"got {np.shape(getattr(history, name))}")
+    t = np.asarray(history.t, dtype=np.float64)
+    if not np.isfinite(t).all():
+        step = int(np.argmin(np.isfinite(t)))
+        raise HistoryError("history", f"t[{step}]", "must be finite", float(t[step]))
+    for name in ("length", "width"):
+        size = np.asarray(getattr(history, name), dtype=np.float64)
+        ok = np.isfinite(size) & (size > 0)
+        if not ok.all():
+            row = int(np.argmin(ok))
+            raise HistoryError("history", f"{name}[{row}]", f"agent id {history.ids[row]}: must be finite and > 0 m",
+                               float(size[row]))
+
+
+def checked_history(history: ObstacleHistory) -> ObstacleHistory:
+    """``history`` with every observed step whose state (xy, yaw or v) is NaN/inf treated as unobserved.
+
+    Each such agent gets a ``HistoryWarning`` naming its id and the bad steps; its state values at
+    unobserved steps are zeroed so that no model arithmetic can carry them into other agents. The other
+    agents are untouched, and a clean history is returned as is (the same object). Shape, time-grid and
+    size problems raise ``HistoryError`` (see ``check_history``).
+    """
+    check_history(history)
+    xy, yaw, v = (np.asarray(getattr(history, k), dtype=np.float64) for k in ("xy", "yaw", "v"))
+    finite = np.isfinite(xy).all(axis=-1) & np.isfinite(yaw) & np.isfinite(v)            # [M,H]
+    if finite.all():
+        return history
+    valid = np.asarray(history.valid, dtype=bool)
+    bad = valid & ~finite
+    for row in np.flatnonzero(bad.any(axis=1)):
+        steps = np.flatnonzero(bad[row])
+        fields = [k for k, values in (("xy", xy[row, steps]), ("yaw", yaw[row, steps]), ("v", v[row, steps]))
+                  if not np.isfinite(values).all()]
+        warnings.warn(HistoryWarning(
+            f"history agent id {history.ids[row]} (row {row}): NaN/inf {'/'.join(fields)} at steps "
+            f"{steps.tolist()} (t = {np.round(np.asarray(history.t)[steps], 3).tolist()} s); treated as "
+            "unobserved (the agent holds its last finite observed state)"), stacklevel=3)
+    return replace(history, xy=np.where(finite[..., None], xy, 0.0), yaw=np.where(finite, yaw, 0.0),
+                   v=np.where(finite, v, 0.0), valid=valid & finite)
 
 
 def current_state(history: ObstacleHistory) -> CurrentState:
-    """Last valid state of every obstacle in ``history`` (not-yet-seen ones: zeros, v = 0)."""
-    check_history(history)
+    """Last valid state of every obstacle in ``history`` (not-yet-seen ones: zeros, v = 0); non-finite
+    observed steps count as unobserved (``checked_history``)."""
+    history = checked_history(history)
     valid = np.asarray(history.valid, dtype=bool)
     m, h = valid.shape
     last = np.where(valid.any(axis=1), h - 1 - np.argmax(valid[:, ::-1], axis=1), 0) if h else np.zeros(m, int)

@@ -6,7 +6,9 @@ to t_k = k·dt (linear interpolation, t = 0 = the current position) and beyond
 6 s continues every mode with its final velocity. Yaw comes from the
 trajectory (the model predicts none): central differences, held while a mode
 stands still. Obstacles not observed at now are not fed to the model; they
-hold their last valid state (all K modes identical, probability 1 on mode 0).
+hold their last valid state (all K modes identical, probability 1 on mode 0). An observed step
+whose state is NaN/inf counts as unobserved (``checked_history`` warns naming the agent): one bad
+agent never reaches the model's other agents.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ from ffjax.world import MapFeatures, ObstacleHistory
 
 from ._config import QCNetConfig
 from ._features import collate, model_history, scene_sample
-from ._grid import current_state, resample_modes, time_grid, trajectory_yaw
+from ._grid import checked_history, current_state, resample_modes, time_grid, trajectory_yaw
 from ._model import QCNet
 from ._prediction import Prediction
 
@@ -76,6 +78,7 @@ class QCNetPredictor:
         ``prob [A,K]``, ``xy0 [A,2]``, ``yaw0 [A]``.
         """
         cfg = self.model.cfg
+        history = checked_history(history)
         hist = model_history(history, cfg)
         rows = np.flatnonzero(np.asarray(history.valid, bool)[:, -1])
         sub = ObstacleHistory(hist.ids[rows], hist.t, hist.xy[rows], hist.yaw[rows], hist.v[rows], hist.valid[rows],
@@ -93,6 +96,7 @@ class QCNetPredictor:
     def predict(self, history: ObstacleHistory, map_features: MapFeatures | None = None, *, dt: float,
                 num_steps: int) -> Prediction:
         """K-mode ``Prediction`` of every history row on t_k = k·dt (t = 0 = now)."""
+        history = checked_history(history)
         t = time_grid(dt, num_steps)
         st = current_state(history)
         m, k = len(st.xy), self.model.cfg.num_modes

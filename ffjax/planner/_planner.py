@@ -26,7 +26,7 @@ import numpy as np
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
-from ffjax.world import FrenetState, to_cartesian
+from ffjax.world import FrenetState, PredictionError, to_cartesian
 
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
@@ -102,10 +102,13 @@ class FFStreamsPlanner:
         return self._path_memo[1]
 
     def _check_prediction(self, prediction: Prediction) -> Prediction:
+        """The prediction on the planner's grid, its top modes. ``Prediction`` validates itself on
+        construction (finite, sizes > 0, uniform t from 0, S >= 2 with obstacles); here only the grid step
+        must match the planner's."""
         dt = self.config.sampling.dt
         if prediction.num_obstacles and prediction.xy.shape[2] > 1 and abs(prediction.dt - dt) > 1e-6:
-            raise ValueError(f"prediction: time step {prediction.dt} s differs from the planner grid's {dt} s "
-                             "(convert it with the predictor's hand-off)")
+            raise PredictionError("Prediction", "t", f"time step {prediction.dt} s differs from the planner "
+                                  f"grid's {dt} s (convert it with the predictor's hand-off)")
         return prediction.top_modes(min(self.config.collision.num_modes, prediction.num_modes))
 
     # -- one level -------------------------------------------------------------------------------
@@ -245,8 +248,11 @@ class FFStreamsPlanner:
 
     # -- the cycle ---------------------------------------------------------------------------------
     def plan(self, view: WorldView, prediction: Prediction) -> Plan:
-        """One planning cycle (see the module docstring). Never raises for "no plan": falls back."""
-        return self._cycle(view, prediction, search=True)
+        """One planning cycle (see the module docstring). Never raises for "no plan": falls back.
+
+        ``diagnostics["beyond_route_end"]`` flags a plan whose trajectory leaves the mapped route (it then
+        runs along the path's straight extension)."""
+        return _flag_route_end(self._cycle(view, prediction, search=True), view.lanes.path)
 
     def warmup(self, view: WorldView, prediction: Prediction) -> None:
         """Compile every level's kernels for this map and obstacle count (runs all levels, no search)."""
@@ -311,7 +317,8 @@ class FFStreamsPlanner:
 
     def _fallback(self, view: WorldView, scene: Scene, level: int, stats: dict) -> Plan:
         """Strongest braking within the vehicle's limits (``emergency_decel``) in the current lane offset,
-        to a stop."""
+        to a stop. Starts from the ego's speed along the route (``WorldView`` refuses non-finite states, a
+        reversing ego and a heading against the route, so ``ds`` is finite and, but for rounding, >= 0)."""
         cfg = self.config
         st = scene.start
         t = cfg.sampling.times().astype(np.float64)
@@ -326,6 +333,7 @@ class FFStreamsPlanner:
         cart = to_cartesian(view.lanes.path, fr)
         traj = PlannedTrajectory(t=t, x=cart.x, y=cart.y, yaw=cart.yaw, v=cart.v, a=cart.a, kappa=cart.kappa,
                                  s=s, ds=ds, dds=dds, l=l, dl=fr.dl, ddl=fr.ddl)
+        _require_finite(traj, st)
         log.info("no plan up to level %d at t=%.2f: fallback braking", level, view.time)
         return Plan([], traj, Decision.FALLBACK, self._diagnostics(stats, level, fallback=True, cost=np.inf,
                                                                      maneuvers=[]))
@@ -340,3 +348,22 @@ class FFStreamsPlanner:
             for name, value in stats[group].items():
                 flat[f"{group}_{name}"] = value
         return flat
+
+
+def _require_finite(traj: PlannedTrajectory, start: FrenetState) -> None:
+    """A planner never returns a non-finite trajectory: refuse (naming the Frenet start) instead."""
+    fields = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds")
+    bad = [k for k in fields if not np.isfinite(getattr(traj, k)).all()]
+    if bad:
+        raise ValueError(f"fallback trajectory is not finite in {bad} (Frenet start s={float(start.s)}, "
+                         f"ds={float(start.ds)}, l={float(start.l)}): the WorldView bypassed validation")
+
+
+def _flag_route_end(plan: Plan, route) -> Plan:
+    """Add ``beyond_route_end`` (the trajectory's s passes the route's last point) and ``route_remaining``
+    (m from the plan's start to the route's end) to ``plan.diagnostics``."""
+    route_end = float(route.s[-1])
+    s = np.asarray(plan.trajectory.s, dtype=np.float64)
+    plan.diagnostics["beyond_route_end"] = bool(len(s) and np.nanmax(s) > route_end)
+    plan.diagnostics["route_remaining"] = route_end - float(s[0]) if len(s) else float("nan")
+    return plan

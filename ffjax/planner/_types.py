@@ -12,6 +12,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ffjax._checks import check_world_view
+
 __all__ = ["Decision", "FrontObstacle", "WorldView", "Action", "PlannedTrajectory", "Plan", "Planner"]
 
 
@@ -53,6 +55,9 @@ class WorldView:
         goal_s: arclength on ``lanes.path`` where the goal region starts (for stream targets).
         v_desired: desired cruise speed, m/s.
         scenario: the ``ffjax.world.LoadedScenario`` (for lanelet network / road boundary), may be None.
+
+    Validated on construction (``ffjax._checks.check_world_view``): a finite ego state with v >= -0.01 m/s
+    and a heading within 90° of the route, sizes > 0, finite v_desired >= 0, a finite ordered conflict_s.
     """
 
     time: float
@@ -67,6 +72,10 @@ class WorldView:
     goal_s: float = float("inf")
     v_desired: float = 13.9
     scenario: Any = None
+
+    def __post_init__(self):
+        """Refuse a view no planner can use (``ffjax.world.WorldViewError`` naming the field)."""
+        check_world_view(self)
 
 
 @dataclass(frozen=True)

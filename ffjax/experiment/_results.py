@@ -308,7 +308,8 @@ class ResultsStore:
         reported with its line number, never stored. Columns the old format lacks (``config_hash``,
         ``code_version``) take the given values, else ``UNKNOWN`` (such rows never match a task's key)."""
         path, report = Path(path), ImportReport(Path(path))
-        text = path.read_text(newline="")
+        with open(path, newline="") as f:
+            text = f.read()
         reader = csv.reader(io.StringIO(text))
         header = next(reader, None) or []
         unknown = [h for h in header if h not in _BY_NAME]

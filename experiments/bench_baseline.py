@@ -45,7 +45,7 @@ from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
 from ffjax.planner import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry, paper_setup, project
-from outputs import write_csv, write_json
+from ffjax.experiment import write_csv, write_json
 
 FILES = {"p167": "V_0.0_20.0_Vstep_4.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml",
          "p524": "V_0.0_20.0_Vstep_2.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml"}

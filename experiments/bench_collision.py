@@ -31,7 +31,7 @@ import jax
 import numpy as np
 
 from ffjax.collision import CollisionConfig, check_collisions, dc_collision_free, heading_from_positions
-from outputs import write_csv, write_json
+from ffjax.experiment import write_csv, write_json
 
 DT, NUM_STEPS, NUM_MODES, LANES = 0.2, 25, 2, np.array([-3.5, 0.0, 3.5])
 

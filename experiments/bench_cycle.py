@@ -21,7 +21,7 @@ from ffjax.planner import FFStreamsPlanner, LevelGrid, PlannerConfig, WorldView
 from ffjax.predict import Prediction
 from ffjax.sim import make_episode
 from ffjax.world import CartesianState, paper_setup, project
-from outputs import write_csv, write_json
+from ffjax.experiment import write_csv, write_json
 
 STAGES = ("t_prediction", "t_sampling_collision", "t_certify", "t_grounding", "t_search", "t_total")
 

@@ -37,18 +37,14 @@ from __future__ import annotations
 import argparse
 import logging
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runner import DEFAULT_SCENARIOS, make_planner, make_predictor, resolve_map  # noqa: E402
-
-from ffjax.sim import make_episode, run_episode  # noqa: E402
-from ffjax.world import SETUP_NAMES, paper_setup  # noqa: E402
-from outputs import write_csv, write_json  # noqa: E402
+from ffjax.experiment import default_scenarios_dir, make_planner, make_predictor, resolve_map, write_csv, write_json
+from ffjax.sim import make_episode, run_episode
+from ffjax.world import SETUP_NAMES, paper_setup
 
 RP_DT, RP_STEPS, EXTEND_M = 0.1, 70, 200.0
 
@@ -236,7 +232,7 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario", default="overtake", choices=SETUP_NAMES)
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
-    parser.add_argument("--scenarios-dir", type=Path, default=DEFAULT_SCENARIOS)
+    parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--states", type=int, default=12)
     parser.add_argument("--every", type=int, default=4, help="cycles between kept states")

@@ -20,7 +20,7 @@ import torch
 
 from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor
 from ffjax.world import ObstacleHistory, histories, load_scenario, map_features, obstacle_tracks
-from outputs import write_json
+from ffjax.experiment import write_json
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = ("USA_US101-22_1_T-1.xml", "USA_US101-26_1_T-1.xml", "DEU_AachenHeckstrasse-1_30300_T-600.xml",

@@ -29,7 +29,7 @@ import statistics
 import time
 
 from ffjax.search import enhsp_available, ground, layered_driving_problem, run_enhsp, solve
-from outputs import write_json
+from ffjax.experiment import write_json
 
 SETTINGS = {"wastar1": dict(algorithm="wastar", heuristic="ff", weight=1.0),
             "wastar3": dict(algorithm="wastar", heuristic="ff", weight=3.0),

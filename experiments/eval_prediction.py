@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from ffjax.predict import (HORIZONS, TINY, ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor,
                            load_windows, mode_metrics, split_families)
-from outputs import write_json
+from ffjax.experiment import write_json
 
 REPO = Path(__file__).resolve().parents[1]
 METRICS = ("minADE", "minFDE", "miss", "top1_ADE", "top1_FDE", "brier_minFDE")

@@ -123,3 +123,42 @@ class PlannerConfig:
     @property
     def max_level(self) -> int:
         return len(self.levels)
+
+    # The horizon invariants live here, next to the validation they must satisfy: the grid length S and
+    # every level's horizons change together (the last level horizon is the grid horizon).
+
+    def with_horizon(self, horizon: float, *, dt: float | None = None) -> PlannerConfig:
+        """This config planning ``horizon`` s ahead on a ``dt`` s grid (None: ``sampling.dt``):
+        ``sampling.num_steps`` = horizon/dt + 1, and every level's horizons scaled by horizon / (longest level
+        horizon), rounded to multiples of dt (at least dt), duplicates dropped (so the default (3, 4, 5) s at
+        ``horizon=3`` become (1.8, 2.4, 3.0) s). The grid and the levels change together, so a new ``dt`` that
+        the current levels do not fit is passed here, not set before."""
+        from dataclasses import replace
+        grid_dt = self.sampling.dt if dt is None else dt
+        dt = float(grid_dt)
+        steps = round(float(horizon) / dt)
+        if steps < 2 or abs(steps * dt - float(horizon)) > 1e-6:
+            raise ValueError(f"horizon must be a multiple of dt={dt} s and at least {2 * dt} s, got {horizon!r}")
+        factor = steps / max(max(g.horizons) for g in self.levels)
+
+        def scaled(horizons):
+            return tuple(round(k * dt, 6) for k in sorted({max(1, round(T * factor)) for T in horizons}))
+
+        return replace(self, sampling=replace(self.sampling, num_steps=steps + 1, dt=grid_dt),
+                       levels=tuple(replace(g, horizons=scaled(g.horizons)) for g in self.levels))
+
+    def with_max_level(self, max_level: int) -> PlannerConfig:
+        """This config with only its first ``max_level`` levels (1..len(levels))."""
+        from dataclasses import replace
+        if not 1 <= int(max_level) <= len(self.levels):
+            raise ValueError(f"max_level must be in 1..{len(self.levels)}, got {max_level!r}")
+        return replace(self, levels=self.levels[: int(max_level)])
+
+    def with_speed_scale(self, scale: float) -> PlannerConfig:
+        """This config with every level's end-speed count (candidates per stream) times ``scale`` (> 0), at
+        least 2."""
+        from dataclasses import replace
+        if float(scale) <= 0:
+            raise ValueError(f"n_speeds_scale must be > 0, got {scale!r}")
+        return replace(self, levels=tuple(replace(g, n_speeds=max(2, round(g.n_speeds * float(scale))))
+                                          for g in self.levels))

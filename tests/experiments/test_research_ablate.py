@@ -5,29 +5,28 @@ import json
 
 import pytest
 
-import ablate
-import runner
+from ffjax.experiment import ABLATION_VARIANTS, ResultsCSV, make_planner, planner_config, qcnet_available, run_ablations
 
 
-@pytest.mark.parametrize("variant", list(ablate.VARIANTS))
+@pytest.mark.parametrize("variant", list(ABLATION_VARIANTS))
 def test_variant_runs_one_episode(variant, tmp_path, jax_cache_dir):
-    if ablate.VARIANTS[variant][0] == "qcnet" and (why := ablate.qcnet_available()):
+    if ABLATION_VARIANTS[variant][0] == "qcnet" and (why := qcnet_available()):
         pytest.skip(f"no QCNet checkpoint: {why}")
-    summary = ablate.main(["--scenarios", "straight", "--n", "1", "--variants", variant, "--map", "builtin",
+    summary = run_ablations(["--scenarios", "straight", "--n", "1", "--variants", variant, "--map", "builtin",
                            "--executor", "inline", "--out", str(tmp_path), "--jax-cache", str(jax_cache_dir),
                            "--json", str(tmp_path / "summary.json")])
-    rows = runner.ResultsCSV(tmp_path / "episodes.csv").rows
+    rows = ResultsCSV(tmp_path / "episodes.csv").rows
     assert len(rows) == 1 and rows[0]["point"] == variant and rows[0]["seed"] == "0"
     assert rows[0]["outcome"] in ("success", "collision", "offroad", "timeout")
-    assert rows[0]["predictor"] == (ablate.VARIANTS[variant][0] or "cv")
+    assert rows[0]["predictor"] == (ABLATION_VARIANTS[variant][0] or "cv")
     assert summary["n_" + variant + "_straight"] == 1
     assert json.loads((tmp_path / "summary.json").read_text())["failed_tasks"] == 0
 
 
 def test_variants_without_overtake_never_plan_it():
-    planner = runner.make_planner("ffstreams", {"streams_off": "overtake"})
+    planner = make_planner("ffstreams", {"streams_off": "overtake"})
     assert "overtake" not in planner.config.streams and "yield" in planner.config.streams
-    both = runner.planner_config({"streams_off": "overtake+yield"})
+    both = planner_config({"streams_off": "overtake+yield"})
     assert both.streams == ("follow", "left", "right", "stop")
     with pytest.raises(ValueError, match="streams_off"):
-        runner.planner_config({"streams_off": "teleport"})
+        planner_config({"streams_off": "teleport"})

@@ -6,18 +6,16 @@ a task that raises once, a worker process that dies once, a task that always fai
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments"))
-import executors  # noqa: E402  (light: spawned workers import this module for fake_episode)
+import ffjax.experiment as experiment  # (spawned workers import this module for fake_episode)
 
 KEY_FIELDS = ("planner", "predictor", "map", "scenario", "point", "seed")
 
 
-def fake_episode(task: executors.Task) -> dict:
+def fake_episode(task: experiment.Task) -> dict:
     """A row without running anything; ``params`` say how to misbehave (attempts are counted in files)."""
     params = dict(task.params)
     marks = Path(params["marks"])
@@ -35,13 +33,13 @@ def fake_episode(task: executors.Task) -> dict:
 
 
 def _tasks(marks: Path, modes: dict[int, str]) -> list:
-    return [executors.make_task("ffstreams", "cv", "builtin", "straight", seed, point="p",
+    return [experiment.make_task("ffstreams", "cv", "builtin", "straight", seed, point="p",
                                 params={"marks": str(marks), "mode": modes.get(seed, "ok")}) for seed in range(6)]
 
 
 @pytest.mark.parametrize("kind", ["inline", "local"])
 def test_retries_lose_and_duplicate_nothing(kind, tmp_path):
-    from runner import ResultsCSV
+    from ffjax.experiment import ResultsCSV
     marks = tmp_path / "marks"
     marks.mkdir()
     modes = {1: "raise_once", 4: "always"}
@@ -49,21 +47,21 @@ def test_retries_lose_and_duplicate_nothing(kind, tmp_path):
         modes[2] = "crash_once"
     table = ResultsCSV(tmp_path / "rows.csv")
     tasks = _tasks(marks, modes)
-    report = executors.make_executor(kind, 2, retries=2, fn=fake_episode).run(tasks + tasks[:2], table)
+    report = experiment.make_executor(kind, 2, retries=2, fn=fake_episode).run(tasks + tasks[:2], table)
     assert report.written == 5 and report.skipped == 2
     assert [t.seed for t, _ in report.failed] == [4]
     assert len(list(marks.glob("4_*"))) == 3             # 1 try + 2 retries, then given up
     keys = [ResultsCSV.key(r) for r in ResultsCSV(tmp_path / "rows.csv").rows]
     assert sorted(int(k[KEY_FIELDS.index("seed")]) for k in keys) == [0, 1, 2, 3, 5]
-    again = executors.make_executor(kind, 2, retries=0, fn=fake_episode).run(tasks, table)
+    again = experiment.make_executor(kind, 2, retries=0, fn=fake_episode).run(tasks, table)
     assert again.written == 0 and again.skipped == 5 and len(again.failed) == 1   # only seed 4 is rerun
     assert len(ResultsCSV(tmp_path / "rows.csv").rows) == 5
 
 
 def test_bad_arguments_are_named():
     with pytest.raises(ValueError, match="executor"):
-        executors.make_executor("threads")
+        experiment.make_executor("threads")
     with pytest.raises(ValueError, match="workers"):
-        executors.make_executor("local", 0)
+        experiment.make_executor("local", 0)
     with pytest.raises(ValueError, match="retries"):
-        executors.make_executor("local", 1, retries=-1)
+        experiment.make_executor("local", 1, retries=-1)

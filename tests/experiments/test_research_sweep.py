@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-import runner
-import sweep
+import ffjax.experiment as experiment
+from ffjax.experiment import parse_grid, run_sweep, wilson
 from ffjax.planner import DEFAULT_LEVELS
 
 GRID = ["--param", "sampling.w_jerk=0.1,0.5", "--param", "sampling.w_time=0.1,0.3"]
@@ -22,18 +22,18 @@ def _args(out, cache, *extra):
 
 
 def _stable(rows):
-    return sorted((tuple((k, r[k]) for k in runner.ROW_FIELDS if k not in VOLATILE) for r in rows))
+    return sorted((tuple((k, r[k]) for k in experiment.ROW_FIELDS if k not in VOLATILE) for r in rows))
 
 
 @pytest.fixture(scope="module")
 def local_sweep(tmp_path_factory, jax_cache_dir):
     out = tmp_path_factory.mktemp("sweep_local")
-    sweep.main(_args(out, jax_cache_dir, "--executor", "local", "--workers", "1"))
+    run_sweep(_args(out, jax_cache_dir, "--executor", "local", "--workers", "1"))
     return out
 
 
 def test_2x2_sweep_writes_one_row_per_point_and_episode(local_sweep):
-    rows = runner.ResultsCSV(local_sweep / "episodes.csv").rows
+    rows = experiment.ResultsCSV(local_sweep / "episodes.csv").rows
     assert len(rows) == 8
     assert {r["point"] for r in rows} == POINTS
     assert sorted((r["point"], r["seed"]) for r in rows) == sorted((p, s) for p in POINTS for s in ("0", "1"))
@@ -54,13 +54,13 @@ def test_interrupted_sweep_resumes(local_sweep, tmp_path, jax_cache_dir):
     lines = (local_sweep / "episodes.csv").read_text().splitlines(keepends=True)
     # killed after 5 of 8 rows, in the middle of writing the 6th
     (out / "episodes.csv").write_text("".join(lines[:6]) + lines[6][: len(lines[6]) // 2])
-    sweep.main(_args(out, jax_cache_dir, "--executor", "inline", "--no-plots"))
+    run_sweep(_args(out, jax_cache_dir, "--executor", "inline", "--no-plots"))
     summary = json.loads((out / "summary.json").read_text())
     assert summary["rows_written"] == 3
     with open(out / "episodes.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 8
-    assert _stable(rows) == _stable(runner.ResultsCSV(local_sweep / "episodes.csv").rows)
+    assert _stable(rows) == _stable(experiment.ResultsCSV(local_sweep / "episodes.csv").rows)
 
 
 def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir):
@@ -69,52 +69,52 @@ def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir)
     try:
         args = _args(tmp_path, jax_cache_dir, "--executor", "ray", "--workers", "2", "--no-plots")
         args[args.index("--n") + 1] = "1"                                  # seed 0 of each point
-        sweep.main(args)
+        run_sweep(args)
     finally:
         ray.shutdown()
-    rows = runner.ResultsCSV(tmp_path / "episodes.csv").rows
+    rows = experiment.ResultsCSV(tmp_path / "episodes.csv").rows
     assert len(rows) == 4
-    local = [r for r in runner.ResultsCSV(local_sweep / "episodes.csv").rows if r["seed"] == "0"]
+    local = [r for r in experiment.ResultsCSV(local_sweep / "episodes.csv").rows if r["seed"] == "0"]
     assert _stable(rows) == _stable(local)
 
 
 def test_parse_grid_is_the_ordered_product():
-    points = sweep.parse_grid(["horizon=3,5", "sampling.w_jerk=0.1,x", "flag=true"])
+    points = parse_grid(["horizon=3,5", "sampling.w_jerk=0.1,x", "flag=true"])
     assert [p for p, _ in points] == [f"horizon={h};sampling.w_jerk={j};flag=true" for h in (3, 5) for j in ("0.1", "x")]
     assert points[0][1] == {"horizon": 3, "sampling.w_jerk": 0.1, "flag": True}
-    assert sweep.parse_grid([]) == [("default", {})]
+    assert parse_grid([]) == [("default", {})]
     for bad in (["horizon"], ["=1"], ["a=1", "a=2"]):
         with pytest.raises(ValueError, match="--param"):
-            sweep.parse_grid(bad)
+            parse_grid(bad)
 
 
 def test_wilson_interval():
-    lo, hi = sweep.wilson(5, 10)
+    lo, hi = wilson(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
-    assert sweep.wilson(0, 0) == (0.0, 1.0)
-    assert sweep.wilson(10, 10)[1] == 1.0 and sweep.wilson(0, 10)[0] == 0.0
+    assert wilson(0, 0) == (0.0, 1.0)
+    assert wilson(10, 10)[1] == 1.0 and wilson(0, 10)[0] == 0.0
 
 
 @pytest.mark.parametrize("horizon", [3, 4, 5, 6, 7])
 def test_horizon_sets_steps_and_level_horizons(horizon):
-    config = runner.planner_config({"horizon": horizon})
+    config = experiment.planner_config({"horizon": horizon})
     assert config.sampling.num_steps == round(horizon / 0.2) + 1
     assert config.sampling.grid_horizon == pytest.approx(horizon)
     for level, default in zip(config.levels, DEFAULT_LEVELS):
         assert max(level.horizons) == pytest.approx(horizon)
         assert len(level.horizons) <= len(default.horizons)
         assert all(abs(T / 0.2 - round(T / 0.2)) < 1e-6 for T in level.horizons)
-    assert runner.planner_config({"horizon": 5}).levels == DEFAULT_LEVELS
+    assert experiment.planner_config({"horizon": 5}).levels == DEFAULT_LEVELS
 
 
 def test_pseudo_parameters_and_their_errors():
-    assert runner.planner_config({"max_level": 1}).levels == DEFAULT_LEVELS[:1]
-    assert [g.n_speeds for g in runner.planner_config({"n_speeds_scale": 2}).levels] == \
+    assert experiment.planner_config({"max_level": 1}).levels == DEFAULT_LEVELS[:1]
+    assert [g.n_speeds for g in experiment.planner_config({"n_speeds_scale": 2}).levels] == \
         [2 * g.n_speeds for g in DEFAULT_LEVELS]
     with pytest.raises(ValueError, match="horizon"):
-        runner.planner_config({"horizon": 3.1})
+        experiment.planner_config({"horizon": 3.1})
     with pytest.raises(ValueError, match="max_level"):
-        runner.planner_config({"max_level": 4})
+        experiment.planner_config({"max_level": 4})
     with pytest.raises(ValueError, match="streams_off"):
-        runner.planner_config({"streams_off": "overtake+fly"})
-    assert runner.planner_config({"streams_off": "overtake+yield"}).streams == ("follow", "left", "right", "stop")
+        experiment.planner_config({"streams_off": "overtake+fly"})
+    assert experiment.planner_config({"streams_off": "overtake+yield"}).streams == ("follow", "left", "right", "stop")

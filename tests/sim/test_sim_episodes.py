@@ -1,8 +1,6 @@
 """Closed-loop episodes: every scenario type on both maps, determinism, a planted collision, resuming."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,24 +56,22 @@ def test_planted_collision_is_detected(planner):
 
 
 def test_interrupted_run_resumes_without_duplicates(tmp_path, monkeypatch):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments"))
-    import paper_tables
-    import runner
+    from ffjax.experiment import ResultsCSV, Workspace, run_paper_tables
 
     calls = []
-    real = runner.run_row
+    real = Workspace.run_row
 
     def counting(*args, **kwargs):
         calls.append(args)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(paper_tables, "run_row", counting)
+    monkeypatch.setattr(Workspace, "run_row", counting)
     out = tmp_path / "paper"
     argv = ["--n", "2", "--scenarios", "straight", "--map", "builtin", "--out", str(out)]
-    paper_tables.main(argv[:1] + ["1"] + argv[2:])          # "interrupted" after one episode
+    run_paper_tables(argv[:1] + ["1"] + argv[2:])          # "interrupted" after one episode
     with open(out / "episodes.csv", "a") as f:              # and killed in the middle of writing a row
         f.write("ffstreams,cv,builtin,straight,default,1,succ")
-    paper_tables.main(argv)
-    rows = runner.ResultsCSV(out / "episodes.csv").rows
+    run_paper_tables(argv)
+    rows = ResultsCSV(out / "episodes.csv").rows
     assert sorted(int(r["seed"]) for r in rows) == [0, 1]
     assert len(calls) == 2                                 # seed 0 was not rerun

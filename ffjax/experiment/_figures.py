@@ -1,19 +1,29 @@
-"""Figures of one episode: the scene with the driven path, obstacles and predictions at a few decision
+"""Figures: of one episode, the scene with the driven path, obstacles and predictions at a few decision
 times (the paper's Fig. 6/7), the velocity / acceleration / jerk profiles with the decision at each
-step (Fig. 8), and an animated GIF."""
+step (Fig. 8) and an animated GIF; of a sweep, success and comfort against each swept parameter and the
+horizon analysis.
+
+pyplot is imported (on the non-interactive Agg backend) when a figure is drawn, not when this module is.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import imageio.v2 as imageio
+import numpy as np
+from matplotlib.patches import Polygon
 
-matplotlib.use("Agg")
-import imageio.v2 as imageio  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ffjax.sim import OPM_CLASSES
 
 DECISION_COLORS = {"FOLLOW": "tab:green", "YIELD": "tab:orange", "LEFT_CHANGE": "tab:blue", "RIGHT_CHANGE": "tab:cyan",
                    "OVERTAKE": "tab:purple", "STOP": "tab:red", "FALLBACK": "black"}
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def _road(ax, episode):
@@ -21,14 +31,14 @@ def _road(ax, episode):
         poly = np.concatenate([lanelet.left_vertices, lanelet.right_vertices[::-1]])
         ax.fill(poly[:, 0], poly[:, 1], color="0.88", ec="0.7", lw=0.4)
     goal = episode.setup.goal.state_list[0].position
-    ax.add_patch(plt.Polygon(goal.vertices, fc="gold", alpha=0.4))
+    ax.add_patch(Polygon(goal.vertices, fc="gold", alpha=0.4))
 
 
 def _box(ax, x, y, yaw, length, width, **kw):
     c, s = np.cos(yaw), np.sin(yaw)
     corners = np.array([[length, width], [length, -width], [-length, -width], [-length, width]]) / 2
     pts = corners @ np.array([[c, s], [-s, c]]) + [x, y]
-    ax.add_patch(plt.Polygon(pts, **kw))
+    ax.add_patch(Polygon(pts, **kw))
 
 
 def _limits(ax, xy, pad=25.0):
@@ -40,6 +50,7 @@ def _limits(ax, xy, pad=25.0):
 
 def scene_figure(episode, result, path: Path) -> Path:
     """Driven path, obstacles and predictions at up to four decision times."""
+    plt = _pyplot()
     log = result.log
     driven = np.array([[r["ego_x"], r["ego_y"]] for r in log])
     snaps = result.snapshots[:: max(1, len(result.snapshots) // 4)][:4] or [(0.0, driven, np.zeros((0, 1, 1, 2)), "")]
@@ -67,6 +78,7 @@ def scene_figure(episode, result, path: Path) -> Path:
 
 def profile_figure(episode, result, path: Path) -> Path:
     """Velocity, acceleration and jerk over time, coloured by the decision of each cycle."""
+    plt = _pyplot()
     log = result.log
     t = np.array([r["time"] for r in log])
     v, a = np.array([r["ego_v"] for r in log]), np.array([r["ego_a"] for r in log])
@@ -90,6 +102,7 @@ def profile_figure(episode, result, path: Path) -> Path:
 
 def episode_gif(episode, result, path: Path, *, every: int = 2) -> Path:
     """An animated GIF of the episode (one frame per ``every`` cycles)."""
+    plt = _pyplot()
     driven = np.array([[r["ego_x"], r["ego_y"]] for r in result.log])
     frames = []
     for row in result.log[::every]:
@@ -108,4 +121,84 @@ def episode_gif(episode, result, path: Path, *, every: int = 2) -> Path:
         frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         plt.close(fig)
     imageio.mimsave(path, frames, duration=0.2 * every, loop=0)
+    return path
+
+
+def _axis_values(points, name):
+    return sorted({values[name] for _, values in points}, key=lambda v: (isinstance(v, str), v))
+
+
+def sweep_figures(points, summaries, out: Path) -> list[Path]:
+    """Success (with its CI) and comfort against each swept parameter, one line per other-parameter combo;
+    the horizon analysis figure when ``horizon`` is swept."""
+    plt = _pyplot()
+    paths = []
+    names = list(points[0][1]) if points and points[0][1] else []
+    for name in names:
+        xs = _axis_values(points, name)
+        pos = {v: i for i, v in enumerate(xs)}
+        groups: dict[str, list] = {}
+        for (point, values), s in zip(points, summaries):
+            rest = ";".join(f"{k}={v}" for k, v in values.items() if k != name) or "all"
+            groups.setdefault(rest, []).append((pos[values[name]], s))
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+        for rest, items in groups.items():
+            items.sort(key=lambda t: t[0])
+            x = [i for i, _ in items]
+            rate = [s["success_rate"] for _, s in items]
+            err = [[max(0.0, r - s["success_ci_lo"]) for r, (_, s) in zip(rate, items)],
+                   [max(0.0, s["success_ci_hi"] - r) for r, (_, s) in zip(rate, items)]]
+            ax1.errorbar(x, rate, yerr=err, marker="o", capsize=3, label=rest)
+            ax2.plot(x, [s["jerk_integral_mean"] for _, s in items], marker="o", label=rest)
+        for ax, ylabel in ((ax1, "success rate (95% CI)"), (ax2, "mean jerk integral")):
+            ax.set_xticks(range(len(xs)), [str(v) for v in xs])
+            ax.set_xlabel(name)
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        ax1.set_ylim(-0.05, 1.05)
+        if len(groups) > 1:
+            ax1.legend(fontsize=7)
+        fig.tight_layout()
+        paths.append(out / f"sweep_{name.replace('.', '_')}.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    if "horizon" in names:
+        paths.append(horizon_figure(points, summaries, out / "horizon_analysis.png"))
+    return paths
+
+
+def horizon_figure(points, summaries, path: Path) -> Path:
+    """Runtime (mean and p95 cycle latency), comfort (max longitudinal / lateral jerk, share of episodes in
+    the two mildest OPM classes) and smoothness (jerk integral) against the horizon, averaged over the other
+    swept parameters."""
+    plt = _pyplot()
+    by_h: dict[float, list[dict]] = {}
+    for (_, values), s in zip(points, summaries):
+        by_h.setdefault(float(values["horizon"]), []).append(s)
+    hs = sorted(by_h)
+    mean = lambda key: [sum(s[key] for s in by_h[h]) / len(by_h[h]) for h in hs]  # noqa: E731
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
+    axes[0].plot(hs, mean("latency_mean_ms"), marker="o", label="mean")
+    axes[0].plot(hs, mean("latency_p95_ms"), marker="s", label="p95")
+    axes[0].set_ylabel("cycle latency, ms")
+    axes[0].legend()
+    axes[1].plot(hs, mean("max_lon_jerk_mean"), marker="o", label="max lon. jerk")
+    axes[1].plot(hs, mean("max_lat_jerk_mean"), marker="s", label="max lat. jerk")
+    axes[1].set_ylabel("comfort: jerk, m/s³")
+    axes[1].legend()
+    mild = [a + b for a, b in zip(mean(f"opm_{OPM_CLASSES[0]}"), mean(f"opm_{OPM_CLASSES[1]}"))]
+    axes[2].plot(hs, mild, marker="o", label="OPM public transport + normal")
+    axes[2].plot(hs, mean("success_rate"), marker="s", label="success")
+    axes[2].set_ylim(-0.05, 1.05)
+    axes[2].set_ylabel("share of episodes")
+    axes[2].legend(fontsize=8)
+    axes[3].plot(hs, mean("jerk_integral_mean"), marker="o")
+    axes[3].set_ylabel("smoothness: jerk integral")
+    for ax in axes:
+        ax.set_xlabel("planning horizon, s")
+        ax.grid(alpha=0.3)
+    fig.suptitle("horizon analysis (the paper chose 5 s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
     return path

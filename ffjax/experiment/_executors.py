@@ -1,12 +1,12 @@
 """Run episode tasks in parallel and stream their rows into one ``ResultsCSV``.
 
-    from executors import Task, make_executor
+    from ffjax.experiment import ResultsCSV, make_executor, make_task
     executor = make_executor("local", workers=2)           # or "ray" (pip install ray), or "inline"
     report = executor.run(tasks, ResultsCSV(path))        # skips rows already in the CSV
 
 A task is one episode: (planner, predictor, map, scenario, point, params, seed). Tasks are independent;
-workers are long-lived (their JIT-compiled kernels and loaded set-ups are reused across episodes, the
-first episode of a worker compiles for ~20-40 s). Only the parent process writes the CSV: a row is
+workers are long-lived (each owns one ``Workspace``: its JIT-compiled kernels and loaded set-ups are reused
+across episodes, the first episode of a worker compiles for ~20-40 s). Only the parent process writes the CSV: a row is
 appended once, when its task returns, and a task whose key is already in the CSV is never run or written
 again. A task that raises (or whose worker dies) is retried up to ``retries`` times; a task that still
 fails is reported in ``RunReport.failed`` and written nowhere, so a rerun retries it.
@@ -28,8 +28,6 @@ from collections import deque
 from pathlib import Path
 from typing import Callable, Iterable
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 log = logging.getLogger(__name__)
 EXECUTORS = ("inline", "local", "ray")
 
@@ -45,7 +43,7 @@ class Task:
     point: str
     seed: int
     params: tuple = ()
-    scenarios_dir: str | None = None          # None: runner.DEFAULT_SCENARIOS
+    scenarios_dir: str | None = None          # None: default_scenarios_dir()
 
     @property
     def key(self) -> tuple:
@@ -55,19 +53,37 @@ class Task:
 
 def make_task(planner: str, predictor: str, map_kind: str, scenario: str, seed: int, *, point: str = "default",
               params: dict | None = None, scenarios_dir: Path | None = None) -> Task:
-    """A ``Task`` with ``params`` as a dict (the same arguments as ``runner.run_row``)."""
+    """A ``Task`` with ``params`` as a dict (the same arguments as ``run_row``)."""
     return Task(planner, predictor, map_kind, scenario, point, int(seed), tuple(sorted((params or {}).items())),
                 None if scenarios_dir is None else str(scenarios_dir))
 
 
-def run_task(task: Task) -> dict:
-    """Run one task in this process (the default worker function); returns its CSV row.
+def run_task(task: Task, workspace) -> dict:
+    """Run one task in ``workspace`` (a ``Workspace``); returns its CSV row."""
+    return workspace.run_row(task.planner, task.predictor, task.map, task.scenario, task.seed, point=task.point,
+                             params=dict(task.params),
+                             scenarios_dir=None if task.scenarios_dir is None else Path(task.scenarios_dir))
 
-    ``runner`` (and so JAX, torch, CommonRoad) is imported here, not at module import, so that a worker
-    process pays for those imports only when it runs an episode."""
-    from runner import DEFAULT_SCENARIOS, run_row
-    return run_row(task.planner, task.predictor, task.map, task.scenario, task.seed, point=task.point,
-                   params=dict(task.params), scenarios_dir=Path(task.scenarios_dir or DEFAULT_SCENARIOS))
+
+class EpisodeRunner:
+    """The default task function: ``run_task`` in ``workspace`` (None: one created on the first task).
+
+    Each worker process holds one (the pool initializer installs it once, a Ray actor keeps it), so the
+    planners' compiled kernels and the set-ups are reused across that worker's episodes. ``_rows`` (and so
+    JAX, torch, CommonRoad) is imported on the first task, not at module import, so that a worker process
+    pays for those imports only when it runs an episode; a pickled runner carries no workspace."""
+
+    def __init__(self, workspace=None):
+        self.workspace = workspace
+
+    def __call__(self, task: Task) -> dict:
+        if self.workspace is None:
+            from ._rows import Workspace
+            self.workspace = Workspace()
+        return run_task(task, self.workspace)
+
+    def __getstate__(self) -> dict:
+        return {"workspace": None}
 
 
 @dataclasses.dataclass
@@ -83,19 +99,19 @@ class RunReport:
 class _Executor:
     """Shared bookkeeping: dedupe against the CSV, bounded retries, parent-only writes."""
 
-    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task,
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] | None = None,
                  jax_cache: str | Path | None = None):
         if workers is not None and workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         if retries < 0:
             raise ValueError(f"retries must be >= 0, got {retries}")
         self.workers = workers or os.cpu_count() or 1
-        self.retries, self.fn = retries, fn
+        self.retries, self.fn = retries, EpisodeRunner() if fn is None else fn
         self.jax_cache = None if jax_cache is None else str(jax_cache)
 
     def run(self, tasks: Iterable[Task], table, *, on_row: Callable[[Task, dict], None] | None = None
             ) -> RunReport:
-        """Run every task whose key is not in ``table`` (a ``runner.ResultsCSV``) yet; append each row as it
+        """Run every task whose key is not in ``table`` (a ``ResultsCSV``) yet; append each row as it
         arrives, in this process only."""
         report, done, queue, seen = RunReport(), table.done(), deque(), set()
         for task in tasks:
@@ -148,14 +164,15 @@ class InlineExecutor(_Executor):
 
 class LocalExecutor(_Executor):
     """A pool of ``workers`` long-lived spawned processes; at most ``workers`` tasks in flight, so a worker
-    that dies takes only the in-flight tasks with it (they are retried in a fresh pool)."""
+    that dies takes only the in-flight tasks with it (they are retried in a fresh pool). The task function
+    is sent to each worker once, by the pool initializer, and lives there as long as the worker."""
 
     def _drain(self, queue: deque, finish) -> None:
         ctx = mp.get_context("spawn")          # fork after JAX/torch started threads is unsafe
 
         def new_pool():
-            return cf.ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=use_jax_cache,
-                                          initargs=(self.jax_cache,))
+            return cf.ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                          initargs=(self.fn, self.jax_cache))
 
         pool = new_pool()
         running: dict[cf.Future, tuple[Task, int]] = {}
@@ -175,7 +192,7 @@ class LocalExecutor(_Executor):
                 while queue and len(running) < self.workers:
                     task, attempt = queue.popleft()
                     try:
-                        running[pool.submit(self.fn, task)] = (task, attempt)
+                        running[pool.submit(_run_in_worker, task)] = (task, attempt)
                     except cf.process.BrokenProcessPool:   # the pool broke before wait() saw it
                         queue.appendleft((task, attempt))  # never started: not an attempt
                         broken = True
@@ -198,10 +215,9 @@ class RayExecutor(_Executor):
     """``workers`` Ray actors (default: the cluster's CPUs), each a long-lived process running tasks.
 
     ``address``: None starts a local Ray instance (unless one is initialized already), ``"auto"`` or
-    ``"ray://host:10001"`` joins a cluster. This module is shipped to the actors by value; the nodes need
-    ffjax installed and the repository at the same path (``runner`` is imported from there)."""
+    ``"ray://host:10001"`` joins a cluster. The nodes need ffjax installed (the actors import it)."""
 
-    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] = run_task,
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] | None = None,
                  jax_cache: str | Path | None = None, address: str | None = None):
         self.ray = import_ray()
         if not self.ray.is_initialized():
@@ -211,7 +227,6 @@ class RayExecutor(_Executor):
 
     def _drain(self, queue: deque, finish) -> None:
         ray = self.ray
-        ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
         actor_cls = ray.remote(num_cpus=1, max_restarts=-1)(_Worker)
         idle = [actor_cls.remote(self.fn, self.jax_cache) for _ in range(self.workers)]
         running: dict = {}
@@ -238,16 +253,28 @@ class RayExecutor(_Executor):
 
 
 class _Worker:
-    """A Ray actor body: keeps its process (and compiled kernels) across tasks. It puts this folder on its
-    path (so ``runner`` imports; on a multi-node cluster the repository must be at the same path there)."""
+    """A Ray actor body: keeps its process, its task function (and so its workspace) across tasks."""
 
     def __init__(self, fn, jax_cache: str | None):
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
         use_jax_cache(jax_cache)
         self.fn = fn
 
     def run(self, task: Task) -> dict:
         return self.fn(task)
+
+
+#: The task function of this worker process of a ``LocalExecutor`` pool (set once by ``_init_worker``).
+_worker_fn: Callable[[Task], dict] | None = None
+
+
+def _init_worker(fn: Callable[[Task], dict], jax_cache: str | None) -> None:
+    global _worker_fn
+    use_jax_cache(jax_cache)
+    _worker_fn = fn
+
+
+def _run_in_worker(task: Task) -> dict:
+    return _worker_fn(task)
 
 
 def use_jax_cache(path: str | None) -> None:
@@ -278,9 +305,10 @@ def import_ray():
 
 
 def make_executor(kind: str, workers: int | None = None, *, retries: int = 2, address: str | None = None,
-                  jax_cache: str | Path | None = None, fn: Callable[[Task], dict] = run_task) -> _Executor:
+                  jax_cache: str | Path | None = None, fn: Callable[[Task], dict] | None = None) -> _Executor:
     """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (see the module docstring); ``jax_cache``:
-    a persistent JAX compilation cache folder shared by the workers (``use_jax_cache``)."""
+    a persistent JAX compilation cache folder shared by the workers (``use_jax_cache``); ``fn``: the task
+    function (default: an ``EpisodeRunner`` per worker)."""
     if kind == "inline":
         return InlineExecutor(1, retries=retries, fn=fn, jax_cache=jax_cache)
     if kind == "local":

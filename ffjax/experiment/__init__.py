@@ -1,0 +1,35 @@
+"""ffjax.experiment: the library side of the experiments — episodes as rows, the results store, executors
+(inline, local process pool, Ray), figures, and the paper tables / sweeps / ablations as functions.
+
+An ablation in a few lines::
+
+    from ffjax.experiment import ResultsCSV, Workspace, point_summary, summary_table
+    workspace = Workspace()                                   # reuses set-ups and compiled planners
+    rows = {name: [workspace.run_row("ffstreams", "cv", "builtin", "straight", seed, point=name, params=p)
+                   for seed in range(5)] for name, p in {"full": {}, "one_level": {"max_level": 1}}.items()}
+    print(summary_table(list(rows), [point_summary(r) for r in rows.values()]))
+
+The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tables``, ``sweep``, ``ablate``, ``maps``,
+``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
+"""
+from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
+from ._commands import benchmarks, run_bench, run_demo
+from ._executors import EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task, use_jax_cache
+from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure, sweep_figures
+from ._maps import show_maps
+from ._outputs import write_csv, write_json
+from ._rows import (PLANNERS, PREDICTORS, PSEUDO_PARAMS, Workspace, apply_overrides, baseline_config, checkout_root,
+                    default_results_dir, default_scenarios_dir, make_planner, make_predictor, planner_config,
+                    resolve_map, run_row)
+from ._store import KEY_FIELDS, ROW_FIELDS, ResultsCSV
+from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
+from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
+
+__all__ = ["ABLATION_VARIANTS", "EXECUTORS", "KEY_FIELDS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
+           "ROW_FIELDS", "apply_overrides", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
+           "default_scenarios_dir", "episode_gif", "EpisodeRunner", "horizon_figure", "jax_cache_arg",
+           "make_executor", "make_planner", "make_predictor", "make_task", "paper_summary", "parse_grid",
+           "parse_overrides", "parse_value", "planner_config", "point_summary", "profile_figure", "qcnet_available",
+           "resolve_map", "ResultsCSV", "run_ablations", "run_bench", "run_demo", "run_paper_tables", "run_row",
+           "run_sweep", "run_task", "RunReport", "scene_figure", "show_maps", "summary_table", "sweep_figures",
+           "Task", "use_jax_cache", "variant_tasks", "wilson", "Workspace", "write_csv", "write_json"]

@@ -1,0 +1,157 @@
+"""The paper's experiments: N randomized episodes per scenario type, success rates and OPM comfort.
+
+    ffjax paper-tables [--n 100] [--scenarios left_turn straight overtake]
+        [--map auto|builtin|real] [--planner ffstreams|baseline] [--predictor cv|ca|gt|qcnet]
+        [--out results/paper] [--figures] [--json PATH]
+        [--set KEY=VALUE ...] [--point NAME]
+
+``--set`` overrides planner config fields for every episode (``search.heuristic=route`` for the
+baseline's nested search config, ``sampling.w_jerk=0.2`` for FFStreams++'s); such rows are stored
+under ``--point`` (required with ``--set``) so that they never mix with the defaults.
+
+One CSV row per episode is appended to ``<out>/episodes.csv`` as it finishes (seeds 0..N-1); a rerun
+resumes where an interrupted one stopped. The tables are computed from every row of the CSV that
+matches the arguments. (``python experiments/paper_tables.py`` is the same command.)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from collections import Counter
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class
+from ffjax.world import SETUP_NAMES
+
+from ._outputs import write_json
+from ._rows import PLANNERS, PREDICTORS, Workspace, default_results_dir, default_scenarios_dir, resolve_map
+from ._store import ResultsCSV
+
+PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "waited": 0.47},
+         "baseline": {"straight": 0.75, "left_turn": 0.53, "overtake": 0.34, "waited": 0.16}}
+
+
+def paper_summary(rows: list[dict], planner: str) -> tuple[str, dict]:
+    """The paper's two tables as text, and flat summary keys."""
+    lines, summary = [], {}
+    lines.append(f"{'scenario':10s} {'n':>4s} {'success':>8s} {'paper':>6s} {'collision':>9s} {'offroad':>7s} "
+                 f"{'timeout':>7s} {'waited':>7s}")
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario]
+        if not sel:
+            continue
+        n = len(sel)
+        outcome = Counter(r["outcome"] for r in sel)
+        rate = outcome["success"] / n
+        waited = [r for r in sel if r["waited_for_obstacle2"] in ("1", 1) and r["success"] in ("1", 1)]
+        waited_share = len(waited) / n if scenario == "overtake" else None
+        paper = PAPER.get(planner, {}).get(scenario)
+        lines.append(f"{scenario:10s} {n:4d} {rate:8.2%} {paper if paper is None else f'{paper:.0%}':>6} "
+                     f"{outcome['collision'] / n:9.2%} {outcome['offroad'] / n:7.2%} {outcome['timeout'] / n:7.2%} "
+                     f"{'' if waited_share is None else f'{waited_share:.0%}':>7s}")
+        summary[f"success_rate_{scenario}"] = rate
+        summary[f"collision_rate_{scenario}"] = outcome["collision"] / n
+        if waited_share is not None:
+            summary["overtake_after_waiting_share"] = waited_share
+    lines.append("")
+    lines.append("OPM comfort class (share of episodes)")
+    lines.append(f"{'scenario':10s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario]
+        if sel:
+            counts = Counter(r["opm_class"] for r in sel)
+            lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
+            for c in OPM_CLASSES:
+                summary[f"opm_{c}_{scenario}"] = counts[c] / len(sel)
+    lines.append("")
+    lines.append("OPM class from the accelerations alone (both jerk maxima set to 0; not the paper's metric, it")
+    lines.append("shows how much of the class above is the finite-difference jerk of the 0.2 s driven states)")
+    lines.append(f"{'scenario':10s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario and r.get("max_acc") not in (None, "")]
+        if sel:
+            counts = Counter(opm_class(ComfortMaxima(float(r["max_acc"]), float(r["max_dec"]),
+                                                     float(r["max_lat_acc"]), 0.0, 0.0)) for r in sel)
+            lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
+            for c in OPM_CLASSES:
+                summary[f"opm_no_jerk_{c}_{scenario}"] = counts[c] / len(sel)
+    return "\n".join(lines), summary
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``["search.heuristic=route", "commit=false"]`` -> ``{"search.heuristic": "route", "commit": False}``."""
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            params[key] = json.loads(value)
+        except json.JSONDecodeError:
+            params[key] = value
+    return params
+
+
+def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
+    """The ``paper-tables`` command with command-line arguments ``argv``; returns the flat summary."""
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n", type=int, default=100, help="episodes per scenario (seeds 0..n-1)")
+    parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
+    parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
+    parser.add_argument("--planner", default="ffstreams", choices=PLANNERS)
+    parser.add_argument("--predictor", default="cv", choices=PREDICTORS)
+    parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
+    parser.add_argument("--out", type=Path, default=default_results_dir() / "paper")
+    parser.add_argument("--figures", action="store_true", help="figures and a GIF of seed 0 of each scenario")
+    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="planner config override (repeatable); VALUE is read as JSON, else as a string")
+    parser.add_argument("--point", default="default", help="label of the rows (required with --set)")
+    args = parser.parse_args(argv)
+    params = parse_overrides(args.overrides)
+    if params and args.point == "default":
+        parser.error("--set needs --point NAME: rows with overrides must not be stored as the defaults")
+    logging.basicConfig(level=logging.WARNING)
+    map_kind = resolve_map(args.map, args.scenarios_dir)
+    if args.map == "auto" and map_kind == "builtin":
+        print(f"note: {args.scenarios_dir} not found; running on the built-in maps")
+    table = ResultsCSV(args.out / "episodes.csv")
+    workspace = Workspace()
+    done = table.done()
+    todo = [(s, seed) for s in args.scenarios for seed in range(args.n)
+            if ResultsCSV.key(dict(planner=args.planner, predictor=args.predictor, map=map_kind, scenario=s,
+                                   point=args.point, seed=seed)) not in done]
+    with tqdm(total=len(todo), desc=f"{args.planner}/{args.predictor}/{map_kind}", unit="ep") as bar:
+        for scenario, seed in todo:
+            row = workspace.run_row(args.planner, args.predictor, map_kind, scenario, seed, point=args.point,
+                                    params=params, scenarios_dir=args.scenarios_dir)
+            table.append(row)
+            bar.set_postfix_str(f"{scenario} seed {seed}: {row['outcome']}")
+            bar.update()
+    rows = [r for r in table.rows if r["planner"] == args.planner and r["predictor"] == args.predictor
+            and r["map"] == map_kind and r["scenario"] in args.scenarios and int(r["seed"]) < args.n
+            and r["point"] == args.point]
+    text, summary = paper_summary(rows, args.planner)
+    label = "" if args.point == "default" else f" ({args.point}: {params})"
+    print(f"\n{args.planner}{label} with {args.predictor} prediction on the {map_kind} maps, "
+          f"{args.n} episodes per scenario\n")
+    print(text)
+    print(f"\nrows: {table.path}")
+    if args.figures:
+        from ._figures import episode_gif, profile_figure, scene_figure
+        for scenario in args.scenarios:
+            _, result, episode = workspace.run_row(args.planner, args.predictor, map_kind, scenario, 0,
+                                                   params=params, scenarios_dir=args.scenarios_dir, keep=True,
+                                                   snapshot=2.0)
+            stem = args.out / f"{args.planner}_{args.predictor}_{map_kind}_{scenario}_seed0"
+            for path in (scene_figure(episode, result, Path(f"{stem}_scene.png")),
+                         profile_figure(episode, result, Path(f"{stem}_profiles.png")),
+                         episode_gif(episode, result, Path(f"{stem}.gif"))):
+                print(f"figure: {path}")
+    if args.json:
+        write_json(args.json, summary)
+    return summary

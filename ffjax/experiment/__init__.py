@@ -1,16 +1,16 @@
 """ffjax.experiment: the library side of the experiments — episodes as rows, the results store, executors
 (inline, local process pool, Ray), figures, and the paper tables / sweeps / ablations as functions.
 
-An ablation in a few lines::
+An ablation in a few lines (the README's example, run as a test)::
 
-    from ffjax.experiment import ResultsCSV, Workspace, point_summary, summary_table
     workspace = Workspace()                                   # reuses set-ups and compiled planners
-    rows = {name: [workspace.run_row("ffstreams", "cv", "builtin", "straight", seed, point=name, params=p)
-                   for seed in range(5)] for name, p in {"full": {}, "one_level": {"max_level": 1}}.items()}
-    print(summary_table(list(rows), [point_summary(r) for r in rows.values()]))
+    configs = {"full": PlannerConfig(), "one_level": PlannerConfig().with_max_level(1)}
+    rows = {name: [workspace.run_row(config, "cv", "builtin", "straight", seed, point=name) for seed in range(5)]
+            for name, config in configs.items()}
+    print(summary_table(list(rows), [point_summary(r) for r in rows.values()], label="config"))
 
-The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tables``, ``sweep``, ``ablate``, ``maps``,
-``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
+The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tables``, ``sweep``, ``ablate``,
+``maps``, ``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
 """
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
 from ._commands import benchmarks, run_bench, run_demo

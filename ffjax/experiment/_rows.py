@@ -143,12 +143,20 @@ class Workspace:
         self.planners: dict = {}
         self.qcnet: QCNetPredictor | None = None
 
-    def planner(self, name: str, params: dict | None = None):
-        """The planner ``make_planner(name, params)`` of this workspace, reset for a new episode."""
+    def planner(self, name: str | PlannerConfig | BaselineConfig, params: dict | None = None):
+        """The planner ``make_planner(name, params)`` of this workspace, reset for a new episode; ``name`` may
+        be a ``PlannerConfig`` (an FFStreams++ planner) or a ``BaselineConfig`` instead (then no ``params``)."""
         params = dict(params or {})
         key = (name, tuple(sorted(params.items())))
         if key not in self.planners:
-            self.planners[key] = make_planner(name, params)
+            if isinstance(name, (PlannerConfig, BaselineConfig)):
+                if params:
+                    raise ValueError(f"params {sorted(params)} given with a {type(name).__name__}: "
+                                     "set them on the config instead")
+                self.planners[key] = (FFStreamsPlanner if isinstance(name, PlannerConfig)
+                                      else MotionPrimitivePlanner)(name)
+            else:
+                self.planners[key] = make_planner(name, params)
         planner = self.planners[key]
         if hasattr(planner, "reset"):          # FFStreamsPlanner keeps no state between episodes yet
             planner.reset()
@@ -167,16 +175,21 @@ class Workspace:
             self.setups[key] = paper_setup(scenario, map_kind=map_kind, scenarios_dir=scenarios_dir)
         return self.setups[key]
 
-    def run_row(self, planner: str, predictor: str, map_kind: str, scenario: str, seed: int, *,
-                point: str = "default", params: dict | None = None, scenarios_dir: Path | None = None,
+    def run_row(self, planner: str | PlannerConfig | BaselineConfig, predictor: str, map_kind: str, scenario: str,
+                seed: int, *, point: str = "default", params: dict | None = None, scenarios_dir: Path | None = None,
                 keep: bool = False, snapshot: float | None = None):
-        """Run one episode and return its CSV row (and the ``EpisodeResult`` and episode when ``keep``);
+        """Run one episode and return its CSV row (and the ``EpisodeResult`` and episode when ``keep``).
+
+        ``planner``: a name of ``PLANNERS`` with config overrides ``params``, or a ``PlannerConfig`` /
+        ``BaselineConfig`` (then give each config its own ``point``: the row is keyed by the planner's name);
         ``scenarios_dir`` None: ``default_scenarios_dir()``."""
         setup = self.setup(scenario, map_kind, default_scenarios_dir() if scenarios_dir is None else scenarios_dir)
         episode = make_episode(setup, seed)
         result = run_episode(episode, self.planner(planner, params), self.predictor(predictor, episode),
                              snapshot_every=snapshot)
         m = result.metrics
+        if isinstance(planner, (PlannerConfig, BaselineConfig)):
+            planner = "ffstreams" if isinstance(planner, PlannerConfig) else "baseline"
         row = dict(planner=planner, predictor=predictor, map=map_kind, scenario=scenario, point=point, seed=seed,
                    outcome=result.outcome, success=int(result.success), time=round(result.time, 2),
                    ego_speed=round(episode.ego_speed, 4), collided_with=m.get("collided_with", ""),

@@ -28,6 +28,8 @@ from collections import deque
 from pathlib import Path
 from typing import Callable, Iterable
 
+from ._rows import Workspace
+
 log = logging.getLogger(__name__)
 EXECUTORS = ("inline", "local", "ray")
 
@@ -58,7 +60,7 @@ def make_task(planner: str, predictor: str, map_kind: str, scenario: str, seed: 
                 None if scenarios_dir is None else str(scenarios_dir))
 
 
-def run_task(task: Task, workspace) -> dict:
+def run_task(task: Task, workspace: Workspace) -> dict:
     """Run one task in ``workspace`` (a ``Workspace``); returns its CSV row."""
     return workspace.run_row(task.planner, task.predictor, task.map, task.scenario, task.seed, point=task.point,
                              params=dict(task.params),
@@ -69,16 +71,14 @@ class EpisodeRunner:
     """The default task function: ``run_task`` in ``workspace`` (None: one created on the first task).
 
     Each worker process holds one (the pool initializer installs it once, a Ray actor keeps it), so the
-    planners' compiled kernels and the set-ups are reused across that worker's episodes. ``_rows`` (and so
-    JAX, torch, CommonRoad) is imported on the first task, not at module import, so that a worker process
-    pays for those imports only when it runs an episode; a pickled runner carries no workspace."""
+    planners' compiled kernels and the set-ups are reused across that worker's episodes; a pickled runner
+    carries no workspace (each process builds its own)."""
 
-    def __init__(self, workspace=None):
+    def __init__(self, workspace: Workspace | None = None):
         self.workspace = workspace
 
     def __call__(self, task: Task) -> dict:
         if self.workspace is None:
-            from ._rows import Workspace
             self.workspace = Workspace()
         return run_task(task, self.workspace)
 

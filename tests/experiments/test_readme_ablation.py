@@ -25,7 +25,6 @@ def test_the_example_is_short_and_imports_only_the_public_api():
     assert imports and all(m.startswith("ffjax") and "._" not in m for m in imports)
 
 
-@pytest.mark.slow
 def test_the_readme_ablation_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     exec(compile(readme_example(), str(README), "exec"), {"__name__": "__main__"})

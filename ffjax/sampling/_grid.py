@@ -1,4 +1,4 @@
-"""Start states and end-condition grids (built with numpy, outside jit)."""
+"""Start states and end-condition grids (the grid builders are pure ``jnp``, usable inside jit)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -102,15 +102,34 @@ class EndGrid:
         return cls(**out)
 
 
-def _axis(name: str, values) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(values, dtype=np.float64))
+def _is_concrete(*values) -> bool:
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(values))
+
+
+def _axis(name: str, values) -> jax.Array:
+    """A grid axis as a float32 ``[n]`` array (a scalar becomes ``[1]``)."""
+    arr = jnp.atleast_1d(jnp.asarray(values, dtype=jnp.float32))
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a non-empty scalar or 1-D array, got shape {arr.shape}")
     return arr
 
 
+def _end_grid(**fields) -> EndGrid:
+    """The grid of ``fields``: validated by ``EndGrid.create`` when concrete, as is under a trace."""
+    if _is_concrete(fields):
+        return EndGrid.create(**fields)
+    return EndGrid(**fields)
+
+
+def _full(value, n: int) -> jax.Array:
+    return jnp.broadcast_to(jnp.asarray(value, jnp.float32), (n,))
+
+
 def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -> EndGrid:
     """Quartic longitudinal candidates: product of end speeds × lateral targets × horizons.
+
+    Pure ``jnp`` (float32): traceable inside jit/vmap (the streams build their grids with it),
+    validated like ``EndGrid.create`` when called with concrete values.
 
     Args:
       v_end: ``[Nv]`` end speeds ṡ(T), m/s.
@@ -122,12 +141,12 @@ def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -
     Returns:
       EndGrid of N = Nv·Nl·Nt candidates, ordered with T slowest, then l, then v.
     """
-    tt, ll, vv = np.meshgrid(_axis("T", T), _axis("l_end", l_end), _axis("v_end", v_end),
-                             indexing="ij")
+    tt, ll, vv = jnp.meshgrid(_axis("T", T), _axis("l_end", l_end), _axis("v_end", v_end),
+                              indexing="ij")
     n = tt.size
-    return EndGrid.create(T=tt.ravel(), quintic_lon=np.zeros(n, bool), s_end=np.zeros(n),
-                          v_end=vv.ravel(), a_end=np.full(n, a_end), l_end=ll.ravel(),
-                          v_desired=np.full(n, v_desired), l_desired=np.full(n, l_desired))
+    return _end_grid(T=tt.ravel(), quintic_lon=jnp.full((n,), False), s_end=_full(0.0, n),
+                     v_end=vv.ravel(), a_end=_full(a_end, n), l_end=ll.ravel(),
+                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n))
 
 
 def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
@@ -137,7 +156,8 @@ def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
     The target arclength of a candidate with horizon T is ``s_end + s_rate·T``
     (absolute path coordinate): a stop line is ``s_end = s_line, v_end = 0``; a
     leader at s_lead driving at v_lead, followed at a gap g, is
-    ``s_end = s_lead − g, s_rate = v_lead, v_end = v_lead``.
+    ``s_end = s_lead − g, s_rate = v_lead, v_end = v_lead``. Pure ``jnp`` like
+    `velocity_keeping_grid`.
 
     Args:
       s_end: ``[Ns]`` target arclengths at T = 0 (absolute), m.
@@ -149,17 +169,23 @@ def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
     Returns:
       EndGrid of N = Ns·Nv·Nl·Nt candidates, T slowest, then l, v, s fastest.
     """
-    tt, ll, vv, ss = np.meshgrid(_axis("T", T), _axis("l_end", l_end), _axis("v_end", v_end),
-                                 _axis("s_end", s_end), indexing="ij")
+    tt, ll, vv, ss = jnp.meshgrid(_axis("T", T), _axis("l_end", l_end), _axis("v_end", v_end),
+                                  _axis("s_end", s_end), indexing="ij")
     n = tt.size
-    return EndGrid.create(T=tt.ravel(), quintic_lon=np.ones(n, bool),
-                          s_end=(ss + s_rate * tt).ravel(), v_end=vv.ravel(),
-                          a_end=np.full(n, a_end), l_end=ll.ravel(),
-                          v_desired=np.full(n, v_desired), l_desired=np.full(n, l_desired))
+    return _end_grid(T=tt.ravel(), quintic_lon=jnp.full((n,), True),
+                     s_end=(ss + s_rate * tt).ravel(), v_end=vv.ravel(),
+                     a_end=_full(a_end, n), l_end=ll.ravel(),
+                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n))
 
 
 def concat_grids(*grids: EndGrid) -> EndGrid:
-    """One grid with the candidates of ``grids`` in order (N = sum of sizes)."""
+    """One grid with the candidates of ``grids`` in order (N = sum of sizes; traceable)."""
     if not grids:
         raise ValueError("concat_grids: no grids given")
     return jax.tree.map(lambda *xs: jnp.concatenate(xs), *grids)
+
+
+def select_grid(condition, if_true: EndGrid, if_false: EndGrid) -> EndGrid:
+    """Per field ``where(condition, if_true, if_false)``: two same-size grids, one chosen by a traced
+    scalar bool (a stream whose grid depends on the situation keeps one static size)."""
+    return jax.tree.map(lambda a, b: jnp.where(condition, a, b), if_true, if_false)

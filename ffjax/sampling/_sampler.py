@@ -18,7 +18,8 @@ _FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
 _CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
 _TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
                   "reverse_tol", "v_stopped")
-_MASKS = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
+#: The constraint masks of `Candidates`, in the order reports list them; ``feasible`` is their AND.
+MASK_NAMES = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
 
 @struct.dataclass
@@ -174,7 +175,7 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     cost_err = config.w_err * ((e_fr["l"] - end.l_desired) ** 2 + (e_fr["ds"] - end.v_desired) ** 2)
     out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=end.T, cost_jerk=cost_jerk,
                cost_time=cost_time, cost_err=cost_err, cost=cost_jerk + cost_time + cost_err,
-               feasible=functools.reduce(jnp.logical_and, (masks[k] for k in _MASKS)), **masks)
+               feasible=functools.reduce(jnp.logical_and, (masks[k] for k in MASK_NAMES)), **masks)
     out.update({k: fr[k] for k in _FRENET})
     out.update({k: cart[k] for k in _CARTESIAN})
     out.update({f"end_{k}": v for k, v in e_fr.items()})

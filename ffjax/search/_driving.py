@@ -1,5 +1,8 @@
 """The packaged driving domain and a generator of layered random driving problems (tests, benchmarks).
 
+``maneuvers(domain)`` reads the domain's maneuver actions (their type fact and cost constant): the
+domain file is where those are defined; ``MANEUVER_COST`` is that table for the packaged domain.
+
 The generator builds what the streams would certify: configurations in layers ahead of the ego, each
 trajectory ``qi → qj`` between consecutive layers typed by the lanes it connects, its cost J and
 duration, and ``checked_traj`` for each obstacle it clears (random coverage).
@@ -12,16 +15,13 @@ from importlib import resources
 
 import numpy as np
 
-from ffjax.search._model import Domain, Problem
+from ffjax.search._model import And, Atom, BinOp, Domain, FTerm, Num, NumEffect, Problem
 from ffjax.search._parse import parse_domain
+from ffjax.search._sexpr import PDDLError
 
-__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "driving_domain", "layered_driving_problem"]
+__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "Maneuver", "driving_domain", "layered_driving_problem",
+           "maneuvers"]
 
-#: The paper's per-maneuver action costs (added to the trajectory cost J), as in driving.pddl.
-MANEUVER_COST = {"keep_speed": 5.0, "keep_lane_yield": 10.0, "left_change": 1.0, "right_change": 1.0,
-                 "overtake": 3.0, "stop": 20.0}
-_TYPE_FACT = {"keep_speed": "keep_speed_traj", "keep_lane_yield": "yield_traj", "left_change": "left_traj",
-              "right_change": "right_traj", "overtake": "overtake_traj", "stop": "stop_traj"}
 LANE_WIDTH = 3.5  # m
 GOALS = ("target", "moved", "done")
 
@@ -31,6 +31,53 @@ def driving_domain() -> Domain:
     """The packaged ``domains/driving.pddl``, parsed on the first call and cached."""
     path = resources.files("ffjax.search") / "domains" / "driving.pddl"
     return parse_domain(path.read_text(), source="driving.pddl")
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    """A maneuver action of a driving domain: it needs ``(<type_fact> ?q1 ?q2)`` and adds
+    ``cost`` + the trajectory's J to ``(cost)``."""
+
+    action: str
+    type_fact: str
+    cost: float
+
+
+def _maneuver_of(action) -> Maneuver | None:
+    if len(action.params) != 2 or not isinstance(action.pre, And):
+        return None
+    pair = tuple(var for var, _ in action.params)
+    atoms = [c.pred for c in action.pre.parts if isinstance(c, Atom) and c.args == pair]
+    if "traj" not in atoms:
+        return None                                     # not a move along a certified trajectory
+    facts = [a for a in atoms if a != "traj" and a.endswith("_traj")]
+    constants = [e.expr.left.value for e in action.effects
+                 if isinstance(e, NumEffect) and e.op == "increase" and e.term == FTerm("cost")
+                 and isinstance(e.expr, BinOp) and e.expr.op == "+" and isinstance(e.expr.left, Num)
+                 and e.expr.right == FTerm("traj_cost", pair)]
+    if len(facts) != 1 or len(constants) != 1:
+        raise PDDLError(f"maneuver action {action.name!r} needs exactly one (<maneuver>_traj ?q1 ?q2) precondition "
+                        f"(found {facts}) and one (increase (cost) (+ c (traj_cost ?q1 ?q2))) effect "
+                        f"(found {len(constants)})", line=action.line)
+    return Maneuver(action.name, facts[0], float(constants[0]))
+
+
+def maneuvers(domain: Domain) -> dict[str, Maneuver]:
+    """The maneuver actions of ``domain`` (those needing ``(traj ?q1 ?q2)``), by action name, in domain order.
+
+    Raises:
+        PDDLError: a maneuver action without exactly one type fact or one ``(+ c (traj_cost ...))`` cost.
+    """
+    found = (_maneuver_of(a) for a in domain.actions)
+    return {m.action: m for m in found if m is not None}
+
+
+def __getattr__(name: str):
+    # ``MANEUVER_COST``: the packaged domain's maneuver constants (added to the trajectory cost J), read from
+    # driving.pddl on first use (importing the package reads no file).
+    if name == "MANEUVER_COST":
+        return {action: m.cost for action, m in maneuvers(driving_domain()).items()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -46,6 +93,7 @@ class DrivingGraph:
 
 
 def _maneuver(rng: np.random.Generator, lane_from: int, lane_to: int, intersection: bool) -> str:
+    """The generator's own choice of a maneuver between two lanes (the packaged domain's action names)."""
     if lane_from != lane_to:
         return "left_change" if lane_to == 1 else "right_change"
     options = ["keep_speed", "keep_lane_yield"] + (["overtake"] if lane_from == 1 else []) \
@@ -70,6 +118,7 @@ def layered_driving_problem(n_confs: int, n_obstacles: int, *, seed: int, p_chec
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
     rng = np.random.default_rng(seed)
+    type_fact = {name: m.type_fact for name, m in maneuvers(driving_domain()).items()}
     n_layers = max(1, int(round(np.sqrt(n_confs - 1) / 1.5)))
     layer_of = np.sort(rng.integers(1, n_layers + 1, size=n_confs - 1))
     layers = [["q0"]] + [[f"q{i + 1}" for i in np.flatnonzero(layer_of == k)] for k in range(1, n_layers + 1)]
@@ -87,7 +136,7 @@ def layered_driving_problem(n_confs: int, n_obstacles: int, *, seed: int, p_chec
                 kind = _maneuver(rng, lane[qi], lane[str(qj)], intersection)
                 cleared = rng.random(n_obstacles) < p_checked
                 edges[(qi, str(qj))] = (kind, float(rng.uniform(0.0, 3.0)), bool(cleared.all()))
-                init |= {("traj", qi, str(qj)), (_TYPE_FACT[kind], qi, str(qj))}
+                init |= {("traj", qi, str(qj)), (type_fact[kind], qi, str(qj))}
                 init |= {("checked_traj", qi, str(qj), o) for o, ok in zip(obstacles, cleared) if ok}
                 numeric[("traj_cost", qi, str(qj))] = edges[(qi, str(qj))][1]
                 numeric[("time_of_traj", qi, str(qj))] = float(rng.uniform(2.0, 5.0))

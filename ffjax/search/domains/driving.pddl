@@ -5,6 +5,10 @@
 ; obstacle ?o it clears. Collision checking is NOT done by PDDL actions.
 ; Action costs (paper): keep_speed 5, keep_lane_yield 10, left/right change 1, overtake 3, stop 20; every
 ; action also adds the trajectory's cost J, (traj_cost ?q1 ?q2), so a plan costs sum(c + J).
+; A maneuver action is one with a (traj ?q1 ?q2) precondition; it needs exactly one type fact
+; (<maneuver>_traj ?q1 ?q2) and adds (+ c (traj_cost ?q1 ?q2)) to (cost) (ffjax.search.maneuvers reads both).
+; Adding a maneuver = one action here + one Stream record in the planner's registry with the same action,
+; type fact and c (PlannerConfig checks them against this file).
 ;
 ; Departures from the paper / the original general_domain.pddl (MaisJamal/ffstreams @d1f3987), and why:
 ; - The 9 check_*/begin_check/end_check actions are gone: checked_traj is certified by the collision

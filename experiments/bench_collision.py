@@ -30,7 +30,8 @@ import time
 import jax
 import numpy as np
 
-from ffjax.collision import CollisionConfig, check_collisions, dc_collision_free, heading_from_positions
+from ffjax.collision import (CollisionConfig, ObstacleWindow, check_collisions, dc_collision_free,
+                             heading_from_positions)
 from outputs import write_csv, write_json
 
 DT, NUM_STEPS, NUM_MODES, LANES = 0.2, 25, 2, np.array([-3.5, 0.0, 3.5])
@@ -96,9 +97,10 @@ def bench_one(config, num_cand: int, num_obs: int, *, repeats: int, dc_candidate
               far_fraction: float) -> dict:
     scene = make_scene(seed, num_cand, num_obs, far_fraction=far_fraction)
     scene_dev = [jax.device_put(a) for a in scene]
-    t_broad, t_best = _timings(lambda: check_collisions(config, *scene_dev), repeats)
-    t_dense, _ = _timings(lambda: check_collisions(config, *scene_dev, broad_phase=False), repeats)
-    result = check_collisions(config, *scene_dev)
+    ego_dev, obstacles_dev = scene_dev[:3], ObstacleWindow(*scene_dev[3:])
+    t_broad, t_best = _timings(lambda: check_collisions(config, *ego_dev, obstacles_dev), repeats)
+    t_dense, _ = _timings(lambda: check_collisions(config, *ego_dev, obstacles_dev, broad_phase=False), repeats)
+    result = check_collisions(config, *ego_dev, obstacles_dev)
     sub = dc_candidates
     dc_args = (scene[0][:sub], scene[1][:sub], scene[2][:sub]) + scene[3:]
     start = time.perf_counter()

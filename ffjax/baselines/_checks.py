@@ -146,7 +146,7 @@ def _segments_free():
     Built on first use: jax is imported only where it is used."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
-    from ffjax.collision import check_collisions  # noqa: PLC0415
+    from ffjax.collision import ObstacleWindow, check_collisions  # noqa: PLC0415
 
     @jax.jit
     def kernel(config, ego, first_step, xy_all, yaw_all, prob, length, width):
@@ -154,7 +154,8 @@ def _segments_free():
         last = xy_all.shape[2] - 1
         idx = jnp.minimum(steps, last)
         pred_xy = jnp.where((steps <= last)[None, None, :, None], xy_all[:, :, idx], _FAR)
-        res = check_collisions(config, ego[0], ego[1], ego[2], pred_xy, yaw_all[:, :, idx], prob, length, width)
+        window = ObstacleWindow(pred_xy, yaw_all[:, :, idx], prob, length, width)
+        res = check_collisions(config, ego[0], ego[1], ego[2], window)
         return res.collision_free
 
     return kernel

@@ -28,7 +28,7 @@ from jax.typing import ArrayLike
 
 from ffjax.collision._geometry import select_modes
 from ffjax.collision._sat import CONTACT_TOLERANCE, separation_gap
-from ffjax.collision._types import CollisionConfig, CollisionResult
+from ffjax.collision._types import CollisionConfig, CollisionResult, ObstacleWindow
 from ffjax.collision._validate import validate_inputs
 
 #: Extra slack (m) of the broad-phase circle test, far above float32 error.
@@ -72,16 +72,16 @@ def _trig(ego_yaw, pred_yaw):
     return jnp.cos(ego_yaw), jnp.sin(ego_yaw), jnp.cos(pred_yaw), jnp.sin(pred_yaw)
 
 
-def _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width):
+def _prepare(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow):
     half_a = (config.ego_length / 2 + config.margin_lon + CONTACT_TOLERANCE,
               config.ego_width / 2 + config.margin_lat + CONTACT_TOLERANCE)
     token = config.ego_length == config.ego_length
-    ego_cos, ego_sin, obs_cos, obs_sin = _isolated(_trig, token, ego_yaw, pred_yaw)
+    ego_cos, ego_sin, obs_cos, obs_sin = _isolated(_trig, token, ego_yaw, obstacles.yaw)
     ego = _Ego(ego_x, ego_y, ego_cos, ego_sin, half_a, jnp.hypot(half_a[0], half_a[1]))
-    half_b = (pred_length / 2, pred_width / 2)
-    obs = _Obstacles(pred_xy[..., 0], pred_xy[..., 1], obs_cos, obs_sin,
+    half_b = (obstacles.length / 2, obstacles.width / 2)
+    obs = _Obstacles(obstacles.xy[..., 0], obstacles.xy[..., 1], obs_cos, obs_sin,
                      half_b, jnp.hypot(half_b[0], half_b[1]),
-                     select_modes(pred_prob, config.num_modes))
+                     select_modes(obstacles.prob, config.num_modes))
     return ego, obs, token
 
 
@@ -178,10 +178,9 @@ def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, *, busy: floa
 
 
 @functools.partial(jax.jit, static_argnames=("broad_phase",))
-def _check_kernel(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
-                  pred_length, pred_width, broad_phase: bool) -> CollisionResult:
-    ego, obs, token = _prepare(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
-                               pred_length, pred_width)
+def _check_kernel(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow,
+                  broad_phase: bool) -> CollisionResult:
+    ego, obs, token = _prepare(config, ego_x, ego_y, ego_yaw, obstacles)
     d2 = _isolated(_min_center_dist2, token, ego, obs)  # [M,N]
     center_dist = jnp.sqrt(d2)
     radii = ego.radius + obs.radius[:, None]  # [M,1]
@@ -205,9 +204,7 @@ def _check_kernel(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
 
 
 def check_collisions(config: CollisionConfig, ego_x: ArrayLike, ego_y: ArrayLike, ego_yaw: ArrayLike,
-                     pred_xy: ArrayLike, pred_yaw: ArrayLike, pred_prob: ArrayLike,
-                     pred_length: ArrayLike, pred_width: ArrayLike, *,
-                     broad_phase: bool = True) -> CollisionResult:
+                     obstacles: ObstacleWindow, *, broad_phase: bool = True) -> CollisionResult:
     """Test every candidate footprint against every obstacle's selected modes.
 
     The ego pose is the **centre** of its footprint (see
@@ -219,11 +216,10 @@ def check_collisions(config: CollisionConfig, ego_x: ArrayLike, ego_y: ArrayLike
       ego_x, ego_y: ``[N,S]`` footprint centre, m.
       ego_yaw: ``[N,S]`` heading, rad. A candidate with NaN/inf in its poses
         (e.g. an infeasible sample) is reported colliding from that step on.
-      pred_xy: ``[M,K,S,2]`` predicted obstacle centres, m.
-      pred_yaw: ``[M,K,S]`` predicted headings, rad (see
-        :func:`heading_from_positions` for predictors without yaw).
-      pred_prob: ``[M,K]`` mode probabilities.
-      pred_length, pred_width: ``[M]`` obstacle footprint, m (0 is allowed).
+      obstacles: :class:`ObstacleWindow`: ``xy [M,K,S,2]``, ``yaw [M,K,S]``,
+        ``prob [M,K]``, ``length, width [M]`` over the same S steps (error
+        messages call its fields pred_xy, pred_yaw, pred_prob, pred_length,
+        pred_width).
       broad_phase: skip the exact test for pairs whose bounding circles never
         touch (same answer either way).
 
@@ -234,13 +230,12 @@ def check_collisions(config: CollisionConfig, ego_x: ArrayLike, ego_y: ArrayLike
       ValueError: a wrong shape (naming the argument and its letters), a
         non-finite prediction (naming the obstacle), or a bad config value.
     """
-    args = validate_inputs(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
-                           pred_length, pred_width)
-    num_cand, num_obs = args[0].shape[0], args[3].shape[0]
+    ego_x, ego_y, ego_yaw, obstacles = validate_inputs(config, ego_x, ego_y, ego_yaw, obstacles)
+    num_cand, num_obs = ego_x.shape[0], obstacles.num_obstacles
     if num_obs == 0 or num_cand == 0:
         return CollisionResult(
             collision_free=jnp.ones((num_cand, num_obs), bool),
-            first_collision_step=jnp.full((num_cand, num_obs), args[0].shape[1], jnp.int32),
+            first_collision_step=jnp.full((num_cand, num_obs), ego_x.shape[1], jnp.int32),
             min_distance=jnp.full((num_cand, num_obs), np.inf, jnp.float32),
             exact_pairs=jnp.int32(0))
-    return _check_kernel(config, *args, broad_phase=broad_phase)
+    return _check_kernel(config, ego_x, ego_y, ego_yaw, obstacles, broad_phase=broad_phase)

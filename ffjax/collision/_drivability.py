@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ffjax.collision._types import CollisionConfig
+from ffjax.collision._types import CollisionConfig, ObstacleWindow
 from ffjax.collision._validate import validate_inputs
 
 
@@ -67,9 +67,10 @@ def dc_collision_free(config: CollisionConfig, ego_x, ego_y, ego_yaw, pred_xy, p
     Returns:
       ``[N,M]`` bool numpy array. Candidates with NaN/inf poses are colliding.
     """
-    args = validate_inputs(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
-                           pred_length, pred_width)
-    ex, ey, eyaw, pxy, pyaw, prob, plen, pwid = (np.asarray(a, np.float64) for a in args)
+    ex, ey, eyaw, obs = validate_inputs(config, ego_x, ego_y, ego_yaw,
+                                        ObstacleWindow(pred_xy, pred_yaw, pred_prob, pred_length, pred_width))
+    ex, ey, eyaw, pxy, pyaw, prob, plen, pwid = (np.asarray(a, np.float64) for a in
+                                                 (ex, ey, eyaw, obs.xy, obs.yaw, obs.prob, obs.length, obs.width))
     half_l = float(config.ego_length) / 2 + float(config.margin_lon)
     half_w = float(config.ego_width) / 2 + float(config.margin_lat)
     num_cand, num_obs = ex.shape[0], pxy.shape[0]

@@ -1,4 +1,4 @@
-"""Containers that cross ``jax.jit``: the checker's configuration and result.
+"""Containers that cross ``jax.jit``: the checker's configuration, its obstacle input and its result.
 
 Ego reference point: every ego pose handed to the checker is the **centre of
 the footprint** (the middle of the rectangle, not the rear axle). Callers with
@@ -72,3 +72,27 @@ class CollisionResult:
     first_collision_step: jax.Array  # [N,M] int32
     min_distance: jax.Array  # [N,M] float32
     exact_pairs: jax.Array  # [] int32
+
+
+@struct.dataclass
+class ObstacleWindow:
+    """The predicted obstacles over the S checked steps (input of :func:`check_collisions`).
+
+    Attributes:
+      xy: ``[M,K,S,2]`` predicted footprint centres of M obstacles in K modes, m.
+      yaw: ``[M,K,S]`` predicted headings, rad (see :func:`heading_from_positions`
+        for predictors without yaw).
+      prob: ``[M,K]`` mode probabilities (the most probable ``num_modes`` count).
+      length, width: ``[M]`` obstacle footprint, m (0 is allowed: a point).
+    """
+
+    xy: jax.Array
+    yaw: jax.Array
+    prob: jax.Array
+    length: jax.Array
+    width: jax.Array
+
+    @property
+    def num_obstacles(self) -> int:
+        """M."""
+        return self.xy.shape[0]

@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ffjax.collision._types import CollisionConfig
+from ffjax.collision._types import CollisionConfig, ObstacleWindow
 
 
 def _concrete(value):
@@ -60,9 +60,13 @@ def _check_predictions(pred_xy, pred_yaw, pred_prob, pred_length, pred_width) ->
                 raise ValueError(f"{name} is negative for obstacle index(es) {np.flatnonzero(negative).tolist()}")
 
 
-def validate_inputs(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width):
-    """Check shapes (letters N, S, M, K) and values; return float32 jax arrays."""
+def validate_inputs(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow):
+    """Check shapes (letters N, S, M, K) and values; return the float32 ego arrays and obstacle window."""
     _check_config(config)
+    if not isinstance(obstacles, ObstacleWindow):
+        raise TypeError(f"obstacles must be an ObstacleWindow, got {type(obstacles).__name__}")
+    pred_xy, pred_yaw, pred_prob, pred_length, pred_width = (
+        obstacles.xy, obstacles.yaw, obstacles.prob, obstacles.length, obstacles.width)
     ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width = (
         jnp.asarray(a, jnp.float32) for a in
         (ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width))
@@ -82,4 +86,4 @@ def validate_inputs(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob,
     if num_modes == 0 and num_obs > 0:
         raise ValueError("pred_xy has K = 0 modes; every obstacle needs at least one mode")
     _check_predictions(pred_xy, pred_yaw, pred_prob, pred_length, pred_width)
-    return ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width
+    return ego_x, ego_y, ego_yaw, ObstacleWindow(pred_xy, pred_yaw, pred_prob, pred_length, pred_width)

@@ -8,13 +8,19 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ffjax.collision import (ALL_MODES, CollisionConfig, CollisionResult, check_collisions,
+from ffjax.collision import (ALL_MODES, CollisionConfig, CollisionResult, ObstacleWindow, check_collisions,
                              dc_collision_free)
 from ffjax.collision._check import _check_kernel
 
 from _collision_ref import contact_distance
 
 N, S, M, K = 8, 12, 3, 2
+
+
+def _check(config, ego_x, ego_y, ego_yaw, pred_xy, pred_yaw, pred_prob, pred_length, pred_width, **kw):
+    """``check_collisions`` on the positional arrays the drivability-checker adapter takes too."""
+    return check_collisions(config, ego_x, ego_y, ego_yaw,
+                            ObstacleWindow(pred_xy, pred_yaw, pred_prob, pred_length, pred_width), **kw)
 
 
 def _random_set(rng: np.random.Generator, n=N, s=S, m=M, k=K) -> tuple:
@@ -55,7 +61,7 @@ def test_500_random_sets_match_drivability_checker():
     collisions = mismatches = 0
     for _ in range(500):
         config, arrays = _random_config(rng), _random_set(rng)
-        jax_free = np.asarray(check_collisions(config, *arrays).collision_free)
+        jax_free = np.asarray(_check(config, *arrays).collision_free)
         dc_free = dc_collision_free(config, *arrays)
         assert not np.any(~dc_free & jax_free), "JAX missed a collision the drivability checker sees"
         for n, m in zip(*np.nonzero(dc_free != jax_free)):
@@ -75,8 +81,8 @@ def test_broad_phase_never_changes_the_result(tiers):
     exact = set()
     for _ in range(20):
         arrays = _random_set(rng, n=64, s=20, m=5, k=3)
-        on = check_collisions(config, *arrays, broad_phase=True)
-        off = check_collisions(config, *arrays, broad_phase=False)
+        on = _check(config, *arrays, broad_phase=True)
+        off = _check(config, *arrays, broad_phase=False)
         np.testing.assert_array_equal(on.collision_free, off.collision_free)
         np.testing.assert_array_equal(on.first_collision_step, off.first_collision_step)
         np.testing.assert_array_equal(on.min_distance, off.min_distance)
@@ -94,15 +100,15 @@ def test_broad_phase_skips_far_pairs():
     arrays[3][3] -= np.array([0.0, 500.0], np.float32)  # obstacle 3 stays near ...
     arrays[1][32:] -= 500.0  # ... candidates 0..31 only
     config = CollisionConfig(broad_phase_tiers=(0.6,))
-    result = check_collisions(config, *arrays)
+    result = _check(config, *arrays)
     assert int(result.exact_pairs) == 64 + 3 * 39  # obstacle 3 dense, the rest: one tier of ceil(0.6 * 64)
     assert np.all(np.asarray(result.collision_free)[32:])
-    default = check_collisions(CollisionConfig(), *arrays)  # tiers 1/16, 1/4 of N = 4, 16 slots
+    default = _check(CollisionConfig(), *arrays)  # tiers 1/16, 1/4 of N = 4, 16 slots
     assert int(default.exact_pairs) == 64 + 3 * 4
     np.testing.assert_array_equal(default.first_collision_step, result.first_collision_step)
     assert np.all(np.asarray(result.collision_free)[:, :3])
     assert np.all(np.asarray(result.min_distance)[:, :3] > 400)
-    dense = check_collisions(config, *arrays, broad_phase=False)
+    dense = _check(config, *arrays, broad_phase=False)
     np.testing.assert_array_equal(result.first_collision_step, dense.first_collision_step)
 
 
@@ -113,12 +119,12 @@ def test_first_collision_step_and_min_distance():
     pred_xy = np.zeros((1, 1, S, 2), np.float32)
     pred_xy[..., 0] = 10.0
     config = CollisionConfig(ego_length=4.0, ego_width=2.0)
-    out = check_collisions(config, x, zeros, zeros, pred_xy, np.zeros((1, 1, S)), np.ones((1, 1)),
+    out = _check(config, x, zeros, zeros, pred_xy, np.zeros((1, 1, S)), np.ones((1, 1)),
                            np.array([4.0]), np.array([2.0]))
     assert int(out.first_collision_step[0, 0]) == 6  # fronts meet at x = 6 (touching counts)
     assert not bool(out.collision_free[0, 0])
     assert float(out.min_distance[0, 0]) == 0.0
-    far = check_collisions(config, x - 30, zeros, zeros, pred_xy, np.zeros((1, 1, S)), np.ones((1, 1)),
+    far = _check(config, x - 30, zeros, zeros, pred_xy, np.zeros((1, 1, S)), np.ones((1, 1)),
                            np.array([4.0]), np.array([2.0]))
     expected = (10.0 - (S - 1 - 30)) - 2 * np.hypot(2.0, 1.0)
     assert int(far.first_collision_step[0, 0]) == S and bool(far.collision_free[0, 0])
@@ -133,7 +139,7 @@ def test_margins_and_mode_selection():
     pred_xy[0, 0, :, 0] = 10.0
     pred_xy[0, 1, :, 0], pred_xy[0, 1, :, 1] = x[0], 3.0
     args = (x, zeros, zeros, pred_xy, np.zeros((1, 2, S)), np.array([[0.3, 0.7]]), np.array([4.0]), np.array([1.0]))
-    free = lambda **kw: bool(check_collisions(CollisionConfig(ego_width=2.0, **kw), *args).collision_free[0, 0])  # noqa: E731
+    free = lambda **kw: bool(_check(CollisionConfig(ego_width=2.0, **kw), *args).collision_free[0, 0])  # noqa: E731
     assert free(num_modes=1)  # top-1 is the side mode
     assert not free(num_modes=2) and not free()  # the crossing mode counts
     assert not free(num_modes=1, margin_lat=1.6)  # 3 m - 0.5 - 1.0 - 1.6 < 0
@@ -143,16 +149,16 @@ def test_margins_and_mode_selection():
 def test_config_changes_do_not_recompile():
     rng = np.random.default_rng(5)
     arrays = _random_set(rng)
-    check_collisions(CollisionConfig(), *arrays)
+    _check(CollisionConfig(), *arrays)
     before = _check_kernel._cache_size()
     for kw in ({"num_modes": 1}, {"margin_lon": 0.7}, {"ego_length": 5.1, "margin_lat": 0.2}):
-        check_collisions(CollisionConfig(**kw), *arrays)
+        _check(CollisionConfig(**kw), *arrays)
     assert _check_kernel._cache_size() == before
 
 
 def test_no_obstacles():
     ex = np.zeros((5, S), np.float32)
-    out = check_collisions(CollisionConfig(), ex, ex, ex, np.zeros((0, K, S, 2)), np.zeros((0, K, S)),
+    out = _check(CollisionConfig(), ex, ex, ex, np.zeros((0, K, S, 2)), np.zeros((0, K, S)),
                            np.zeros((0, K)), np.zeros(0), np.zeros(0))
     assert out.collision_free.shape == out.first_collision_step.shape == out.min_distance.shape == (5, 0)
     assert out.first_collision_step.dtype == jnp.int32
@@ -162,11 +168,11 @@ def test_nan_prediction_names_the_obstacle():
     arrays = list(_random_set(np.random.default_rng(6)))
     arrays[3][2, 1, 4, 0] = np.nan
     with pytest.raises(ValueError, match=r"pred_xy.*obstacle index\(es\) \[2\]"):
-        check_collisions(CollisionConfig(), *arrays)
+        _check(CollisionConfig(), *arrays)
     arrays = list(_random_set(np.random.default_rng(6)))
     arrays[4][1, 0, 0] = np.inf
     with pytest.raises(ValueError, match=r"pred_yaw.*\[1\]"):
-        check_collisions(CollisionConfig(), *arrays)
+        _check(CollisionConfig(), *arrays)
 
 
 def test_zero_size_obstacle_is_a_point():
@@ -175,7 +181,7 @@ def test_zero_size_obstacle_is_a_point():
     pred[0, 0, :, 0] = 2.0  # inside the 4.508 m ego box
     pred[1, 0, :, 0] = 2.4  # just outside
     args = (x, x, x, pred, np.zeros((2, 1, S)), np.ones((2, 1)), np.zeros(2), np.zeros(2))
-    jax_free = np.asarray(check_collisions(CollisionConfig(), *args).collision_free)
+    jax_free = np.asarray(_check(CollisionConfig(), *args).collision_free)
     np.testing.assert_array_equal(jax_free, [[False, True]])
     np.testing.assert_array_equal(dc_collision_free(CollisionConfig(), *args), jax_free)
 
@@ -184,7 +190,7 @@ def test_identical_poses_collide():
     rng = np.random.default_rng(8)
     ex, ey, eyaw = (rng.normal(0, 50, (4, S)).astype(np.float32) for _ in range(3))
     pred_xy = np.stack([ex, ey], -1)[:, None]  # obstacle m sits exactly on candidate m
-    out = check_collisions(CollisionConfig(), ex, ey, eyaw, pred_xy, eyaw[:, None], np.ones((4, 1)),
+    out = _check(CollisionConfig(), ex, ey, eyaw, pred_xy, eyaw[:, None], np.ones((4, 1)),
                            np.full(4, 4.508), np.full(4, 1.61))
     assert np.all(np.diag(np.asarray(out.first_collision_step)) == 0)
 
@@ -192,7 +198,7 @@ def test_identical_poses_collide():
 def test_non_finite_ego_counts_as_collision():
     arrays = list(_random_set(np.random.default_rng(9)))
     arrays[0][2, 5] = np.nan
-    out = check_collisions(CollisionConfig(), *arrays)
+    out = _check(CollisionConfig(), *arrays)
     assert not np.any(np.asarray(out.collision_free)[2])
     assert np.all(np.asarray(out.first_collision_step)[2] <= 5)
     assert not np.any(dc_collision_free(CollisionConfig(), *arrays)[2])
@@ -211,27 +217,33 @@ def test_shape_contract_errors(index, bad, message):
     arrays = list(_random_set(np.random.default_rng(10)))
     arrays[index] = bad
     with pytest.raises(ValueError, match=message):
-        check_collisions(CollisionConfig(), *arrays)
+        _check(CollisionConfig(), *arrays)
 
 
 def test_bad_config():
     arrays = _random_set(np.random.default_rng(11))
     with pytest.raises(ValueError, match="num_modes"):
-        check_collisions(CollisionConfig(num_modes=0), *arrays)
+        _check(CollisionConfig(num_modes=0), *arrays)
     with pytest.raises(ValueError, match="margin_lat"):
-        check_collisions(CollisionConfig(margin_lat=-2.0), *arrays)
+        _check(CollisionConfig(margin_lat=-2.0), *arrays)
     with pytest.raises(ValueError, match="broad_phase_tiers"):
-        check_collisions(CollisionConfig(broad_phase_tiers=(0.0,)), *arrays)
+        _check(CollisionConfig(broad_phase_tiers=(0.0,)), *arrays)
     with pytest.raises(TypeError, match="CollisionConfig"):
-        check_collisions(dataclasses.asdict(CollisionConfig()), *arrays)
+        _check(dataclasses.asdict(CollisionConfig()), *arrays)
 
 
 def test_result_contract_and_jit_inside_caller():
     arrays = _random_set(np.random.default_rng(12))
-    out = check_collisions(CollisionConfig(), *arrays)
+    out = _check(CollisionConfig(), *arrays)
     assert isinstance(out, CollisionResult)
     assert out.collision_free.shape == (N, M) and out.collision_free.dtype == jnp.bool_
     assert out.first_collision_step.dtype == jnp.int32 and out.min_distance.dtype == jnp.float32
     assert np.all(np.asarray(out.first_collision_step) <= S)
-    traced = jax.jit(lambda cfg, *a: check_collisions(cfg, *a))(CollisionConfig(), *arrays)
+    traced = jax.jit(lambda cfg, *a: _check(cfg, *a))(CollisionConfig(), *arrays)
     np.testing.assert_array_equal(traced.first_collision_step, out.first_collision_step)
+
+
+def test_obstacles_must_be_an_obstacle_window():
+    ex, ey, eyaw, *obstacles = _random_set(np.random.default_rng(13))
+    with pytest.raises(TypeError, match="ObstacleWindow"):
+        check_collisions(CollisionConfig(), ex, ey, eyaw, tuple(obstacles))

@@ -6,11 +6,11 @@ from pathlib import Path
 
 from ffjax.collision import CollisionConfig
 from ffjax.sampling import SamplingConfig
+from ffjax.search import Domain
+
+from ._streams import DEFAULT_STREAMS, STREAMS, Stream, check_streams
 
 __all__ = ["LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
-
-#: The maneuver streams, in the order their grids are concatenated.
-STREAMS = ("follow", "yield", "left", "right", "overtake", "stop")
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,13 @@ class PlannerConfig:
             later (not in the paper).
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
-        streams: the streams whose candidates may be certified (all six by default; the others still
-            sample, so shapes and compiled kernels stay the same — for stream-set ablations).
+        streams: the names of the registry's streams whose candidates may be certified (the paper's six by
+            default; the others still sample, so shapes and compiled kernels stay the same — for stream-set
+            ablations).
+        registry: every ``Stream`` that samples, in grid concatenation order (``DEFAULT_STREAMS``: the
+            paper's six). A new maneuver is one more record here and one action in ``domain``.
+        domain: the PDDL domain the search plans in (None = the packaged ``driving.pddl``); every
+            registered stream's action must be one of its maneuvers, with the record's type fact and cost.
     """
 
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
@@ -101,11 +106,15 @@ class PlannerConfig:
     max_expansions: int = 20000
     write_problems: Path | None = None
     streams: tuple[str, ...] = STREAMS
+    registry: tuple[Stream, ...] = DEFAULT_STREAMS
+    domain: Domain | None = None
 
     def __post_init__(self):
-        unknown = [s for s in self.streams if s not in STREAMS]
+        check_streams(self.registry, self.domain)
+        names = tuple(s.name for s in self.registry)
+        unknown = [s for s in self.streams if s not in names]
         if unknown or not self.streams:
-            raise ValueError(f"PlannerConfig.streams: {self.streams!r} must be a non-empty subset of {STREAMS}")
+            raise ValueError(f"PlannerConfig.streams: {self.streams!r} must be a non-empty subset of {names}")
         if not self.levels:
             raise ValueError("PlannerConfig.levels: at least one level is needed")
         horizon = self.sampling.grid_horizon

@@ -2,7 +2,7 @@
 
 Streams certify candidates as configurations (``Conf``) joined by trajectories
 (``Edge``); ``to_problem`` turns the graph into facts of the driving domain:
-``traj``, ``<maneuver>_traj``, ``checked_traj q1 q2 o`` for every obstacle a
+``traj``, the stream's type fact (``<maneuver>_traj``), ``checked_traj q1 q2 o`` for every obstacle a
 trajectory clears, ``safe_end q`` where braking after the horizon stays clear,
 ``time_of_traj``, ``traj_cost`` (the trajectory's J), ``at_x/at_y/at_time``,
 ``obst_at_x/obst_at_y`` and a ``next`` chain through one sub-configuration per
@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ffjax.search import Problem, driving_domain
+from ffjax.search import Domain, Problem, driving_domain
 
-from ._streams import TYPE_FACT_OF
+from ._streams import Stream
 
 __all__ = ["Conf", "Edge", "ConfGraph"]
 
@@ -74,8 +74,11 @@ class ConfGraph:
         raise KeyError(f"no trajectory {q_from} -> {q_to}")
 
     def to_problem(self, obstacle_names: list[str], obstacle_xy: np.ndarray, lane_facts: list[tuple],
-                   name: str = "cycle") -> Problem:
-        """The PDDL problem: reach a safe end configuration (``done``) at minimum total cost."""
+                   streams: tuple[Stream, ...], domain: Domain | None = None, name: str = "cycle") -> Problem:
+        """The PDDL problem over ``domain`` (default: the packaged driving domain): reach a safe end
+        configuration (``done``) at minimum total cost; each edge's stream (one of ``streams``) gives its
+        type fact."""
+        type_fact = {s.name: s.type_fact for s in streams}
         objects = {q: "conf" for q in self.confs}
         objects.update({o: "obstacles" for o in obstacle_names})
         init = {("ego_at", self.root.name), ("idle",), *lane_facts}
@@ -88,7 +91,7 @@ class ConfGraph:
             numeric.update({("obst_at_x", o): float(x), ("obst_at_y", o): float(y)})
         for e in self.edges:
             pair = (e.q_from, e.q_to)
-            init.update({("traj", *pair), (TYPE_FACT_OF[e.stream], *pair)})
+            init.update({("traj", *pair), (type_fact[e.stream], *pair)})
             init.update(("checked_traj", *pair, obstacle_names[i]) for i in e.cleared)
             numeric.update({("time_of_traj", *pair): e.T, ("traj_cost", *pair): e.cost})
             mid = f"{e.q_to}m"
@@ -97,4 +100,5 @@ class ConfGraph:
             numeric.update({("at_x", mid): float(e.samples["x"][k]), ("at_y", mid): float(e.samples["y"][k]),
                             ("at_time", mid): self.confs[e.q_from].t + float(e.samples["t"][k])})
             init.add(("next", e.q_from, mid, e.q_to))
-        return Problem(driving_domain(), objects, init, numeric, goal=[("done",)], name=name)
+        return Problem(domain if domain is not None else driving_domain(), objects, init, numeric,
+                       goal=[("done",)], name=name)

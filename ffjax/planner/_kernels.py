@@ -1,13 +1,14 @@
 """The planner's jit-compiled pieces.
 
-``evaluate_level`` is one call per planning level: build every start's six stream grids, sample them,
+``evaluate_level`` is one call per planning level: build every start's stream grids, sample them,
 add the braking tail, and test all footprints against the prediction windows, returning only the
-per-candidate scalars the certification needs (cost, masks, first collision step). The handful of
-certified candidates is then re-sampled by ``resample_picks`` for their full trajectories, so the
-``[N,S]`` arrays of thousands of candidates are never written out.
+per-candidate scalars the certification needs (a ``LevelResult``: cost, masks, first collision step).
+The handful of certified candidates is then re-sampled by ``resample_picks`` for their full
+trajectories, so the ``[N,S]`` arrays of thousands of candidates are never written out.
 
-Shapes: B starts (the first is the root, the rest chained starts), N candidates per start (six streams
-of ``LevelGrid.size``), S grid steps, E braking steps, M obstacles, P picks.
+Shapes: B starts (the first is the root, the rest chained starts), N candidates per start (the
+registry's streams of ``LevelGrid.size`` each, in registry order), S grid steps, E braking steps,
+M obstacles, P picks.
 """
 from __future__ import annotations
 
@@ -15,17 +16,58 @@ import functools
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
-from ffjax.collision import check_collisions
-from ffjax.sampling import Candidates, FrenetStart, path_at, sample_candidates
+from ffjax.collision import ObstacleWindow, check_collisions
+from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_candidates
 
 from ._streams import stream_grids
 
-__all__ = ["evaluate_level", "resample_picks", "TRAJECTORY_FIELDS"]
+__all__ = ["LevelParams", "LevelResult", "evaluate_level", "resample_picks", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
 END_FIELDS = ("T", "cost", "end_s", "end_ds", "end_dds", "end_l", "end_dl", "end_ddl", "end_x", "end_y", "end_yaw")
+
+
+@struct.dataclass
+class LevelParams:
+    """The traced scalars of one level's call (float32).
+
+    Attributes:
+        dt: grid step, s.
+        decel: deceleration of the braking tail after the grid, m/s².
+        a_lat_max: bound on |v²κ|, m/s².
+        zone: ``[2]`` arclength range (start, end) of the conflict zone, m ((inf, inf) where none).
+        ego_half: half the ego length, m.
+    """
+
+    dt: jax.Array
+    decel: jax.Array
+    a_lat_max: jax.Array
+    zone: jax.Array
+    ego_half: jax.Array
+
+
+@struct.dataclass
+class LevelResult:
+    """What certification needs of every candidate of a level, all ``[B·N]`` (start-major, then the
+    registry's streams in order) unless noted.
+
+    Attributes:
+        cost, T: the cost J and the horizon, s.
+        feasible: sampler masks, |v²κ| ≤ a_lat_max and no sideways motion (|l̇| ≤ tan 15°·ṡ + 0.01).
+        zone_ok: the braking tail does not come to rest inside the conflict zone.
+        first: ``[B·N, M]`` int32 first colliding step of grid + tail (S+E where none).
+        rejected: ``[len(MASK_NAMES)]`` int32, how many candidates each sampler mask rejects.
+    """
+
+    cost: jax.Array
+    T: jax.Array
+    feasible: jax.Array
+    zone_ok: jax.Array
+    first: jax.Array
+    rejected: jax.Array
 
 
 def _footprint_with_brake_tail(cand: Candidates, path, dt, decel, steps: int):
@@ -41,44 +83,40 @@ def _footprint_with_brake_tail(cand: Candidates, path, dt, decel, steps: int):
     return x, y, yaw, s_last[..., 0] + travelled[..., -1]
 
 
-@functools.partial(jax.jit, static_argnames=("level", "brake_steps"))
-def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, windows, params, *, level,
-                   brake_steps: int):
+@functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps"))
+def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
+                   chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
+                   ) -> LevelResult:
     """Sample, filter and collision-test every candidate of one level.
 
     Args:
-        windows: ``(root, chain)`` prediction windows, each ``(xy [M,K,S+E,2], yaw, prob, length, width)``;
-            the root start is tested against ``root``, the chained starts against ``chain``.
-        params: ``dict(dt, decel, a_lat_max, zone [2], ego_half)`` (traced).
-
-    Returns:
-        ``cost, T [B·N]``, ``feasible [B·N]`` (sampler masks, |v²κ| ≤ a_lat_max, no sideways motion:
-        |l̇| ≤ tan 15°·ṡ + 0.01), ``zone_ok [B·N]`` (the braking tail does not rest inside the conflict
-        zone) and ``first [B·N, M]`` (first colliding step of grid + tail; S+E where none), plus the
-        sampler's per-mask rejection counts.
+        root_window, chain_window: the prediction over the S+E steps from t = 0 (the root start is
+            tested against it) and from the grid horizon on (the chained starts).
+        params: the level's traced scalars.
+        level, streams: the ``LevelGrid`` and the stream registry (static: they fix the shapes).
     """
-    cand = jax.vmap(lambda st, ctx: sample_candidates(sampling, path, st, stream_grids(ctx, level), check=False))(
-        starts, contexts)
-    x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params["dt"], params["decel"], brake_steps)
-    lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params["a_lat_max"])
+    cand = jax.vmap(lambda st, ctx: sample_candidates(sampling, path, st, stream_grids(ctx, level, streams),
+                                                      check=False))(starts, contexts)
+    x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
+    lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
                      & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01), axis=-1)
-    zone, half = params["zone"], params["ego_half"]
+    zone, half = params.zone, params.ego_half
     zone_ok = (s_rest + half <= zone[0]) | (s_rest - half >= zone[1])
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
     x, y, yaw = flat(x), flat(y), flat(yaw)
     n = cand.T.shape[1]
-    first = [check_collisions(collision, x[:n], y[:n], yaw[:n], *windows[0]).first_collision_step]
+    first = [check_collisions(collision, x[:n], y[:n], yaw[:n], root_window).first_collision_step]
     if starts.s.shape[0] > 1:
-        first.append(check_collisions(collision, x[n:], y[n:], yaw[n:], *windows[1]).first_collision_step)
-    masks = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
-    return dict(cost=flat(cand.cost), T=flat(cand.T), feasible=flat(cand.feasible & lat_ok), zone_ok=flat(zone_ok),
-                first=jnp.concatenate(first), rejected={m: jnp.sum(~getattr(cand, m)) for m in masks})
+        first.append(check_collisions(collision, x[n:], y[n:], yaw[n:], chain_window).first_collision_step)
+    rejected = jnp.stack([jnp.sum(~getattr(cand, m)) for m in MASK_NAMES])
+    return LevelResult(cost=flat(cand.cost), T=flat(cand.T), feasible=flat(cand.feasible & lat_ok),
+                       zone_ok=flat(zone_ok), first=jnp.concatenate(first), rejected=rejected)
 
 
-@functools.partial(jax.jit, static_argnames=("level",))
-def resample_picks(sampling, path, starts: FrenetStart, contexts, flat_index, *, level):
+@functools.partial(jax.jit, static_argnames=("level", "streams"))
+def resample_picks(sampling, path, starts: FrenetStart, contexts, flat_index, *, level, streams):
     """Full trajectories ``[P,S]`` and end states ``[P]`` of the candidates at ``flat_index`` (into B·N)."""
-    grids = jax.vmap(lambda ctx: stream_grids(ctx, level))(contexts)
+    grids = jax.vmap(lambda ctx: stream_grids(ctx, level, streams))(contexts)
     n = grids.T.shape[1]
     b, i = flat_index // n, flat_index % n
     start = jax.tree.map(lambda a: a[b], starts)

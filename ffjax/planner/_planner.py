@@ -3,7 +3,7 @@
 One call of ``FFStreamsPlanner.plan(view, prediction)``:
 
 1. project the ego onto the route path (Frenet start) and read the scene (lanes, leader, targets);
-2. level 1: sample all six streams from the start in one jit call, mask infeasible candidates, test
+2. level 1: sample all the registry's streams from the start in one jit call, mask infeasible candidates, test
    every candidate (plus a braking continuation) against every obstacle's two most probable modes;
 3. certify per stream the cheapest collision-free candidates as configurations (and, where a later
    level chains, the cheapest ones that are clear but not yet a safe end), write the PDDL problem
@@ -23,6 +23,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from ffjax.collision import ObstacleWindow
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
@@ -30,22 +31,20 @@ from ffjax.world import FrenetState, to_cartesian
 
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
-from ._kernels import TRAJECTORY_FIELDS, evaluate_level, resample_picks
+from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
-from ._streams import STREAMS, applicable
+from ._stats import CycleStats
+from ._streams import applicable
 from ._types import Action, Decision, Plan, PlannedTrajectory, WorldView
 
 log = logging.getLogger(__name__)
 
 __all__ = ["FFStreamsPlanner", "prediction_window"]
 
-DECISION_OF = {"keep_speed": Decision.FOLLOW, "keep_lane_yield": Decision.YIELD, "left_change": Decision.LEFT_CHANGE,
-               "right_change": Decision.RIGHT_CHANGE, "overtake": Decision.OVERTAKE, "stop": Decision.STOP}
 PATH_BUCKET = 512          # path points (256 m at ds = 0.5 m)
 OBSTACLE_BUCKET = 4        # obstacles: the collision kernel compiles once per multiple of this
 _FAR = 1e5                 # where padding obstacles stand, m
-_REJECTIONS = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
 
 def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -63,19 +62,22 @@ def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[n
     return out_xy.astype(np.float32), out_yaw.astype(np.float32)
 
 
-def _pad_obstacles(xy, yaw, prob, length, width):
-    """Pad M to a multiple of ``OBSTACLE_BUCKET`` with point obstacles far away (never colliding)."""
+def _obstacle_window(pred: Prediction, start: int, steps: int) -> ObstacleWindow:
+    """The prediction over ``steps`` steps from grid index ``start`` (see ``prediction_window``), M padded
+    to a multiple of ``OBSTACLE_BUCKET`` with point obstacles far away (never colliding)."""
+    xy, yaw = prediction_window(pred, start, steps)
+    prob, length, width = pred.prob, pred.length, pred.width
     m = xy.shape[0]
     pad = -m % OBSTACLE_BUCKET if m else OBSTACLE_BUCKET
     if not pad:
-        return xy, yaw, prob, length, width
+        return ObstacleWindow(xy, yaw, prob, length, width)
     k, s = xy.shape[1], xy.shape[2]
     far_xy = np.full((pad, k, s, 2), _FAR, np.float32)
     far_prob = np.zeros((pad, k), np.float32)
     far_prob[:, 0] = 1.0
-    return (np.concatenate([xy, far_xy]), np.concatenate([yaw, np.zeros((pad, k, s), np.float32)]),
-            np.concatenate([prob, far_prob]), np.concatenate([length, np.zeros(pad, np.float32)]),
-            np.concatenate([width, np.zeros(pad, np.float32)]))
+    return ObstacleWindow(np.concatenate([xy, far_xy]), np.concatenate([yaw, np.zeros((pad, k, s), np.float32)]),
+                          np.concatenate([prob, far_prob]), np.concatenate([length, np.zeros(pad, np.float32)]),
+                          np.concatenate([width, np.zeros(pad, np.float32)]))
 
 
 class FFStreamsPlanner:
@@ -84,6 +86,7 @@ class FFStreamsPlanner:
     def __init__(self, config: PlannerConfig | None = None):
         self.config = config or PlannerConfig()
         self._path_memo: tuple | None = None
+        self._stream_of_action = {s.action: s for s in self.config.registry}
 
     # -- helpers ---------------------------------------------------------------------------------
     def _path_table(self, path) -> PathTable:
@@ -110,61 +113,51 @@ class FFStreamsPlanner:
 
     # -- one level -------------------------------------------------------------------------------
     def _level(self, index: int, level: LevelGrid, graph: ConfGraph, scene: Scene, pred: Prediction,
-               path: PathTable, chain: list[Conf], stats: dict, *, sampling=None, only=None) -> list[Conf]:
+               path: PathTable, chain: list[Conf], stats: CycleStats, *, sampling=None, only=None) -> list[Conf]:
         """Sample, check and certify one level; returns the configurations later levels may chain from.
 
         ``sampling`` overrides the sampling config (the emergency level's a_max), ``only`` restricts the
         streams that may be certified."""
         cfg = self.config
+        streams = cfg.registry
         dt, steps = cfg.sampling.dt, cfg.sampling.num_steps
         starts = [graph.root] + chain
         starts = starts + [graph.root] * (1 + level.chain_starts - len(starts))   # static B, padding ignored
         t0 = time.perf_counter()
         contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
         allowed = [s for s in cfg.streams if not only or s in only]
-        usable = [applicable(c) & np.isin(STREAMS, allowed) for c in contexts]
+        usable = [applicable(c, streams) & np.isin([s.name for s in streams], allowed) for c in contexts]
         stack = lambda items: jax.tree.map(lambda *x: np.stack(x), *items)  # noqa: E731
         batch_start = stack([FrenetStart(*(np.float32(v) for v in q.frenet)) for q in starts])
         batch_ctx = stack(contexts)
         # Chained starts all begin at the grid horizon: they are checked against the prediction from then on.
-        root = _pad_obstacles(*prediction_window(pred, 0, steps + cfg.brake_steps), pred.prob, pred.length, pred.width)
-        chained = root if not level.chain_starts else _pad_obstacles(   # unused without chained starts
-            *prediction_window(pred, round(cfg.sampling.grid_horizon / dt), steps + cfg.brake_steps),
-            pred.prob, pred.length, pred.width)
-        windows = (root, chained)
+        n_window = steps + cfg.brake_steps
+        root = _obstacle_window(pred, 0, n_window)
+        chained = root if not level.chain_starts else _obstacle_window(   # unused without chained starts
+            pred, round(cfg.sampling.grid_horizon / dt), n_window)
         zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
-        params = dict(dt=np.float32(dt), decel=np.float32(cfg.brake_decel), a_lat_max=np.float32(cfg.a_lat_max),
-                      zone=zone, ego_half=np.float32(scene.ego_half_length))
-        out = evaluate_level(sampling or cfg.sampling, cfg.collision, path, batch_start, batch_ctx, windows, params,
-                             level=level, brake_steps=cfg.brake_steps)
+        params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
+                             a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
+                             ego_half=np.float32(scene.ego_half_length))
+        out = evaluate_level(sampling or cfg.sampling, cfg.collision, path, batch_start, batch_ctx, root, chained,
+                             params, level=level, streams=streams, brake_steps=cfg.brake_steps)
         out = jax.tree.map(np.asarray, out)
-        out["first"] = out["first"][:, : pred.num_obstacles]
-        stats["t_sampling_collision"] += time.perf_counter() - t0
-        self._count(stats, out, len(starts), steps)
+        out = out.replace(first=out.first[:, : pred.num_obstacles])
+        stats.t_sampling_collision += time.perf_counter() - t0
+        stats.count_level(out.feasible, (out.first >= steps).all(axis=1), out.rejected, len(starts))
         return self._certify(index, graph, starts, (path, batch_start, batch_ctx), np.array(usable), out, sampling,
                              stats)
 
-    def _count(self, stats, out, n_starts, steps):
-        feasible, first = out["feasible"], out["first"]
-        n_s = feasible.size // (n_starts * len(STREAMS))
-        clear = (first >= steps).all(axis=1)
-        for j, name in enumerate(STREAMS):
-            f = feasible.reshape(n_starts, len(STREAMS), n_s)[:, j]
-            c = clear.reshape(n_starts, len(STREAMS), n_s)[:, j]
-            stats["candidates"][name] += n_s * n_starts
-            stats["feasible"][name] += int(f.sum())
-            stats["collision_free"][name] += int((f & c).sum())
-        for mask, count in out["rejected"].items():
-            stats["rejected"][mask] += int(count)
-
-    def _certify(self, index, graph, starts, batch, applicable, out, sampling, stats) -> list[Conf]:
+    def _certify(self, index, graph, starts, batch, applicable, out: LevelResult, sampling,
+                 stats: CycleStats) -> list[Conf]:
         """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call."""
         cfg, level = self.config, self.config.levels[index]
+        streams = cfg.registry
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
         chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
-        cost, T, feasible, first = out["cost"], out["T"], out["feasible"], out["first"]
+        cost, T, feasible, first = out.cost, out.T, out.feasible, out.first
         clear = (first >= steps).all(axis=1)
-        safe = (first >= steps + cfg.brake_steps).all(axis=1) & out["zone_ok"]
+        safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size
         picks: list[tuple[int, int, str, bool]] = []       # (start b, flat index, stream, is chain candidate)
         seen_starts = set()
@@ -172,10 +165,10 @@ class FFStreamsPlanner:
             if q.name in seen_starts:
                 continue
             seen_starts.add(q.name)
-            for j, name in enumerate(STREAMS):
+            for j, name in enumerate(s.name for s in streams):
                 if not applicable[b][j]:
                     continue
-                base = (b * len(STREAMS) + j) * n_s
+                base = (b * len(streams) + j) * n_s
                 seg = slice(base, base + n_s)
                 ok = feasible[seg] & clear[seg]
                 groups = [(ok & safe[seg], level.top_k, False)]
@@ -189,14 +182,13 @@ class FFStreamsPlanner:
         if not picks:
             return []
         flat = np.array([p[1] for p in picks], dtype=np.int32)
-        cap = max(1, len(starts) * len(STREAMS) * (2 * level.top_k + 1))
+        cap = max(1, len(starts) * len(streams) * (2 * level.top_k + 1))
         padded = np.zeros(cap, np.int32)
         padded[: len(flat)] = flat
         t0 = time.perf_counter()
-        samples = resample_picks(sampling or cfg.sampling, *batch, padded,
-                                 level=level)
+        samples = resample_picks(sampling or cfg.sampling, *batch, padded, level=level, streams=streams)
         samples = {k: np.asarray(v)[: len(flat)] for k, v in samples.items()}
-        stats["t_certify"] += time.perf_counter() - t0
+        stats.t_certify += time.perf_counter() - t0
         chain_confs = []
         t_grid = cfg.sampling.times()
         for p, (b, i, name, is_chain) in enumerate(picks):
@@ -215,7 +207,8 @@ class FFStreamsPlanner:
         return [c for _, c in chain_confs]
 
     # -- search ------------------------------------------------------------------------------------
-    def _search(self, graph: ConfGraph, scene: Scene, pred: Prediction, view: WorldView, level: int, stats: dict):
+    def _search(self, graph: ConfGraph, scene: Scene, pred: Prediction, view: WorldView, level: int,
+                stats: CycleStats):
         cfg = self.config
         t0 = time.perf_counter()
         facts = [("on_init_lane",) if scene.on_init_lane else ("on_second_lane",)]
@@ -225,13 +218,13 @@ class FFStreamsPlanner:
             facts.append(("before_intersection",))
         names = [f"o{int(i)}" if i >= 0 else f"zone{-1 - int(i)}" for i in pred.ids]
         problem = graph.to_problem(names, pred.xy[:, 0, 0] if pred.num_obstacles else np.zeros((0, 2)), facts,
-                                   name=f"t{view.time:.2f}_level{level}")
+                                   cfg.registry, cfg.domain, name=f"t{view.time:.2f}_level{level}")
         task = ground(problem)
-        stats["t_grounding"] += time.perf_counter() - t0
+        stats.t_grounding += time.perf_counter() - t0
         result = solve(task, algorithm=cfg.search_algorithm, heuristic=cfg.search_heuristic,
                        weight=cfg.search_weight, max_expansions=cfg.max_expansions)
-        stats["t_search"] += result.times.get("search", 0.0)
-        stats["expansions"] += result.expansions
+        stats.t_search += result.times.get("search", 0.0)
+        stats.expansions += result.expansions
         if cfg.write_problems is not None:
             self._write(problem, result, Path(cfg.write_problems))
         return result
@@ -253,13 +246,10 @@ class FFStreamsPlanner:
         self._cycle(view, prediction, search=False)
 
     def _cycle(self, view: WorldView, prediction: Prediction, *, search: bool) -> Plan:
-        stats = {"t_prediction": 0.0, "t_sampling_collision": 0.0, "t_certify": 0.0, "t_grounding": 0.0,
-                 "t_search": 0.0,
-                 "expansions": 0, "candidates": dict.fromkeys(STREAMS, 0), "feasible": dict.fromkeys(STREAMS, 0),
-                 "collision_free": dict.fromkeys(STREAMS, 0), "rejected": dict.fromkeys(_REJECTIONS, 0)}
+        stats = CycleStats(tuple(s.name for s in self.config.registry))
         t_start = time.perf_counter()
         pred = self._check_prediction(prediction)
-        stats["t_prediction"] = time.perf_counter() - t_start
+        stats.t_prediction = time.perf_counter() - t_start
         path = self._path_table(view.lanes.path)
         scene = analyse_scene(view, pred, self.config)
         if self.config.conflict_reservation:
@@ -287,14 +277,14 @@ class FFStreamsPlanner:
             self._level(0, self.config.levels[0], graph, scene, pred, path, [], stats, sampling=hard,
                         only=("yield", "stop"))
             result = self._search(graph, scene, pred, view, level + 1, stats)
-        stats["emergency"] = emergency
-        stats["t_total"] = time.perf_counter() - t_start
+        stats.emergency = emergency
+        stats.t_total = time.perf_counter() - t_start
         if result is None or not result.solved:
             return self._fallback(view, scene, level, stats)
         return self._to_plan(graph, result, level, stats)
 
-    def _to_plan(self, graph: ConfGraph, result, level: int, stats: dict) -> Plan:
-        moves = [(name, args) for name, args in result.plan if name in DECISION_OF]
+    def _to_plan(self, graph: ConfGraph, result, level: int, stats: CycleStats) -> Plan:
+        moves = [(name, args) for name, args in result.plan if name in self._stream_of_action]
         actions = [Action(name, *args) for name, args in moves]
         edges = [graph.edge(*args) for _, args in moves]
         dt = self.config.sampling.dt
@@ -305,11 +295,10 @@ class FFStreamsPlanner:
                           for key in ("t", *TRAJECTORY_FIELDS)})
             t_offset += e.T
         stitched = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-        diagnostics = self._diagnostics(stats, level, fallback=False, cost=result.cost,
-                                        maneuvers=[e.stream for e in edges])
-        return Plan(actions, PlannedTrajectory(**stitched), DECISION_OF[moves[0][0]], diagnostics)
+        diagnostics = stats.diagnostics(level, fallback=False, cost=result.cost, maneuvers=[e.stream for e in edges])
+        return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
-    def _fallback(self, view: WorldView, scene: Scene, level: int, stats: dict) -> Plan:
+    def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats) -> Plan:
         """Strongest braking within the vehicle's limits (``emergency_decel``) in the current lane offset,
         to a stop."""
         cfg = self.config
@@ -327,16 +316,4 @@ class FFStreamsPlanner:
         traj = PlannedTrajectory(t=t, x=cart.x, y=cart.y, yaw=cart.yaw, v=cart.v, a=cart.a, kappa=cart.kappa,
                                  s=s, ds=ds, dds=dds, l=l, dl=fr.dl, ddl=fr.ddl)
         log.info("no plan up to level %d at t=%.2f: fallback braking", level, view.time)
-        return Plan([], traj, Decision.FALLBACK, self._diagnostics(stats, level, fallback=True, cost=np.inf,
-                                                                     maneuvers=[]))
-
-    @staticmethod
-    def _diagnostics(stats: dict, level: int, *, fallback: bool, cost: float, maneuvers: list) -> dict:
-        flat = {"level": level, "fallback": fallback, "emergency": stats.get("emergency", False),
-                "plan_cost": float(cost), "maneuvers": "+".join(maneuvers), "expansions": stats["expansions"]}
-        for key in ("t_prediction", "t_sampling_collision", "t_certify", "t_grounding", "t_search", "t_total"):
-            flat[key] = stats.get(key, 0.0)
-        for group in ("candidates", "feasible", "collision_free", "rejected"):
-            for name, value in stats[group].items():
-                flat[f"{group}_{name}"] = value
-        return flat
+        return Plan([], traj, Decision.FALLBACK, stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[]))

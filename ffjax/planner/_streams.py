@@ -1,12 +1,18 @@
-"""Maneuver streams: pure functions from a start context to an end-condition grid.
+"""Maneuver streams: one ``Stream`` record per maneuver, and the registry the planner iterates over.
 
-Every stream maps a ``StreamContext`` (where it starts, in the route path's
-Frenet frame) to an ``EndGrid`` of ``LevelGrid.size`` candidates; the six grids
-are concatenated in ``STREAMS`` order. The builders are written in ``jnp`` so the
-planner vmaps them over start configurations and fuses them with sampling in
-one jit call per level. A stream that does not apply where it starts (no lane
-to change to, no leader, no intersection) still returns a grid of the same
-size; ``applicable`` says which ones the planner may certify.
+A ``Stream`` says everything the planner needs to know about a maneuver: its name (the config and
+the reports use it), the PDDL action it certifies trajectories for and that action's type fact and
+cost constant (checked against the domain by ``check_streams``), the ``Decision`` a plan starting
+with it reports, its grid builder and where it applies. ``DEFAULT_STREAMS`` holds the paper's six;
+adding a maneuver is one record here (or in the caller's registry, ``PlannerConfig.registry``) plus
+one action in the PDDL domain — nothing else iterates over a maneuver list of its own.
+
+Grid builders are pure ``jnp`` functions ``(StreamContext, LevelGrid) -> EndGrid`` of
+``LevelGrid.size`` candidates, built from ``ffjax.sampling``'s traceable grid builders; the planner
+vmaps them over start configurations and concatenates the registry's grids in registry order in
+one jit call per level (``stream_grids``). A stream that does not apply where it starts (no lane to
+change to, no leader, no intersection) still returns a grid of the same size; its host-side
+``applies`` predicate says whether the planner may certify it.
 
 Every stream scores its candidates against the same cruise speed (``v_desired`` in the cost J's
 error term), so slowing down costs what it loses; with a stream-specific target (yield to 0 m/s)
@@ -14,21 +20,25 @@ yielding would look free and the ego would wait forever once it has stopped.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ffjax.sampling import EndGrid
+from ffjax.sampling import EndGrid, concat_grids, position_grid, select_grid, velocity_keeping_grid
+from ffjax.search import Domain, driving_domain, maneuvers
 
-from ._config import STREAMS, LevelGrid
+from ._types import Decision
 
-__all__ = ["STREAMS", "ACTION_OF", "TYPE_FACT_OF", "StreamContext", "stream_grids", "applicable"]
+if TYPE_CHECKING:
+    from ._config import LevelGrid
 
-ACTION_OF = {"follow": "keep_speed", "yield": "keep_lane_yield", "left": "left_change",
-             "right": "right_change", "overtake": "overtake", "stop": "stop"}
-TYPE_FACT_OF = {"follow": "keep_speed_traj", "yield": "yield_traj", "left": "left_traj",
-                "right": "right_traj", "overtake": "overtake_traj", "stop": "stop_traj"}
+__all__ = ["DEFAULT_STREAMS", "MARGINS", "STREAMS", "Stream", "StreamContext", "StreamMargins", "applicable",
+           "check_streams", "stream_grids"]
 
 
 @struct.dataclass
@@ -73,75 +83,180 @@ class StreamContext:
         return cls(**fields)
 
 
-def applicable(ctx: StreamContext) -> np.ndarray:
-    """``[6]`` bool (host side): which streams apply at ``ctx`` (scalar fields)."""
-    return np.array([True, True, bool(ctx.has_left), bool(ctx.has_right), bool(ctx.overtaking),
-                     bool(ctx.has_entry) and float(ctx.entry_s) > float(ctx.s0)])
+@dataclass(frozen=True)
+class Stream:
+    """One maneuver stream.
+
+    Attributes:
+        name: what ``PlannerConfig.streams``, the certified edges and the diagnostics call it.
+        action: the PDDL action that moves along its trajectories.
+        type_fact: the predicate certified for each of its trajectories (``(<type_fact> q1 q2)``), which
+            ``action`` requires.
+        decision: what a plan whose first action is ``action`` reports.
+        cost: the maneuver constant ``action`` adds to the plan cost (besides the trajectory's J); the
+            domain's action must add the same (``check_streams``).
+        grid: ``(StreamContext, LevelGrid) -> EndGrid`` of ``LevelGrid.size`` candidates, pure ``jnp``.
+        applies: host side, ``StreamContext`` with scalar fields -> whether it may be certified there.
+    """
+
+    name: str
+    action: str
+    type_fact: str
+    decision: Decision
+    cost: float
+    grid: Callable[[StreamContext, "LevelGrid"], EndGrid]
+    applies: Callable[[StreamContext], bool]
 
 
-def _lateral(centre, level: LevelGrid):
+@dataclass(frozen=True)
+class StreamMargins:
+    """The tuning margins of the paper's six grids (m/s unless noted; ``v0`` start speed, ``v_des``
+    cruise target).
+
+    Attributes:
+        follow_below, follow_above: follow end speeds span [min(v0, v_des) − below, max(v0, v_des) + above].
+        change_below, change_above: the same span of the lane changes (wider: a change may slow down
+            to slot in behind, or speed up to pass).
+        overtake_below, overtake_above: overtake end speeds span [v0 − below, v_des + above] (passing
+            faster than the cruise speed for a while).
+        yield_gap, yield_gap_per_speed: quintic yield targets behind a leader, at gaps
+            yield_gap + yield_gap_per_speed·v0·[0 .. 1], m and s (close to relaxed following).
+        yield_leader_speed_min: the yield speed grid behind a leader reaches at least this speed.
+        yield_slow_fraction: before a conflict zone, yield also slows to at most this fraction of v0.
+        yield_brake_fraction: with nothing to yield to ahead, yield brakes to at most this fraction of v0.
+        stop_spread: stop targets lie up to this far before the stop point, m.
+        min_speed_span: a speed grid spans at least this, so linspace never collapses.
+    """
+
+    follow_below: float = 1.0
+    follow_above: float = 0.5
+    change_below: float = 1.5
+    change_above: float = 1.0
+    overtake_below: float = 1.0
+    overtake_above: float = 3.0
+    yield_gap: float = 2.0
+    yield_gap_per_speed: float = 0.5
+    yield_leader_speed_min: float = 0.5
+    yield_slow_fraction: float = 0.8
+    yield_brake_fraction: float = 0.5
+    stop_spread: float = 8.0
+    min_speed_span: float = 0.1
+
+
+MARGINS = StreamMargins()
+
+
+# -- grid pieces --------------------------------------------------------------------------------
+def lateral_targets(centre, level: "LevelGrid") -> jax.Array:
+    """``[n_lateral]`` lateral targets spread ±``lateral_spread`` around a lane centre, m."""
     return centre + jnp.linspace(-level.lateral_spread, level.lateral_spread, level.n_lateral)
 
 
-def _grid(T, l_end, lon, *, quintic: bool, v_end, v_desired, l_desired, s_rate=0.0) -> EndGrid:
-    """Cartesian product horizons × lateral targets × ``lon`` (end speeds, or end positions if quintic)."""
-    tt, ll, xx = jnp.meshgrid(jnp.asarray(T, jnp.float32), l_end, lon, indexing="ij")
-    n = tt.size
-    full = lambda v: jnp.broadcast_to(jnp.asarray(v, jnp.float32), (n,))  # noqa: E731
-    return EndGrid(T=tt.ravel(), quintic_lon=jnp.full((n,), quintic), l_end=ll.ravel(), a_end=full(0.0),
-                   s_end=(xx + s_rate * tt).ravel() if quintic else full(0.0),
-                   v_end=full(v_end) if quintic else xx.ravel(), v_desired=full(v_desired), l_desired=full(l_desired))
-
-
-def _cruise(ctx, level, lane_l, v_lo, v_hi, v_desired, n=None) -> EndGrid:
+def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: int | None = None) -> EndGrid:
+    """Velocity keeping in lane ``lane_l`` to ``n`` (default ``n_speeds``) end speeds in [v_lo, v_hi]."""
     v_lo = jnp.maximum(v_lo, 0.0)
-    v_hi = jnp.maximum(v_hi, v_lo + 0.1)
-    return _grid(level.horizons, _lateral(lane_l, level), jnp.linspace(v_lo, v_hi, n or level.n_speeds),
-                 quintic=False, v_end=0.0, v_desired=v_desired, l_desired=lane_l)
+    v_hi = jnp.maximum(v_hi, v_lo + MARGINS.min_speed_span)
+    return velocity_keeping_grid(jnp.linspace(v_lo, v_hi, n or level.n_speeds), lateral_targets(lane_l, level),
+                                 level.horizons, v_desired=ctx.v_desired, l_desired=lane_l)
 
 
-def _stop_at(ctx, level, s_stop, n) -> EndGrid:
-    return _grid(level.horizons, _lateral(ctx.lane_l, level), s_stop - jnp.linspace(0.0, 8.0, n), quintic=True,
-                 v_end=0.0, v_desired=ctx.v_desired, l_desired=ctx.lane_l)
+def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
+    """Stopping (quintic, v = 0) at ``n`` points up to ``stop_spread`` m before ``s_stop``, in the current lane."""
+    return position_grid(s_stop - jnp.linspace(0.0, MARGINS.stop_spread, n), 0.0, lateral_targets(ctx.lane_l, level),
+                         level.horizons, v_desired=ctx.v_desired, l_desired=ctx.lane_l)
 
 
-def _concat(*grids: EndGrid) -> EndGrid:
-    return jax.tree.map(lambda *xs: jnp.concatenate(xs), *grids)
+# -- the paper's six streams ----------------------------------------------------------------------
+def follow_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    m = MARGINS
+    return cruise_grid(ctx, level, ctx.lane_l, jnp.minimum(ctx.v0, ctx.v_desired) - m.follow_below,
+                       jnp.maximum(ctx.v0, ctx.v_desired) + m.follow_above)
 
 
-def _select(flag, a: EndGrid, b: EndGrid) -> EndGrid:
-    return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
-
-
-def _follow(ctx, level):
-    return _cruise(ctx, level, ctx.lane_l, jnp.minimum(ctx.v0, ctx.v_desired) - 1.0,
-                   jnp.maximum(ctx.v0, ctx.v_desired) + 0.5, ctx.v_desired)
-
-
-def _yield(ctx, level):
+def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    """Behind a leader: gaps behind it and speeds up to its own; else before a conflict zone: stops
+    before it and slowing; else braking. Half the grid each way."""
+    m = MARGINS
     n_pos = level.n_speeds // 2
     n_vel = level.n_speeds - n_pos
-    gaps = 2.0 + 0.5 * ctx.v0 * jnp.linspace(0.0, 1.0, n_pos)          # close to relaxed following
-    behind = _concat(_grid(level.horizons, _lateral(ctx.lane_l, level), ctx.leader_s - gaps, quintic=True,
-                           v_end=ctx.leader_v, v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
-                     _cruise(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, 0.5), ctx.v_desired, n_vel))
-    slow = _cruise(ctx, level, ctx.lane_l, 0.0, 0.8 * ctx.v0, ctx.v_desired, n_vel)
-    before = _concat(_stop_at(ctx, level, ctx.stop_s, n_pos), slow)
-    brake = _concat(_cruise(ctx, level, ctx.lane_l, 0.0, 0.5 * ctx.v0, ctx.v_desired, n_pos), slow)
-    return _select(ctx.has_leader, behind, _select(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))
+    gaps = m.yield_gap + m.yield_gap_per_speed * ctx.v0 * jnp.linspace(0.0, 1.0, n_pos)
+    behind = concat_grids(
+        position_grid(ctx.leader_s - gaps, ctx.leader_v, lateral_targets(ctx.lane_l, level), level.horizons,
+                      v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
+        cruise_grid(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, m.yield_leader_speed_min), n_vel))
+    slow = cruise_grid(ctx, level, ctx.lane_l, 0.0, m.yield_slow_fraction * ctx.v0, n_vel)
+    before = concat_grids(stop_grid(ctx, level, ctx.stop_s, n_pos), slow)
+    brake = concat_grids(cruise_grid(ctx, level, ctx.lane_l, 0.0, m.yield_brake_fraction * ctx.v0, n_pos), slow)
+    return select_grid(ctx.has_leader, behind, select_grid(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))
 
 
-def _change(ctx, level, target):
-    return _cruise(ctx, level, target, jnp.minimum(ctx.v0, ctx.v_desired) - 1.5,
-                   jnp.maximum(ctx.v0, ctx.v_desired) + 1.0, ctx.v_desired)
+def _change_grid(ctx: StreamContext, level: "LevelGrid", target) -> EndGrid:
+    m = MARGINS
+    return cruise_grid(ctx, level, target, jnp.minimum(ctx.v0, ctx.v_desired) - m.change_below,
+                       jnp.maximum(ctx.v0, ctx.v_desired) + m.change_above)
 
 
-def _overtake(ctx, level):
-    return _cruise(ctx, level, ctx.lane_l, ctx.v0 - 1.0, ctx.v_desired + 3.0, ctx.v_desired)
+def left_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    return _change_grid(ctx, level, ctx.left_l)
 
 
-def stream_grids(ctx: StreamContext, level: LevelGrid) -> EndGrid:
-    """The six streams' grids concatenated in ``STREAMS`` order: ``6·level.size`` candidates."""
-    return _concat(_follow(ctx, level), _yield(ctx, level), _change(ctx, level, ctx.left_l),
-                   _change(ctx, level, ctx.right_l), _overtake(ctx, level),
-                   _stop_at(ctx, level, ctx.entry_s, level.n_speeds))
+def right_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    return _change_grid(ctx, level, ctx.right_l)
+
+
+def overtake_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    return cruise_grid(ctx, level, ctx.lane_l, ctx.v0 - MARGINS.overtake_below, ctx.v_desired + MARGINS.overtake_above)
+
+
+def stop_at_entry_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    return stop_grid(ctx, level, ctx.entry_s, level.n_speeds)
+
+
+def _always(ctx: StreamContext) -> bool:
+    return True
+
+
+DEFAULT_STREAMS: tuple[Stream, ...] = (
+    Stream("follow", "keep_speed", "keep_speed_traj", Decision.FOLLOW, 5.0, follow_grid, _always),
+    Stream("yield", "keep_lane_yield", "yield_traj", Decision.YIELD, 10.0, yield_grid, _always),
+    Stream("left", "left_change", "left_traj", Decision.LEFT_CHANGE, 1.0, left_grid, lambda c: bool(c.has_left)),
+    Stream("right", "right_change", "right_traj", Decision.RIGHT_CHANGE, 1.0, right_grid,
+           lambda c: bool(c.has_right)),
+    Stream("overtake", "overtake", "overtake_traj", Decision.OVERTAKE, 3.0, overtake_grid,
+           lambda c: bool(c.overtaking)),
+    Stream("stop", "stop", "stop_traj", Decision.STOP, 20.0, stop_at_entry_grid,
+           lambda c: bool(c.has_entry) and float(c.entry_s) > float(c.s0)),
+)
+#: The default streams' names, in registry (= grid concatenation) order.
+STREAMS = tuple(s.name for s in DEFAULT_STREAMS)
+
+
+def check_streams(streams: tuple[Stream, ...], domain: Domain | None = None) -> None:
+    """Raises ValueError naming the stream unless every stream is a ``Stream`` with a unique name whose
+    action is a maneuver of ``domain`` (default: the packaged driving domain) with the same type fact
+    and cost."""
+    domain = domain if domain is not None else driving_domain()
+    actions = maneuvers(domain)
+    names = [getattr(s, "name", None) for s in streams]
+    if not streams or len(set(names)) != len(names):
+        raise ValueError(f"PlannerConfig.registry: needs streams with distinct names, got {names}")
+    for s in streams:
+        if not isinstance(s, Stream):
+            raise ValueError(f"PlannerConfig.registry: {s!r} is not a Stream")
+        found = actions.get(s.action)
+        if found is None:
+            raise ValueError(f"stream {s.name!r}: action {s.action!r} is not a maneuver action of domain "
+                             f"{domain.name!r} ({domain.source}); it has {sorted(actions)}")
+        if (found.type_fact, found.cost) != (s.type_fact, float(s.cost)):
+            raise ValueError(f"stream {s.name!r}: the record says ({s.type_fact} ?q1 ?q2) and cost {s.cost}, "
+                             f"the domain's {s.action!r} needs ({found.type_fact} ?q1 ?q2) and adds {found.cost}")
+
+
+def applicable(ctx: StreamContext, streams: tuple[Stream, ...] = DEFAULT_STREAMS) -> np.ndarray:
+    """``[len(streams)]`` bool (host side): which streams apply at ``ctx`` (scalar fields)."""
+    return np.array([s.applies(ctx) for s in streams])
+
+
+def stream_grids(ctx: StreamContext, level: "LevelGrid", streams: tuple[Stream, ...] = DEFAULT_STREAMS) -> EndGrid:
+    """The streams' grids concatenated in registry order: ``len(streams)·level.size`` candidates."""
+    return concat_grids(*(s.grid(ctx, level) for s in streams))

@@ -8,8 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ffjax.sampling import (Candidates, EndGrid, FrenetStart, PathTable, SamplingConfig,
-                            concat_grids, path_at, position_grid, sample_candidates,
+from ffjax.sampling import (MASK_NAMES, Candidates, EndGrid, FrenetStart, PathTable, SamplingConfig,
+                            concat_grids, path_at, position_grid, sample_candidates, select_grid,
                             velocity_keeping_grid)
 from ffjax.sampling._sampler import _sample_jit
 
@@ -236,3 +236,27 @@ def test_batched_start_without_vmap_is_rejected(straight_path):
     starts = FrenetStart.stack([FrenetStart.create(**START)] * 2)
     with pytest.raises(ValueError, match="start.s must be a scalar"):
         sample_candidates(SamplingConfig(), straight_path, starts, _grid())
+
+
+def test_grid_builders_trace_under_jit_and_vmap_with_the_same_grid():
+    def build(v_hi, s_line, v_lead):
+        keep = velocity_keeping_grid(jnp.linspace(0.0, v_hi, 3), jnp.array([-0.3, 0.0, 0.3]), (3.0, 5.0),
+                                     v_desired=10.0, l_desired=0.0)
+        follow = position_grid(s_line - jnp.linspace(0.0, 8.0, 2), v_lead, 0.0, (3.0, 5.0), v_desired=10.0,
+                               l_desired=0.0, s_rate=v_lead)
+        return concat_grids(keep, select_grid(v_lead > 0.0, follow, follow.replace(s_end=follow.s_end * 0.0)))
+
+    eager = build(12.0, 50.0, 4.0)
+    traced = jax.jit(build)(12.0, 50.0, 4.0)
+    for field in ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired"):
+        np.testing.assert_array_equal(np.asarray(getattr(traced, field)), np.asarray(getattr(eager, field)), field)
+    assert eager.size == 3 * 3 * 2 + 2 * 2
+    np.testing.assert_allclose(np.asarray(eager.s_end[-4:]), [62.0, 54.0, 70.0, 62.0])   # s_line - gap + v·T
+    batch = jax.vmap(build)(jnp.array([12.0, 6.0]), jnp.array([50.0, 30.0]), jnp.array([4.0, -1.0]))
+    assert batch.T.shape == (2, eager.size)
+    assert np.all(np.asarray(batch.s_end[1, -4:]) == 0.0)                  # the second picked the other grid
+
+
+def test_mask_names_are_the_candidates_masks():
+    assert all(name in {f.name for f in dataclasses.fields(Candidates)} for name in MASK_NAMES)
+    assert len(set(MASK_NAMES)) == 6

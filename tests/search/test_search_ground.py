@@ -6,8 +6,8 @@ from importlib import resources
 import pytest
 
 from ffjax.search import (
-    MANEUVER_COST, PDDLError, Problem, driving_domain, ground, layered_driving_problem, parse_domain, solve,
-    validate_plan,
+    MANEUVER_COST, PDDLError, Problem, driving_domain, ground, layered_driving_problem, maneuvers, parse_domain,
+    solve, validate_plan,
 )
 
 TYPE_FACT = {"keep_speed": "keep_speed_traj", "keep_lane_yield": "yield_traj", "left_change": "left_traj",
@@ -114,3 +114,25 @@ def test_join_does_not_enumerate_the_cross_product():
     graph = layered_driving_problem(400, 4, seed=11)
     task = ground(graph.problem, prune=False)
     assert len(task.operators) <= len(graph.edges)
+
+
+def test_maneuvers_reads_type_facts_and_paper_costs_from_the_domain():
+    found = maneuvers(driving_domain())
+    assert {name: m.type_fact for name, m in found.items()} == TYPE_FACT           # finish is no maneuver
+    assert {name: m.cost for name, m in found.items()} == {"keep_speed": 5.0, "keep_lane_yield": 10.0,
+                                                           "left_change": 1.0, "right_change": 1.0,
+                                                           "overtake": 3.0, "stop": 20.0}
+    assert dict(MANEUVER_COST) == {name: m.cost for name, m in found.items()}
+
+
+@pytest.mark.parametrize("pre, cost, message", [
+    ("(traj ?a ?b) (yield_traj ?a ?b) (stop_traj ?a ?b)", "(+ 4 (traj_cost ?a ?b))", "exactly one"),
+    ("(traj ?a ?b) (yield_traj ?a ?b)", "(traj_cost ?a ?b)", "found 0"),
+])
+def test_a_malformed_maneuver_action_names_itself(pre, cost, message):
+    text = (resources.files("ffjax.search") / "domains" / "driving.pddl").read_text()
+    head, tail = text.rsplit(")", 1)
+    action = f"(:action odd :parameters (?a - conf ?b - conf) :precondition (and {pre}) " \
+             f":effect (and (increase (cost) {cost})))"
+    with pytest.raises(PDDLError, match=f"'odd'.*{message}"):
+        maneuvers(parse_domain(head + action + ")" + tail))

@@ -1,8 +1,8 @@
 """ffjax.collision: batched ego-vs-prediction collision checks in JAX.
 
 The JAX core (:func:`check_collisions`, exact separating-axis rectangle tests
-with a broad phase) takes ego pose arrays and an :class:`ObstacleWindow` and returns arrays; the drivability-checker adapter
-(:func:`dc_collision_free`, :func:`boxes_collide_dc`,
+with a broad phase) takes ego pose arrays and an :class:`ObstacleWindow` and
+returns arrays; the drivability-checker adapter (:func:`dc_collision_free`, :func:`boxes_collide_dc`,
 :class:`RoadBoundaryChecker`) is the independent ground truth used by tests
 and the simulator, and the only place that imports ``commonroad_dc``.
 

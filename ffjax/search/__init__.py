@@ -18,10 +18,10 @@ from ffjax.search._validate import validate_plan
 from ffjax.search._write import write_domain, write_problem
 
 __all__ = [
-    "MANEUVER_COST", "Action", "Domain", "DrivingGraph", "EnhspResult", "Heuristic", "Maneuver", "NumCondition", "Operator",
-    "PDDLError", "Problem", "SearchResult", "State", "Task", "driving_domain", "enhsp_available", "ground",
-    "layered_driving_problem", "make_heuristic", "maneuvers", "parse_domain", "parse_problem", "plan", "run_enhsp", "solve",
-    "validate_plan", "write_domain", "write_problem",
+    "MANEUVER_COST", "Action", "Domain", "DrivingGraph", "EnhspResult", "Heuristic", "Maneuver", "NumCondition",  # noqa: F822
+    "Operator", "PDDLError", "Problem", "SearchResult", "State", "Task", "driving_domain", "enhsp_available", "ground",
+    "layered_driving_problem", "make_heuristic", "maneuvers", "parse_domain", "parse_problem", "plan", "run_enhsp",
+    "solve", "validate_plan", "write_domain", "write_problem",
 ]
 
 

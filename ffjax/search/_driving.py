@@ -19,8 +19,9 @@ from ffjax.search._model import And, Atom, BinOp, Domain, FTerm, Num, NumEffect,
 from ffjax.search._parse import parse_domain
 from ffjax.search._sexpr import PDDLError
 
-__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "Maneuver", "driving_domain", "layered_driving_problem",
-           "maneuvers"]
+# MANEUVER_COST is provided by the module __getattr__ below.
+__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "Maneuver", "driving_domain",  # noqa: F822
+           "layered_driving_problem", "maneuvers"]
 
 LANE_WIDTH = 3.5  # m
 GOALS = ("target", "moved", "done")

@@ -2,15 +2,20 @@
 
 ``FFStreamsPlanner(PlannerConfig()).plan(view, prediction) -> Plan``. ``WorldView``, ``Plan``,
 ``Decision`` and the ``Planner`` protocol live in the neutral ``ffjax.interface`` and are re-exported
-here for compatibility.
+here for compatibility. Maneuvers are ``Stream`` records in ``PlannerConfig.registry``
+(``DEFAULT_STREAMS``: the paper's six).
 """
 from ffjax.interface import (Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, PlannerTiming,
                              WorldView)
 
 from ._config import DEFAULT_LEVELS, LevelGrid, PlannerConfig
+from ._kernels import LevelParams, LevelResult
 from ._planner import FFStreamsPlanner, prediction_window
-from ._streams import ACTION_OF, STREAMS, StreamContext, applicable, stream_grids
+from ._stats import CycleStats
+from ._streams import (DEFAULT_STREAMS, MARGINS, STREAMS, Stream, StreamContext, StreamMargins, applicable,
+                       check_streams, stream_grids)
 
-__all__ = ["Action", "ACTION_OF", "DEFAULT_LEVELS", "Decision", "FFStreamsPlanner", "FrontObstacle", "LevelGrid",
-           "Plan", "PlannedTrajectory", "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "StreamContext",
-           "WorldView", "applicable", "prediction_window", "stream_grids"]
+__all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner",
+           "FrontObstacle", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan", "PlannedTrajectory",
+           "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "Stream", "StreamContext", "StreamMargins",
+           "WorldView", "applicable", "check_streams", "prediction_window", "stream_grids"]

@@ -42,7 +42,7 @@ from commonroad.scenario.state import KSState
 from ffjax.baselines import (BaselineConfig, GoalTest, MotionPrimitivePlanner, PrimitiveGrid, SearchConfig,
                              generate_primitives, load_primitives)
 from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
-from ffjax.planner import WorldView
+from ffjax.interface import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry, paper_setup, project
 from ffjax.experiment import write_csv, write_json

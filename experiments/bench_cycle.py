@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ffjax.planner import FFStreamsPlanner, LevelGrid, PlannerConfig, WorldView
+from ffjax.experiment import write_csv, write_json
+from ffjax.interface import WorldView
+from ffjax.planner import FFStreamsPlanner, LevelGrid, PlannerConfig
 from ffjax.predict import Prediction
 from ffjax.sim import make_episode
 from ffjax.world import CartesianState, paper_setup, project
-from ffjax.experiment import write_csv, write_json
 
 STAGES = ("t_prediction", "t_sampling_collision", "t_certify", "t_grounding", "t_search", "t_total")
 

@@ -24,6 +24,7 @@ import jax
 import numpy as np
 
 from ffjax.collision import ObstacleWindow
+from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, WorldView
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
@@ -36,7 +37,6 @@ from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
 from ._streams import applicable
-from ._types import Action, Decision, Plan, PlannedTrajectory, WorldView
 
 log = logging.getLogger(__name__)
 

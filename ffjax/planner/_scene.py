@@ -5,11 +5,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ffjax.interface import WorldView
 from ffjax.world import FrenetState, ReferencePath, project, to_frenet
 
 from ._config import PlannerConfig
 from ._streams import StreamContext
-from ._types import WorldView
 
 __all__ = ["Scene", "analyse_scene", "stream_context"]
 

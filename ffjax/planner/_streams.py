@@ -29,10 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from ffjax.interface import Decision
 from ffjax.sampling import EndGrid, concat_grids, position_grid, select_grid, velocity_keeping_grid
 from ffjax.search import Domain, driving_domain, maneuvers
-
-from ._types import Decision
 
 if TYPE_CHECKING:
     from ._config import LevelGrid

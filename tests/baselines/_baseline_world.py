@@ -11,7 +11,7 @@ from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
 from commonroad.scenario.scenario import Scenario
 from commonroad.scenario.state import CustomState
 
-from ffjax.planner import WorldView
+from ffjax.interface import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry
 

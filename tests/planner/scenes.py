@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffjax.planner import WorldView
+from ffjax.interface import WorldView
 from ffjax.predict import Prediction
 from ffjax.sim import make_episode
 from ffjax.world import CartesianState, paper_setup, project

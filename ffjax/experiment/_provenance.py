@@ -49,11 +49,15 @@ def _canon(obj, where: str):
         return {k: _canon(v, f"{where}[{k!r}]") for k, v in obj.items()}
     if isinstance(obj, (set, frozenset)):
         return {"__set__": sorted(json.dumps(_canon(v, where), sort_keys=True) for v in obj)}
+    if callable(obj) and hasattr(obj, "__code__"):      # a stream's grid builder or predicate: name and code
+        code = obj.__code__
+        digest = hashlib.sha256(code.co_code + repr(code.co_consts).encode()).hexdigest()[:16]
+        return {"__function__": f"{obj.__module__}.{obj.__qualname__}", "code": digest}
     if hasattr(obj, "__array__"):                                        # numpy / JAX arrays
         a = np.ascontiguousarray(np.asarray(obj))
         return {"__array__": a.dtype.str, "shape": list(a.shape), "sha256": hashlib.sha256(a.tobytes()).hexdigest()}
     raise TypeError(f"config_hash: {where} is a {type(obj).__name__}, which has no canonical form "
-                    "(dataclasses, numbers, text, paths, enums, tuples, dicts and arrays have one)")
+                    "(dataclasses, numbers, text, paths, enums, tuples, dicts, arrays and functions have one)")
 
 
 def canonical_config(config, *, predictor, map_kind: str) -> str:

@@ -10,32 +10,35 @@ An ablation in a few lines (the README's example, run as a test)::
     print(summary_table(list(rows), [point_summary(r) for r in rows.values()], label="config"))
 
 The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tables``, ``sweep``, ``ablate``,
-``maps``, ``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
+``soak``, ``maps``, ``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
 """
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
 from ._commands import benchmarks, run_bench, run_demo
-from ._executors import EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task, use_jax_cache
+from ._args import int_at_least
+from ._executors import (EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task,
+                         thread_settings, use_jax_cache)
 from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure, sweep_figures
 from ._maps import show_maps
-from ._outputs import write_csv, write_json
+from ._outputs import export_results, open_results, write_csv, write_json
 from ._provenance import Provenance, canonical_config, code_version, config_hash, provenance
 from ._results import (OUTCOMES, RESULT_FIELDS, RESULT_KEY_FIELDS, UNKNOWN, DuplicateRowError, ImportReport,
                        ResultsStore, RowError, RowProblem, validate_row)
 from ._rows import (PLANNERS, PREDICTORS, PSEUDO_PARAMS, Workspace, apply_overrides, baseline_config, checkout_root,
-                    default_results_dir, default_scenarios_dir, make_planner, make_predictor, planner_config,
-                    resolve_map, run_row)
-from ._store import KEY_FIELDS, ROW_FIELDS, ResultsCSV
+                    config_keys, default_results_dir, default_scenarios_dir, make_planner, make_predictor,
+                    planner_config, resolve_config, resolve_map, row_provenance, run_row)
+from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
 
 __all__ = ["DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",
            "provenance", "validate_row",
-           "ABLATION_VARIANTS", "EXECUTORS", "KEY_FIELDS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
-           "ROW_FIELDS", "apply_overrides", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
+           "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
+           "apply_overrides", "config_keys", "export_results", "int_at_least", "NonFinitePlanError", "open_results",
+           "resolve_config", "row_provenance", "run_soak", "SoakRunner", "soak_tasks", "thread_settings", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
            "default_scenarios_dir", "episode_gif", "EpisodeRunner", "horizon_figure", "jax_cache_arg",
            "make_executor", "make_planner", "make_predictor", "make_task", "paper_summary", "parse_grid",
            "parse_overrides", "parse_value", "planner_config", "point_summary", "profile_figure", "qcnet_available",
-           "resolve_map", "ResultsCSV", "run_ablations", "run_bench", "run_demo", "run_paper_tables", "run_row",
+           "resolve_map", "run_ablations", "run_bench", "run_demo", "run_paper_tables", "run_row",
            "run_sweep", "run_task", "RunReport", "scene_figure", "show_maps", "summary_table", "sweep_figures",
            "Task", "use_jax_cache", "variant_tasks", "wilson", "Workspace", "write_csv", "write_json"]

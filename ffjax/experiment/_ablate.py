@@ -26,7 +26,9 @@ candidate, the cheapest one that reaches the goal. The emergency braking level i
 ``streams_off`` lets those streams sample but never certifies them (``PlannerConfig.streams``). The QCNet variants need a trained checkpoint
 (``experiments/train_qcnet.py``); without one they are skipped with a note.
 
-Rows go to ``<out>/episodes.csv`` (point = variant name; resumable). ``--json`` keys:
+Rows go to the results store ``<out>/results.sqlite`` (point = variant name; resumable; keyed with the
+config hash and code version) and are exported to ``<out>/episodes.csv``; a run with failed tasks exits 1
+(see ``ffjax.experiment._args``). ``--json`` keys:
 ``<stat>_<variant>_<scenario>`` with stat in success_rate, success_ci_lo, success_ci_hi, collision_rate,
 latency_mean_ms, latency_p95_ms, jerk_integral_mean, opm_<class>, n; plus ``rows_written``, ``failed_tasks``.
 (``python experiments/ablate.py`` is the same command.)
@@ -42,10 +44,12 @@ from ffjax.planner import DEFAULT_LEVELS
 from ffjax.predict import QCNetPredictor
 from ffjax.world import SETUP_NAMES
 
+from ._args import fail_on_tasks, int_at_least
 from ._executors import EXECUTORS, make_executor, make_task
-from ._outputs import write_json
+from ._outputs import export_results, open_results, write_json
+from ._provenance import provenance
+from ._results import ResultsStore
 from ._rows import PREDICTORS, default_results_dir, default_scenarios_dir, resolve_map
-from ._store import ResultsCSV
 from ._sweep import jax_cache_arg, point_summary, summary_table
 
 log = logging.getLogger("ablate")
@@ -86,13 +90,15 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
-    parser.add_argument("--n", type=int, default=20, help="episodes per variant and scenario (seeds 0..n-1)")
+    parser.add_argument("--n", type=int_at_least(1), default=20, help="episodes per variant and scenario (seeds 0..n-1)")
     parser.add_argument("--variants", nargs="+", default=list(ABLATION_VARIANTS), choices=list(ABLATION_VARIANTS))
     parser.add_argument("--predictor", default="cv", choices=PREDICTORS, help="predictor of the non-pred_ variants")
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
     parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
     parser.add_argument("--executor", default="local", choices=EXECUTORS)
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    parser.add_argument("--workers", type=int_at_least(1), default=None,
+                        help="worker processes (default: all cores)")
+    parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
     parser.add_argument("--out", type=Path, default=default_results_dir() / "ablate")
     parser.add_argument("--jax-cache", default="", help="persistent JAX compilation cache shared by the workers "
@@ -111,13 +117,17 @@ def run_ablations(argv=None, *, prog: str | None = None) -> dict:
         print(f"note: skipping {', '.join(needs_qcnet)}: {why}")
         variants = [v for v in variants if v not in needs_qcnet]
     map_kind = resolve_map(args.map, args.scenarios_dir)
-    table = ResultsCSV(args.out / "episodes.csv")
+    table = open_results(args.out)
     tasks = variant_tasks(variants, args.scenarios, args.n, predictor=args.predictor, map_kind=map_kind,
                           scenarios_dir=args.scenarios_dir)
-    executor = make_executor(args.executor, args.workers, jax_cache=jax_cache_arg(args), address=args.address)
+    executor = make_executor(args.executor, args.workers, jax_cache=jax_cache_arg(args), address=args.address,
+                             threads=args.threads)
     report = executor.run(tasks, table)
+    export_results(table, args.out)
+    if tasks and len(report.failed) == len(tasks):
+        fail_on_tasks(report, len(tasks), prog or "ablate")
     wanted = {t.key for t in tasks}
-    rows = [r for r in table.rows if ResultsCSV.key(r) in wanted]
+    rows = [r for r in table.rows if ResultsStore.key(r) in wanted]
     flat = {"rows_written": report.written, "failed_tasks": len(report.failed)}
     print(f"\nablations on the {map_kind} maps, {args.n} episodes per variant and scenario "
           f"(non-pred_ variants predict with {args.predictor})")
@@ -127,9 +137,9 @@ def run_ablations(argv=None, *, prog: str | None = None) -> dict:
         print(f"\n{scenario}\n" + summary_table(variants, summaries, label="variant"))
         for v, s in zip(variants, summaries):
             flat.update({f"{k}_{v}_{scenario}": val for k, val in s.items()})
-    print(f"\nrows: {table.path}")
-    if report.failed:
-        print(f"{len(report.failed)} task(s) failed after retries (rerun to retry)")
+    print("\n" + provenance(rows, by=("point", "scenario")).describe(expected=args.n))
+    print(f"\nrows: {table.path} (CSV export: {args.out / 'episodes.csv'})")
     if args.json:
         write_json(args.json, flat)
+    fail_on_tasks(report, len(tasks), prog or "ablate")
     return flat

@@ -3,6 +3,7 @@
     ffjax paper-tables [--n 100] [--map real] ...   the paper's success / OPM tables
     ffjax sweep --param horizon=3,4,5 ...          a grid over planner parameters
     ffjax ablate [--variants ...] ...              the ablation variants
+    ffjax soak [--episodes 1000] [--workers 2]     randomized episodes, each checked (exceptions, NaN plans)
     ffjax maps [--out results/maps]                the maps and reference paths as PNGs
     ffjax demo                                     what ``make demo`` runs: maps, then paper-tables --n 5
     ffjax bench NAME [arguments]                   experiments/bench_NAME.py of the repository checkout
@@ -17,10 +18,12 @@ import sys
 from ._ablate import run_ablations
 from ._commands import run_bench, run_demo
 from ._maps import show_maps
+from ._soak import run_soak
 from ._sweep import run_sweep
 from ._tables import run_paper_tables
 
-COMMANDS = {"paper-tables": run_paper_tables, "sweep": run_sweep, "ablate": run_ablations, "maps": show_maps,
+COMMANDS = {"paper-tables": run_paper_tables, "sweep": run_sweep, "ablate": run_ablations, "soak": run_soak,
+            "maps": show_maps,
             "demo": run_demo, "bench": run_bench}
 
 

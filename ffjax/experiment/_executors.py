@@ -1,15 +1,22 @@
-"""Run episode tasks in parallel and stream their rows into one ``ResultsCSV``.
+"""Run episode tasks in parallel and stream their rows into one ``ResultsStore``.
 
-    from ffjax.experiment import ResultsCSV, make_executor, make_task
+    from ffjax.experiment import ResultsStore, make_executor, make_task
     executor = make_executor("local", workers=2)           # or "ray" (pip install ray), or "inline"
-    report = executor.run(tasks, ResultsCSV(path))        # skips rows already in the CSV
+    report = executor.run(tasks, ResultsStore(path))      # skips rows already in the store
 
-A task is one episode: (planner, predictor, map, scenario, point, params, seed). Tasks are independent;
+A task is one episode: (planner, predictor, map, scenario, point, params, seed), keyed like its row with
+the ``config_hash`` of its resolved config and the ``code_version``. Tasks are independent;
 workers are long-lived (each owns one ``Workspace``: its JIT-compiled kernels and loaded set-ups are reused
-across episodes, the first episode of a worker compiles for ~20-40 s). Only the parent process writes the CSV: a row is
-appended once, when its task returns, and a task whose key is already in the CSV is never run or written
-again. A task that raises (or whose worker dies) is retried up to ``retries`` times; a task that still
-fails is reported in ``RunReport.failed`` and written nowhere, so a rerun retries it.
+across episodes, the first episode of a worker compiles for ~20-40 s). Only the parent process writes the
+store: a row is appended once, when its task returns, and a task whose key is already stored is never run or
+written again. A task that raises (or whose worker dies) is retried up to ``retries`` times; a task that
+still fails is reported in ``RunReport.failed`` and written nowhere, so a rerun retries it. A returned row
+that the store refuses (``RowError``: a NaN metric, a key that is not the task's) fails its task at once.
+
+Threads: every worker process runs with ``threads`` threads for BLAS, OpenMP, XLA and torch (default 1,
+``thread_settings``): the environment is set before the worker process starts (so before it imports
+numpy, torch or JAX) and ``torch.set_num_threads`` in its initializer; N workers on N cores then do not
+oversubscribe them.
 
 Executors: ``inline`` (this process, no parallelism: tests and debugging), ``local`` (a spawn process
 pool, default ``os.cpu_count()`` workers) and ``ray`` (actors on a Ray cluster: ``address=None`` starts a
@@ -19,7 +26,9 @@ local instance unless ``ray.init`` was already called; ``"auto"`` joins a runnin
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
+import functools
 import logging
 import multiprocessing as mp
 import os
@@ -28,7 +37,8 @@ from collections import deque
 from pathlib import Path
 from typing import Callable, Iterable
 
-from ._rows import Workspace
+from ._results import DuplicateRowError, RowError
+from ._rows import Workspace, row_provenance
 
 log = logging.getLogger(__name__)
 EXECUTORS = ("inline", "local", "ray")
@@ -36,7 +46,10 @@ EXECUTORS = ("inline", "local", "ray")
 
 @dataclasses.dataclass(frozen=True)
 class Task:
-    """One closed-loop episode; ``params`` are planner overrides as sorted (name, value) pairs."""
+    """One closed-loop episode; ``params`` are planner overrides as sorted (name, value) pairs.
+
+    ``config_hash`` / ``code_version`` None: computed from the resolved config (``row_provenance``; a bad
+    override raises ``ValueError`` here, before anything runs); ``config_json`` is kept with the rows."""
 
     planner: str
     predictor: str
@@ -46,11 +59,36 @@ class Task:
     seed: int
     params: tuple = ()
     scenarios_dir: str | None = None          # None: default_scenarios_dir()
+    config_hash: str | None = None
+    code_version: str | None = None
+    config_json: str | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.config_hash is None or self.code_version is None:
+            hash_, version, text = _provenance_of(self.planner, self.predictor, self.map, self.params)
+            object.__setattr__(self, "config_hash", self.config_hash or hash_)
+            object.__setattr__(self, "code_version", self.code_version or version)
+            if self.config_json is None and self.config_hash == hash_:
+                object.__setattr__(self, "config_json", text)
 
     @property
     def key(self) -> tuple:
-        """The row's ``ResultsCSV.key``: (planner, predictor, map, scenario, point, seed) as strings."""
-        return tuple(str(v) for v in (self.planner, self.predictor, self.map, self.scenario, self.point, self.seed))
+        """The row's ``ResultsStore.key``: ``RESULT_KEY_FIELDS`` as strings."""
+        return tuple(str(v) for v in (self.planner, self.predictor, self.map, self.scenario, self.point, self.seed,
+                                      self.config_hash, self.code_version))
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_provenance(planner: str, predictor: str, map_kind: str, params: tuple) -> tuple[str, str, str]:
+    return row_provenance(planner, predictor, map_kind, dict(params))
+
+
+def _provenance_of(planner: str, predictor: str, map_kind: str, params: tuple) -> tuple[str, str, str]:
+    """``row_provenance`` once per distinct configuration (a sweep has many tasks per point)."""
+    try:
+        return _cached_provenance(planner, predictor, map_kind, params)
+    except TypeError:                     # an unhashable override value
+        return row_provenance(planner, predictor, map_kind, dict(params))
 
 
 def make_task(planner: str, predictor: str, map_kind: str, scenario: str, seed: int, *, point: str = "default",
@@ -61,7 +99,7 @@ def make_task(planner: str, predictor: str, map_kind: str, scenario: str, seed: 
 
 
 def run_task(task: Task, workspace: Workspace) -> dict:
-    """Run one task in ``workspace`` (a ``Workspace``); returns its CSV row."""
+    """Run one task in ``workspace`` (a ``Workspace``); returns its results row."""
     return workspace.run_row(task.planner, task.predictor, task.map, task.scenario, task.seed, point=task.point,
                              params=dict(task.params),
                              scenarios_dir=None if task.scenarios_dir is None else Path(task.scenarios_dir))
@@ -88,7 +126,7 @@ class EpisodeRunner:
 
 @dataclasses.dataclass
 class RunReport:
-    """What one ``run`` did: rows written, tasks skipped (already in the CSV), retries, tasks that failed."""
+    """What one ``run`` did: rows written, tasks skipped (already stored), retries, tasks that failed."""
 
     written: int = 0
     skipped: int = 0
@@ -97,22 +135,24 @@ class RunReport:
 
 
 class _Executor:
-    """Shared bookkeeping: dedupe against the CSV, bounded retries, parent-only writes."""
+    """Shared bookkeeping: dedupe against the store, bounded retries, parent-only writes."""
 
     def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] | None = None,
-                 jax_cache: str | Path | None = None):
+                 jax_cache: str | Path | None = None, threads: int = 1):
         if workers is not None and workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         if retries < 0:
             raise ValueError(f"retries must be >= 0, got {retries}")
-        self.workers = workers or os.cpu_count() or 1
+        if threads < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
+        self.workers, self.threads = workers or os.cpu_count() or 1, threads
         self.retries, self.fn = retries, EpisodeRunner() if fn is None else fn
         self.jax_cache = None if jax_cache is None else str(jax_cache)
 
     def run(self, tasks: Iterable[Task], table, *, on_row: Callable[[Task, dict], None] | None = None
             ) -> RunReport:
-        """Run every task whose key is not in ``table`` (a ``ResultsCSV``) yet; append each row as it
-        arrives, in this process only."""
+        """Run every task whose key is not in ``table`` (a ``ResultsStore``) yet; append each row as it
+        arrives, in this process only (a row stored meanwhile by another process counts as skipped)."""
         report, done, queue, seen = RunReport(), table.done(), deque(), set()
         for task in tasks:
             if task.key in done or task.key in seen:
@@ -123,12 +163,19 @@ class _Executor:
 
         def finish(task: Task, attempt: int, row: dict | None, error: str | None) -> None:
             if row is not None:
-                if table.key(row) != task.key:
-                    raise RuntimeError(f"worker returned the row of {row} for task {task.key}")
-                if task.key not in done:
-                    table.append(row)
-                    done.add(task.key)
+                try:
+                    if table.key(row) != task.key:
+                        raise RowError(f"the row's key {table.key(row)} is not the task's {task.key}")
+                    table.append(row, config_json=task.config_json)
+                except DuplicateRowError:
+                    report.skipped += 1
+                except RowError as exc:          # a bad row is deterministic: retrying gives it again
+                    log.error("task %s returned a bad row: %s", task.key, exc)
+                    report.failed.append((task, f"RowError: {exc}"))
+                    return
+                else:
                     report.written += 1
+                done.add(task.key)
                 if on_row is not None:
                     on_row(task, row)
             elif attempt < self.retries:
@@ -169,10 +216,14 @@ class LocalExecutor(_Executor):
 
     def _drain(self, queue: deque, finish) -> None:
         ctx = mp.get_context("spawn")          # fork after JAX/torch started threads is unsafe
+        # the pool spawns its workers inside submit(), in this thread: they inherit this environment
+        with _environment(thread_settings(self.threads)):
+            self._drain_pool(ctx, queue, finish)
 
+    def _drain_pool(self, ctx, queue: deque, finish) -> None:
         def new_pool():
             return cf.ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
-                                          initargs=(self.fn, self.jax_cache))
+                                          initargs=(self.fn, self.jax_cache, self.threads))
 
         pool = new_pool()
         running: dict[cf.Future, tuple[Task, int]] = {}
@@ -218,17 +269,18 @@ class RayExecutor(_Executor):
     ``"ray://host:10001"`` joins a cluster. The nodes need ffjax installed (the actors import it)."""
 
     def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] | None = None,
-                 jax_cache: str | Path | None = None, address: str | None = None):
+                 jax_cache: str | Path | None = None, address: str | None = None, threads: int = 1):
         self.ray = import_ray()
         if not self.ray.is_initialized():
             self.ray.init(address=address, include_dashboard=False, log_to_driver=False)
         cpus = int(self.ray.cluster_resources().get("CPU", 1))
-        super().__init__(workers or max(1, cpus), retries=retries, fn=fn, jax_cache=jax_cache)
+        super().__init__(workers or max(1, cpus), retries=retries, fn=fn, jax_cache=jax_cache, threads=threads)
 
     def _drain(self, queue: deque, finish) -> None:
         ray = self.ray
-        actor_cls = ray.remote(num_cpus=1, max_restarts=-1)(_Worker)
-        idle = [actor_cls.remote(self.fn, self.jax_cache) for _ in range(self.workers)]
+        actor_cls = ray.remote(num_cpus=1, max_restarts=-1,
+                               runtime_env={"env_vars": thread_settings(self.threads)})(_Worker)
+        idle = [actor_cls.remote(self.fn, self.jax_cache, self.threads) for _ in range(self.workers)]
         running: dict = {}
         try:
             while queue or running:
@@ -244,7 +296,7 @@ class RayExecutor(_Executor):
                     except Exception as exc:  # noqa: BLE001 - task errors and lost actors are retried
                         row, error = None, f"{type(exc).__name__}: {exc}"
                         ray.kill(actor)                      # retry in a fresh process
-                        actor = actor_cls.remote(self.fn, self.jax_cache)
+                        actor = actor_cls.remote(self.fn, self.jax_cache, self.threads)
                     idle.append(actor)
                     finish(task, attempt, row, error)
         finally:
@@ -255,7 +307,8 @@ class RayExecutor(_Executor):
 class _Worker:
     """A Ray actor body: keeps its process, its task function (and so its workspace) across tasks."""
 
-    def __init__(self, fn, jax_cache: str | None):
+    def __init__(self, fn, jax_cache: str | None, threads: int = 1):
+        _pin_threads(threads)
         use_jax_cache(jax_cache)
         self.fn = fn
 
@@ -267,14 +320,49 @@ class _Worker:
 _worker_fn: Callable[[Task], dict] | None = None
 
 
-def _init_worker(fn: Callable[[Task], dict], jax_cache: str | None) -> None:
+def _init_worker(fn: Callable[[Task], dict], jax_cache: str | None, threads: int = 1) -> None:
     global _worker_fn
+    _pin_threads(threads)
     use_jax_cache(jax_cache)
     _worker_fn = fn
 
 
 def _run_in_worker(task: Task) -> dict:
     return _worker_fn(task)
+
+
+def thread_settings(threads: int) -> dict[str, str]:
+    """The environment of a worker with ``threads`` threads: OpenMP, MKL, OpenBLAS and XLA's CPU client
+    (``XLA_FLAGS``, the caller's other flags kept); ``FFJAX_WORKER_THREADS`` tells the worker's torch."""
+    own = ("--xla_cpu_multi_thread_eigen", "intra_op_parallelism_threads")
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith(own)]
+    flags += [f"--xla_cpu_multi_thread_eigen={'true' if threads > 1 else 'false'}",
+              f"intra_op_parallelism_threads={threads}"]
+    n = str(threads)
+    return {"OMP_NUM_THREADS": n, "MKL_NUM_THREADS": n, "OPENBLAS_NUM_THREADS": n, "XLA_FLAGS": " ".join(flags),
+            "FFJAX_WORKER_THREADS": n}
+
+
+@contextlib.contextmanager
+def _environment(settings: dict[str, str]):
+    """``os.environ`` with ``settings`` while the block runs (the processes it starts inherit them)."""
+    saved = {k: os.environ.get(k) for k in settings}
+    os.environ.update(settings)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _pin_threads(threads: int) -> None:
+    """In a worker process: the thread settings again (for anything that reads them late) and torch's."""
+    os.environ.update(thread_settings(threads))
+    import torch
+    torch.set_num_threads(threads)
 
 
 def use_jax_cache(path: str | None) -> None:
@@ -305,14 +393,15 @@ def import_ray():
 
 
 def make_executor(kind: str, workers: int | None = None, *, retries: int = 2, address: str | None = None,
-                  jax_cache: str | Path | None = None, fn: Callable[[Task], dict] | None = None) -> _Executor:
+                  jax_cache: str | Path | None = None, fn: Callable[[Task], dict] | None = None,
+                  threads: int = 1) -> _Executor:
     """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (see the module docstring); ``jax_cache``:
     a persistent JAX compilation cache folder shared by the workers (``use_jax_cache``); ``fn``: the task
-    function (default: an ``EpisodeRunner`` per worker)."""
+    function (default: an ``EpisodeRunner`` per worker); ``threads``: per worker process (not inline)."""
     if kind == "inline":
-        return InlineExecutor(1, retries=retries, fn=fn, jax_cache=jax_cache)
+        return InlineExecutor(1, retries=retries, fn=fn, jax_cache=jax_cache, threads=threads)
     if kind == "local":
-        return LocalExecutor(workers, retries=retries, fn=fn, jax_cache=jax_cache)
+        return LocalExecutor(workers, retries=retries, fn=fn, jax_cache=jax_cache, threads=threads)
     if kind == "ray":
-        return RayExecutor(workers, retries=retries, fn=fn, jax_cache=jax_cache, address=address)
+        return RayExecutor(workers, retries=retries, fn=fn, jax_cache=jax_cache, address=address, threads=threads)
     raise ValueError(f"executor must be one of {EXECUTORS}, got {kind!r}")

@@ -1,7 +1,8 @@
 """Episodes as rows: planners, predictors and one closed-loop episode as one results row.
 
 Every row is one (planner, predictor, map, scenario, seed, parameter point) episode and can be rerun
-exactly from those fields. A ``Workspace`` holds what a process reuses across episodes (set-ups, planners
+exactly from those fields; it carries the ``config_hash`` of the resolved planner configuration (with the
+predictor and the map) and the ``code_version`` that produced it (see ``_provenance``). A ``Workspace`` holds what a process reuses across episodes (set-ups, planners
 with their compiled kernels, the QCNet model); each worker process owns one.
 """
 from __future__ import annotations
@@ -17,7 +18,8 @@ from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredict
 from ffjax.sim import make_episode, run_episode
 from ffjax.world import paper_setup
 
-from ._store import ROW_FIELDS
+from ._provenance import canonical_config, code_version, config_hash
+from ._results import RESULT_FIELDS
 
 PLANNERS = ("ffstreams", "baseline")
 PREDICTORS = ("cv", "ca", "gt", "qcnet")
@@ -59,24 +61,55 @@ def resolve_map(map_kind: str, scenarios_dir: Path) -> str:
     return map_kind
 
 
-def apply_overrides(config, params: dict):
+def config_keys(config, extra: tuple = ()) -> list[str]:
+    """The override keys ``config`` (a dataclass) accepts: its fields, ``outer.inner`` for each field of a
+    nested config, plus ``extra`` (e.g. ``PSEUDO_PARAMS``)."""
+    keys = list(extra)
+    for f in dataclasses.fields(config):
+        inner = getattr(config, f.name)
+        keys.append(f.name)
+        if dataclasses.is_dataclass(inner):
+            keys += [f"{f.name}.{g.name}" for g in dataclasses.fields(inner)]
+    return keys
+
+
+def _check_value(key: str, current, value) -> None:
+    """A Python scalar field keeps its kind: a number stays a number (an int an int), text text, a flag a flag."""
+    if isinstance(current, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(current, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
+    elif isinstance(current, float):
+        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+    elif isinstance(current, str):
+        ok, kind = isinstance(value, str), "text"
+    else:
+        return
+    if not ok:
+        raise ValueError(f"{key}: expected {kind} (default {current!r}), got {value!r}")
+
+
+def apply_overrides(config, params: dict, *, extra_keys: tuple = ()):
     """``config`` (a dataclass) with ``params`` replaced; a dotted key (``search.heuristic``) reaches the
-    nested dataclass field named before the dot."""
+    nested dataclass field named before the dot. An unknown key is a ``ValueError`` listing the valid ones
+    (``config_keys``; ``extra_keys`` are listed too, as the caller handles them); a value of the wrong kind
+    for a scalar field (``sampling.w_jerk=abc``) is a ``ValueError`` naming the key."""
+    valid = config_keys(config)
+    unknown = sorted(k for k in params if k not in valid)
+    if unknown:
+        raise ValueError(f"{type(config).__name__}: unknown key(s) {unknown}; valid keys: "
+                         f"{', '.join(list(extra_keys) + valid)}")
     flat, nested = {}, {}
     for key, value in params.items():
         outer, dot, inner = key.partition(".")
+        current = getattr(config, outer)
+        _check_value(key, getattr(current, inner) if dot else current, value)
         if dot:
             nested.setdefault(outer, {})[inner] = value
         else:
             flat[key] = value
     for outer, values in nested.items():
-        inner_config = getattr(config, outer, None)
-        if not dataclasses.is_dataclass(inner_config):
-            choices = [f.name for f in dataclasses.fields(config)
-                       if dataclasses.is_dataclass(getattr(config, f.name))]
-            raise ValueError(f"{type(config).__name__}: {outer!r} (in {sorted(values)}) names no nested config; "
-                             f"nested configs: {choices}")
-        flat[outer] = dataclasses.replace(inner_config, **values)
+        flat[outer] = dataclasses.replace(getattr(config, outer), **values)
     return dataclasses.replace(config, **flat)
 
 
@@ -90,6 +123,15 @@ def planner_config(params: dict) -> PlannerConfig:
     ``PSEUDO_PARAMS`` are applied after them, in the order max_level, n_speeds_scale, horizon (with
     ``sampling.dt``, which the horizon scaling needs)."""
     params = dict(params)
+    for key, kind in (("horizon", (int, float)), ("max_level", int), ("n_speeds_scale", (int, float)),
+                      ("streams_off", str)):
+        if key in params and (not isinstance(params[key], kind) or isinstance(params[key], bool)):
+            raise ValueError(f"{key}: expected {'text' if kind is str else 'an integer' if kind is int else 'a number'}"
+                             f", got {params[key]!r}")
+    unknown = sorted(k for k in params if k not in PSEUDO_PARAMS and k not in config_keys(PlannerConfig()))
+    if unknown:
+        raise ValueError(f"PlannerConfig: unknown key(s) {unknown}; valid keys: "
+                         f"{', '.join(list(PSEUDO_PARAMS) + config_keys(PlannerConfig()))}")
     off = params.pop("streams_off", "")
     if off:
         names = tuple(n for n in str(off).split("+") if n)
@@ -101,7 +143,7 @@ def planner_config(params: dict) -> PlannerConfig:
     if horizon is not None:              # the grid changes with the horizon, in one step (see with_horizon)
         dt = params.pop("sampling.dt", None)
         params.pop("sampling.num_steps", None)
-    config = apply_overrides(PlannerConfig(), params)
+    config = apply_overrides(PlannerConfig(), params, extra_keys=PSEUDO_PARAMS)
     if max_level is not None:
         config = config.with_max_level(max_level)
     if scale is not None:
@@ -109,6 +151,29 @@ def planner_config(params: dict) -> PlannerConfig:
     if horizon is not None:
         config = config.with_horizon(horizon, dt=dt)
     return config
+
+
+def resolve_config(planner, params: dict | None = None) -> tuple[str, PlannerConfig | BaselineConfig]:
+    """(planner name, resolved config) of a planner name with overrides ``params``, or of a config itself
+    (then no ``params``). Raises ``ValueError`` for an unknown planner, key or bad value."""
+    params = dict(params or {})
+    if isinstance(planner, (PlannerConfig, BaselineConfig)):
+        if params:
+            raise ValueError(f"params {sorted(params)} given with a {type(planner).__name__}: "
+                             "set them on the config instead")
+        return ("ffstreams" if isinstance(planner, PlannerConfig) else "baseline"), planner
+    if planner == "ffstreams":
+        return planner, planner_config(params)
+    if planner == "baseline":
+        return planner, baseline_config(params)
+    raise ValueError(f"unknown planner {planner!r}; choose one of {PLANNERS}")
+
+
+def row_provenance(planner, predictor: str, map_kind: str, params: dict | None = None) -> tuple[str, str, str]:
+    """(config_hash, code_version, canonical config JSON) of the rows of that planner, predictor and map."""
+    _, config = resolve_config(planner, params)
+    return (config_hash(config, predictor=predictor, map_kind=map_kind), code_version(),
+            canonical_config(config, predictor=predictor, map_kind=map_kind))
 
 
 def make_planner(name: str, params: dict | None = None):
@@ -177,24 +242,28 @@ class Workspace:
 
     def run_row(self, planner: str | PlannerConfig | BaselineConfig, predictor: str, map_kind: str, scenario: str,
                 seed: int, *, point: str = "default", params: dict | None = None, scenarios_dir: Path | None = None,
-                keep: bool = False, snapshot: float | None = None):
-        """Run one episode and return its CSV row (and the ``EpisodeResult`` and episode when ``keep``).
+                keep: bool = False, snapshot: float | None = None, wrap=None):
+        """Run one episode and return its results row (and the ``EpisodeResult`` and episode when ``keep``).
 
         ``planner``: a name of ``PLANNERS`` with config overrides ``params``, or a ``PlannerConfig`` /
         ``BaselineConfig`` (then give each config its own ``point``: the row is keyed by the planner's name);
-        ``scenarios_dir`` None: ``default_scenarios_dir()``."""
+        ``scenarios_dir`` None: ``default_scenarios_dir()``; ``wrap``: a function of the planner returning the
+        planner the episode drives (e.g. one that checks every plan). The row carries the ``config_hash`` of the
+        resolved config with ``predictor`` and ``map_kind``, and ``code_version()``; a NaN metric stays NaN
+        (``validate_row`` refuses it), it is never written as an empty field."""
+        name, config = resolve_config(planner, params)
         setup = self.setup(scenario, map_kind, default_scenarios_dir() if scenarios_dir is None else scenarios_dir)
         episode = make_episode(setup, seed)
-        result = run_episode(episode, self.planner(planner, params), self.predictor(predictor, episode),
+        driven = self.planner(planner, params)
+        result = run_episode(episode, driven if wrap is None else wrap(driven), self.predictor(predictor, episode),
                              snapshot_every=snapshot)
         m = result.metrics
-        if isinstance(planner, (PlannerConfig, BaselineConfig)):
-            planner = "ffstreams" if isinstance(planner, PlannerConfig) else "baseline"
-        row = dict(planner=planner, predictor=predictor, map=map_kind, scenario=scenario, point=point, seed=seed,
-                   outcome=result.outcome, success=int(result.success), time=round(result.time, 2),
+        row = dict(planner=name, predictor=predictor, map=map_kind, scenario=scenario, point=point, seed=seed,
+                   config_hash=config_hash(config, predictor=predictor, map_kind=map_kind),
+                   code_version=code_version(), outcome=result.outcome, success=int(result.success), time=round(result.time, 2),
                    ego_speed=round(episode.ego_speed, 4), collided_with=m.get("collided_with", ""),
-                   **{k: m.get(k) for k in ROW_FIELDS if k in m and k not in ("collided_with",)})
-        row = {k: _fmt(row.get(k)) for k in ROW_FIELDS}
+                   **{k: m.get(k) for k in RESULT_FIELDS if k in m and k not in ("collided_with",)})
+        row = {k: _fmt(row.get(k)) for k in RESULT_FIELDS}
         return (row, result, episode) if keep else row
 
 
@@ -208,7 +277,7 @@ def _fmt(value):
     if value is None:
         return ""
     if isinstance(value, float):
-        return "" if math.isnan(value) else round(value, 4)
+        return value if math.isnan(value) else round(value, 4)     # NaN stays visible: the store refuses it
     if isinstance(value, bool):
         return int(value)
     return value

@@ -11,8 +11,11 @@ of ``planner_config``: ``horizon`` (s, ``PlannerConfig.with_horizon``: sets S = 
 every level's horizons to end at it), ``max_level``, ``n_speeds_scale`` (candidates per stream),
 ``streams_off``. Each point is named by a stable string, e.g. ``horizon=4;sampling.w_jerk=0.5``, and runs seeds 0..n-1.
 
-One CSV row per (point, episode) is appended to ``<out>/episodes.csv`` as it arrives; a rerun skips the
-rows already there. Output: one summary table per point (success rate with its 95 % Wilson interval,
+One row per (point, episode) goes into the results store ``<out>/results.sqlite`` as it arrives (keyed with
+the hash of the point's resolved config and the code version), and ``<out>/episodes.csv`` is exported from
+it after the run; a rerun skips the rows already stored. A NAME the config does not have, or a value it
+refuses (``horizon=abc``), is an error before anything runs (exit 2); a run with failed tasks exits 1 (all
+failed: no table, the first error; see ``ffjax.experiment._args``). Output: one summary table per point (success rate with its 95 % Wilson interval,
 collision rate, OPM class shares, cycle latency, jerk integral), ``<out>/sweep_<param>.png`` (success and
 comfort against each swept parameter) and, when ``horizon`` is swept, ``<out>/horizon_analysis.png``
 (runtime, comfort and smoothness against the horizon: the paper's choice of 5 s).
@@ -38,11 +41,13 @@ from pathlib import Path
 from ffjax.sim import OPM_CLASSES
 from ffjax.world import SETUP_NAMES
 
+from ._args import check_points, fail_on_tasks, int_at_least
 from ._executors import EXECUTORS, make_executor, make_task
 from ._figures import sweep_figures
-from ._outputs import write_json
+from ._outputs import export_results, open_results, write_json
+from ._provenance import provenance
+from ._results import ResultsStore
 from ._rows import PLANNERS, PREDICTORS, default_results_dir, default_scenarios_dir, resolve_map
-from ._store import ResultsCSV
 
 log = logging.getLogger("sweep")
 
@@ -120,6 +125,9 @@ def summary_table(names: list[str], summaries: list[dict], label: str = "point")
     lines = [f"{label:{width}s} {'n':>4s} {'success [95% CI]':>20s} {'coll':>6s} "
              + " ".join(f"{c:>8s}" for c in short) + f" {'lat ms':>7s} {'p95 ms':>7s} {'jerk int':>9s}"]
     for name, s in zip(names, summaries):
+        if not s["n"]:                       # no rows: nothing to show, never a "nan%"
+            lines.append(f"{name:{width}s} {0:4d} {'-':>20s} (no rows)")
+            continue
         lines.append(f"{name:{width}s} {s['n']:4d} {s['success_rate']:7.0%} [{s['success_ci_lo']:4.0%},"
                      f"{s['success_ci_hi']:5.0%}] {s['collision_rate']:6.0%} "
                      + " ".join(f"{s[f'opm_{c}']:8.0%}" for c in OPM_CLASSES)
@@ -139,15 +147,17 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--param", action="append", default=[], help="NAME=v1,v2,... (repeatable: a grid)")
     parser.add_argument("--scenario", default="straight", choices=SETUP_NAMES)
-    parser.add_argument("--n", type=int, default=20, help="episodes per point (seeds 0..n-1)")
+    parser.add_argument("--n", type=int_at_least(1), default=20, help="episodes per point (seeds 0..n-1)")
     parser.add_argument("--planner", default="ffstreams", choices=PLANNERS)
     parser.add_argument("--predictor", default="cv", choices=PREDICTORS)
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
     parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
     parser.add_argument("--executor", default="local", choices=EXECUTORS)
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    parser.add_argument("--workers", type=int_at_least(1), default=None,
+                        help="worker processes (default: all cores)")
+    parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
-    parser.add_argument("--retries", type=int, default=2)
+    parser.add_argument("--retries", type=int_at_least(0), default=2)
     parser.add_argument("--out", type=Path, default=default_results_dir() / "sweep")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--jax-cache", default="", help="persistent JAX compilation cache shared by the workers "
@@ -158,26 +168,33 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
 
 def run_sweep(argv=None, *, prog: str | None = None) -> dict:
     """The ``sweep`` command with command-line arguments ``argv``; returns the flat summary."""
-    args = _parser(prog).parse_args(argv)
+    parser = _parser(prog)
+    args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
-    if args.n < 1:
-        raise SystemExit("--n must be >= 1")
-    points = parse_grid(args.param)
+    try:
+        points = parse_grid(args.param)
+    except ValueError as exc:
+        parser.error(str(exc))
+    check_points(parser, args.planner, points, "--param")
     map_kind = resolve_map(args.map, args.scenarios_dir)
-    table = ResultsCSV(args.out / "episodes.csv")
+    table = open_results(args.out)
     tasks = [make_task(args.planner, args.predictor, map_kind, args.scenario, seed, point=point, params=values,
                        scenarios_dir=args.scenarios_dir) for point, values in points for seed in range(args.n)]
     executor = make_executor(args.executor, args.workers, jax_cache=jax_cache_arg(args), retries=args.retries,
-                             address=args.address)
+                             address=args.address, threads=args.threads)
     report = executor.run(
         tasks, table, on_row=lambda task, row: log.info("%s seed %s: %s", task.point, task.seed, row["outcome"]))
+    export_results(table, args.out)
+    if len(report.failed) == len(tasks):
+        fail_on_tasks(report, len(tasks), prog or "sweep")
     wanted = {t.key for t in tasks}
-    rows = [r for r in table.rows if ResultsCSV.key(r) in wanted]
+    rows = [r for r in table.rows if ResultsStore.key(r) in wanted]
     summaries = [point_summary([r for r in rows if r["point"] == point]) for point, _ in points]
     print(f"\nsweep: {args.planner}/{args.predictor} on {args.scenario} ({map_kind} map), {args.n} episodes per point, "
           f"{report.written} new rows, {report.skipped} already done, {len(report.failed)} failed\n")
     print(summary_table([p for p, _ in points], summaries))
-    print(f"\nrows: {table.path}")
+    print(provenance(rows, by=("point",)).describe(expected=args.n))
+    print(f"\nrows: {table.path} (CSV export: {args.out / 'episodes.csv'})")
     if not args.no_plots and any(s["n"] for s in summaries):
         for path in sweep_figures(points, summaries, args.out):
             print(f"figure: {path}")
@@ -187,7 +204,5 @@ def run_sweep(argv=None, *, prog: str | None = None) -> dict:
         flat.update({f"{k}_{i}": v for k, v in s.items()})
     if args.json:
         write_json(args.json, flat)
-    if report.failed:
-        print(f"{len(report.failed)} task(s) failed after retries (rerun to retry): "
-              + "; ".join(f"{t.point} seed {t.seed}: {e}" for t, e in report.failed[:5]))
+    fail_on_tasks(report, len(tasks), prog or "sweep")
     return flat

@@ -7,11 +7,15 @@
 
 ``--set`` overrides planner config fields for every episode (``search.heuristic=route`` for the
 baseline's nested search config, ``sampling.w_jerk=0.2`` for FFStreams++'s); such rows are stored
-under ``--point`` (required with ``--set``) so that they never mix with the defaults.
+under ``--point`` (required with ``--set``). An unknown key is an error listing the valid keys, a bad value
+the config's own error (exit 2), before any episode runs.
 
-One CSV row per episode is appended to ``<out>/episodes.csv`` as it finishes (seeds 0..N-1); a rerun
-resumes where an interrupted one stopped. The tables are computed from every row of the CSV that
-matches the arguments. (``python experiments/paper_tables.py`` is the same command.)
+One row per episode goes into the results store ``<out>/results.sqlite`` as it finishes (seeds 0..N-1),
+keyed with the hash of the resolved config (so one ``--point`` under two ``--set`` configurations gives
+two sets of rows) and the code version; a rerun resumes where an interrupted one stopped, and
+``<out>/episodes.csv`` is exported from the store. The tables are computed from the stored rows of exactly
+these arguments, config and code version, and end with n per scenario and the code versions and configs
+they span. (``python experiments/paper_tables.py`` is the same command.)
 """
 from __future__ import annotations
 
@@ -26,9 +30,12 @@ from tqdm import tqdm
 from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class
 from ffjax.world import SETUP_NAMES
 
-from ._outputs import write_json
-from ._rows import PLANNERS, PREDICTORS, Workspace, default_results_dir, default_scenarios_dir, resolve_map
-from ._store import ResultsCSV
+from ._args import check_points, int_at_least
+from ._outputs import export_results, open_results, write_json
+from ._provenance import provenance
+from ._results import RowError
+from ._rows import (PLANNERS, PREDICTORS, Workspace, default_results_dir, default_scenarios_dir, resolve_map,
+                    row_provenance)
 
 PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "waited": 0.47},
          "baseline": {"straight": 0.75, "left_turn": 0.53, "overtake": 0.34, "waited": 0.16}}
@@ -99,7 +106,7 @@ def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
     """The ``paper-tables`` command with command-line arguments ``argv``; returns the flat summary."""
     parser = argparse.ArgumentParser(prog=prog, description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--n", type=int, default=100, help="episodes per scenario (seeds 0..n-1)")
+    parser.add_argument("--n", type=int_at_least(1), default=100, help="episodes per scenario (seeds 0..n-1)")
     parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
     parser.add_argument("--planner", default="ffstreams", choices=PLANNERS)
@@ -115,32 +122,40 @@ def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
     params = parse_overrides(args.overrides)
     if params and args.point == "default":
         parser.error("--set needs --point NAME: rows with overrides must not be stored as the defaults")
+    check_points(parser, args.planner, [(args.point, params)], "--set")
     logging.basicConfig(level=logging.WARNING)
     map_kind = resolve_map(args.map, args.scenarios_dir)
     if args.map == "auto" and map_kind == "builtin":
         print(f"note: {args.scenarios_dir} not found; running on the built-in maps")
-    table = ResultsCSV(args.out / "episodes.csv")
+    table = open_results(args.out)
     workspace = Workspace()
     done = table.done()
+    hash_, version, config_json = row_provenance(args.planner, args.predictor, map_kind, params)
     todo = [(s, seed) for s in args.scenarios for seed in range(args.n)
-            if ResultsCSV.key(dict(planner=args.planner, predictor=args.predictor, map=map_kind, scenario=s,
-                                   point=args.point, seed=seed)) not in done]
-    with tqdm(total=len(todo), desc=f"{args.planner}/{args.predictor}/{map_kind}", unit="ep") as bar:
-        for scenario, seed in todo:
-            row = workspace.run_row(args.planner, args.predictor, map_kind, scenario, seed, point=args.point,
-                                    params=params, scenarios_dir=args.scenarios_dir)
-            table.append(row)
-            bar.set_postfix_str(f"{scenario} seed {seed}: {row['outcome']}")
-            bar.update()
-    rows = [r for r in table.rows if r["planner"] == args.planner and r["predictor"] == args.predictor
-            and r["map"] == map_kind and r["scenario"] in args.scenarios and int(r["seed"]) < args.n
-            and r["point"] == args.point]
+            if (args.planner, args.predictor, map_kind, s, args.point, str(seed), hash_, version) not in done]
+    bad = []
+    try:
+        with tqdm(total=len(todo), desc=f"{args.planner}/{args.predictor}/{map_kind}", unit="ep") as bar:
+            for scenario, seed in todo:
+                row = workspace.run_row(args.planner, args.predictor, map_kind, scenario, seed, point=args.point,
+                                        params=params, scenarios_dir=args.scenarios_dir)
+                try:
+                    table.append(row, config_json=config_json)
+                except RowError as exc:          # e.g. a NaN metric: reported, never scored
+                    bad.append(f"{scenario} seed {seed}: {exc}")
+                bar.set_postfix_str(f"{scenario} seed {seed}: {row['outcome']}")
+                bar.update()
+    finally:
+        export_results(table, args.out)
+    rows = table.select(planner=args.planner, predictor=args.predictor, map=map_kind, scenario=args.scenarios,
+                        seed=range(args.n), point=args.point, config_hash=hash_, code_version=version)
     text, summary = paper_summary(rows, args.planner)
     label = "" if args.point == "default" else f" ({args.point}: {params})"
     print(f"\n{args.planner}{label} with {args.predictor} prediction on the {map_kind} maps, "
           f"{args.n} episodes per scenario\n")
     print(text)
-    print(f"\nrows: {table.path}")
+    print("\n" + provenance(rows).describe(expected=args.n))
+    print(f"\nrows: {table.path} (CSV export: {args.out / 'episodes.csv'})")
     if args.figures:
         from ._figures import episode_gif, profile_figure, scene_figure
         for scenario in args.scenarios:
@@ -154,4 +169,7 @@ def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
                 print(f"figure: {path}")
     if args.json:
         write_json(args.json, summary)
+    if bad:
+        raise SystemExit(f"{prog or 'paper-tables'}: {len(bad)} episode(s) gave rows the store refuses (not "
+                         f"scored): " + "; ".join(bad[:5]))
     return summary

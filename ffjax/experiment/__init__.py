@@ -25,7 +25,7 @@ from ._results import (OUTCOMES, RESULT_FIELDS, RESULT_KEY_FIELDS, UNKNOWN, Dupl
                        ResultsStore, RowError, RowProblem, validate_row)
 from ._rows import (PLANNERS, PREDICTORS, PSEUDO_PARAMS, Workspace, apply_overrides, baseline_config, checkout_root,
                     config_keys, default_results_dir, default_scenarios_dir, make_planner, make_predictor,
-                    planner_config, resolve_config, resolve_map, row_provenance, run_row)
+                    planner_config, resolve_config, resolve_map, row_criteria, row_provenance, run_row)
 from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
@@ -35,7 +35,8 @@ __all__ = ["DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESUL
            "provenance", "validate_row",
            "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
            "apply_overrides", "config_keys", "export_results", "int_at_least", "NonFinitePlanError", "open_results",
-           "resolve_config", "row_provenance", "run_soak", "SoakRunner", "soak_tasks", "thread_settings", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
+           "resolve_config", "row_criteria", "row_provenance", "run_soak", "SoakRunner", "soak_tasks",
+           "thread_settings", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
            "default_scenarios_dir", "episode_gif", "EpisodeRunner", "horizon_figure", "jax_cache_arg",
            "make_executor", "make_planner", "make_predictor", "make_task", "paper_summary", "parse_grid",
            "parse_overrides", "parse_value", "planner_config", "point_summary", "profile_figure", "qcnet_available",

@@ -2,7 +2,8 @@
 
 Every row is one (planner, predictor, map, scenario, seed, parameter point) episode and can be rerun
 exactly from those fields; it carries the ``config_hash`` of the resolved planner configuration (with the
-predictor and the map) and the ``code_version`` that produced it (see ``_provenance``). A ``Workspace`` holds what a process reuses across episodes (set-ups, planners
+predictor and the map) and the ``code_version`` that produced it (see ``_provenance``).
+A ``Workspace`` holds what a process reuses across episodes (set-ups, planners
 with their compiled kernels, the QCNet model); each worker process owns one.
 """
 from __future__ import annotations
@@ -176,6 +177,15 @@ def row_provenance(planner, predictor: str, map_kind: str, params: dict | None =
             canonical_config(config, predictor=predictor, map_kind=map_kind))
 
 
+def row_criteria(planner, predictor: str, map_kind: str, params: dict | None = None, **fields) -> dict:
+    """``ResultsStore.select`` criteria for the rows of this planner (name with ``params``, or a config),
+    predictor and map made by this code: planner, predictor, map, config_hash, code_version, plus ``fields``
+    (e.g. ``point=``, ``scenario=``, ``seed=range(n)``)."""
+    name, _ = resolve_config(planner, params)
+    hash_, version, _ = row_provenance(planner, predictor, map_kind, params)
+    return dict(planner=name, predictor=predictor, map=map_kind, config_hash=hash_, code_version=version, **fields)
+
+
 def make_planner(name: str, params: dict | None = None):
     """A new planner by name with config overrides ``params`` (field -> value; dotted for nested configs)."""
     params = dict(params or {})
@@ -260,7 +270,8 @@ class Workspace:
         m = result.metrics
         row = dict(planner=name, predictor=predictor, map=map_kind, scenario=scenario, point=point, seed=seed,
                    config_hash=config_hash(config, predictor=predictor, map_kind=map_kind),
-                   code_version=code_version(), outcome=result.outcome, success=int(result.success), time=round(result.time, 2),
+                   code_version=code_version(), outcome=result.outcome, success=int(result.success),
+                   time=round(result.time, 2),
                    ego_speed=round(episode.ego_speed, 4), collided_with=m.get("collided_with", ""),
                    **{k: m.get(k) for k in RESULT_FIELDS if k in m and k not in ("collided_with",)})
         row = {k: _fmt(row.get(k)) for k in RESULT_FIELDS}

@@ -15,7 +15,9 @@ One row per (point, episode) goes into the results store ``<out>/results.sqlite`
 the hash of the point's resolved config and the code version), and ``<out>/episodes.csv`` is exported from
 it after the run; a rerun skips the rows already stored. A NAME the config does not have, or a value it
 refuses (``horizon=abc``), is an error before anything runs (exit 2); a run with failed tasks exits 1 (all
-failed: no table, the first error; see ``ffjax.experiment._args``). Output: one summary table per point (success rate with its 95 % Wilson interval,
+failed: no table, the first error; see ``ffjax.experiment._args``).
+
+Output: one summary table per point (success rate with its 95 % Wilson interval,
 collision rate, OPM class shares, cycle latency, jerk integral), ``<out>/sweep_<param>.png`` (success and
 comfort against each swept parameter) and, when ``horizon`` is swept, ``<out>/horizon_analysis.png``
 (runtime, comfort and smoothness against the horizon: the paper's choice of 5 s).

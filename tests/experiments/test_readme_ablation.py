@@ -1,5 +1,5 @@
 """The README's ablation example, run exactly as printed there: two PlannerConfigs on 5 seeded episodes of
-the built-in straight set-up, a resumable results CSV and a printed table."""
+the built-in straight set-up, a resumable results store and a printed table."""
 from __future__ import annotations
 
 import re
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ffjax.experiment import ResultsCSV
+from ffjax.experiment import ResultsStore
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 
@@ -29,9 +29,9 @@ def test_the_readme_ablation_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     exec(compile(readme_example(), str(README), "exec"), {"__name__": "__main__"})
     table = capsys.readouterr().out
-    rows = ResultsCSV(tmp_path / "results" / "my_ablation" / "episodes.csv").rows
+    rows = ResultsStore(tmp_path / "results" / "my_ablation" / "results.sqlite").rows
     assert sorted((r["point"], r["seed"]) for r in rows) == sorted(
-        (p, str(s)) for p in ("full", "one_level") for s in range(5))
+        (p, s) for p in ("full", "one_level") for s in range(5))
     assert all(r["outcome"] in ("success", "collision", "offroad", "timeout") for r in rows)
     # level 1 only: the highest level a cycle reaches is level 1 or the emergency level after it
     assert all(int(r["max_level"]) <= 2 for r in rows if r["point"] == "one_level")
@@ -41,4 +41,4 @@ def test_the_readme_ablation_runs(tmp_path, monkeypatch, capsys):
     # a rerun finds every row done: nothing is run again, the table is the same
     exec(compile(readme_example(), str(README), "exec"), {"__name__": "__main__"})
     assert capsys.readouterr().out == table
-    assert len(ResultsCSV(tmp_path / "results" / "my_ablation" / "episodes.csv").rows) == 10
+    assert len(ResultsStore(tmp_path / "results" / "my_ablation" / "results.sqlite").rows) == 10

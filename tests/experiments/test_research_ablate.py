@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from ffjax.experiment import ABLATION_VARIANTS, ResultsCSV, make_planner, planner_config, qcnet_available, run_ablations
+from ffjax.experiment import ABLATION_VARIANTS, ResultsStore, make_planner, planner_config, qcnet_available, run_ablations
 
 
 @pytest.mark.parametrize("variant", list(ABLATION_VARIANTS))
@@ -15,8 +15,8 @@ def test_variant_runs_one_episode(variant, tmp_path, jax_cache_dir):
     summary = run_ablations(["--scenarios", "straight", "--n", "1", "--variants", variant, "--map", "builtin",
                            "--executor", "inline", "--out", str(tmp_path), "--jax-cache", str(jax_cache_dir),
                            "--json", str(tmp_path / "summary.json")])
-    rows = ResultsCSV(tmp_path / "episodes.csv").rows
-    assert len(rows) == 1 and rows[0]["point"] == variant and rows[0]["seed"] == "0"
+    rows = ResultsStore(tmp_path / "results.sqlite").rows
+    assert len(rows) == 1 and rows[0]["point"] == variant and rows[0]["seed"] == 0
     assert rows[0]["outcome"] in ("success", "collision", "offroad", "timeout")
     assert rows[0]["predictor"] == (ABLATION_VARIANTS[variant][0] or "cv")
     assert summary["n_" + variant + "_straight"] == 1

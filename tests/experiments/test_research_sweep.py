@@ -22,7 +22,12 @@ def _args(out, cache, *extra):
 
 
 def _stable(rows):
-    return sorted((tuple((k, r[k]) for k in experiment.ROW_FIELDS if k not in VOLATILE) for r in rows))
+    return sorted((tuple((k, str(r[k] if r[k] is not None else "")) for k in experiment.RESULT_FIELDS
+                         if k not in VOLATILE) for r in rows))
+
+
+def _rows(out):
+    return experiment.ResultsStore(out / "results.sqlite").rows
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +38,12 @@ def local_sweep(tmp_path_factory, jax_cache_dir):
 
 
 def test_2x2_sweep_writes_one_row_per_point_and_episode(local_sweep):
-    rows = experiment.ResultsCSV(local_sweep / "episodes.csv").rows
+    rows = _rows(local_sweep)
     assert len(rows) == 8
     assert {r["point"] for r in rows} == POINTS
-    assert sorted((r["point"], r["seed"]) for r in rows) == sorted((p, s) for p in POINTS for s in ("0", "1"))
+    assert sorted((r["point"], r["seed"]) for r in rows) == sorted((p, s) for p in POINTS for s in (0, 1))
+    assert len({r["config_hash"] for r in rows}) == 4 and {r["code_version"] for r in rows} == {
+        experiment.code_version()}
     assert all(r["planner"] == "ffstreams" and r["map"] == "builtin" and r["scenario"] == "straight" for r in rows)
     assert all(r["outcome"] in ("success", "collision", "offroad", "timeout") and r["opm_class"] for r in rows)
     summary = json.loads((local_sweep / "summary.json").read_text())
@@ -52,7 +59,8 @@ def test_interrupted_sweep_resumes(local_sweep, tmp_path, jax_cache_dir):
     out = tmp_path / "resumed"
     out.mkdir()
     lines = (local_sweep / "episodes.csv").read_text().splitlines(keepends=True)
-    # killed after 5 of 8 rows, in the middle of writing the 6th
+    # killed after 5 of 8 rows, in the middle of writing the 6th: an exported CSV brought into a fresh folder
+    # is imported once (the cut line reported and skipped), its 5 whole rows count as done
     (out / "episodes.csv").write_text("".join(lines[:6]) + lines[6][: len(lines[6]) // 2])
     run_sweep(_args(out, jax_cache_dir, "--executor", "inline", "--no-plots"))
     summary = json.loads((out / "summary.json").read_text())
@@ -60,7 +68,8 @@ def test_interrupted_sweep_resumes(local_sweep, tmp_path, jax_cache_dir):
     with open(out / "episodes.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 8
-    assert _stable(rows) == _stable(experiment.ResultsCSV(local_sweep / "episodes.csv").rows)
+    assert _stable(rows) == _stable(_rows(local_sweep))
+    assert (out / "episodes.csv.imported").exists()
 
 
 def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir):
@@ -72,9 +81,9 @@ def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir)
         run_sweep(args)
     finally:
         ray.shutdown()
-    rows = experiment.ResultsCSV(tmp_path / "episodes.csv").rows
+    rows = _rows(tmp_path)
     assert len(rows) == 4
-    local = [r for r in experiment.ResultsCSV(local_sweep / "episodes.csv").rows if r["seed"] == "0"]
+    local = [r for r in _rows(local_sweep) if r["seed"] == 0]
     assert _stable(rows) == _stable(local)
 
 

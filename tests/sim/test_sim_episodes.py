@@ -56,7 +56,7 @@ def test_planted_collision_is_detected(planner):
 
 
 def test_interrupted_run_resumes_without_duplicates(tmp_path, monkeypatch):
-    from ffjax.experiment import ResultsCSV, Workspace, run_paper_tables
+    from ffjax.experiment import ResultsStore, Workspace, run_paper_tables
 
     calls = []
     real = Workspace.run_row
@@ -69,9 +69,10 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path, monkeypatch):
     out = tmp_path / "paper"
     argv = ["--n", "2", "--scenarios", "straight", "--map", "builtin", "--out", str(out)]
     run_paper_tables(argv[:1] + ["1"] + argv[2:])          # "interrupted" after one episode
-    with open(out / "episodes.csv", "a") as f:              # and killed in the middle of writing a row
-        f.write("ffstreams,cv,builtin,straight,default,1,succ")
+    with open(out / "episodes.csv", "a") as f:              # a half-written line in the CSV export is
+        f.write("ffstreams,cv,builtin,straight,default,1,succ")   # never read: the store holds the rows
     run_paper_tables(argv)
-    rows = ResultsCSV(out / "episodes.csv").rows
+    rows = ResultsStore(out / "results.sqlite").rows
     assert sorted(int(r["seed"]) for r in rows) == [0, 1]
     assert len(calls) == 2                                 # seed 0 was not rerun
+    assert (out / "episodes.csv").read_text().count("\n") == 3      # header + 2 whole rows, exported anew

@@ -45,7 +45,7 @@ from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
 from ffjax.planner import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry, paper_setup, project
-from ffjax.experiment import write_csv, write_json
+from ffjax.experiment import int_at_least, number_above, write_csv, write_json
 
 FILES = {"p167": "V_0.0_20.0_Vstep_4.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml",
          "p524": "V_0.0_20.0_Vstep_2.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml"}
@@ -163,8 +163,8 @@ def closed_loop(planner: MotionPrimitivePlanner, name: str) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[1].parent / "shared")
-    parser.add_argument("--budget", type=float, default=1.0, help="search time budget per cycle, s")
-    parser.add_argument("--expansions", type=int, default=3000, help="expansion budget per cycle")
+    parser.add_argument("--budget", type=number_above(0), default=1.0, help="search time budget per cycle, s")
+    parser.add_argument("--expansions", type=int_at_least(1), default=3000, help="expansion budget per cycle")
     parser.add_argument("--loop-set", default="p167", help="primitive set of the closed-loop section")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--csv", type=Path)

@@ -20,7 +20,7 @@ import torch
 
 from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor
 from ffjax.world import ObstacleHistory, histories, load_scenario, map_features, obstacle_tracks
-from ffjax.experiment import write_json
+from ffjax.experiment import int_at_least, write_json
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = ("USA_US101-22_1_T-1.xml", "USA_US101-26_1_T-1.xml", "DEU_AachenHeckstrasse-1_30300_T-600.xml",
@@ -47,9 +47,9 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenarios", type=Path, default=REPO.parent / "shared" / "scenarios")
     p.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped checkpoint")
-    p.add_argument("--repeats", type=int, default=10)
-    p.add_argument("--max-agents", type=int, default=16)
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--repeats", type=int_at_least(1), default=10)
+    p.add_argument("--max-agents", type=int_at_least(1), default=16)
+    p.add_argument("--threads", type=int_at_least(1), default=1)
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     if not args.scenarios.is_dir():

@@ -29,7 +29,7 @@ import statistics
 import time
 
 from ffjax.search import enhsp_available, ground, layered_driving_problem, run_enhsp, solve
-from ffjax.experiment import write_json
+from ffjax.experiment import int_at_least, number_above, write_json
 
 SETTINGS = {"wastar1": dict(algorithm="wastar", heuristic="ff", weight=1.0),
             "wastar3": dict(algorithm="wastar", heuristic="ff", weight=3.0),
@@ -105,15 +105,15 @@ def _table(summary: dict[int, dict[str, float]]) -> str:
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 200, 1000])
-    parser.add_argument("--obstacles", type=int, default=4)
-    parser.add_argument("--seeds", type=int, default=20, help="solvable problems per size (median over them)")
+    parser.add_argument("--sizes", type=int_at_least(1), nargs="+", default=[10, 50, 200, 1000])
+    parser.add_argument("--obstacles", type=int_at_least(0), default=4)
+    parser.add_argument("--seeds", type=int_at_least(1), default=20, help="solvable problems per size (median over them)")
     parser.add_argument("--goal", choices=["target", "moved", "done"], default="target",
                         help="target: reach a given last-layer conf (multi-step); moved/done: as the planner asks")
     parser.add_argument("--p-checked", type=float, default=0.97, help="P(a trajectory clears an obstacle)")
-    parser.add_argument("--enhsp-seeds", type=int, default=3)
-    parser.add_argument("--enhsp-max-confs", type=int, default=200)
-    parser.add_argument("--enhsp-timeout", type=float, default=300.0)
+    parser.add_argument("--enhsp-seeds", type=int_at_least(0), default=3)
+    parser.add_argument("--enhsp-max-confs", type=int_at_least(1), default=200)
+    parser.add_argument("--enhsp-timeout", type=number_above(0), default=300.0)
     parser.add_argument("--no-enhsp", dest="enhsp", action="store_false")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--csv", metavar="PATH")

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ffjax.experiment import int_at_least, number_above
 from ffjax.predict import (SMALL, TINY, QCNet, QCNetConfig, evaluate_samples, load_windows, make_optimizer,
                            save_checkpoint, scene_sample, split_families, train_epoch)
 
@@ -59,15 +60,15 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=REPO.parent / "shared" / "scenarios")
     p.add_argument("--config", choices=("tiny", "small"), default="tiny")
-    p.add_argument("--epochs", type=int, default=12)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--epochs", type=int_at_least(1), default=12)
+    p.add_argument("--batch-size", type=int_at_least(1), default=8)
+    p.add_argument("--lr", type=number_above(0), default=1e-3)
     p.add_argument("--weight-decay", type=float, default=1e-4)
-    p.add_argument("--stride", type=float, default=1.0, help="window stride, s")
-    p.add_argument("--max-minutes", type=float, default=25.0, help="stop (and save) after this wall time")
+    p.add_argument("--stride", type=number_above(0), default=1.0, help="window stride, s")
+    p.add_argument("--max-minutes", type=number_above(0), default=25.0, help="stop (and save) after this wall time")
     p.add_argument("--cv-prior", action="store_true", help="proposal offsets from constant velocity (QCNetConfig.cv_prior)")
-    p.add_argument("--seed", type=int, default=2023)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--seed", type=int_at_least(0), default=2023)
+    p.add_argument("--threads", type=int_at_least(1), default=2)
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", type=Path, default=REPO / "ffjax" / "predict" / "checkpoints" / "qcnet_small.pt")
     p.add_argument("--state", type=Path, default=REPO / "results" / "qcnet_train_state.pt")

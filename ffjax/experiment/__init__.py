@@ -14,7 +14,7 @@ The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tabl
 """
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
 from ._commands import benchmarks, run_bench, run_demo
-from ._args import int_at_least
+from ._args import int_at_least, number_above
 from ._executors import (EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task,
                          thread_settings, use_jax_cache)
 from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure, sweep_figures
@@ -34,7 +34,7 @@ __all__ = ["DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESUL
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",
            "provenance", "validate_row",
            "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
-           "apply_overrides", "config_keys", "export_results", "int_at_least", "NonFinitePlanError", "open_results",
+           "apply_overrides", "config_keys", "export_results", "int_at_least", "number_above", "NonFinitePlanError", "open_results",
            "resolve_config", "row_criteria", "row_provenance", "run_soak", "SoakRunner", "soak_tasks",
            "thread_settings", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
            "default_scenarios_dir", "episode_gif", "EpisodeRunner", "horizon_figure", "jax_cache_arg",

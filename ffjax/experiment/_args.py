@@ -10,6 +10,7 @@ first error; when some failed, the tables of the rows that were written are prin
 from __future__ import annotations
 
 import argparse
+import math
 
 from ._rows import resolve_config
 
@@ -28,6 +29,21 @@ def int_at_least(low: int, high: int | None = None):
         return value
 
     parse.__name__ = f"integer {allowed}"
+    return parse
+
+
+def number_above(low: float):
+    """An argparse ``type``: a finite number > ``low``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number > {low}, got {text!r}") from None
+        if not (math.isfinite(value) and value > low):
+            raise argparse.ArgumentTypeError(f"expected a finite number > {low}, got {text}")
+        return value
+
+    parse.__name__ = f"number > {low}"
     return parse
 
 

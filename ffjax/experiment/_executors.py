@@ -164,8 +164,12 @@ class _Executor:
         def finish(task: Task, attempt: int, row: dict | None, error: str | None) -> None:
             if row is not None:
                 try:
-                    if table.key(row) != task.key:
-                        raise RowError(f"the row's key {table.key(row)} is not the task's {task.key}")
+                    got = table.key(row)
+                    if got[:-1] == task.key[:-1] and got[-1] != task.key[-1]:
+                        raise RowError(f"the worker ran code version {got[-1]}, this run's tasks are for "
+                                       f"{task.key[-1]}: the code changed during the run (rerun to redo these)")
+                    if got != task.key:
+                        raise RowError(f"the row's key {got} is not the task's {task.key}")
                     table.append(row, config_json=task.config_json)
                 except DuplicateRowError:
                     report.skipped += 1

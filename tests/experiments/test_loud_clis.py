@@ -115,3 +115,19 @@ def test_one_point_under_two_set_configurations_runs_both(tmp_path, capsys, jax_
     assert first.split("configs: ")[1].split()[0] != second.split("configs: ")[1].split()[0]
     run_paper_tables(common + ["--set", "sampling.w_jerk=0.5"])              # the same config again: nothing new
     assert len(ResultsStore(tmp_path / "results.sqlite").rows) == 2
+
+
+def test_an_old_episodes_csv_is_imported_once_with_its_bad_lines_reported(tmp_path, capsys):
+    from test_results_store import _legacy_lines, _write_csv
+    lines = _legacy_lines(range(3))
+    lines[2] = lines[2][:4] + lines[2][5:] + [""]                  # seed 1: column-shifted
+    lines[3][lines[0].index("seed")] = "2.5"                        # seed 2: not an integer
+    _write_csv(tmp_path / "episodes.csv", lines)
+    store = experiment.open_results(tmp_path)
+    text = capsys.readouterr().out
+    assert "imported 1 rows, skipped 2" in text and "episodes.csv:3" in text and "episodes.csv:4" in text
+    assert [r["seed"] for r in store.rows] == [0] and store.rows[0]["code_version"] == experiment.UNKNOWN
+    assert (tmp_path / "episodes.csv.imported").exists()
+    assert (tmp_path / "episodes.csv").read_text().count("\n") == 2   # the export: header + the good row
+    store.close()
+    assert len(experiment.open_results(tmp_path).rows) == 1 and capsys.readouterr().out == ""   # only once

@@ -363,22 +363,12 @@ def test_a_csv_or_foreign_file_is_not_opened_as_a_store(tmp_path):
         ResultsStore(tmp_path / "junk.sqlite")
 
 
+#: The columns of the old append-only ``ResultsCSV`` (removed), as its episodes.csv files have them.
+OLD_ROW_FIELDS = ("planner", "predictor", "map", "scenario", "point", "seed", "outcome", "success", "time",
+                  "opm_class", "max_acc", "max_dec", "max_lat_acc", "max_lon_jerk", "max_lat_jerk", "jerk_integral",
+                  "cycles", "latency_mean_ms", "latency_p95_ms", "fallback_cycles", "max_level", "overtook",
+                  "waited_for_obstacle2", "collided_with", "ego_speed")
+
+
 def test_result_fields_are_the_runner_row_fields_plus_provenance():
-    try:
-        from ffjax.experiment import ROW_FIELDS
-    except ImportError:                                    # before experiments/ moved into ffjax.experiment
-        from runner import ROW_FIELDS
-    assert LEGACY_FIELDS == tuple(f for f in ROW_FIELDS if f not in ("config_hash", "code_version"))
-
-
-def test_the_old_csv_reproduces_the_findings(tmp_path):
-    """What the store fixes, shown on the old ``ResultsCSV`` (drop this test when ResultsCSV is gone)."""
-    runner = pytest.importorskip("runner")
-    lines = _legacy_lines(range(4))
-    lines[2] = lines[2][:4] + lines[2][5:] + [""]           # seed 1: column-shifted
-    lines.append(list(lines[4]))                              # seed 3 twice
-    old = runner.ResultsCSV(_write_csv(tmp_path / "episodes.csv", lines))
-    assert len(old.rows) == 5 and _success_rate(old.rows) == 0.8     # the shifted and the duplicate row scored
-    with pytest.raises(ValueError):
-        [int(r["seed"]) for r in old.rows]                    # paper_tables' seed filter crashes
-    assert old.key(dict(_row(0), point="p")) == old.key(dict(_row(0), point="p", config_hash="0" * 16))
+    assert LEGACY_FIELDS == OLD_ROW_FIELDS

@@ -137,3 +137,14 @@ def test_bad_arguments_are_named():
         experiment.make_executor("local", 1, retries=-1)
     with pytest.raises(ValueError, match="threads"):
         experiment.make_executor("local", 1, threads=0)
+
+
+def test_a_row_of_other_code_is_refused_and_named(tmp_path):
+    """A worker that imported edited code returns rows of another code version: refused, never stored."""
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    table = experiment.ResultsStore(tmp_path / "rows.sqlite")
+    report = experiment.make_executor("inline", fn=lambda task: fake_row(task, code_version="fedcba987654")).run(
+        _tasks(marks, {}, seeds=range(2)), table)
+    assert report.written == 0 and len(report.failed) == 2
+    assert "code changed during the run" in report.failed[0][1] and table.rows == []

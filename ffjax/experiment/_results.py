@@ -113,6 +113,7 @@ def _parse(col: Column, value):
             raise RowError(f"{col.name}: expected a number, got {value!r}") from None
         if not math.isfinite(number):
             raise RowError(f"{col.name}: expected a finite number, got {value!r}")
+        number += 0.0                    # -0.0 -> 0.0, as SQLite stores it: rows in memory equal rows re-read
     if col.minimum is not None and number < col.minimum:
         raise RowError(f"{col.name}: {value!r} is below {col.minimum}")
     return number

@@ -62,8 +62,7 @@ def test_interrupted_sweep_resumes(local_sweep, tmp_path, jax_cache_dir):
     # killed after 5 of 8 rows, in the middle of writing the 6th: an exported CSV brought into a fresh folder
     # is imported once (the cut line reported and skipped), its 5 whole rows count as done
     (out / "episodes.csv").write_text("".join(lines[:6]) + lines[6][: len(lines[6]) // 2])
-    # a worker like the first run's: its threads are pinned (XLA's single-threaded Eigen), which can move the
-    # last digits of a metric against an unpinned process such as the test's own (inline)
+    # run in a worker like the first run's (threads pinned the same way), not in this unpinned test process
     run_sweep(_args(out, jax_cache_dir, "--executor", "local", "--workers", "1", "--no-plots"))
     summary = json.loads((out / "summary.json").read_text())
     assert summary["rows_written"] == 3

@@ -112,6 +112,10 @@ class PlannerConfig:
 
     def __post_init__(self):
         check_streams(self.registry, self.domain)
+        # CollisionConfig's fields are traced (a sweep over them keeps the kernel), so it cannot check
+        # itself on construction; the planner's config checks the values it will use, before any cycle.
+        if not int(self.collision.num_modes) >= 1:
+            raise ValueError(f"PlannerConfig.collision.num_modes must be >= 1, got {self.collision.num_modes!r}")
         names = tuple(s.name for s in self.registry)
         unknown = [s for s in self.streams if s not in names]
         if unknown or not self.streams:

@@ -131,3 +131,11 @@ def test_an_old_episodes_csv_is_imported_once_with_its_bad_lines_reported(tmp_pa
     assert (tmp_path / "episodes.csv").read_text().count("\n") == 2   # the export: header + the good row
     store.close()
     assert len(experiment.open_results(tmp_path).rows) == 1 and capsys.readouterr().out == ""   # only once
+
+
+def test_zero_modes_is_refused_before_any_task():
+    """``collision.num_modes=0`` used to fail inside every task (three retries each) and print nan%."""
+    from ffjax.experiment import planner_config
+
+    with pytest.raises(ValueError, match=r"collision\.num_modes must be >= 1"):
+        planner_config({"collision.num_modes": 0})

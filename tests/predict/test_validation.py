@@ -112,18 +112,17 @@ def test_kinematic_predictors_keep_the_other_agents_identical(predictor):
     np.testing.assert_allclose(bad.xy[1, 0], np.broadcast_to(hist.xy[1, -2], bad.xy[1, 0].shape), atol=1e-4)
 
 
-def test_qcnet_nan_agent_does_not_poison_the_others():
-    from conftest import MICRO, straight_map
+def test_qcnet_nan_agent_does_not_poison_the_others(micro_config, scene_tools):
     import torch
 
     from ffjax.predict import QCNet
     torch.manual_seed(0)
-    predictor = QCNetPredictor(QCNet(MICRO))
+    predictor = QCNetPredictor(QCNet(micro_config))
     hist = _history(m=3, h=21)
     xy = hist.xy.copy()
     xy[1, 10, 0] = np.nan                                     # one NaN in one agent's past
     with pytest.warns(HistoryWarning, match=r"agent id 101 \(row 1\): NaN/inf xy at steps \[10\]"):
-        pred = predictor.predict(replace(hist, xy=xy), straight_map(3), dt=0.2, num_steps=11)
+        pred = predictor.predict(replace(hist, xy=xy), scene_tools.straight_map(3), dt=0.2, num_steps=11)
     assert np.isfinite(pred.xy).all()                         # was: all agents NaN, PredictionError blaming xy
 
 

@@ -10,8 +10,7 @@ simulator share (``WorldView``, ``Plan``, ``Decision``, the ``Planner``
 protocol); ``vehicle`` the ego vehicle (``EGO_VEHICLE``).
 """
 
-from .interface import (Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, PlannerTiming,
-                        WorldView)
+from .interface import Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, PlannerTiming, WorldView
 from .vehicle import EGO_VEHICLE, VehicleType
 
 __version__ = "0.1.0"

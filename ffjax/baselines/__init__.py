@@ -7,8 +7,15 @@ checks, and ``MotionPrimitivePlanner.plan(view, prediction) -> Plan`` for closed
 from ._checks import GoalTest, ObstacleChecker, boundary_free, resample_prediction, road_boundary
 from ._generate import KSParameters, PrimitiveGrid, bmw320i, generate_primitives, simulate_ks
 from ._planner import BaselineConfig, MotionPrimitivePlanner
-from ._primitives import (STATES_PER_PRIMITIVE, SUCCESSOR_TOLERANCE, MotionPrimitives, PrimitiveFileError,
-                          build_automaton, load_primitives, read_primitive_file)
+from ._primitives import (
+    STATES_PER_PRIMITIVE,
+    SUCCESSOR_TOLERANCE,
+    MotionPrimitives,
+    PrimitiveFileError,
+    build_automaton,
+    load_primitives,
+    read_primitive_file,
+)
 from ._search import SearchConfig, SearchProblem, SearchResult, search
 
 __all__ = [

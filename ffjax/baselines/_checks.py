@@ -15,8 +15,8 @@ import copy
 import functools
 from typing import Literal
 
-import numpy as np
 import commonroad_dc.pycrcc as pycrcc
+import numpy as np
 from commonroad.scenario.state import KSState
 
 __all__ = ["resample_prediction", "ObstacleChecker", "road_boundary", "boundary_free", "GoalTest"]
@@ -146,6 +146,7 @@ def _segments_free():
     Built on first use: jax is imported only where it is used."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
+
     from ffjax.collision import ObstacleWindow, check_collisions  # noqa: PLC0415
 
     @jax.jit

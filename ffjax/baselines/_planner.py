@@ -42,7 +42,8 @@ from ffjax.predict import Prediction
 from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
-from ._commit import PlanMemory, commitment, stitch as _stitch
+from ._commit import PlanMemory, commitment
+from ._commit import stitch as _stitch
 from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search

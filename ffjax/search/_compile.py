@@ -12,8 +12,23 @@ from operator import itemgetter
 from typing import Callable
 
 from ffjax.search._model import (
-    Action, Add, And, Atom, BinOp, Compare, Condition, Del, Domain, Effect, Expr, FTerm, Forall, ForallEffect, Not,
-    Num, NumEffect,
+    Action,
+    Add,
+    And,
+    Atom,
+    BinOp,
+    Compare,
+    Condition,
+    Del,
+    Domain,
+    Effect,
+    Expr,
+    Forall,
+    ForallEffect,
+    FTerm,
+    Not,
+    Num,
+    NumEffect,
 )
 from ffjax.search._sexpr import PDDLError
 

@@ -19,8 +19,8 @@ import logging
 from itertools import product
 
 from ffjax.search._compile import Block, Schema, Slots, compile_domain, compile_expr
-from ffjax.search._numeric import compare, linear, linear_or_const
 from ffjax.search._model import And, Atom, Compare, Not, Problem
+from ffjax.search._numeric import compare, linear, linear_or_const
 from ffjax.search._sexpr import PDDLError
 from ffjax.search._task import EPS, NumCondition, Operator, Task, iter_bits
 

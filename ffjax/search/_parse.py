@@ -11,8 +11,26 @@ from __future__ import annotations
 from typing import Mapping
 
 from ffjax.search._model import (
-    COMPARATORS, NUM_OPS, Action, Add, And, Atom, BinOp, Compare, Condition, Del, Domain, Effect, Expr, FTerm,
-    Forall, ForallEffect, Not, Num, NumEffect, Problem,
+    COMPARATORS,
+    NUM_OPS,
+    Action,
+    Add,
+    And,
+    Atom,
+    BinOp,
+    Compare,
+    Condition,
+    Del,
+    Domain,
+    Effect,
+    Expr,
+    Forall,
+    ForallEffect,
+    FTerm,
+    Not,
+    Num,
+    NumEffect,
+    Problem,
 )
 from ffjax.search._sexpr import PDDLError, SList, Sym, read_sexpr
 

@@ -11,7 +11,19 @@ from itertools import product
 from typing import Iterable, Mapping
 
 from ffjax.search._model import (
-    Add, And, Atom, Condition, Del, Expr, FTerm, Forall, ForallEffect, Not, Num, NumEffect, Problem,
+    Add,
+    And,
+    Atom,
+    Condition,
+    Del,
+    Expr,
+    Forall,
+    ForallEffect,
+    FTerm,
+    Not,
+    Num,
+    NumEffect,
+    Problem,
 )
 from ffjax.search._task import Task
 from ffjax.search._write import condition_text

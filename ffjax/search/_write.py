@@ -7,8 +7,22 @@ accept negative numbers in any form in ``:init`` (see ``shared/reference/pddl_to
 from __future__ import annotations
 
 from ffjax.search._model import (
-    Add, And, Atom, Compare, Condition, Del, Domain, Effect, Expr, FTerm, Forall, ForallEffect, Not, Num,
-    NumEffect, Problem,
+    Add,
+    And,
+    Atom,
+    Compare,
+    Condition,
+    Del,
+    Domain,
+    Effect,
+    Expr,
+    Forall,
+    ForallEffect,
+    FTerm,
+    Not,
+    Num,
+    NumEffect,
+    Problem,
 )
 
 __all__ = ["write_domain", "write_problem"]

@@ -9,12 +9,30 @@ experiment set-ups.
 from ._errors import HistoryError, HistoryWarning, InputError, PredictionError, ScenarioError, WorldViewError
 from ._frenet import CartesianState, FrenetState, project, to_cartesian, to_frenet
 from ._io import MAX_COORDINATE, LoadedScenario, load_scenario, write_scenario
-from ._lanes import (LaneGeometry, distance_to_intersection, intersection_lanelets, lane_geometry,
-                     lane_sequence, lane_width, locate_lanelet, neighbour_sequence, path_crossing,
-                     reference_path, route_to)
-from ._maps import (HIGHWAY_RADIUS, HIGHWAY_START, INTERSECTION_START, LANE_WIDTH_HIGHWAY,
-                    LANE_WIDTH_INTERSECTION, TURN_RADIUS, builtin_highway, builtin_intersection)
+from ._lanes import (
+    LaneGeometry,
+    distance_to_intersection,
+    intersection_lanelets,
+    lane_geometry,
+    lane_sequence,
+    lane_width,
+    locate_lanelet,
+    neighbour_sequence,
+    path_crossing,
+    reference_path,
+    route_to,
+)
 from ._map_features import EDGE_TYPES, LINE_MARKINGS, MapFeatures, map_features
+from ._maps import (
+    HIGHWAY_RADIUS,
+    HIGHWAY_START,
+    INTERSECTION_START,
+    LANE_WIDTH_HIGHWAY,
+    LANE_WIDTH_INTERSECTION,
+    TURN_RADIUS,
+    builtin_highway,
+    builtin_intersection,
+)
 from ._obstacles import ObstacleHistory, ObstacleTrack, histories, obstacle_tracks
 from ._reference import ReferencePath, reference_path_from_polyline
 from ._setups import SETUP_NAMES, ObstacleSpec, PaperSetup, SpeedProfile, load_profile_csv, paper_setup

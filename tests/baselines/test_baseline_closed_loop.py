@@ -5,13 +5,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _baseline_world import SET_167, goal_ahead, primitive_file, static_obstacle, straight_road, view_on
 
 from ffjax.baselines import BaselineConfig, MotionPrimitivePlanner, SearchConfig, load_primitives
 from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
 from ffjax.planner import Decision
 from ffjax.world import CartesianState
-
-from _baseline_world import SET_167, goal_ahead, primitive_file, static_obstacle, straight_road, view_on
 
 CYCLE = 0.2   # s, the simulator's replanning period
 

@@ -3,11 +3,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ffjax.baselines import (PrimitiveFileError, PrimitiveGrid, bmw320i, build_automaton, generate_primitives,
-                             load_primitives, read_primitive_file)
-
 from _baseline_world import SET_167, SET_207, SET_524, primitive_file
+
+from ffjax.baselines import (
+    PrimitiveFileError,
+    PrimitiveGrid,
+    bmw320i,
+    build_automaton,
+    generate_primitives,
+    load_primitives,
+    read_primitive_file,
+)
 
 # Loaded counts after dedupe + successor pruning (commonroad-search's maneuver automaton).
 SHARED_COUNTS = {SET_167: 167, SET_524: 524, SET_207: 207,

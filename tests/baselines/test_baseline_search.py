@@ -5,20 +5,35 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _baseline_world import (
+    LANE_WIDTH,
+    SET_167,
+    goal_ahead,
+    moving_obstacles,
+    primitive_file,
+    static_obstacle,
+    straight_road,
+    view_on,
+)
 from commonroad.common.util import Interval
 from commonroad.geometry.shape import Rectangle
 from commonroad.planning.goal import GoalRegion
 from commonroad.scenario.state import CustomState, KSState
 
-from ffjax.baselines import (BaselineConfig, GoalTest, MotionPrimitivePlanner, SearchConfig, SearchProblem,
-                             load_primitives, resample_prediction, road_boundary)
+from ffjax.baselines import (
+    BaselineConfig,
+    GoalTest,
+    MotionPrimitivePlanner,
+    SearchConfig,
+    SearchProblem,
+    load_primitives,
+    resample_prediction,
+    road_boundary,
+)
 from ffjax.collision import ALL_MODES, CollisionConfig, RoadBoundaryChecker, dc_collision_free
 from ffjax.planner import Decision, PlannedTrajectory
 from ffjax.predict import Prediction
 from ffjax.world import ReferencePath
-
-from _baseline_world import (LANE_WIDTH, SET_167, goal_ahead, moving_obstacles, primitive_file, static_obstacle,
-                             straight_road, view_on)
 
 FAST = SearchConfig(time_budget=2.0, max_expansions=1500)
 

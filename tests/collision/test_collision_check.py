@@ -7,12 +7,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from ffjax.collision import (ALL_MODES, CollisionConfig, CollisionResult, ObstacleWindow, check_collisions,
-                             dc_collision_free)
-from ffjax.collision._check import _check_kernel
-
 from _collision_ref import contact_distance
+
+from ffjax.collision import (
+    ALL_MODES,
+    CollisionConfig,
+    CollisionResult,
+    ObstacleWindow,
+    check_collisions,
+    dc_collision_free,
+)
+from ffjax.collision._check import _check_kernel
 
 N, S, M, K = 8, 12, 3, 2
 

@@ -102,7 +102,8 @@ def test_no_nanobind_leak_noise_at_exit(scenarios_dir):
         hit = boxes_collide_dc(np.zeros((6, 3)), np.zeros((1, 6, 3)), np.ones(1), np.ones(1))
         path = {str(scenarios_dir / SCENARIO)!r}
         import os
-        checker = RoadBoundaryChecker(CommonRoadFileReader(path).open()[0].lanelet_network) if os.path.exists(path) else None
+        if os.path.exists(path):
+            checker = RoadBoundaryChecker(CommonRoadFileReader(path).open()[0].lanelet_network)
         print("ok", free.shape, hit)
     """)
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,

@@ -3,11 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _collision_ref import contact_distance, sat_gap
 from commonroad_dc import pycrcc
 
 from ffjax.collision import CONTACT_TOLERANCE, boxes_overlap
-
-from _collision_ref import contact_distance, sat_gap
 
 NUM_PAIRS = 120_000
 NEAR_TOUCHING = 1e-4  # m: pairs this close to touching may disagree (float32 vs float64)

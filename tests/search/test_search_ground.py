@@ -6,8 +6,16 @@ from importlib import resources
 import pytest
 
 from ffjax.search import (
-    MANEUVER_COST, PDDLError, Problem, driving_domain, ground, layered_driving_problem, maneuvers, parse_domain,
-    solve, validate_plan,
+    MANEUVER_COST,
+    PDDLError,
+    Problem,
+    driving_domain,
+    ground,
+    layered_driving_problem,
+    maneuvers,
+    parse_domain,
+    solve,
+    validate_plan,
 )
 
 TYPE_FACT = {"keep_speed": "keep_speed_traj", "keep_lane_yield": "yield_traj", "left_change": "left_traj",

@@ -1,14 +1,19 @@
 """PDDL text I/O: the packaged driving domain, round trips, and errors naming line and symbol."""
 from __future__ import annotations
 
-from importlib import resources
-
 import re
+from importlib import resources
 
 import pytest
 
 from ffjax.search import (
-    PDDLError, Problem, driving_domain, layered_driving_problem, parse_domain, parse_problem, write_domain,
+    PDDLError,
+    Problem,
+    driving_domain,
+    layered_driving_problem,
+    parse_domain,
+    parse_problem,
+    write_domain,
     write_problem,
 )
 
@@ -34,7 +39,7 @@ def test_driving_domain_contents_and_cache():
 
 
 def test_driving_domain_parses_with_the_pddl_package():
-    pddl = pytest.importorskip("pddl")
+    pytest.importorskip("pddl")
     from pddl.parser.domain import DomainParser
 
     parsed = DomainParser()(DRIVING_TEXT)

@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from ffjax.search import (
-    MANEUVER_COST, Problem, driving_domain, ground, layered_driving_problem, parse_domain, plan, solve,
+    MANEUVER_COST,
+    Problem,
+    driving_domain,
+    ground,
+    layered_driving_problem,
+    parse_domain,
+    plan,
+    solve,
     validate_plan,
 )
 

@@ -4,8 +4,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ffjax.world import (CartesianState, FrenetState, builtin_highway, builtin_intersection, load_scenario,
-                         project, reference_path, reference_path_from_polyline, to_cartesian, to_frenet)
+from ffjax.world import (
+    CartesianState,
+    FrenetState,
+    builtin_highway,
+    builtin_intersection,
+    load_scenario,
+    project,
+    reference_path,
+    reference_path_from_polyline,
+    to_cartesian,
+    to_frenet,
+)
 
 
 def test_straight_path_is_exact():
@@ -34,7 +44,8 @@ def test_circular_arc_is_exact_to_a_centimetre():
     np.testing.assert_allclose(ref.kappa[5:-5], 1 / radius, rtol=0.01)
     # A vehicle driving a concentric circle at constant speed: ds = v*R/r, dl = 0, ddl = 0, dds = 0.
     v = 8.0
-    fr = to_frenet(ref, CartesianState(x=r * np.cos(phi), y=r * np.sin(phi), yaw=phi + np.pi / 2, v=v, a=0.0, kappa=1 / r))
+    fr = to_frenet(ref, CartesianState(x=r * np.cos(phi), y=r * np.sin(phi), yaw=phi + np.pi / 2, v=v, a=0.0,
+                                       kappa=1 / r))
     np.testing.assert_allclose(fr.ds, v * radius / r, rtol=0.01)
     np.testing.assert_allclose(fr.dl, 0.0, atol=1e-3)   # chord vs arc heading: < 1e-4 rad
     np.testing.assert_allclose(fr.ddl, 0.0, atol=0.05)
@@ -65,7 +76,8 @@ def test_round_trip_on_all_four_maps(scenarios_dir):
             err = np.abs(getattr(back, field) - getattr(state, field))
             assert err.max() < 0.01, f"{name}: {field} round-trip error {err.max():.4f} m"
         for field in ("ds", "dds", "dl", "ddl"):
-            np.testing.assert_allclose(getattr(back, field), getattr(state, field), atol=1e-3, err_msg=f"{name} {field}")
+            np.testing.assert_allclose(getattr(back, field), getattr(state, field), atol=1e-3,
+                                       err_msg=f"{name} {field}")
 
 
 def test_consistent_with_commonroad_clcs(scenarios_dir):

@@ -4,8 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ffjax.world import (ScenarioError, builtin_highway, builtin_intersection, lane_sequence, load_scenario,
-                         reference_path, write_scenario)
+from ffjax.world import (
+    ScenarioError,
+    builtin_highway,
+    builtin_intersection,
+    lane_sequence,
+    load_scenario,
+    reference_path,
+    write_scenario,
+)
 
 PAPER_MAPS = ["DEU_Nuremberg-39_5_T-1.xml", "USA_US101-22_3_T-1.xml"]
 

@@ -4,8 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ffjax.world import (SETUP_NAMES, ScenarioError, histories, load_profile_csv, load_scenario, obstacle_tracks,
-                         paper_setup)
+from ffjax.world import (
+    SETUP_NAMES,
+    ScenarioError,
+    histories,
+    load_profile_csv,
+    load_scenario,
+    obstacle_tracks,
+    paper_setup,
+)
 
 
 def test_tracks_match_the_scenario(scenarios_dir):

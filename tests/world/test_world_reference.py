@@ -4,9 +4,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ffjax.world import (HIGHWAY_RADIUS, TURN_RADIUS, builtin_highway, builtin_intersection,
-                         distance_to_intersection, lane_geometry, load_scenario, path_crossing, paper_setup,
-                         reference_path, reference_path_from_polyline, route_to)
+from ffjax.world import (
+    HIGHWAY_RADIUS,
+    TURN_RADIUS,
+    builtin_highway,
+    builtin_intersection,
+    distance_to_intersection,
+    lane_geometry,
+    load_scenario,
+    paper_setup,
+    path_crossing,
+    reference_path,
+    reference_path_from_polyline,
+    route_to,
+)
 
 
 def _circle_radius(xy: np.ndarray) -> float:

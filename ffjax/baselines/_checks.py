@@ -80,8 +80,11 @@ class ObstacleChecker:
             for k in range(k_count):
                 tvo = pycrcc.TimeVariantCollisionObject(0)
                 for s in range(t_count):
-                    tvo.append_obstacle(pycrcc.RectOBB(0.5 * self.length[m], 0.5 * self.width[m], self.yaw[m, k, s],
-                                                       self.xy[m, k, s, 0], self.xy[m, k, s, 1]))
+                    # pycrcc.pyi declares RectOBB.__init__ with invalid parameter names ("width/2"), so
+                    # pyright sees one positional parameter; the binding takes five floats.
+                    tvo.append_obstacle(pycrcc.RectOBB(
+                        0.5 * self.length[m], 0.5 * self.width[m], self.yaw[m, k, s],  # pyright: ignore[reportCallIssue]
+                        self.xy[m, k, s, 0], self.xy[m, k, s, 1]))
                 cc.add_collision_object(tvo)
         return cc
 
@@ -100,13 +103,19 @@ class ObstacleChecker:
         return self._free_batched(x, y, yaw, first_step)
 
     def _free_dc(self, x, y, yaw, first_step: int) -> np.ndarray:
+        cc = self._cc
+        if cc is None:
+            raise ValueError(f"ObstacleChecker: no dc collision checker (backend={self.backend!r}, "
+                             f"{self.num_obstacles} obstacles)")
         half_l, half_w = 0.5 * self.ego_length, 0.5 * self.ego_width
         out = np.ones(len(x), dtype=bool)
         for n in range(len(x)):
             tvo = pycrcc.TimeVariantCollisionObject(first_step)
             for s in range(x.shape[1]):
-                tvo.append_obstacle(pycrcc.RectOBB(half_l, half_w, yaw[n, s], x[n, s], y[n, s]))
-            out[n] = not self._cc.collide(tvo)
+                # pycrcc.pyi: see _dc_checker
+                obb = pycrcc.RectOBB(half_l, half_w, yaw[n, s], x[n, s], y[n, s])  # pyright: ignore[reportCallIssue]
+                tvo.append_obstacle(obb)
+            out[n] = not cc.collide(tvo)
         return out
 
     def _pad_obstacles(self) -> tuple:
@@ -135,7 +144,7 @@ class ObstacleChecker:
         for row, a in zip(ego, (x, y, yaw)):
             row[:n], row[n:] = a, a[:1]
         free = _segments_free()(self._config, ego, np.int32(first_step), *self._padded)
-        return np.asarray(free)[:n, :self.num_obstacles].all(axis=1)
+        return np.asarray(np.asarray(free)[:n, :self.num_obstacles].all(axis=1))
 
 
 @functools.cache
@@ -207,8 +216,10 @@ def _network_boundary(network, method: str) -> pycrcc.ShapeGroup:
     from commonroad_dc.boundary.boundary import create_road_boundary_obstacle  # noqa: PLC0415
     scenario = Scenario(0.1)
     scenario.add_objects(_close_junctions(network))
-    kwargs = dict(axis=2) if method == "aligned_triangulation" else {}
-    _, shape_group = create_road_boundary_obstacle(scenario, method=method, **kwargs)
+    if method == "aligned_triangulation":
+        _, shape_group = create_road_boundary_obstacle(scenario, method=method, axis=2)
+    else:
+        _, shape_group = create_road_boundary_obstacle(scenario, method=method)
     return shape_group
 
 
@@ -221,8 +232,10 @@ def boundary_free(boundary: pycrcc.ShapeGroup | None, x, y, yaw, *, ego_length: 
     out = np.ones(len(x), dtype=bool)
     for n in range(len(x)):
         for s in range(x.shape[1]):
-            if boundary.collide(pycrcc.RectOBB(0.5 * ego_length, 0.5 * ego_width, float(yaw[n, s]),
-                                               float(x[n, s]), float(y[n, s]))):
+            # pycrcc.pyi's RectOBB.__init__ has invalid parameter names; the binding takes five floats
+            obb = pycrcc.RectOBB(0.5 * ego_length, 0.5 * ego_width,  # pyright: ignore[reportCallIssue]
+                                 float(yaw[n, s]), float(x[n, s]), float(y[n, s]))
+            if boundary.collide(obb):
                 out[n] = False
                 break
     return out

@@ -70,7 +70,7 @@ def stitch(result, prefix: np.ndarray | None = None, prefix_prim: int = -1) -> t
     prims = np.asarray(result.primitives, dtype=np.int64)
     offset = 0 if prefix is None else prefix.shape[1] - 1
     ends = offset + (STATES_PER_PRIMITIVE - 1) * (1 + np.arange(len(prims)))
-    if offset > 0:
+    if prefix is not None and offset > 0:
         states = tuple(np.concatenate([prefix[j][:-1], states[j]]) for j in range(5))
         ends = np.concatenate([[offset], ends])
         prims = np.concatenate([[prefix_prim], prims])

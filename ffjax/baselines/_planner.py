@@ -192,7 +192,11 @@ class MotionPrimitivePlanner:
         context = self._context(view, prediction)
         committed = self._committed_start(view, context) if self.config.commit else None
         search_config = self.config.search
-        found = self._solve(view, context, committed, search_config) if committed is not None else None
+        found = None
+        if committed is not None:    # a committed start counts only when it finds something usable
+            found = self._solve(view, context, committed, search_config)
+            if not self._usable(found[0]):
+                found = None
         if found is None:            # the second search gets what is left of the cycle's budget
             left = search_config.time_budget - (time.perf_counter() - t_start)
             found = self._solve(view, context, None,
@@ -240,11 +244,11 @@ class MotionPrimitivePlanner:
     def _committed_start(self, view: WorldView, context: dict):
         """(prefix centre states ``[5,c+1]``, end primitive) when the ego is on the remembered plan inside a
         primitive whose remainder is still collision-free; else None."""
-        hit = commitment(self._memory, view, dt=self.primitives.dt)
-        if hit is None:
+        mem = self._memory
+        hit = commitment(mem, view, dt=self.primitives.dt)
+        if mem is None or hit is None:
             return None
         i, end, prim = hit
-        mem = self._memory
         prefix = np.stack([a[i:end + 1] for a in (mem.x, mem.y, mem.yaw, mem.v, mem.steer)])
         x, y, yaw = prefix[0][None, 1:], prefix[1][None, 1:], prefix[2][None, 1:]
         if end == i:
@@ -258,7 +262,7 @@ class MotionPrimitivePlanner:
 
     def _solve(self, view: WorldView, context: dict, committed, search_config: SearchConfig):
         """Search from the committed primitive end (if given) or from the snapped ego state;
-        returns (result, problem, prefix, prefix primitive) or None when a committed start finds nothing usable."""
+        returns (result, problem, prefix, prefix primitive)."""
         b = bmw320i().rear_to_center
         if committed is None:
             ego = view.ego
@@ -275,10 +279,7 @@ class MotionPrimitivePlanner:
                                 ego_length=view.ego_length, ego_width=view.ego_width, rear_to_center=b,
                                 prediction_step=context["step"], route=context["route"],
                                 route_goal_s=context["route_goal_s"])
-        result = search(problem, search_config)
-        if committed is not None and not self._usable(result):
-            return None
-        return result, problem, prefix, prim
+        return search(problem, search_config), problem, prefix, prim
 
     def _diagnostics(self, result: SearchResult, problem: SearchProblem) -> dict:
         return dict(status=result.status, fallback=False, partial=not result.reached_goal,

@@ -125,10 +125,16 @@ def build_automaton(x, y, yaw, v, steer, *, tol: float = SUCCESSOR_TOLERANCE, dt
 
 
 def _state_values(element: ET.Element, path: Path) -> list[float]:
-    try:
-        return [float(element.find(name).text) for name in _FIELDS + ("time_step",)]
-    except (AttributeError, TypeError, ValueError) as err:
-        raise PrimitiveFileError(path, f"a state lacks one of {_FIELDS + ('time_step',)} ({err})") from err
+    values = []
+    for name in _FIELDS + ("time_step",):
+        node = element.find(name)
+        if node is None or node.text is None:
+            raise PrimitiveFileError(path, f"a state lacks <{name}> (needs all of {_FIELDS + ('time_step',)})")
+        try:
+            values.append(float(node.text))
+        except ValueError as err:
+            raise PrimitiveFileError(path, f"a state's <{name}> is not a number ({node.text!r})") from err
+    return values
 
 
 def read_primitive_file(path: str | Path) -> tuple[np.ndarray, int]:

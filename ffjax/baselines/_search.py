@@ -38,12 +38,17 @@ import functools
 import heapq
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import project
+
+if TYPE_CHECKING:
+    import commonroad_dc.pycrcc as pycrcc
+
+    from ffjax.world import ReferencePath
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free
 from ._primitives import MotionPrimitives
@@ -109,12 +114,12 @@ class SearchProblem:
     goal: GoalTest
     start_step: int = 0
     obstacles: ObstacleChecker | None = None
-    boundary: object = None                    # pycrcc.ShapeGroup of the road boundary, or None
+    boundary: pycrcc.ShapeGroup | None = None  # the road boundary, or None
     ego_length: float = EGO_VEHICLE.length
     ego_width: float = EGO_VEHICLE.width
     rear_to_center: float = 1.4227170936       # b, m (CommonRoad KS convention)
     prediction_step: int | None = None         # absolute step of the prediction's t = 0 (None: start_step)
-    route: object = None                       # ReferencePath to the goal (the "route" heuristic)
+    route: ReferencePath | None = None         # the path to the goal (the "route" heuristic)
     route_goal_s: float | None = None          # arclength (m) on ``route`` where the goal region begins
 
 

@@ -53,6 +53,16 @@ def test_loader_errors_name_the_file(tmp_path):
     empty.write_text("<MotionPrimitiveFile><Trajectories/></MotionPrimitiveFile>")
     with pytest.raises(PrimitiveFileError, match="no <Trajectories>"):
         load_primitives(empty)
+    state = "<x>0</x><y>0</y><orientation>0</orientation><steering_angle>0</steering_angle><time_step>0</time_step>"
+    no_speed = tmp_path / "no_speed.xml"       # a state without <velocity>
+    no_speed.write_text(f"<MotionPrimitiveFile><Trajectories><Trajectory><Initial>{state}</Initial>"
+                        f"<Final>{state}</Final></Trajectory></Trajectories></MotionPrimitiveFile>")
+    with pytest.raises(PrimitiveFileError, match="no_speed.xml.*lacks <velocity>"):
+        load_primitives(no_speed)
+    not_a_number = tmp_path / "nan_speed.xml"
+    not_a_number.write_text(no_speed.read_text().replace("<time_step>", "<velocity>fast</velocity><time_step>"))
+    with pytest.raises(PrimitiveFileError, match="<velocity> is not a number"):
+        load_primitives(not_a_number)
 
 
 def test_build_automaton_dedupes_and_prunes():

@@ -19,7 +19,7 @@ import logging
 from itertools import product
 
 from ffjax.search._compile import Block, Schema, Slots, compile_domain, compile_expr
-from ffjax.search._model import And, Atom, Compare, Not, Problem
+from ffjax.search._model import And, Atom, Compare, Condition, Not, Problem
 from ffjax.search._numeric import compare, linear, linear_or_const
 from ffjax.search._sexpr import PDDLError
 from ffjax.search._task import EPS, NumCondition, Operator, Task, iter_bits
@@ -62,7 +62,7 @@ class _Context:
         self.var_ids: dict[tuple, int] = {}
         self.cond_ids: dict[NumCondition, int] = {}
         self.relevant = set(self.info.cond_funcs)
-        self.metric: dict[tuple, float] | None = None
+        self.metric: dict[tuple, float] = {}  # fluent term -> metric coefficient, filled by _metric
 
     def join_index(self, pred: str, key_pos: tuple[int, ...]) -> dict[tuple, list[tuple]]:
         idx = self._indexes.get((pred, key_pos))
@@ -224,9 +224,15 @@ def _instantiate(sc: Schema, b: tuple, ctx: _Context, unit_cost: bool) -> Operat
                     tuple(sorted(set(nums))) if nums else (), num_eff)
 
 
+def _conjuncts(cond: Condition) -> list[Condition]:
+    """The literals and comparisons of a goal, nested ``and``s flattened."""
+    if isinstance(cond, And):
+        return [c for part in cond.parts for c in _conjuncts(part)]
+    return [cond]
+
+
 def _ground_goal(problem: Problem, ctx: _Context) -> tuple[int, int, tuple[int, ...]]:
-    goal = problem.goal
-    parts = goal.parts if isinstance(goal, And) else (goal,)
+    parts = _conjuncts(problem.goal)
     slots = Slots(())
     fluents = ctx.info.fluent_funcs
     cmps = [(c.op, compile_expr(c.left, slots, fluents), compile_expr(c.right, slots, fluents))
@@ -237,16 +243,18 @@ def _ground_goal(problem: Problem, ctx: _Context) -> tuple[int, int, tuple[int, 
         ids = compare(op, linear_or_const(left, b, ctx), linear_or_const(right, b, ctx), ctx)
         nums += [-1] if ids is None else ids
     for c in parts:
-        if isinstance(c, (Atom, Not)):
-            atom = c if isinstance(c, Atom) else c.cond
-            fact = (atom.pred,) + atom.args
-            static = atom.pred not in ctx.info.fluent_preds
-            if static and (fact in ctx.static) == isinstance(c, Atom):
-                continue  # statically true
-            if static or isinstance(c, Atom):
-                pos.append(fact)  # a false static goal is a fact nothing adds: unsolvable
-            else:
-                neg.append(fact)
+        negated = isinstance(c, Not)
+        atom = c.cond if isinstance(c, Not) else c
+        if not isinstance(atom, Atom):
+            continue  # a comparison (above); Problem rejects other goal conditions
+        fact = (atom.pred,) + atom.args
+        static = atom.pred not in ctx.info.fluent_preds
+        if static and (fact in ctx.static) != negated:
+            continue  # statically true
+        if static or not negated:
+            pos.append(fact)  # a false static goal is a fact nothing adds: unsolvable
+        else:
+            neg.append(fact)
     if -1 in nums:
         pos.append(("<false numeric goal>",))
         nums = [n for n in nums if n >= 0]

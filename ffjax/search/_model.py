@@ -175,7 +175,7 @@ def check_ground_expr(domain: Domain, expr: Expr, objects: Mapping[str, str]) ->
 def check_ground_condition(domain: Domain, cond: Condition, objects: Mapping[str, str]) -> None:
     if isinstance(cond, Atom):
         check_symbol_args(domain, "predicate", cond.pred, cond.args, objects)
-    elif isinstance(cond, Not):
+    elif isinstance(cond, Not) and isinstance(cond.cond, Atom):   # goals negate atoms only
         check_ground_condition(domain, cond.cond, objects)
     elif isinstance(cond, And):
         for part in cond.parts:
@@ -237,7 +237,7 @@ class Problem:
         set_(self, "objects", {**self.domain.constants, **dict(self.objects)})
         set_(self, "init", frozenset(tuple(f) for f in self.init))
         set_(self, "numeric", {tuple(k): float(v) for k, v in dict(self.numeric).items()})
-        if not isinstance(self.goal, (Atom, Not, And, Compare)):
+        if not isinstance(self.goal, (Atom, Not, And, Forall, Compare)):   # a Forall goal: PDDLError below
             set_(self, "goal", goal_from_items(self.goal))
         if self.metric is None and self.domain.functions.get("cost") == ():
             set_(self, "metric", FTerm("cost"))

@@ -14,6 +14,7 @@ from ffjax.search import (
     layered_driving_problem,
     maneuvers,
     parse_domain,
+    parse_problem,
     solve,
     validate_plan,
 )
@@ -102,6 +103,33 @@ def test_fluent_numeric_precondition_tracks_curr_time():
     problem = _tiny_problem(dom, x2=2.0, time_limit=3.0)
     ok, _, message = validate_plan(problem, [("keep_speed", ("q0", "q1"))])
     assert not ok and "goal" in message and "curr_time" in message
+
+
+_TWO_FACTS = """(define (domain two) (:requirements :strips :typing :universal-preconditions :numeric-fluents)
+  (:types thing) (:predicates (a) (b) (p ?x - thing)) (:functions (t))
+  (:action make-a :parameters () :precondition (and) :effect (a))
+  (:action make-b :parameters () :precondition (and) :effect (b)))"""
+
+
+def _two_facts_problem(goal: str) -> Problem:
+    return parse_problem(f"(define (problem g) (:domain two) (:objects x - thing) (:init (= (t) 0)) (:goal {goal}))",
+                         parse_domain(_TWO_FACTS))
+
+
+def test_a_nested_conjunction_in_the_goal_is_grounded():
+    # Regression: the conjuncts of an inner (and ...) were dropped, so a plan reaching only (a) was returned.
+    nested, flat = _two_facts_problem("(and (a) (and (b)))"), _two_facts_problem("(and (a) (b))")
+    assert ground(nested).goal_pos == ground(flat).goal_pos
+    plan = solve(ground(nested)).plan
+    assert sorted(name for name, _ in plan) == ["make-a", "make-b"]
+    assert validate_plan(nested, plan)[0] and not validate_plan(nested, [("make-a", ())])[0]
+
+
+@pytest.mark.parametrize("goal", ["(forall (?x - thing) (p ?x))", "(not (and (a)))", "(not (< (t) 3))"])
+def test_an_unsupported_goal_condition_is_a_pddl_error(goal):
+    # Regression: a forall goal raised TypeError; a negated conjunction or comparison failed deep in grounding.
+    with pytest.raises(PDDLError, match="unsupported goal condition"):
+        _two_facts_problem(goal)
 
 
 def test_undefined_static_value_drops_the_instance():

@@ -19,7 +19,7 @@ import atexit
 import functools
 import gc
 import weakref
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 
@@ -27,6 +27,12 @@ from ffjax.collision._types import CollisionConfig, ObstacleWindow
 from ffjax.collision._validate import validate_inputs
 from ffjax.vehicle import EGO_VEHICLE
 
+if TYPE_CHECKING:
+    from commonroad_dc.pycrcc import ShapeGroup
+
+# pycrcc.pyi (the binding's stub) declares RectOBB.__init__ with invalid parameter names ("width/2: float"),
+# which pyright reads as one positional parameter; the binding takes five floats (half length, half width,
+# orientation, centre x, centre y). The RectOBB calls below carry a pyright ignore for that stub bug.
 
 def _pycrcc():
     from commonroad_dc import pycrcc  # noqa: PLC0415  (lazy: keeps the JAX core light)
@@ -46,7 +52,8 @@ def _trajectory_object(x, y, yaw, half_length: float, half_width: float, start: 
     pycrcc = _pycrcc()
     tv = pycrcc.TimeVariantCollisionObject(int(start))
     for xi, yi, ti in zip(x, y, yaw):
-        tv.append_obstacle(pycrcc.RectOBB(half_length, half_width, float(ti), float(xi), float(yi)))
+        box = pycrcc.RectOBB(half_length, half_width, float(ti), float(xi), float(yi))  # pyright: ignore[reportCallIssue]
+        tv.append_obstacle(box)
     return tv
 
 
@@ -86,7 +93,7 @@ def dc_collision_free(config: CollisionConfig, ego_x, ego_y, ego_yaw, pred_xy, p
                                     plen[m] / 2, pwid[m] / 2)
             checker.add_collision_object(tv)
             owner[id(tv)] = (m, tv)  # keep tv alive so its id stays unique
-    finite = np.isfinite(ex).all(1) & np.isfinite(ey).all(1) & np.isfinite(eyaw).all(1)
+    finite = np.asarray(np.isfinite(ex).all(1) & np.isfinite(ey).all(1) & np.isfinite(eyaw).all(1))
     for n in range(num_cand):
         if not finite[n]:
             free[n] = False
@@ -100,7 +107,7 @@ def dc_collision_free(config: CollisionConfig, ego_x, ego_y, ego_yaw, pred_xy, p
 def _valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """``(start, stop)`` of each run of consecutive True entries."""
     edges = np.diff(np.concatenate([[0], valid.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+    return [(int(start), int(stop)) for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))]
 
 
 def boxes_collide_dc(ego_pose, obstacle_pose, obstacle_length, obstacle_width, *,
@@ -129,7 +136,8 @@ def boxes_collide_dc(ego_pose, obstacle_pose, obstacle_length, obstacle_width, *
     if length.shape != (obs.shape[0],) or width.shape != (obs.shape[0],):
         raise ValueError(f"obstacle_length/width must have shape [M] = [{obs.shape[0]}]")
     pycrcc = _pycrcc()
-    ego_boxes = [pycrcc.RectOBB(ego_length / 2, ego_width / 2, t, x, y) for x, y, t in ego]
+    ego_boxes = [pycrcc.RectOBB(ego_length / 2, ego_width / 2, t, x, y)  # pyright: ignore[reportCallIssue]
+                 for x, y, t in ego]
     ego_tv = _trajectory_object(ego[:, 0], ego[:, 1], ego[:, 2], ego_length / 2, ego_width / 2)
     checker, runs = pycrcc.CollisionChecker(), {}
     for m in range(obs.shape[0]):
@@ -184,8 +192,10 @@ class RoadBoundaryChecker:
 
         scenario = Scenario(dt=0.1)
         scenario.replace_lanelet_network(lanelet_network)
-        self._boundary = create_road_boundary_obstacle(
-            scenario, method=method, return_scenario_obstacle=False, **kwargs)
+        # commonroad_dc is unannotated: pyright infers the (StaticObstacle, ShapeGroup) pair that
+        # return_scenario_obstacle=True gives; with False it returns the ShapeGroup alone.
+        self._boundary: ShapeGroup | None = cast("ShapeGroup", create_road_boundary_obstacle(
+            scenario, method=method, return_scenario_obstacle=False, **kwargs))
         _register_release()
         _live_boundaries.add(self)
 
@@ -205,7 +215,7 @@ class RoadBoundaryChecker:
         if not all(np.isfinite(a).all() for a in arrays):
             raise ValueError("x, y, yaw, length, width must be finite")
         rect = _pycrcc().RectOBB
-        out = np.array([self._boundary.collide(rect(l / 2, w / 2, t, xi, yi))
+        out = np.array([self._boundary.collide(rect(l / 2, w / 2, t, xi, yi))  # pyright: ignore[reportCallIssue]
                         for xi, yi, t, l, w in zip(*(a.ravel() for a in arrays))], bool)
         return bool(out[0]) if arrays[0].ndim == 0 else out.reshape(arrays[0].shape)
 

@@ -1,7 +1,7 @@
 """Input checks of :func:`check_collisions`, run outside jit."""
 from __future__ import annotations
 
-import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 

@@ -4,6 +4,8 @@ Text → ``Domain``/``Problem`` (or a ``Problem`` built in memory from stream ou
 ``Task`` → ``solve`` (weighted A*, A*, GBFS, EHC with h_FF/h_add/h_max) → ``SearchResult``;
 ``validate_plan`` re-checks any plan, ``run_enhsp`` cross-checks against ENHSP. See DESIGN.md.
 """
+from typing import TYPE_CHECKING
+
 from ffjax.search._driving import DrivingGraph, Maneuver, driving_domain, layered_driving_problem, maneuvers
 from ffjax.search._enhsp import EnhspResult, enhsp_available, run_enhsp
 from ffjax.search._ground import ground
@@ -17,8 +19,11 @@ from ffjax.search._task import NumCondition, Operator, State, Task
 from ffjax.search._validate import validate_plan
 from ffjax.search._write import write_domain, write_problem
 
+if TYPE_CHECKING:
+    MANEUVER_COST: dict[str, float]  # provided by the module __getattr__ below
+
 __all__ = [
-    "MANEUVER_COST", "Action", "Domain", "DrivingGraph", "EnhspResult", "Heuristic", "Maneuver", "NumCondition",  # noqa: F822
+    "MANEUVER_COST", "Action", "Domain", "DrivingGraph", "EnhspResult", "Heuristic", "Maneuver", "NumCondition",
     "Operator", "PDDLError", "Problem", "SearchResult", "State", "Task", "driving_domain", "enhsp_available", "ground",
     "layered_driving_problem", "make_heuristic", "maneuvers", "parse_domain", "parse_problem", "plan", "run_enhsp",
     "solve", "validate_plan", "write_domain", "write_problem",

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from importlib import resources
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,9 +20,11 @@ from ffjax.search._model import And, Atom, BinOp, Domain, FTerm, Num, NumEffect,
 from ffjax.search._parse import parse_domain
 from ffjax.search._sexpr import PDDLError
 
-# MANEUVER_COST is provided by the module __getattr__ below.
-__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "Maneuver", "driving_domain",  # noqa: F822
-           "layered_driving_problem", "maneuvers"]
+__all__ = ["GOALS", "MANEUVER_COST", "DrivingGraph", "Maneuver", "driving_domain", "layered_driving_problem",
+           "maneuvers"]
+
+if TYPE_CHECKING:
+    MANEUVER_COST: dict[str, float]  # provided by the module __getattr__ below
 
 LANE_WIDTH = 3.5  # m
 GOALS = ("target", "moved", "done")
@@ -129,7 +132,7 @@ def layered_driving_problem(n_confs: int, n_obstacles: int, *, seed: int, p_chec
     obstacles = [f"o{k}" for k in range(n_obstacles)]
     init = {("ego_at", "q0"), ("on_init_lane",), ("idle",)} | ({("there_is_front_obs",)} if front_obs else set()) \
         | ({("before_intersection",)} if intersection else set())
-    numeric = {("cost",): 0.0, ("curr_time",): 0.0}
+    numeric: dict[tuple[str, ...], float] = {("cost",): 0.0, ("curr_time",): 0.0}
     edges: dict[tuple[str, str], tuple[str, float, bool]] = {}
     for depth, (src_layer, dst_layer) in enumerate(zip(layers, layers[1:]), start=1):
         for qi in src_layer:

@@ -115,6 +115,8 @@ class _Reader:
     def expr(self, node: object, scope: Scope, objects: Scope) -> Expr:
         if isinstance(node, Sym):
             return Num(self.number(node))
+        if not isinstance(node, SList):
+            raise self.error(f"expected a numeric expression, found {node!r}", node)
         if not node:
             raise self.error("empty numeric expression '()'", node)
         head = self.sym(node[0], "an operator or function name")

@@ -15,9 +15,9 @@ import time
 from collections import deque
 from dataclasses import dataclass, field, replace
 from heapq import heappop, heappush
-from typing import Literal
+from typing import Literal, TypeGuard
 
-from ffjax.search._heuristics import HEURISTICS, Heuristic, make_heuristic
+from ffjax.search._heuristics import HEURISTICS, Heuristic, HeuristicName, make_heuristic
 from ffjax.search._task import Operator, State, Task
 
 __all__ = ["ALGORITHMS", "SearchResult", "solve"]
@@ -140,7 +140,7 @@ def _best_first(task: Task, h: _Evaluator, counters: _Counters, *, weight: float
 def _improve(task: Task, h: _Evaluator, counters: _Counters, start: tuple[State, float, list[Operator]]):
     """Breadth-first over helpful successors until a state with strictly smaller h (or a goal)."""
     state, h_start, helpful = start
-    queue = deque([(state, helpful, ())])
+    queue: deque[tuple[State, list[Operator], tuple[Operator, ...]]] = deque([(state, helpful, ())])
     seen = {state}
     while queue:
         node, node_helpful, path = queue.popleft()
@@ -175,15 +175,21 @@ def _ehc(task: Task, h: _Evaluator, counters: _Counters) -> list[Operator] | Non
     return plan
 
 
-def _check_args(algorithm: str, heuristic: str, weight: float, max_expansions: int) -> None:
+def _is_heuristic_name(name: str) -> TypeGuard[HeuristicName]:
+    return name in HEURISTICS
+
+
+def _check_args(algorithm: str, heuristic: str, weight: float, max_expansions: int) -> HeuristicName:
+    """Raise ValueError for a bad argument; return ``heuristic`` as a checked name."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
-    if heuristic not in HEURISTICS:
+    if not _is_heuristic_name(heuristic):
         raise ValueError(f"heuristic must be one of {HEURISTICS}, got {heuristic!r}")
     if not (weight >= 1.0 and math.isfinite(weight)):
         raise ValueError(f"weight must be a finite number >= 1, got {weight!r}")
     if max_expansions < 1:
         raise ValueError(f"max_expansions must be >= 1, got {max_expansions!r}")
+    return heuristic
 
 
 def solve(task: Task, *, algorithm: str = "wastar", heuristic: str = "ff", weight: float = 1.0,
@@ -195,13 +201,13 @@ def solve(task: Task, *, algorithm: str = "wastar", heuristic: str = "ff", weigh
     ``heuristic``: ``"ff" | "add" | "max" | "blind"``; ``"astar"`` with ``"max"`` or ``"blind"`` is optimal.
     ``time_limit`` is in seconds of wall time.
     """
-    _check_args(algorithm, heuristic, weight, max_expansions)
+    heuristic_name = _check_args(algorithm, heuristic, weight, max_expansions)
     t0 = time.perf_counter()
     original, scale = task, _cost_scale(task)
     if scale != 1.0:
         task = _scaled(task, scale)
     counters = _Counters(max_expansions, time_limit)
-    h = _Evaluator(make_heuristic(task, heuristic), counters)
+    h = _Evaluator(make_heuristic(task, heuristic_name), counters)
     times: dict[str, float] = {}
     status: Status = "unsolvable"
     plan: list[Operator] | None = None

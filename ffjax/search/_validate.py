@@ -78,9 +78,14 @@ class _Lifted:
             elif isinstance(eff, NumEffect):
                 term = (eff.term.name,) + tuple(env.get(a, a) for a in eff.term.args)
                 val, old = self.value(eff.expr, env, nums), nums.get(term)
-                if val is None or (old is None and eff.op != "assign"):
+                if val is None:
                     return False
-                updates.append((term, val if eff.op == "assign" else old + (val if eff.op == "increase" else -val)))
+                if eff.op == "assign":
+                    updates.append((term, val))
+                elif old is None:       # increase / decrease of an undefined fluent
+                    return False
+                else:
+                    updates.append((term, old + (val if eff.op == "increase" else -val)))
             elif isinstance(eff, ForallEffect):
                 for combo in product(*(self.objs[t] for _, t in eff.params)):
                     inner = {**env, **dict(zip([v for v, _ in eff.params], combo))}

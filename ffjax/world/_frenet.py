@@ -22,24 +22,24 @@ __all__ = ["CartesianState", "FrenetState", "project", "to_frenet", "to_cartesia
 class CartesianState:
     """x, y (m), yaw (rad), v (m/s), a (m/s², along the path), kappa (1/m): scalars or same-shape arrays."""
 
-    x: float
-    y: float
-    yaw: float
-    v: float
-    a: float = 0.0
-    kappa: float = 0.0
+    x: float | np.ndarray
+    y: float | np.ndarray
+    yaw: float | np.ndarray
+    v: float | np.ndarray
+    a: float | np.ndarray = 0.0
+    kappa: float | np.ndarray = 0.0
 
 
 @dataclass(frozen=True)
 class FrenetState:
     """s, ds, dds (m, m/s, m/s²) and l, dl, ddl (time derivatives): scalars or same-shape arrays."""
 
-    s: float
-    ds: float
-    dds: float
-    l: float
-    dl: float
-    ddl: float
+    s: float | np.ndarray
+    ds: float | np.ndarray
+    dds: float | np.ndarray
+    l: float | np.ndarray
+    dl: float | np.ndarray
+    ddl: float | np.ndarray
 
 
 def project(path: ReferencePath, x, y, *, iterations: int = 3):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
@@ -45,7 +46,7 @@ def lane_sequence(network: LaneletNetwork, start_id: int, *, max_length: float =
     length = _length(_lanelet(network, start_id))
     while length < max_length:
         current = _lanelet(network, seq[-1])
-        succ = [i for i in current.successor if i not in seq]
+        succ: list[int] = [i for i in current.successor if i not in seq]
         if not succ:
             break
         chosen = [i for i in succ if i in prefer]
@@ -72,7 +73,7 @@ def route_to(network: LaneletNetwork, start_id: int, goal_ids) -> list[int]:
     reached = [g for g in goals if g in best]
     if not reached:
         raise ScenarioError("lanelet network", f"no successor route from lanelet {start_id} to {sorted(goals)}")
-    node = min(reached, key=best.get)
+    node = min(reached, key=lambda g: best[g])
     route = [node]
     while route[-1] != start_id:
         route.append(parent[route[-1]])
@@ -105,7 +106,7 @@ STRAIGHT_KAPPA = 0.02       # 1/m (radius 50 m)
 
 
 def reference_path(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5,
-                   smoothing: float | str = "auto") -> ReferencePath:
+                   smoothing: float | Literal["auto"] = "auto") -> ReferencePath:
     """``ReferencePath`` along the centre lines of a lanelet sequence.
 
     ``smoothing`` is the Gaussian smoothing of the centre line in metres; ``"auto"`` uses 2 m, and

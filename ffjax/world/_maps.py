@@ -135,7 +135,7 @@ def builtin_highway() -> LoadedScenario:
         centre = _highway_centre(offset)
         for j in range(4):
             lid = 100 * k + j
-            links = dict(predecessor=[lid - 1] if j else [], successor=[lid + 1] if j < 3 else [])
+            links: dict[str, object] = dict(predecessor=[lid - 1] if j else [], successor=[lid + 1] if j < 3 else [])
             if k + 1 in lane_offsets:
                 links.update(adjacent_left=lid + 100, adjacent_left_same_direction=True)
             if k - 1 in lane_offsets:

@@ -151,6 +151,7 @@ def reference_path_from_polyline(xy, *, ds: float = 0.5, smoothing: float = 2.0,
     theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     kappa = np.gradient(theta, ds)
     segments: tuple = ()
+    point_ids = np.full(len(s), -1, dtype=np.int64)   # -1: unknown lanelet
     if ids is not None:
         # Lanelet extents measured on the raw polyline, scaled to the smoothed length.
         s_vert = _arclength(xy) * (s[-1] / max(_arclength(xy)[-1], 1e-9))
@@ -158,6 +159,6 @@ def reference_path_from_polyline(xy, *, ds: float = 0.5, smoothing: float = 2.0,
         starts = np.flatnonzero(np.concatenate([[True], ids[1:] != ids[:-1]]))
         bounds = np.append(s_vert[starts], s[-1])
         segments = tuple((int(ids[k]), float(bounds[j]), float(bounds[j + 1])) for j, k in enumerate(starts))
-        ids = ids[idx].astype(np.int64)
-    return ReferencePath(s=s, x=pts[:, 0], y=pts[:, 1], theta=theta, kappa=kappa, lanelet_ids=ids,
+        point_ids = ids[idx].astype(np.int64)
+    return ReferencePath(s=s, x=pts[:, 0], y=pts[:, 1], theta=theta, kappa=kappa, lanelet_ids=point_ids,
                          segments=segments)

@@ -11,8 +11,26 @@ from __future__ import annotations
 from typing import Mapping
 
 from ffjax.search._model import (
-    COMPARATORS, NUM_OPS, Action, Add, And, Atom, BinOp, Compare, Condition, Del, Domain, Effect, Expr, FTerm,
-    Forall, ForallEffect, Not, Num, NumEffect, Problem,
+    COMPARATORS,
+    NUM_OPS,
+    Action,
+    Add,
+    And,
+    Atom,
+    BinOp,
+    Compare,
+    Condition,
+    Del,
+    Domain,
+    Effect,
+    Expr,
+    Forall,
+    ForallEffect,
+    FTerm,
+    Not,
+    Num,
+    NumEffect,
+    Problem,
 )
 from ffjax.search._sexpr import PDDLError, SList, Sym, read_sexpr
 
@@ -97,6 +115,8 @@ class _Reader:
     def expr(self, node: object, scope: Scope, objects: Scope) -> Expr:
         if isinstance(node, Sym):
             return Num(self.number(node))
+        if not isinstance(node, SList):
+            raise self.error(f"expected a numeric expression, found {node!r}", node)
         if not node:
             raise self.error("empty numeric expression '()'", node)
         head = self.sym(node[0], "an operator or function name")

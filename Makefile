@@ -16,5 +16,8 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/python experiments/demo.py
 
+# Lint (pycodestyle, pyflakes, import order) and types (pyright, basic mode) first: both are seconds.
 test: $(STAMP)
+	$(VENV)/bin/ruff check ffjax experiments tests
+	$(VENV)/bin/pyright
 	JAX_PLATFORMS=cpu $(VENV)/bin/python -m pytest -q -p no:cacheprovider tests

@@ -71,6 +71,7 @@ def _map_arrays(mf: MapFeatures | None, centres: np.ndarray, origin: np.ndarray,
         order = order[dist[order] <= radius][:max_polygons]
         keep = np.zeros(mf.num_pieces, bool)
         keep[order] = True
+        piece = np.flatnonzero(keep)
         mf = mf.subset(keep)
     else:
         mf = None
@@ -79,7 +80,8 @@ def _map_arrays(mf: MapFeatures | None, centres: np.ndarray, origin: np.ndarray,
         return {"pl_pos": np.zeros((0, 2)), "pl_head": z, "pl_inter": np.zeros(0, np.int64),
                 "pt_pos": np.zeros((0, 2)), "pt_head": z, "pt_mag": z, "pt_type": np.zeros(0, np.int64),
                 "pt_side": np.zeros(0, np.int64), "pt_pl": np.zeros(0, np.int64),
-                "pl_edges": np.zeros((2, 0), np.int64), "pl_edge_type": np.zeros(0, np.int64)}
+                "pl_edges": np.zeros((2, 0), np.int64), "pl_edge_type": np.zeros(0, np.int64),
+                "pl_piece": np.zeros(0, np.int64)}
     lines = np.stack([mf.left, mf.right, mf.centre], axis=1) - origin  # [L,3,Q+1,2]
     seg = lines[:, :, 1:] - lines[:, :, :-1]
     n, _, q, _ = seg.shape
@@ -92,7 +94,8 @@ def _map_arrays(mf: MapFeatures | None, centres: np.ndarray, origin: np.ndarray,
             "pt_type": np.repeat(types, q, axis=1).reshape(-1).astype(np.int64),
             "pt_side": np.tile(np.repeat([SIDE_LEFT, SIDE_RIGHT, SIDE_CENTRE], q), n).astype(np.int64),
             "pt_pl": np.repeat(np.arange(n), 3 * q).astype(np.int64),
-            "pl_edges": mf.edges.T.astype(np.int64).copy(), "pl_edge_type": mf.edge_type.astype(np.int64)}
+            "pl_edges": mf.edges.T.astype(np.int64).copy(), "pl_edge_type": mf.edge_type.astype(np.int64),
+            "pl_piece": piece.astype(np.int64)}
 
 
 def scene_sample(history: ObstacleHistory, map_features: MapFeatures | None, cfg: QCNetConfig, *,
@@ -101,7 +104,8 @@ def scene_sample(history: ObstacleHistory, map_features: MapFeatures | None, cfg
     """Model inputs of one scene (``history`` must already be on the model grid).
 
     Keys: ``pos [A,T,2]``, ``head [A,T]``, ``vel [A,T,2]``, ``valid [A,T]``, map keys
-    (``pl_* [L]``, ``pt_* [Q]``, ``pl_edges [2,E]``), ``origin [2]`` float64 and, when
+    (``pl_* [L]``, ``pt_* [Q]``, ``pl_edges [2,E]``; ``pl_piece [L]`` = each polygon's index in
+    ``map_features``), ``origin [2]`` float64 and, when
     given, ``fut [A,F,2]``/``fut_valid [A,F]``. Map pieces within ``map_radius`` m of an
     agent's current position are kept, nearest first, at most ``max_polygons``. Float
     arrays are ``dtype`` (float64 for tight invariance tests).

@@ -12,7 +12,7 @@ import torch
 from ._config import QCNetConfig
 from ._layers import relative_pose
 
-__all__ = ["build_graph"]
+__all__ = ["build_graph", "build_map_graph"]
 
 
 def _pairs(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_self: bool) -> torch.Tensor:
@@ -112,11 +112,21 @@ def state_valid(valid: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def build_graph(b: dict, cfg: QCNetConfig) -> dict:
-    """All edge sets: name → (``edges [2,E]`` int64, raw ``r [E,3|4]``), plus ``state_valid [A,T]``."""
+def build_map_graph(b: dict, cfg: QCNetConfig) -> dict:
+    """The map's edge sets alone (pt2pl, pl2pl, pl2pl_type): they depend on the polygons only."""
+    return _map_graph(b, cfg)
+
+
+@torch.no_grad()
+def build_graph(b: dict, cfg: QCNetConfig, *, with_map: bool = True) -> dict:
+    """All edge sets: name → (``edges [2,E]`` int64, raw ``r [E,3|4]``), plus ``state_valid [A,T]``.
+
+    ``with_map=False`` leaves out the map's own edges (for a caller with a cached map encoding).
+    """
     valid = state_valid(b["valid"])
     g = {"state_valid": valid}
-    g.update(_map_graph(b, cfg))
+    if with_map:
+        g.update(_map_graph(b, cfg))
     g.update(_agent_graph(b, cfg, valid))
     g.update(_decoder_graph(b, cfg, valid))
     return g

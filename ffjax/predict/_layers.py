@@ -76,14 +76,21 @@ class FourierEmbedding(nn.Module):
         """``x [E,in_dim]`` (or None when in_dim = 0), ``cats`` list of ``[E,D]`` → ``[E,D]``."""
         h = None
         if self.in_dim:
-            ang = x[..., None] * self.freqs * (2 * math.pi)
-            feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1)
-            z = torch.einsum("eif,ifd->eid", feat, self.w1) + self.b1
-            z = F.relu(F.layer_norm(z, (self.hidden,)) * self.ln_g + self.ln_b)
-            h = (torch.einsum("eid,idk->eik", z, self.w2) + self.b2).sum(dim=1)
+            e, n, d = x.shape[0], self.in_dim, self.hidden
+            ang = x[..., None] * (self.freqs * (2 * math.pi))
+            feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1).reshape(e, n * (2 * ang.shape[-1] + 1))
+            # all scalars' first layers as one product with a block-diagonal weight ([E,in·D], scalar-major)
+            w1, b1 = _derived(self, "w1", (self.w1, self.b1), lambda: (torch.block_diag(*self.w1),
+                                                                      self.b1.reshape(-1)))
+            z = F.layer_norm(torch.addmm(b1, feat, w1).view(e, n, d), (d,))
+            z = torch.relu_(torch.addcmul(self.ln_b, z, self.ln_g)).view(e, n * d)
+            # Σ_i z_i @ w2_i as one product over the concatenated scalars
+            w2, b2 = _derived(self, "w2", (self.w2, self.b2), lambda: (self.w2.reshape(n * d, d), self.b2.sum(0)))
+            h = torch.addmm(b2, z, w2)
         for c in cats:
             h = c if h is None else h + c
-        return self.out(h)
+        ln, lin = self.out[0], self.out[2]
+        return F.linear(torch.relu_(F.layer_norm(h, (self.hidden,), ln.weight, ln.bias)), lin.weight, lin.bias)
 
 
 class AttentionLayer(nn.Module):
@@ -122,20 +129,69 @@ class AttentionLayer(nn.Module):
         With ``modes`` = K > 1, ``x_dst`` holds K queries per dst node (``[Nd·K,D]``, node-major)
         and every edge feeds all K of them: keys and values are computed once per edge.
         """
-        src, dst = edges[0], edges[1]
-        xs, xd = self.ln_src(x_src), self.ln_dst(x_dst)
-        e, h, hd = src.shape[0], self.heads, self.head_dim
-        nodes = x_dst.shape[0] // modes
-        q = self.to_q(xd).view(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
-        k, v = self.to_k(xs)[src], self.to_v(xs)[src]
+        return self.attend(*self.keys_values(x_src, r, edges[0]), x_dst, edges[1], modes=modes)
+
+    def keys_values(self, x_src: torch.Tensor, r: torch.Tensor | None,
+                    src: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-edge keys and values ``[E,H·hd]`` each (they do not depend on x_dst, so a caller
+        that attends with the same sources several times computes them once)."""
+        inner = self.heads * self.head_dim
+        w, bias = _derived(self, "kv", (self.to_k.weight, self.to_v.weight, self.to_v.bias), lambda: (
+            torch.cat([self.to_k.weight, self.to_v.weight]),
+            torch.cat([torch.zeros_like(self.to_v.bias), self.to_v.bias])))
+        kv = F.linear(_ln(self.ln_src, x_src), w, bias)[src]
         if self.has_r:
-            rn = self.ln_r(r)
-            k, v = k + self.to_k_r(rn), v + self.to_v_r(rn)
-        k, v = k.view(e, 1, h, hd), v.view(e, 1, h, hd)
-        logits = ((q * k).sum(-1) / math.sqrt(hd)).reshape(e, modes * h)
-        attn = self.drop(segment_softmax(logits, dst, nodes)).view(e, modes, h, 1)
-        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, v * attn).reshape(nodes * modes, h * hd)
-        g = torch.sigmoid(self.to_g(torch.cat([agg, xd], dim=-1)))
-        out = agg + g * (self.to_s(xd) - agg)
-        x = x_dst + self.ln_post(self.drop(self.to_out(out)))
-        return x + self.ff(x)
+            w, bias = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight, self.to_v_r.bias), lambda: (
+                torch.cat([self.to_k_r.weight, self.to_v_r.weight]),
+                torch.cat([torch.zeros_like(self.to_v_r.bias), self.to_v_r.bias])))
+            kv = torch.addmm(kv, _ln(self.ln_r, r), w.T) + bias
+        return kv[:, :inner], kv[:, inner:]
+
+    def attend(self, k: torch.Tensor, v: torch.Tensor, x_dst: torch.Tensor, dst: torch.Tensor, *,
+               modes: int = 1) -> torch.Tensor:
+        """New ``x_dst`` from per-edge ``k``, ``v`` (see ``keys_values``) and the edges' ``dst [E]``."""
+        xd = _ln(self.ln_dst, x_dst)
+        e, h, hd = dst.shape[0], self.heads, self.head_dim
+        inner = h * hd
+        nodes = x_dst.shape[0] // modes
+        # q, the skip s and the x_dst part of the gate from one product
+        w, bias = _derived(self, "qsg", (self.to_q.weight, self.to_s.weight, self.to_g.weight, self.to_q.bias,
+                                         self.to_s.bias, self.to_g.bias), lambda: (
+            torch.cat([self.to_q.weight, self.to_s.weight, self.to_g.weight[:, inner:]]),
+            torch.cat([self.to_q.bias, self.to_s.bias, self.to_g.bias])))
+        qsg = F.linear(xd, w, bias)
+        q = qsg[:, :inner].reshape(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
+        logits = (q * k.reshape(e, 1, h, hd)).sum(-1).reshape(e, modes * h) / math.sqrt(hd)
+        attn = segment_softmax(logits, dst, nodes)
+        if self.training:
+            attn = self.drop(attn)
+        msg = v.reshape(e, 1, h, hd) * attn.view(e, modes, h, 1)
+        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).reshape(nodes * modes, inner)
+        g = torch.sigmoid(torch.addmm(qsg[:, 2 * inner:], agg, self.to_g.weight[:, :inner].T))
+        out = torch.lerp(agg, qsg[:, inner:2 * inner], g)
+        out = F.linear(out, self.to_out.weight, self.to_out.bias)
+        if self.training:
+            out = self.drop(out)
+        x = x_dst + _ln(self.ln_post, out)
+        ln1, lin1, lin2, ln2 = self.ff[0], self.ff[1], self.ff[4], self.ff[5]
+        y = torch.relu_(F.linear(_ln(ln1, x), lin1.weight, lin1.bias))
+        if self.training:
+            y = self.ff[3](y)
+        return x + _ln(ln2, F.linear(y, lin2.weight, lin2.bias))
+
+
+def _ln(ln: nn.LayerNorm, x: torch.Tensor) -> torch.Tensor:
+    return F.layer_norm(x, ln.normalized_shape, ln.weight, ln.bias, ln.eps)
+
+
+def _derived(module: nn.Module, name: str, params: tuple[torch.Tensor, ...], build):
+    """``build()`` (tensors derived from ``params``, e.g. fused weights), cached on ``module`` while
+    gradients are off; the cache is keyed by the parameters' storage and version counters, so an
+    optimiser step or ``load_state_dict`` invalidates it. With gradients on it is rebuilt every call."""
+    if torch.is_grad_enabled():
+        return build()
+    key = tuple((p.data_ptr(), p._version) for p in params)
+    hit = module.__dict__.get("_derived_" + name)
+    if hit is None or hit[0] != key:
+        hit = module.__dict__["_derived_" + name] = (key, build())
+    return hit[1]

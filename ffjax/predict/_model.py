@@ -13,7 +13,7 @@ from torch.nn import functional as F
 from ffjax.world import EDGE_TYPES, LINE_MARKINGS
 
 from ._config import QCNetConfig
-from ._graph import build_graph
+from ._graph import build_graph, build_map_graph
 from ._layers import AttentionLayer, FourierEmbedding, angle_between
 
 __all__ = ["QCNet"]
@@ -53,11 +53,17 @@ class _Stack(nn.Module):
                                  for _ in range(cfg.dec_layers))
         self.m2m = AttentionLayer(**att, bipartite=False, has_r=False)
 
-    def forward(self, m: torch.Tensor, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]],
-                e_m2m: torch.Tensor, modes: int) -> torch.Tensor:
-        for layer in self.ctx:
-            for att, (x_src, r, edges) in zip(layer, ctx):
-                m = att(x_src, m, r, edges, modes=modes)
+    def context(self, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]) -> list:
+        """Per layer and context (x_src, r, edges): (keys, values, dst). They do not depend on the
+        queries, so the recurrent proposal computes them once for all its iterations."""
+        return [[(*att.keys_values(x_src, r, edges[0]), edges[1]) for att, (x_src, r, edges) in zip(layer, ctx)]
+                for layer in self.ctx]
+
+    def forward(self, m: torch.Tensor, kv: list, e_m2m: torch.Tensor, modes: int) -> torch.Tensor:
+        """``m [A·K,D]`` mode queries, ``kv`` from ``context`` → updated queries."""
+        for layer, layer_kv in zip(self.ctx, kv):
+            for att, (k, v, dst) in zip(layer, layer_kv):
+                m = att.attend(k, v, m, dst, modes=modes)
         return self.m2m(m, m, None, e_m2m)
 
 
@@ -149,8 +155,9 @@ class QCNet(nn.Module):
         ctx, e_m2m = self._mode_context(g, x_a, x_pl, a)
         m = self.modes.weight.repeat(a, 1)
         locs, scales = [], []
+        kv = self.propose.context(ctx)
         for _ in range(cfg.num_recurrent):
-            m = self.propose(m, ctx, e_m2m, k)
+            m = self.propose(m, kv, e_m2m, k)
             locs.append(self.loc_prop(m))
             scales.append(self.scale_prop(m))
         loc_p = torch.cumsum(torch.cat(locs, -1).view(a, k, f, 2), dim=2)
@@ -163,16 +170,25 @@ class QCNet(nn.Module):
         coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
         y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
         _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
-        m = self.refine(hn[-1], ctx, e_m2m, k)
+        m = self.refine(hn[-1], self.refine.context(ctx), e_m2m, k)
         loc_r = self.loc_ref(m).view(a, k, f, 2) + anchor
         scale_r = F.elu(self.scale_ref(m).view(a, k, f, 2)) + 1.1
         return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,
                 "pi": self.pi(m).view(a, k)}
 
-    def forward(self, b: dict) -> dict:
-        """Batch dict (see ``_features.collate``) → local-frame outputs of every agent."""
-        g = build_graph(b, self.cfg)
-        x_pl = self.encode_map(b, g)
+    def forward(self, b: dict, x_pl: torch.Tensor | None = None) -> dict:
+        """Batch dict (see ``_features.collate``) → local-frame outputs of every agent.
+
+        ``x_pl [L,D]``: the batch's map encoding from an earlier ``encode_map`` of the same
+        polygons (the map is static, so a caller may cache it); None encodes it here.
+        """
+        g = build_graph(b, self.cfg, with_map=x_pl is None)
+        if x_pl is None:
+            x_pl = self.encode_map(b, g)
         x_a = self.encode_agents(b, g, x_pl)
         speed = torch.linalg.vector_norm(b["vel"][:, -1], dim=-1)
         return self.decode(g, x_a, x_pl, b["pos"].shape[0], speed)
+
+    def map_encoding(self, b: dict) -> torch.Tensor:
+        """``x_pl [L,D]`` of the batch's polygons alone (what ``forward`` accepts as ``x_pl``)."""
+        return self.encode_map(b, build_map_graph(b, self.cfg))

@@ -6,12 +6,17 @@ to t_k = k·dt (linear interpolation, t = 0 = the current position) and beyond
 6 s continues every mode with its final velocity. Yaw comes from the
 trajectory (the model predicts none): central differences, held while a mode
 stands still. Obstacles not observed at now are not fed to the model; they
-hold their last valid state (all K modes identical, probability 1 on mode 0). An observed step
+hold their last valid state (all K modes identical, probability 1 on mode 0). The map encoding
+is cached per map (the map does not change between cycles), keyed by the ``MapFeatures`` object and
+the set of its pieces in range; its attention over the polygons depends on that set, so a
+different set is encoded anew (and cached too, a few sets per map). An observed step
 whose state is NaN/inf counts as unobserved (``checked_history`` warns naming the agent): one bad
 agent never reaches the model's other agents.
 """
 from __future__ import annotations
 
+import weakref
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +69,24 @@ class QCNetPredictor:
     def __init__(self, model: QCNet, *, device: str = "cpu", map_radius: float = 100.0, max_polygons: int = 96):
         self.model = model.to(device).eval()
         self.device, self.map_radius, self.max_polygons = device, map_radius, max_polygons
+        # MapFeatures → {pieces in range (bytes) → x_pl [L,D]}, least recently used first
+        self._map_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    MAP_SETS_PER_MAP = 16
+
+    def _map_encoding(self, map_features: MapFeatures | None, batch: dict) -> torch.Tensor | None:
+        """Cached ``x_pl`` of the batch's polygons (None: nothing to cache, let the model encode)."""
+        if map_features is None or not len(batch["pl_piece"]):
+            return None
+        sets = self._map_cache.setdefault(map_features, OrderedDict())
+        key = batch["pl_piece"].cpu().numpy().tobytes()
+        if key in sets:
+            sets.move_to_end(key)
+            return sets[key]
+        x_pl = sets[key] = self.model.map_encoding(batch)
+        while len(sets) > self.MAP_SETS_PER_MAP:
+            sets.popitem(last=False)
+        return x_pl
 
     @staticmethod
     def from_checkpoint(path: str | Path | None = None, *, device: str = "cpu", **kwargs) -> "QCNetPredictor":
@@ -84,7 +107,8 @@ class QCNetPredictor:
         sub = ObstacleHistory(hist.ids[rows], hist.t, hist.xy[rows], hist.yaw[rows], hist.v[rows], hist.valid[rows],
                               hist.length[rows], hist.width[rows])
         sample = scene_sample(sub, map_features, cfg, map_radius=self.map_radius, max_polygons=self.max_polygons)
-        out = self.model(collate([sample], self.device))
+        batch = collate([sample], self.device)
+        out = self.model(batch, self._map_encoding(map_features, batch))
         loc = out["loc_refine"].double().cpu().numpy()
         prob = torch.softmax(out["pi"].double(), dim=-1).cpu().numpy()
         xy0 = np.asarray(sub.xy, np.float64)[:, -1]

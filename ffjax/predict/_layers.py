@@ -7,7 +7,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "FourierEmbedding", "AttentionLayer"]
+__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots",
+           "FourierEmbedding", "AttentionLayer"]
 
 
 # Angles within this of −π are moved to just above +π, so that rounding noise on a value of
@@ -155,11 +156,7 @@ class AttentionLayer(nn.Module):
         inner = h * hd
         nodes = x_dst.shape[0] // modes
         # q, the skip s and the x_dst part of the gate from one product
-        w, bias = _derived(self, "qsg", (self.to_q.weight, self.to_s.weight, self.to_g.weight, self.to_q.bias,
-                                         self.to_s.bias, self.to_g.bias), lambda: (
-            torch.cat([self.to_q.weight, self.to_s.weight, self.to_g.weight[:, inner:]]),
-            torch.cat([self.to_q.bias, self.to_s.bias, self.to_g.bias])))
-        qsg = F.linear(xd, w, bias)
+        qsg = F.linear(xd, *self._qsg_weights())
         q = qsg[:, :inner].reshape(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
         logits = (q * k.reshape(e, 1, h, hd)).sum(-1).reshape(e, modes * h) / math.sqrt(hd)
         attn = segment_softmax(logits, dst, nodes)
@@ -167,6 +164,42 @@ class AttentionLayer(nn.Module):
             attn = self.drop(attn)
         msg = v.reshape(e, 1, h, hd) * attn.view(e, modes, h, 1)
         agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).reshape(nodes * modes, inner)
+        return self._update(agg, qsg, x_dst)
+
+    def attend_dense(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor, x_dst: torch.Tensor, *,
+                     modes: int = 1) -> torch.Tensor:
+        """``attend`` with every dst's edges padded into slots: ``keys``/``values [N,M,H·hd]``,
+        ``mask [N,M]`` (True = a real edge; see ``dense_slots``). Batched products instead of
+        per-edge gathers and scatters: the fast path for the K mode queries of each agent."""
+        xd = _ln(self.ln_dst, x_dst)
+        h, hd = self.heads, self.head_dim
+        inner = h * hd
+        nodes, slots = mask.shape
+        qsg = F.linear(xd, *self._qsg_weights())
+        if slots == 0:  # no dst has an edge: agg = 0
+            return self._update(x_dst.new_zeros((nodes * modes, inner)), qsg, x_dst)
+        q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2)  # [N,H,K,hd]
+        kt = keys.reshape(nodes, slots, h, hd).permute(0, 2, 3, 1)  # [N,H,hd,M]
+        logits = torch.matmul(q, kt).div_(math.sqrt(hd)).masked_fill_(~mask[:, None, None], -torch.inf)
+        top = logits.amax(dim=-1, keepdim=True)
+        top = torch.where(torch.isfinite(top), top, torch.zeros_like(top))  # a dst without edges: agg = 0
+        ex = torch.exp(logits - top)
+        attn = ex / ex.sum(dim=-1, keepdim=True).clamp_min(1e-30)
+        if self.training:
+            attn = self.drop(attn)
+        agg = torch.matmul(attn, values.reshape(nodes, slots, h, hd).transpose(1, 2))  # [N,H,K,hd]
+        return self._update(agg.transpose(1, 2).reshape(nodes * modes, inner), qsg, x_dst)
+
+    def _qsg_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
+        inner = self.heads * self.head_dim
+        return _derived(self, "qsg", (self.to_q.weight, self.to_s.weight, self.to_g.weight, self.to_q.bias,
+                                      self.to_s.bias, self.to_g.bias), lambda: (
+            torch.cat([self.to_q.weight, self.to_s.weight, self.to_g.weight[:, inner:]]),
+            torch.cat([self.to_q.bias, self.to_s.bias, self.to_g.bias])))
+
+    def _update(self, agg: torch.Tensor, qsg: torch.Tensor, x_dst: torch.Tensor) -> torch.Tensor:
+        """Gated update, post-LN residual and FFN from the aggregate ``agg [Nd·K,H·hd]``."""
+        inner = self.heads * self.head_dim
         g = torch.sigmoid(torch.addmm(qsg[:, 2 * inner:], agg, self.to_g.weight[:, :inner].T))
         out = torch.lerp(agg, qsg[:, inner:2 * inner], g)
         out = F.linear(out, self.to_out.weight, self.to_out.bias)
@@ -178,6 +211,25 @@ class AttentionLayer(nn.Module):
         if self.training:
             y = self.ff[3](y)
         return x + _ln(ln2, F.linear(y, lin2.weight, lin2.bias))
+
+
+def dense_slots(dst: torch.Tensor, nodes: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Slot of every edge among its dst's edges: ``(slot [E], mask [nodes,M])``, M = the largest in-degree."""
+    count = torch.bincount(dst, minlength=nodes)
+    order = torch.argsort(dst, stable=True)
+    start = torch.cumsum(count, 0) - count
+    slot = torch.empty_like(dst)
+    slot[order] = torch.arange(len(dst), device=dst.device) - start[dst[order]]
+    width = int(count.max()) if nodes and len(dst) else 0
+    mask = torch.arange(width, device=dst.device)[None] < count[:, None]
+    return slot, mask
+
+
+def to_slots(x: torch.Tensor, dst: torch.Tensor, slot: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Per-edge rows ``x [E,C]`` into their slots ``[N,M,C]`` (zeros where no edge)."""
+    out = x.new_zeros((*mask.shape, x.shape[-1]))
+    out[dst, slot] = x
+    return out
 
 
 def _ln(ln: nn.LayerNorm, x: torch.Tensor) -> torch.Tensor:

@@ -14,7 +14,7 @@ from ffjax.world import EDGE_TYPES, LINE_MARKINGS
 
 from ._config import QCNetConfig
 from ._graph import build_graph, build_map_graph
-from ._layers import AttentionLayer, FourierEmbedding, angle_between
+from ._layers import AttentionLayer, FourierEmbedding, angle_between, dense_slots, to_slots
 
 __all__ = ["QCNet"]
 
@@ -53,17 +53,21 @@ class _Stack(nn.Module):
                                  for _ in range(cfg.dec_layers))
         self.m2m = AttentionLayer(**att, bipartite=False, has_r=False)
 
-    def context(self, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]) -> list:
-        """Per layer and context (x_src, r, edges): (keys, values, dst). They do not depend on the
-        queries, so the recurrent proposal computes them once for all its iterations."""
-        return [[(*att.keys_values(x_src, r, edges[0]), edges[1]) for att, (x_src, r, edges) in zip(layer, ctx)]
+    def context(self, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]], num_agents: int) -> list:
+        """Per layer and context (x_src, r, edges): keys, values ``[A,M,H·hd]`` in each agent's slots
+        and ``mask [A,M]``. They do not depend on the queries, so the recurrent proposal computes
+        them once for all its iterations."""
+        slots = [dense_slots(edges[1], num_agents) for _, _, edges in ctx]
+        return [[(to_slots(k, edges[1], slot, mask), to_slots(v, edges[1], slot, mask), mask)
+                 for att, (x_src, r, edges), (slot, mask) in zip(layer, ctx, slots)
+                 for k, v in [att.keys_values(x_src, r, edges[0])]]
                 for layer in self.ctx]
 
     def forward(self, m: torch.Tensor, kv: list, e_m2m: torch.Tensor, modes: int) -> torch.Tensor:
         """``m [A·K,D]`` mode queries, ``kv`` from ``context`` → updated queries."""
         for layer, layer_kv in zip(self.ctx, kv):
-            for att, (k, v, dst) in zip(layer, layer_kv):
-                m = att.attend(k, v, m, dst, modes=modes)
+            for att, (keys, values, mask) in zip(layer, layer_kv):
+                m = att.attend_dense(keys, values, mask, m, modes=modes)
         return self.m2m(m, m, None, e_m2m)
 
 
@@ -155,7 +159,7 @@ class QCNet(nn.Module):
         ctx, e_m2m = self._mode_context(g, x_a, x_pl, a)
         m = self.modes.weight.repeat(a, 1)
         locs, scales = [], []
-        kv = self.propose.context(ctx)
+        kv = self.propose.context(ctx, a)
         for _ in range(cfg.num_recurrent):
             m = self.propose(m, kv, e_m2m, k)
             locs.append(self.loc_prop(m))
@@ -170,7 +174,7 @@ class QCNet(nn.Module):
         coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
         y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
         _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
-        m = self.refine(hn[-1], self.refine.context(ctx), e_m2m, k)
+        m = self.refine(hn[-1], self.refine.context(ctx, a), e_m2m, k)
         loc_r = self.loc_ref(m).view(a, k, f, 2) + anchor
         scale_r = F.elu(self.scale_ref(m).view(a, k, f, 2)) + 1.1
         return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,

@@ -1,19 +1,27 @@
-"""Evaluate QCNet and the baselines on the same windows (validation families by default).
+"""Evaluate QCNet and the baselines on the same windows of any folder of CommonRoad files.
 
-    python experiments/eval_prediction.py --scenarios ../shared/scenarios --csv results/eval_prediction.csv \
-        --png results/rmse_vs_horizon.png --json results/eval_prediction.json
+    python experiments/eval_prediction.py --scenarios ../shared/scenarios --json results/eval_prediction.json
+    python experiments/eval_prediction.py --scenarios /some/other/folder --files all
 
-Windows: 2 s history, 6 s future at 10 Hz, one per second, every agent observed
-at now with ≥ 1 s of future is scored at each horizon it is observed at.
-Metrics (K = 6 for QCNet, K = 1 for the baselines): minADE, minFDE, miss rate
-(minFDE > 2 m), top-1 ADE/FDE and brier-minFDE per horizon 1…6 s, split into
-highway (NGSIM US-101, highD, exiD) and intersection windows. The figure is
-the RMSE of the best predicted trajectory (best endpoint at the last observed
-step) against the prediction horizon.
+Files: ``validation`` (default: the held-out families, ``ffjax.predict.VALIDATION_FAMILIES``;
+a family is the MANIFEST.md entry or the file name's prefix, used for the split only) or
+``all`` (every file). Every readable file is evaluated; its kind (highway / intersection)
+comes from its map and traffic (``ffjax.predict.map_kind``: intersections and lanelet types,
+else the typical speed), never from a manifest. Files whose recorded speeds disagree with
+their positions get speeds derived from positions (counted and printed). Unreadable files
+are counted and named.
 
-JSON keys: ``<predictor>_<kind>_<metric>_<h>s`` (predictor ∈ qcnet, cv, ca;
-kind ∈ highway, intersection, all; metric ∈ minADE, minFDE, miss, top1_ADE,
-top1_FDE, brier_minFDE, count), plus ``ratio_<kind>_minFDE_<h>s_qcnet_over_cv``.
+Windows: 2 s history, 6 s future at 10 Hz, one per second; every agent observed at now
+and labelled at a horizon is scored there. Per horizon (default 1, 3, 5 s), K = 6 for
+QCNet, K = 1 for the baselines: minADE/minFDE over all modes, top2_minADE/top2_minFDE
+over the two most probable (what the planner checks), top1_ADE/top1_FDE, miss and
+top2_miss (FDE > 2 m), and calibration: best_rank (mean probability rank of the mode
+nearest the truth, 1 = most probable), best_prob, brier (mean (1 − p_best)²).
+
+JSON keys (flat): ``<predictor>_<kind>_<metric>_<h>s`` (predictor ∈ qcnet, cv, ca; kind ∈
+highway, intersection, all; metric as above or ``count``), ``files_<kind>``,
+``windows_<kind>``, ``files_speed_derived``, ``files_unreadable``, and
+``ratio_<kind>_<metric>_<h>s_qcnet_over_cv`` for minFDE, top2_minFDE, top1_FDE.
 """
 from __future__ import annotations
 
@@ -24,17 +32,19 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ffjax.predict import (HORIZONS, TINY, ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor,
-                           load_windows, mode_metrics, split_families)
 from ffjax.experiment import write_json
+from ffjax.predict import (KINDS, TINY, ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor,
+                           load_windows, mode_metrics, split_families)
 
 REPO = Path(__file__).resolve().parents[1]
-METRICS = ("minADE", "minFDE", "miss", "top1_ADE", "top1_FDE", "brier_minFDE")
+METRICS = ("minADE", "minFDE", "top2_minADE", "top2_minFDE", "top1_ADE", "top1_FDE", "miss", "top2_miss",
+           "best_rank", "best_prob", "brier")
+RATIO_METRICS = ("minFDE", "top2_minFDE", "top1_FDE")
 
 
 def collect(predictors: dict, sets, *, steps: int) -> dict:
     """predictor → kind → list of (xy [A,K,F,2], prob [A,K], target [A,F,2], valid [A,F])."""
-    out = {name: {"highway": [], "intersection": []} for name in predictors}
+    out = {name: {k: [] for k in KINDS} for name in predictors}
     for sw in tqdm(sets, desc="scenarios"):
         for w in sw.windows:
             now = w.history.valid[:, -1]
@@ -45,9 +55,9 @@ def collect(predictors: dict, sets, *, steps: int) -> dict:
     return out
 
 
-def summarise(rows: list) -> dict[str, float]:
+def summarise(rows: list, horizons) -> dict[str, float]:
     res = {}
-    for h in HORIZONS:
+    for h in horizons:
         step = int(round(h / 0.1)) - 1
         per = [mode_metrics(*r, step) for r in rows]
         for key in METRICS:
@@ -57,86 +67,75 @@ def summarise(rows: list) -> dict[str, float]:
     return res
 
 
-def rmse_curve(rows: list, steps: int) -> np.ndarray:
-    """``[F]`` RMSE of the best-endpoint mode at each future step."""
-    sq, cnt = np.zeros(steps), np.zeros(steps)
-    for xy, _, target, valid in rows:
-        if not len(xy):
-            continue
-        last = steps - 1 - np.argmax(valid[:, ::-1], axis=1)
-        a = np.arange(len(xy))
-        best = np.linalg.norm(xy[a, :, last] - target[a, last][:, None], axis=-1).argmin(axis=1)
-        err = np.sum((xy[a, best] - target) ** 2, axis=-1)
-        sq += np.where(valid, err, 0).sum(0)
-        cnt += valid.sum(0)
-    return np.sqrt(sq / np.maximum(cnt, 1))
-
-
-def plot(curves: dict, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=False)
-    for ax, kind in zip(axes, ("highway", "intersection")):
-        for name, by_kind in curves.items():
-            c = by_kind[kind]
-            ax.plot(0.1 * np.arange(1, len(c) + 1), c, label=name)
-        ax.set(title=f"{kind} windows", xlabel="prediction horizon (s)", ylabel="RMSE of best trajectory (m)")
-        ax.grid(alpha=0.3)
-        ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenarios", type=Path, default=REPO.parent / "shared" / "scenarios")
+    p.add_argument("--files", choices=("validation", "all"), default="validation")
     p.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped checkpoint")
-    p.add_argument("--all-files", action="store_true", help="evaluate every file, not only validation families")
+    p.add_argument("--horizons", type=float, nargs="+", default=[1, 3, 5], help="s, each ≤ 6")
+    p.add_argument("--threads", type=int, default=1)
     p.add_argument("--csv", type=Path, default=None)
-    p.add_argument("--png", type=Path, default=REPO / "results" / "rmse_vs_horizon.png")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     if not args.scenarios.is_dir():
         p.error(f"scenario folder {args.scenarios} does not exist")
+    horizons = [int(h) if float(h).is_integer() else h for h in args.horizons]
+    if any(not 0.1 <= h <= TINY.future_steps * TINY.step_dt for h in horizons):
+        p.error(f"--horizons must lie in [0.1, {TINY.future_steps * TINY.step_dt:g}] s, got {args.horizons}")
+    import torch
+    torch.set_num_threads(args.threads)
     train, val = split_families(args.scenarios)
-    sets = load_windows(sorted(train + val) if args.all_files else val, TINY)
+    paths = sorted(train + val) if args.files == "all" else val
+    if not paths:
+        p.error(f"no scenario files ({args.files}) in {args.scenarios}")
+    sets = load_windows(paths, TINY)
+    read = {sw.path for sw in sets}
+    unreadable = [q.name for q in paths if q not in read]
     predictors = {"qcnet": QCNetPredictor.from_checkpoint(args.checkpoint), "cv": ConstantVelocityPredictor(),
                   "ca": ConstantAccelerationPredictor()}
-    steps = TINY.future_steps
-    rows = collect(predictors, sets, steps=steps)
-    table, curves = {}, {}
+    rows = collect(predictors, sets, steps=TINY.future_steps)
+    table: dict[str, float] = {"files_unreadable": len(unreadable),
+                               "files_speed_derived": sum(sw.speed_derived for sw in sets)}
+    for kind in KINDS:
+        table[f"files_{kind}"] = sum(sw.kind == kind for sw in sets)
+        table[f"windows_{kind}"] = sum(len(sw.windows) for sw in sets if sw.kind == kind)
     for name, by_kind in rows.items():
-        by_kind["all"] = by_kind["highway"] + by_kind["intersection"]
-        curves[name] = {k: rmse_curve(v, steps) for k, v in by_kind.items()}
+        by_kind["all"] = [r for k in KINDS for r in by_kind[k]]
         for kind, r in by_kind.items():
-            for key, val in summarise(r).items():
-                table[f"{name}_{kind}_{key}"] = val
-    for kind in ("highway", "intersection", "all"):
-        for h in HORIZONS:
-            table[f"ratio_{kind}_minFDE_{h}s_qcnet_over_cv"] = (table[f"qcnet_{kind}_minFDE_{h}s"]
-                                                                / max(table[f"cv_{kind}_minFDE_{h}s"], 1e-9))
-    plot(curves, args.png)
-    header = f"{'kind':<13}{'predictor':<8}{'metric':<14}" + "".join(f"{h}s".rjust(8) for h in HORIZONS)
+            for key, v in summarise(r, horizons).items():
+                table[f"{name}_{kind}_{key}"] = v
+    for kind in (*KINDS, "all"):
+        for h in horizons:
+            for key in RATIO_METRICS:
+                table[f"ratio_{kind}_{key}_{h}s_qcnet_over_cv"] = (table[f"qcnet_{kind}_{key}_{h}s"]
+                                                                   / max(table[f"cv_{kind}_{key}_{h}s"], 1e-9))
+    print(f"{len(paths)} files asked ({args.files}), {len(sets)} read, {len(unreadable)} unreadable"
+          + (f": {', '.join(unreadable)}" if unreadable else ""))
+    print(f"speeds derived from positions in {table['files_speed_derived']} file(s): "
+          + ", ".join(sw.path.name for sw in sets if sw.speed_derived))
+    for kind in KINDS:
+        print(f"{kind}: {table[f'files_{kind}']} files, {table[f'windows_{kind}']} windows: "
+              + ", ".join(sw.path.name for sw in sets if sw.kind == kind))
+    header = f"{'kind':<13}{'predictor':<8}{'metric':<13}" + "".join(f"{h}s".rjust(8) for h in horizons)
     print(header)
     csv_rows = []
-    for kind in ("highway", "intersection"):
+    for kind in KINDS:
         for name in rows:
             for key in METRICS:
-                vals = [table[f"{name}_{kind}_{key}_{h}s"] for h in HORIZONS]
-                print(f"{kind:<13}{name:<8}{key:<14}" + "".join(f"{v:8.2f}" for v in vals))
+                vals = [table[f"{name}_{kind}_{key}_{h}s"] for h in horizons]
+                print(f"{kind:<13}{name:<8}{key:<13}" + "".join(f"{v:8.2f}" for v in vals))
                 csv_rows.append([kind, name, key] + vals)
-        n = [table[f"qcnet_{kind}_count_{h}s"] for h in HORIZONS]
-        print(f"{kind:<13}{'agents':<22}" + "".join(f"{v:8d}" for v in n))
-    for kind in ("highway", "intersection"):
-        print(f"{kind}: QCNet minFDE / CV FDE at 5 s = {table[f'ratio_{kind}_minFDE_5s_qcnet_over_cv']:.2f}")
-    print(f"figure: {args.png}")
+        n = [table[f"qcnet_{kind}_count_{h}s"] for h in horizons]
+        print(f"{kind:<13}{'agents':<21}" + "".join(f"{v:8d}" for v in n))
+    for kind in KINDS:
+        print(f"{kind}: QCNet / CV at {horizons[-1]} s: "
+              + ", ".join(f"{key} {table[f'ratio_{kind}_{key}_{horizons[-1]}s_qcnet_over_cv']:.2f}"
+                          for key in RATIO_METRICS))
     if args.csv:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
         with args.csv.open("w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["kind", "predictor", "metric"] + [f"{h}s" for h in HORIZONS])
+            w.writerow(["kind", "predictor", "metric"] + [f"{h}s" for h in horizons])
             w.writerows(csv_rows)
     if args.json:
         write_json(args.json, table)

@@ -119,7 +119,8 @@ def write_outputs(args, cfg, model, blob, state, metrics) -> None:
     meta = {"command": "python " + shlex.join(sys.argv), "config": cfg.to_dict(),
             "args": {k: str(v) for k, v in vars(args).items()},
             "split": {"rule": "by scenario family (MANIFEST.md), ffjax.predict.VALIDATION_FAMILIES held out; "
-                              "files whose recorded speed disagrees with their positions are skipped",
+                              "files whose recorded speed disagrees with their positions get speeds from positions; "
+                              "kind (highway/intersection) from the map (ffjax.predict.map_kind)",
                       "train_families": fams(blob["train"]), "val_families": fams(blob["val"]),
                       "train_files": sorted({r["file"] for r in blob["train"]}),
                       "val_files": sorted({r["file"] for r in blob["val"]}),

@@ -1,22 +1,25 @@
-"""Windows from a folder of CommonRoad scenarios, split by scenario family.
+"""Windows from a folder of CommonRoad scenarios, split by scenario family; the kind of a map.
 
 Windows of one recording are correlated, so train and validation are split by
-*family* (one map/recording, as listed in the folder's ``MANIFEST.md``), never
-by window. ``VALIDATION_FAMILIES`` is the documented held-out set: four NGSIM
-US-101 maps and one highD recording (highway), and two recorded intersections
-(inD Heckstrasse, SinD). Files whose recorded speeds disagree with their
-positions (the shipped SinD files and the drivability-checker highD windows
-state 0.2–0.5 × the positions' speed) are skipped by ``load_windows``, so in
-the shared folder SinD drops out and inD Heckstrasse is the intersection set.
+*family* (one map/recording, as listed in the folder's ``MANIFEST.md``, else the
+file name's prefix), never by window. ``VALIDATION_FAMILIES`` is the documented
+held-out set: four NGSIM US-101 maps and one highD recording (highway), and two
+recorded intersections (inD Heckstrasse, SinD). The *kind* of a file (highway /
+intersection) comes from its map and traffic alone (``map_kind``), never from a
+manifest. Files whose recorded speeds disagree with their positions (the shipped
+SinD files and the drivability-checker highD windows state 0.2–0.5 × the
+positions' speed) get speeds derived from positions by ``load_windows`` (counted
+in ``ScenarioWindows.speed_derived``), unless asked to skip them.
 """
 from __future__ import annotations
 
 import logging
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from commonroad.scenario.lanelet import LaneletNetwork
 
 from ffjax.world import MapFeatures, ObstacleTrack, ScenarioError, load_scenario, map_features, obstacle_tracks
 
@@ -26,7 +29,13 @@ from ._features import Window, make_windows
 log = logging.getLogger(__name__)
 
 __all__ = ["VALIDATION_FAMILIES", "HIGHWAY_DATASETS", "ScenarioWindows", "scenario_index", "split_families",
-           "load_windows", "speed_consistency"]
+           "load_windows", "speed_consistency", "map_kind", "KINDS"]
+
+KINDS = ("highway", "intersection")
+# CommonRoad lanelet types (LaneletType values) that mark each kind
+HIGHWAY_LANELET_TYPES = frozenset({"highway", "interstate", "mainCarriageWay", "accessRamp", "exitRamp", "shoulder"})
+URBAN_LANELET_TYPES = frozenset({"intersection", "crosswalk", "urban", "sidewalk", "bicycleLane", "busStop"})
+HIGHWAY_TYPICAL_SPEED = 15.0  # m/s: median speed of the moving traffic above this reads as highway
 
 VALIDATION_FAMILIES = ("USA_US101-9", "USA_US101-15", "USA_US101-22", "USA_US101-26", "highD-LocationC-rec06",
                        "inD-Heckstrasse", "SinD-834")
@@ -35,18 +44,44 @@ HIGHWAY_DATASETS = ("NGSIM US-101", "highD", "exiD")
 
 @dataclass(frozen=True, eq=False)
 class ScenarioWindows:
-    """All windows of one scenario file, with its family, dataset and map features."""
+    """All windows of one scenario file, with its family, dataset (manifest label, informational),
+    kind (``map_kind``), map features, and whether its speeds were derived from positions."""
 
     path: Path
     family: str
     dataset: str
     map: MapFeatures
     windows: list[Window]
+    kind: str = "intersection"
+    speed_derived: bool = False
 
-    @property
-    def kind(self) -> str:
-        """``"highway"`` for NGSIM US-101/highD/exiD recordings, else ``"intersection"``."""
-        return "highway" if any(self.dataset.startswith(d) for d in HIGHWAY_DATASETS) else "intersection"
+
+def map_kind(network: LaneletNetwork, tracks: list[ObstacleTrack] = ()) -> str:
+    """``"highway"`` or ``"intersection"`` from the map itself.
+
+    Evidence, in order: an intersection element or urban lanelet types (intersection,
+    crosswalk, urban, …) without highway types → intersection; highway lanelet types
+    (highway, interstate, main carriageway, ramps) without urban ones → highway; else the
+    typical speed (median over moving states of ``tracks``) ≥ ``HIGHWAY_TYPICAL_SPEED`` →
+    highway. With no evidence at all: intersection.
+    """
+    types = {t.value for ll in network.lanelets for t in (ll.lanelet_type or ())}
+    urban = bool(network.intersections) or bool(types & URBAN_LANELET_TYPES)
+    highway = bool(types & HIGHWAY_LANELET_TYPES)
+    if urban != highway:
+        return "highway" if highway else "intersection"
+    speeds = np.concatenate([np.asarray(tr.v, float) for tr in tracks]) if len(tracks) else np.zeros(0)
+    speeds = np.abs(speeds[np.isfinite(speeds)])
+    moving = speeds[speeds > 1.0]
+    return "highway" if len(moving) and np.median(moving) >= HIGHWAY_TYPICAL_SPEED else "intersection"
+
+
+def derived_speed(track: ObstacleTrack) -> ObstacleTrack:
+    """``track`` with speed (and acceleration) from its positions (central differences)."""
+    if len(track.t) < 2:
+        return track
+    v = np.hypot(np.gradient(track.x, track.t), np.gradient(track.y, track.t))
+    return replace(track, v=v, a=np.gradient(v, track.t))
 
 
 def scenario_index(data_dir: str | Path) -> dict[str, tuple[str, str]]:
@@ -94,11 +129,16 @@ def speed_consistency(tracks: list[ObstacleTrack], *, moving: float = 1.0) -> fl
 
 
 def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, max_agents: int = 16,
-                 min_future_steps: int = 10, speed_tolerance: float = 0.25) -> list[ScenarioWindows]:
+                 min_future_steps: int = 10, speed_tolerance: float = 0.25,
+                 inconsistent_speed: str = "derive") -> list[ScenarioWindows]:
     """Windows of every readable file in ``paths`` (tracks resampled to the model's 10 Hz grid).
 
-    Files whose ``speed_consistency`` is off 1 by more than ``speed_tolerance`` are skipped (logged).
+    Files whose ``speed_consistency`` is off 1 by more than ``speed_tolerance`` get their
+    speeds derived from positions (``inconsistent_speed="derive"``, flagged ``speed_derived``)
+    or are skipped (``"skip"``); both are logged. Unreadable files are skipped (logged).
     """
+    if inconsistent_speed not in ("derive", "skip"):
+        raise ValueError(f"inconsistent_speed must be 'derive' or 'skip', got {inconsistent_speed!r}")
     if not paths:
         return []
     index = scenario_index(Path(paths[0]).parent)
@@ -111,10 +151,17 @@ def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, ma
             log.warning("skipping %s: %s", Path(path).name, err)
             continue
         ratio = speed_consistency(tracks)
-        if abs(ratio - 1.0) > speed_tolerance:
+        derived = abs(ratio - 1.0) > speed_tolerance
+        if derived and inconsistent_speed == "skip":
             log.warning("skipping %s: recorded speed is %.2f x the positions' speed", Path(path).name, ratio)
             continue
+        if derived:
+            log.warning("%s: recorded speed is %.2f x the positions' speed: speeds derived from positions",
+                        Path(path).name, ratio)
+            tracks = [derived_speed(tr) for tr in tracks]
         wins = make_windows(tracks, cfg, stride=stride, max_agents=max_agents, min_future_steps=min_future_steps)
         family, dataset = index.get(Path(path).name, (Path(path).stem, "unknown"))
-        out.append(ScenarioWindows(Path(path), family, dataset, map_features(loaded.scenario.lanelet_network), wins))
+        network = loaded.scenario.lanelet_network
+        out.append(ScenarioWindows(Path(path), family, dataset, map_features(network), wins,
+                                   kind=map_kind(network, tracks), speed_derived=derived))
     return out

@@ -63,7 +63,10 @@ def mode_metrics(xy: np.ndarray, prob: np.ndarray, target: np.ndarray, valid: np
 
     ``xy [A,K,F,2]``, ``prob [A,K]``, ``target [A,F,2]``, ``valid [A,F]`` → arrays over the
     agents with ``valid[:, step]``: minFDE, minADE (ADE of the best-endpoint mode over
-    labelled steps ≤ step), miss (minFDE > threshold), top-1 ADE/FDE, brier-minFDE.
+    labelled steps ≤ step), miss (minFDE > threshold), top-1 ADE/FDE, brier-minFDE, and what
+    the planner reads: top2_minADE/top2_minFDE (the same over the two most probable modes),
+    top2_miss, and calibration: best_rank (1-based probability rank of the best-endpoint
+    mode), best_prob (its probability) and brier ((1 − best_prob)²).
     """
     sel = valid[:, step]
     xy, prob, target, valid = xy[sel, :, :step + 1], prob[sel], target[sel, :step + 1], valid[sel, :step + 1]
@@ -73,7 +76,13 @@ def mode_metrics(xy: np.ndarray, prob: np.ndarray, target: np.ndarray, valid: np
     fde = err[..., -1]
     a = np.arange(len(fde))
     best = fde.argmin(axis=1) if len(fde) else np.zeros(0, int)
-    top = prob.argmax(axis=1) if len(fde) else np.zeros(0, int)
+    order = np.argsort(-prob, axis=1, kind="stable") if len(fde) else np.zeros((0, prob.shape[1]), int)
+    top = order[:, 0] if len(fde) else np.zeros(0, int)
+    top2 = order[:, :2]
+    best2 = top2[a, np.take_along_axis(fde, top2, axis=1).argmin(axis=1)] if len(fde) else np.zeros(0, int)
+    rank = np.argmax(order == best[:, None], axis=1) + 1
     p = prob / np.maximum(prob.sum(axis=1, keepdims=True), 1e-12)
     return {"minFDE": fde[a, best], "minADE": ade[a, best], "miss": fde[a, best] > miss_threshold,
-            "top1_ADE": ade[a, top], "top1_FDE": fde[a, top], "brier_minFDE": fde[a, best] + (1 - p[a, best]) ** 2}
+            "top1_ADE": ade[a, top], "top1_FDE": fde[a, top], "brier_minFDE": fde[a, best] + (1 - p[a, best]) ** 2,
+            "top2_minADE": ade[a, best2], "top2_minFDE": fde[a, best2], "top2_miss": fde[a, best2] > miss_threshold,
+            "best_rank": rank.astype(float), "best_prob": p[a, best], "brier": (1 - p[a, best]) ** 2}

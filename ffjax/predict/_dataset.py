@@ -29,13 +29,13 @@ from ._features import Window, make_windows
 log = logging.getLogger(__name__)
 
 __all__ = ["VALIDATION_FAMILIES", "HIGHWAY_DATASETS", "ScenarioWindows", "scenario_index", "split_families",
-           "load_windows", "speed_consistency", "map_kind", "KINDS"]
+           "load_windows", "speed_consistency", "map_kind", "crossing_lanelets", "KINDS"]
 
 KINDS = ("highway", "intersection")
 # CommonRoad lanelet types (LaneletType values) that mark each kind
 HIGHWAY_LANELET_TYPES = frozenset({"highway", "interstate", "mainCarriageWay", "accessRamp", "exitRamp", "shoulder"})
-URBAN_LANELET_TYPES = frozenset({"intersection", "crosswalk", "urban", "sidewalk", "bicycleLane", "busStop"})
-HIGHWAY_TYPICAL_SPEED = 15.0  # m/s: median speed of the moving traffic above this reads as highway
+JUNCTION_LANELET_TYPES = frozenset({"intersection", "crosswalk"})
+HIGHWAY_TYPICAL_SPEED = 12.0  # m/s: median speed of the moving traffic above this reads as highway
 
 VALIDATION_FAMILIES = ("USA_US101-9", "USA_US101-15", "USA_US101-22", "USA_US101-26", "highD-LocationC-rec06",
                        "inD-Heckstrasse", "SinD-834")
@@ -56,20 +56,54 @@ class ScenarioWindows:
     speed_derived: bool = False
 
 
+def crossing_lanelets(network: LaneletNetwork, *, min_angle: float = 0.35) -> int:
+    """Pairs of lanelets whose centre lines cross at ≥ ``min_angle`` rad without being linked
+    (predecessor/successor/adjacent): the conflict points of an at-grade junction."""
+    from shapely.geometry import LineString
+    from shapely.strtree import STRtree
+
+    lanelets = [ll for ll in network.lanelets if len(ll.center_vertices) >= 2]
+    lines = [LineString(ll.center_vertices) for ll in lanelets]
+    tree = STRtree(lines)
+    count = 0
+    for i, ll in enumerate(lanelets):
+        linked = set(ll.predecessor) | set(ll.successor) | {ll.adj_left, ll.adj_right}
+        for j in tree.query(lines[i]):
+            other = lanelets[j]
+            if j <= i or other.lanelet_id in linked or ll.lanelet_id in set(other.predecessor) | set(other.successor):
+                continue
+            if not lines[i].crosses(lines[j]):
+                continue
+            pt = lines[i].intersection(lines[j])
+            pt = pt if pt.geom_type == "Point" else pt.centroid
+            a, b = (_direction_at(line, pt) for line in (lines[i], lines[j]))
+            angle = abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+            if min(angle, np.pi - angle) >= min_angle:
+                count += 1
+    return count
+
+
+def _direction_at(line, pt) -> float:
+    s = line.project(pt)
+    p0, p1 = line.interpolate(max(s - 0.5, 0.0)), line.interpolate(min(s + 0.5, line.length))
+    return float(np.arctan2(p1.y - p0.y, p1.x - p0.x))
+
+
 def map_kind(network: LaneletNetwork, tracks: list[ObstacleTrack] = ()) -> str:
     """``"highway"`` or ``"intersection"`` from the map itself.
 
-    Evidence, in order: an intersection element or urban lanelet types (intersection,
-    crosswalk, urban, …) without highway types → intersection; highway lanelet types
-    (highway, interstate, main carriageway, ramps) without urban ones → highway; else the
-    typical speed (median over moving states of ``tracks``) ≥ ``HIGHWAY_TYPICAL_SPEED`` →
-    highway. With no evidence at all: intersection.
+    Evidence, in order: an intersection element, intersection/crosswalk lanelet types or
+    lanelets whose centre lines cross (``crossing_lanelets``) → intersection; highway lanelet
+    types (highway, interstate, main carriageway, ramps) → highway; else the typical speed
+    (median over moving states of ``tracks``) ≥ ``HIGHWAY_TYPICAL_SPEED`` → highway, else
+    intersection. (The "urban" lanelet type is not used: converted recordings carry it on
+    highways too, e.g. the NGSIM US-101 maps.)
     """
     types = {t.value for ll in network.lanelets for t in (ll.lanelet_type or ())}
-    urban = bool(network.intersections) or bool(types & URBAN_LANELET_TYPES)
-    highway = bool(types & HIGHWAY_LANELET_TYPES)
-    if urban != highway:
-        return "highway" if highway else "intersection"
+    if network.intersections or types & JUNCTION_LANELET_TYPES or crossing_lanelets(network):
+        return "intersection"
+    if types & HIGHWAY_LANELET_TYPES:
+        return "highway"
     speeds = np.concatenate([np.asarray(tr.v, float) for tr in tracks]) if len(tracks) else np.zeros(0)
     speeds = np.abs(speeds[np.isfinite(speeds)])
     moving = speeds[speeds > 1.0]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from commonroad.scenario.lanelet import Lanelet, LaneletNetwork, LaneletType
 
-from ffjax.predict import TINY, load_windows, map_kind, speed_consistency
+from ffjax.predict import TINY, crossing_lanelets, load_windows, map_kind, speed_consistency
 from ffjax.world import ObstacleTrack
 
 
@@ -25,14 +25,26 @@ def _track(speed: float) -> ObstacleTrack:
 @pytest.mark.parametrize("types,speed,kind", [
     ({LaneletType.HIGHWAY}, 5.0, "highway"),          # lanelet types decide, whatever the traffic
     ({LaneletType.INTERSECTION}, 30.0, "intersection"),
-    ({LaneletType.URBAN}, 30.0, "intersection"),
-    ({LaneletType.HIGHWAY, LaneletType.URBAN}, 30.0, "highway"),  # mixed: the typical speed decides
-    ({LaneletType.HIGHWAY, LaneletType.URBAN}, 8.0, "intersection"),
+    ({LaneletType.CROSSWALK}, 30.0, "intersection"),
+    ({LaneletType.URBAN}, 30.0, "highway"),  # "urban" is not evidence (converted highways carry it): speed
+    ({LaneletType.URBAN}, 8.0, "intersection"),
     (set(), 25.0, "highway"),
-    (set(), 14.0, "intersection"),
+    (set(), 10.0, "intersection"),
 ])
 def test_kind_from_lanelet_types_then_speed(types, speed, kind):
     assert map_kind(_network(types), [_track(speed)]) == kind
+
+
+def test_crossing_centre_lines_make_an_intersection():
+    x = np.linspace(-20.0, 20.0, 5)
+    along = np.stack([x, np.zeros_like(x)], 1)
+    across = np.stack([np.zeros_like(x), x], 1)
+    lls = [Lanelet(c + off, c, c - off, i + 1, lanelet_type={LaneletType.HIGHWAY})
+           for i, (c, off) in enumerate(((along, [0, 1.75]), (across, [-1.75, 0])))]
+    net = LaneletNetwork.create_from_lanelet_list(lls)
+    assert crossing_lanelets(net) == 1
+    assert map_kind(net, [_track(30.0)]) == "intersection"
+    assert crossing_lanelets(_network({LaneletType.HIGHWAY})) == 0
 
 
 def test_no_evidence_is_intersection():

@@ -6,12 +6,16 @@ Scenes: the recorded NGSIM US-101 and inD/SinD files, sampled at several times,
 the 16 obstacles nearest to the scene centre (plus the whole map, cropped to
 100 m by the predictor). Each call asks for the planner's grid (dt 0.2 s,
 51 steps). The machine's CPU is shared, so timings are noisy; the median is
-reported. JSON keys: ``<predictor>_median_ms``, ``<predictor>_p90_ms``,
-``agents_median``, ``threads``.
+reported with the load average before and after. QCNet caches its map encoding per map
+(the map does not change between cycles), so after the warm-up call of each scene the
+timings are of the steady state of a closed loop on one map. JSON keys:
+``<predictor>_median_ms``, ``<predictor>_p90_ms``, ``<predictor>_p95_ms``, ``agents_median``,
+``threads``, ``load_before``, ``load_after`` (1-minute load average).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -59,6 +63,7 @@ def main(argv=None):
                   "ca": ConstantAccelerationPredictor()}
     data = list(scenes(args.scenarios, args.max_agents))
     times = {k: [] for k in predictors}
+    load_before = os.getloadavg()[0]
     for hist, mf in data:
         for name, pred in predictors.items():
             pred.predict(hist, mf, dt=0.2, num_steps=51)  # warm-up
@@ -67,12 +72,14 @@ def main(argv=None):
                 pred.predict(hist, mf, dt=0.2, num_steps=51)
                 times[name].append(1e3 * (time.perf_counter() - t0))
     out = {"agents_median": float(np.median([len(h.ids) for h, _ in data])), "threads": args.threads,
-           "scenes": len(data)}
-    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}   ({len(data)} scenes, median "
-          f"{out['agents_median']:.0f} agents, {args.threads} thread(s), shared CPU: noisy)")
+           "scenes": len(data), "load_before": load_before, "load_after": os.getloadavg()[0]}
+    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}   ({len(data)} scenes, median "
+          f"{out['agents_median']:.0f} agents, {args.threads} thread(s), load average {load_before:.1f} -> "
+          f"{out['load_after']:.1f} on {os.cpu_count()} cores: shared CPU, noisy)")
     for name, ts in times.items():
         out[f"{name}_median_ms"], out[f"{name}_p90_ms"] = float(np.median(ts)), float(np.percentile(ts, 90))
-        print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}")
+        out[f"{name}_p95_ms"] = float(np.percentile(ts, 95))
+        print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}{out[f'{name}_p95_ms']:>10.2f}")
     if args.json:
         write_json(args.json, out)
 

@@ -35,7 +35,9 @@ KINDS = ("highway", "intersection")
 # CommonRoad lanelet types (LaneletType values) that mark each kind
 HIGHWAY_LANELET_TYPES = frozenset({"highway", "interstate", "mainCarriageWay", "accessRamp", "exitRamp", "shoulder"})
 JUNCTION_LANELET_TYPES = frozenset({"intersection", "crosswalk"})
-HIGHWAY_TYPICAL_SPEED = 12.0  # m/s: median speed of the moving traffic above this reads as highway
+# m/s: a map without junctions reads as highway unless its moving traffic is slower than this
+# (congested NGSIM US-101 runs at a median 11 m/s; urban streets without junctions are slower)
+HIGHWAY_TYPICAL_SPEED = 6.0
 
 VALIDATION_FAMILIES = ("USA_US101-9", "USA_US101-15", "USA_US101-22", "USA_US101-26", "highD-LocationC-rec06",
                        "inD-Heckstrasse", "SinD-834")
@@ -94,9 +96,9 @@ def map_kind(network: LaneletNetwork, tracks: list[ObstacleTrack] = ()) -> str:
 
     Evidence, in order: an intersection element, intersection/crosswalk lanelet types or
     lanelets whose centre lines cross (``crossing_lanelets``) → intersection; highway lanelet
-    types (highway, interstate, main carriageway, ramps) → highway; else the typical speed
-    (median over moving states of ``tracks``) ≥ ``HIGHWAY_TYPICAL_SPEED`` → highway, else
-    intersection. (The "urban" lanelet type is not used: converted recordings carry it on
+    types (highway, interstate, main carriageway, ramps) → highway; else (a road without
+    junctions) highway unless the typical speed (median over moving states of ``tracks``) is
+    below ``HIGHWAY_TYPICAL_SPEED`` or there is no moving traffic. (The "urban" lanelet type is not used: converted recordings carry it on
     highways too, e.g. the NGSIM US-101 maps.)
     """
     types = {t.value for ll in network.lanelets for t in (ll.lanelet_type or ())}

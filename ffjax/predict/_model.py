@@ -63,12 +63,16 @@ class _Stack(nn.Module):
                  for k, v in [att.keys_values(x_src, r, edges[0])]]
                 for layer in self.ctx]
 
-    def forward(self, m: torch.Tensor, kv: list, e_m2m: torch.Tensor, modes: int) -> torch.Tensor:
+    def forward(self, m: torch.Tensor, kv: list, modes: int) -> torch.Tensor:
         """``m [A·K,D]`` mode queries, ``kv`` from ``context`` → updated queries."""
         for layer, layer_kv in zip(self.ctx, kv):
             for att, (keys, values, mask) in zip(layer, layer_kv):
                 m = att.attend_dense(keys, values, mask, m, modes=modes)
-        return self.m2m(m, m, None, e_m2m)
+        # m2m: all K×K pairs of one agent's queries: one node per agent, K queries, its K modes as slots
+        a = m.shape[0] // modes
+        k, v = self.m2m.keys_values(m, None, slice(None))
+        full = torch.ones((a, modes), dtype=torch.bool, device=m.device)
+        return self.m2m.attend_dense(k.reshape(a, modes, -1), v.reshape(a, modes, -1), full, m, modes=modes)
 
 
 class QCNet(nn.Module):
@@ -137,15 +141,10 @@ class QCNet(nn.Module):
             x_a = a_att(x_a, x_a, ra, ea)
         return x_a
 
-    def _mode_context(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int):
-        k = self.cfg.num_modes
-        ctx = [(x_a, self.r_t2m(g["t2m"][1]), g["t2m"][0]), (x_pl, self.r_pl2m(g["pl2m"][1]), g["pl2m"][0]),
+    def _mode_context(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor) -> list:
+        """(x_src, embedded r, edges) of t2m, pl2m, a2m."""
+        return [(x_a, self.r_t2m(g["t2m"][1]), g["t2m"][0]), (x_pl, self.r_pl2m(g["pl2m"][1]), g["pl2m"][0]),
                (x_a, self.r_a2m(g["a2m"][1]), g["a2m"][0])]
-        ar = torch.arange(k, device=x_a.device)
-        i, j = torch.meshgrid(ar, ar, indexing="ij")
-        base = torch.arange(num_agents, device=x_a.device)[:, None] * k
-        e_m2m = torch.stack([(base + i.reshape(1, -1)).reshape(-1), (base + j.reshape(1, -1)).reshape(-1)])
-        return ctx, e_m2m
 
     def decode(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int,
                speed: torch.Tensor | None = None) -> dict:
@@ -156,12 +155,12 @@ class QCNet(nn.Module):
         """
         cfg, a = self.cfg, num_agents
         k, f = cfg.num_modes, cfg.future_steps
-        ctx, e_m2m = self._mode_context(g, x_a, x_pl, a)
+        ctx = self._mode_context(g, x_a, x_pl)
         m = self.modes.weight.repeat(a, 1)
         locs, scales = [], []
         kv = self.propose.context(ctx, a)
         for _ in range(cfg.num_recurrent):
-            m = self.propose(m, kv, e_m2m, k)
+            m = self.propose(m, kv, k)
             locs.append(self.loc_prop(m))
             scales.append(self.scale_prop(m))
         loc_p = torch.cumsum(torch.cat(locs, -1).view(a, k, f, 2), dim=2)
@@ -174,7 +173,7 @@ class QCNet(nn.Module):
         coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
         y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
         _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
-        m = self.refine(hn[-1], self.refine.context(ctx, a), e_m2m, k)
+        m = self.refine(hn[-1], self.refine.context(ctx, a), k)
         loc_r = self.loc_ref(m).view(a, k, f, 2) + anchor
         scale_r = F.elu(self.scale_ref(m).view(a, k, f, 2)) + 1.1
         return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,

@@ -27,9 +27,10 @@ def _track(speed: float) -> ObstacleTrack:
     ({LaneletType.INTERSECTION}, 30.0, "intersection"),
     ({LaneletType.CROSSWALK}, 30.0, "intersection"),
     ({LaneletType.URBAN}, 30.0, "highway"),  # "urban" is not evidence (converted highways carry it): speed
-    ({LaneletType.URBAN}, 8.0, "intersection"),
+    ({LaneletType.URBAN}, 4.0, "intersection"),
     (set(), 25.0, "highway"),
-    (set(), 10.0, "intersection"),
+    (set(), 10.0, "highway"),  # no junction: a congested highway (NGSIM US-101 runs at a median 11 m/s)
+    (set(), 4.0, "intersection"),
 ])
 def test_kind_from_lanelet_types_then_speed(types, speed, kind):
     assert map_kind(_network(types), [_track(speed)]) == kind

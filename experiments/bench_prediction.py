@@ -10,7 +10,8 @@ reported with the load average before and after. QCNet caches its map encoding p
 (the map does not change between cycles), so after the warm-up call of each scene the
 timings are of the steady state of a closed loop on one map. JSON keys:
 ``<predictor>_median_ms``, ``<predictor>_p90_ms``, ``<predictor>_p95_ms``, ``agents_median``,
-``threads``, ``load_before``, ``load_after`` (1-minute load average).
+``<predictor>_cpu_median_ms`` (the thread's CPU time per call, less sensitive to load), ``threads``,
+``load_before``, ``load_after`` (1-minute load average).
 """
 from __future__ import annotations
 
@@ -63,23 +64,27 @@ def main(argv=None):
                   "ca": ConstantAccelerationPredictor()}
     data = list(scenes(args.scenarios, args.max_agents))
     times = {k: [] for k in predictors}
+    cpu = {k: [] for k in predictors}  # this thread's CPU time: less sensitive to a loaded machine
     load_before = os.getloadavg()[0]
     for hist, mf in data:
         for name, pred in predictors.items():
             pred.predict(hist, mf, dt=0.2, num_steps=51)  # warm-up
             for _ in range(args.repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 pred.predict(hist, mf, dt=0.2, num_steps=51)
                 times[name].append(1e3 * (time.perf_counter() - t0))
+                cpu[name].append(1e3 * (time.thread_time() - c0))
     out = {"agents_median": float(np.median([len(h.ids) for h, _ in data])), "threads": args.threads,
            "scenes": len(data), "load_before": load_before, "load_after": os.getloadavg()[0]}
-    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}   ({len(data)} scenes, median "
+    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}{'cpu med':>10}   ({len(data)} scenes, median "
           f"{out['agents_median']:.0f} agents, {args.threads} thread(s), load average {load_before:.1f} -> "
           f"{out['load_after']:.1f} on {os.cpu_count()} cores: shared CPU, noisy)")
     for name, ts in times.items():
         out[f"{name}_median_ms"], out[f"{name}_p90_ms"] = float(np.median(ts)), float(np.percentile(ts, 90))
         out[f"{name}_p95_ms"] = float(np.percentile(ts, 95))
-        print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}{out[f'{name}_p95_ms']:>10.2f}")
+        out[f"{name}_cpu_median_ms"] = float(np.median(cpu[name]))
+        print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}{out[f'{name}_p95_ms']:>10.2f}"
+              f"{out[f'{name}_cpu_median_ms']:>10.2f}")
     if args.json:
         write_json(args.json, out)
 

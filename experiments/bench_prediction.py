@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ffjax.experiment import write_json
 from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor
 from ffjax.world import ObstacleHistory, histories, load_scenario, map_features, obstacle_tracks
-from ffjax.experiment import write_json
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = ("USA_US101-22_1_T-1.xml", "USA_US101-26_1_T-1.xml", "DEU_AachenHeckstrasse-1_30300_T-600.xml",
@@ -76,7 +76,8 @@ def main(argv=None):
                 cpu[name].append(1e3 * (time.thread_time() - c0))
     out = {"agents_median": float(np.median([len(h.ids) for h, _ in data])), "threads": args.threads,
            "scenes": len(data), "load_before": load_before, "load_after": os.getloadavg()[0]}
-    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}{'cpu med':>10}   ({len(data)} scenes, median "
+    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}{'cpu med':>10}   ({len(data)} scenes, "
+          f"median "
           f"{out['agents_median']:.0f} agents, {args.threads} thread(s), load average {load_before:.1f} -> "
           f"{out['load_after']:.1f} on {os.cpu_count()} cores: shared CPU, noisy)")
     for name, ts in times.items():

@@ -98,8 +98,8 @@ def map_kind(network: LaneletNetwork, tracks: list[ObstacleTrack] = ()) -> str:
     lanelets whose centre lines cross (``crossing_lanelets``) → intersection; highway lanelet
     types (highway, interstate, main carriageway, ramps) → highway; else (a road without
     junctions) highway unless the typical speed (median over moving states of ``tracks``) is
-    below ``HIGHWAY_TYPICAL_SPEED`` or there is no moving traffic. (The "urban" lanelet type is not used: converted recordings carry it on
-    highways too, e.g. the NGSIM US-101 maps.)
+    below ``HIGHWAY_TYPICAL_SPEED`` or there is no moving traffic. (The "urban" lanelet type is
+    not used: converted recordings carry it on highways too, e.g. the NGSIM US-101 maps.)
     """
     types = {t.value for ll in network.lanelets for t in (ll.lanelet_type or ())}
     if network.intersections or types & JUNCTION_LANELET_TYPES or crossing_lanelets(network):

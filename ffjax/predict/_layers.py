@@ -79,7 +79,8 @@ class FourierEmbedding(nn.Module):
         if self.in_dim:
             e, n, d = x.shape[0], self.in_dim, self.hidden
             ang = x[..., None] * (self.freqs * (2 * math.pi))
-            feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1).reshape(e, n * (2 * ang.shape[-1] + 1))
+            feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1)
+            feat = feat.reshape(e, n * feat.shape[-1])
             # all scalars' first layers as one product with a block-diagonal weight ([E,in·D], scalar-major)
             w1, b1 = _derived(self, "w1", (self.w1, self.b1), lambda: (torch.block_diag(*self.w1),
                                                                       self.b1.reshape(-1)))

@@ -94,9 +94,8 @@ def test_map_cache_is_keyed_by_map(scenarios_dir, reference):
 
 if __name__ == "__main__" and "--write" in sys.argv:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from conftest import find_shared_dir  # tests/conftest.py
-
     import torch
+    from conftest import find_shared_dir  # tests/conftest.py
     torch.set_num_threads(1)
     shared = find_shared_dir()
     FIXTURE.parent.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "FourierEmbedding", "AttentionLayer"]
+__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots",
+           "FourierEmbedding", "AttentionLayer"]
 
 
 # Angles within this of −π are moved to just above +π, so that rounding noise on a value of
@@ -76,14 +77,22 @@ class FourierEmbedding(nn.Module):
         """``x [E,in_dim]`` (or None when in_dim = 0), ``cats`` list of ``[E,D]`` → ``[E,D]``."""
         h = None
         if self.in_dim:
-            ang = x[..., None] * self.freqs * (2 * math.pi)
+            e, n, d = x.shape[0], self.in_dim, self.hidden
+            ang = x[..., None] * (self.freqs * (2 * math.pi))
             feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1)
-            z = torch.einsum("eif,ifd->eid", feat, self.w1) + self.b1
-            z = F.relu(F.layer_norm(z, (self.hidden,)) * self.ln_g + self.ln_b)
-            h = (torch.einsum("eid,idk->eik", z, self.w2) + self.b2).sum(dim=1)
+            feat = feat.reshape(e, n * feat.shape[-1])
+            # all scalars' first layers as one product with a block-diagonal weight ([E,in·D], scalar-major)
+            w1, b1 = _derived(self, "w1", (self.w1, self.b1), lambda: (torch.block_diag(*self.w1),
+                                                                      self.b1.reshape(-1)))
+            z = F.layer_norm(torch.addmm(b1, feat, w1).view(e, n, d), (d,))
+            z = torch.relu_(torch.addcmul(self.ln_b, z, self.ln_g)).view(e, n * d)
+            # Σ_i z_i @ w2_i as one product over the concatenated scalars
+            w2, b2 = _derived(self, "w2", (self.w2, self.b2), lambda: (self.w2.reshape(n * d, d), self.b2.sum(0)))
+            h = torch.addmm(b2, z, w2)
         for c in cats:
             h = c if h is None else h + c
-        return self.out(h)
+        ln, lin = self.out[0], self.out[2]
+        return F.linear(torch.relu_(F.layer_norm(h, (self.hidden,), ln.weight, ln.bias)), lin.weight, lin.bias)
 
 
 class AttentionLayer(nn.Module):
@@ -122,20 +131,120 @@ class AttentionLayer(nn.Module):
         With ``modes`` = K > 1, ``x_dst`` holds K queries per dst node (``[Nd·K,D]``, node-major)
         and every edge feeds all K of them: keys and values are computed once per edge.
         """
-        src, dst = edges[0], edges[1]
-        xs, xd = self.ln_src(x_src), self.ln_dst(x_dst)
-        e, h, hd = src.shape[0], self.heads, self.head_dim
-        nodes = x_dst.shape[0] // modes
-        q = self.to_q(xd).view(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
-        k, v = self.to_k(xs)[src], self.to_v(xs)[src]
+        return self.attend(*self.keys_values(x_src, r, edges[0]), x_dst, edges[1], modes=modes)
+
+    def keys_values(self, x_src: torch.Tensor, r: torch.Tensor | None,
+                    src: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-edge keys and values ``[E,H·hd]`` each (they do not depend on x_dst, so a caller
+        that attends with the same sources several times computes them once)."""
+        inner = self.heads * self.head_dim
+        w, bias = _derived(self, "kv", (self.to_k.weight, self.to_v.weight, self.to_v.bias), lambda: (
+            torch.cat([self.to_k.weight, self.to_v.weight]),
+            torch.cat([torch.zeros_like(self.to_v.bias), self.to_v.bias])))
+        kv = F.linear(_ln(self.ln_src, x_src), w, bias)[src]
         if self.has_r:
-            rn = self.ln_r(r)
-            k, v = k + self.to_k_r(rn), v + self.to_v_r(rn)
-        k, v = k.view(e, 1, h, hd), v.view(e, 1, h, hd)
-        logits = ((q * k).sum(-1) / math.sqrt(hd)).reshape(e, modes * h)
-        attn = self.drop(segment_softmax(logits, dst, nodes)).view(e, modes, h, 1)
-        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, v * attn).reshape(nodes * modes, h * hd)
-        g = torch.sigmoid(self.to_g(torch.cat([agg, xd], dim=-1)))
-        out = agg + g * (self.to_s(xd) - agg)
-        x = x_dst + self.ln_post(self.drop(self.to_out(out)))
-        return x + self.ff(x)
+            w, bias = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight, self.to_v_r.bias), lambda: (
+                torch.cat([self.to_k_r.weight, self.to_v_r.weight]),
+                torch.cat([torch.zeros_like(self.to_v_r.bias), self.to_v_r.bias])))
+            kv = torch.addmm(kv, _ln(self.ln_r, r), w.T) + bias
+        return kv[:, :inner], kv[:, inner:]
+
+    def attend(self, k: torch.Tensor, v: torch.Tensor, x_dst: torch.Tensor, dst: torch.Tensor, *,
+               modes: int = 1) -> torch.Tensor:
+        """New ``x_dst`` from per-edge ``k``, ``v`` (see ``keys_values``) and the edges' ``dst [E]``."""
+        xd = _ln(self.ln_dst, x_dst)
+        e, h, hd = dst.shape[0], self.heads, self.head_dim
+        inner = h * hd
+        nodes = x_dst.shape[0] // modes
+        # q, the skip s and the x_dst part of the gate from one product
+        qsg = F.linear(xd, *self._qsg_weights())
+        q = qsg[:, :inner].reshape(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
+        logits = (q * k.reshape(e, 1, h, hd)).sum(-1).reshape(e, modes * h) / math.sqrt(hd)
+        attn = segment_softmax(logits, dst, nodes)
+        if self.training:
+            attn = self.drop(attn)
+        msg = v.reshape(e, 1, h, hd) * attn.view(e, modes, h, 1)
+        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).reshape(nodes * modes, inner)
+        return self._update(agg, qsg, x_dst)
+
+    def attend_dense(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor, x_dst: torch.Tensor, *,
+                     modes: int = 1) -> torch.Tensor:
+        """``attend`` with every dst's edges padded into slots: ``keys``/``values [N,M,H·hd]``,
+        ``mask [N,M]`` (True = a real edge; see ``dense_slots``). Batched products instead of
+        per-edge gathers and scatters: the fast path for the K mode queries of each agent."""
+        xd = _ln(self.ln_dst, x_dst)
+        h, hd = self.heads, self.head_dim
+        inner = h * hd
+        nodes, slots = mask.shape
+        qsg = F.linear(xd, *self._qsg_weights())
+        if slots == 0:  # no dst has an edge: agg = 0
+            return self._update(x_dst.new_zeros((nodes * modes, inner)), qsg, x_dst)
+        q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2)  # [N,H,K,hd]
+        kt = keys.reshape(nodes, slots, h, hd).permute(0, 2, 3, 1)  # [N,H,hd,M]
+        logits = torch.matmul(q, kt).div_(math.sqrt(hd)).masked_fill_(~mask[:, None, None], -torch.inf)
+        top = logits.amax(dim=-1, keepdim=True)
+        top = torch.where(torch.isfinite(top), top, torch.zeros_like(top))  # a dst without edges: agg = 0
+        ex = torch.exp(logits - top)
+        attn = ex / ex.sum(dim=-1, keepdim=True).clamp_min(1e-30)
+        if self.training:
+            attn = self.drop(attn)
+        agg = torch.matmul(attn, values.reshape(nodes, slots, h, hd).transpose(1, 2))  # [N,H,K,hd]
+        return self._update(agg.transpose(1, 2).reshape(nodes * modes, inner), qsg, x_dst)
+
+    def _qsg_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
+        inner = self.heads * self.head_dim
+        return _derived(self, "qsg", (self.to_q.weight, self.to_s.weight, self.to_g.weight, self.to_q.bias,
+                                      self.to_s.bias, self.to_g.bias), lambda: (
+            torch.cat([self.to_q.weight, self.to_s.weight, self.to_g.weight[:, inner:]]),
+            torch.cat([self.to_q.bias, self.to_s.bias, self.to_g.bias])))
+
+    def _update(self, agg: torch.Tensor, qsg: torch.Tensor, x_dst: torch.Tensor) -> torch.Tensor:
+        """Gated update, post-LN residual and FFN from the aggregate ``agg [Nd·K,H·hd]``."""
+        inner = self.heads * self.head_dim
+        g = torch.sigmoid(torch.addmm(qsg[:, 2 * inner:], agg, self.to_g.weight[:, :inner].T))
+        out = torch.lerp(agg, qsg[:, inner:2 * inner], g)
+        out = F.linear(out, self.to_out.weight, self.to_out.bias)
+        if self.training:
+            out = self.drop(out)
+        x = x_dst + _ln(self.ln_post, out)
+        ln1, lin1, lin2, ln2 = self.ff[0], self.ff[1], self.ff[4], self.ff[5]
+        y = torch.relu_(F.linear(_ln(ln1, x), lin1.weight, lin1.bias))
+        if self.training:
+            y = self.ff[3](y)
+        return x + _ln(ln2, F.linear(y, lin2.weight, lin2.bias))
+
+
+def dense_slots(dst: torch.Tensor, nodes: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Slot of every edge among its dst's edges: ``(slot [E], mask [nodes,M])``, M = the largest in-degree."""
+    count = torch.bincount(dst, minlength=nodes)
+    order = torch.argsort(dst, stable=True)
+    start = torch.cumsum(count, 0) - count
+    slot = torch.empty_like(dst)
+    slot[order] = torch.arange(len(dst), device=dst.device) - start[dst[order]]
+    width = int(count.max()) if nodes and len(dst) else 0
+    mask = torch.arange(width, device=dst.device)[None] < count[:, None]
+    return slot, mask
+
+
+def to_slots(x: torch.Tensor, dst: torch.Tensor, slot: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Per-edge rows ``x [E,C]`` into their slots ``[N,M,C]`` (zeros where no edge)."""
+    out = x.new_zeros((*mask.shape, x.shape[-1]))
+    out[dst, slot] = x
+    return out
+
+
+def _ln(ln: nn.LayerNorm, x: torch.Tensor) -> torch.Tensor:
+    return F.layer_norm(x, ln.normalized_shape, ln.weight, ln.bias, ln.eps)
+
+
+def _derived(module: nn.Module, name: str, params: tuple[torch.Tensor, ...], build):
+    """``build()`` (tensors derived from ``params``, e.g. fused weights), cached on ``module`` while
+    gradients are off; the cache is keyed by the parameters' storage and version counters, so an
+    optimiser step or ``load_state_dict`` invalidates it. With gradients on it is rebuilt every call."""
+    if torch.is_grad_enabled():
+        return build()
+    key = tuple((p.data_ptr(), p._version) for p in params)
+    hit = module.__dict__.get("_derived_" + name)
+    if hit is None or hit[0] != key:
+        hit = module.__dict__["_derived_" + name] = (key, build())
+    return hit[1]

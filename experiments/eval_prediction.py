@@ -33,8 +33,16 @@ import numpy as np
 from tqdm import tqdm
 
 from ffjax.experiment import write_json
-from ffjax.predict import (KINDS, TINY, ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor,
-                           load_windows, mode_metrics, split_families)
+from ffjax.predict import (
+    KINDS,
+    TINY,
+    ConstantAccelerationPredictor,
+    ConstantVelocityPredictor,
+    QCNetPredictor,
+    load_windows,
+    mode_metrics,
+    split_families,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 METRICS = ("minADE", "minFDE", "top2_minADE", "top2_minFDE", "top1_ADE", "top1_FDE", "miss", "top2_miss",

@@ -28,8 +28,19 @@ import torch
 from tqdm import tqdm
 
 from ffjax.experiment import int_at_least, number_above
-from ffjax.predict import (SMALL, TINY, QCNet, QCNetConfig, evaluate_samples, load_windows, make_optimizer,
-                           save_checkpoint, scene_sample, split_families, train_epoch)
+from ffjax.predict import (
+    SMALL,
+    TINY,
+    QCNet,
+    QCNetConfig,
+    evaluate_samples,
+    load_windows,
+    make_optimizer,
+    save_checkpoint,
+    scene_sample,
+    split_families,
+    train_epoch,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -66,7 +77,8 @@ def parse_args(argv=None):
     p.add_argument("--weight-decay", type=float, default=1e-4)
     p.add_argument("--stride", type=number_above(0), default=1.0, help="window stride, s")
     p.add_argument("--max-minutes", type=number_above(0), default=25.0, help="stop (and save) after this wall time")
-    p.add_argument("--cv-prior", action="store_true", help="proposal offsets from constant velocity (QCNetConfig.cv_prior)")
+    p.add_argument("--cv-prior", action="store_true",
+                   help="proposal offsets from constant velocity (QCNetConfig.cv_prior)")
     p.add_argument("--seed", type=int_at_least(0), default=2023)
     p.add_argument("--threads", type=int_at_least(1), default=2)
     p.add_argument("--device", default="cpu")

@@ -8,8 +8,18 @@ for the scripts in ``experiments/``.
 """
 from ._baselines import ConstantAccelerationPredictor, ConstantVelocityPredictor, GroundTruthPredictor, Predictor
 from ._config import SMALL, TINY, QCNetConfig
-from ._dataset import (HIGHWAY_DATASETS, KINDS, VALIDATION_FAMILIES, ScenarioWindows, crossing_lanelets, load_windows,
-                       map_kind, scenario_index, speed_consistency, split_families)
+from ._dataset import (
+    HIGHWAY_DATASETS,
+    KINDS,
+    VALIDATION_FAMILIES,
+    ScenarioWindows,
+    crossing_lanelets,
+    load_windows,
+    map_kind,
+    scenario_index,
+    speed_consistency,
+    split_families,
+)
 from ._features import Window, collate, make_windows, model_history, scene_sample
 from ._grid import checked_history, current_state, resample_modes, time_grid, trajectory_yaw
 from ._loss import local_targets, mode_metrics, qcnet_loss

@@ -54,7 +54,8 @@ def qcnet_loss(out: dict, b: dict) -> tuple[torch.Tensor, dict[str, float]]:
     cls = -torch.logsumexp(F.log_softmax(out["pi"][ah], dim=-1) - nll, dim=-1)
     cls = cls.mean() if len(ah) else out["pi"].sum() * 0.0
     total = reg_p + reg_r + cls
-    return total, {"reg_propose": float(reg_p.detach()), "reg_refine": float(reg_r.detach()), "cls": float(cls.detach())}
+    parts = {"reg_propose": float(reg_p.detach()), "reg_refine": float(reg_r.detach()), "cls": float(cls.detach())}
+    return total, parts
 
 
 def mode_metrics(xy: np.ndarray, prob: np.ndarray, target: np.ndarray, valid: np.ndarray, step: int,

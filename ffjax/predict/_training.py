@@ -52,7 +52,8 @@ def train_epoch(model, opt, samples: list[dict], order: np.ndarray, *, batch_siz
         losses.append(float(loss.detach()))
         if progress is not None:
             progress.update(1)
-            progress.set_postfix(loss=f"{losses[-1]:.2f}", cls=f"{parts['cls']:.2f}", lr=f"{opt.param_groups[0]['lr']:.1e}")
+            lr_now = opt.param_groups[0]["lr"]
+            progress.set_postfix(loss=f"{losses[-1]:.2f}", cls=f"{parts['cls']:.2f}", lr=f"{lr_now:.1e}")
     return step, float(np.mean(losses)) if losses else float("nan")
 
 

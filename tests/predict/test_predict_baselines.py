@@ -4,8 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ffjax.predict import (ConstantAccelerationPredictor, ConstantVelocityPredictor, GroundTruthPredictor, Prediction,
-                           resample_modes, time_grid, trajectory_yaw)
+from ffjax.predict import (
+    ConstantAccelerationPredictor,
+    ConstantVelocityPredictor,
+    GroundTruthPredictor,
+    Prediction,
+    resample_modes,
+    time_grid,
+    trajectory_yaw,
+)
 from ffjax.world import ObstacleHistory, ObstacleTrack, histories
 
 

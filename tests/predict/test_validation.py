@@ -7,8 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ffjax.predict import (ConstantAccelerationPredictor, ConstantVelocityPredictor, Prediction, QCNetPredictor,
-                           checked_history, time_grid)
+from ffjax.predict import (
+    ConstantAccelerationPredictor,
+    ConstantVelocityPredictor,
+    Prediction,
+    QCNetPredictor,
+    checked_history,
+    time_grid,
+)
 from ffjax.world import HistoryError, HistoryWarning, InputError, ObstacleHistory, PredictionError
 
 

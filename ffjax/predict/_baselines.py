@@ -27,6 +27,7 @@ class Predictor(Protocol):
     def predict(self, history: ObstacleHistory, map_features: MapFeatures | None, *, dt: float,
                 num_steps: int) -> Prediction:
         """``Prediction`` of every history row on t_k = k·dt, k < num_steps (t = 0 = now)."""
+        ...
 
 
 def single_mode(history: ObstacleHistory, t: np.ndarray, xy: np.ndarray, yaw: np.ndarray) -> Prediction:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -91,7 +92,7 @@ def _direction_at(line, pt) -> float:
     return float(np.arctan2(p1.y - p0.y, p1.x - p0.x))
 
 
-def map_kind(network: LaneletNetwork, tracks: list[ObstacleTrack] = ()) -> str:
+def map_kind(network: LaneletNetwork, tracks: Sequence[ObstacleTrack] = ()) -> str:
     """``"highway"`` or ``"intersection"`` from the map itself.
 
     Evidence, in order: an intersection element, intersection/crosswalk lanelet types or

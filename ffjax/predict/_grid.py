@@ -95,7 +95,8 @@ def current_state(history: ObstacleHistory) -> CurrentState:
     m, h = valid.shape
     last = np.where(valid.any(axis=1), h - 1 - np.argmax(valid[:, ::-1], axis=1), 0) if h else np.zeros(m, int)
     rows = np.arange(m)
-    ever = valid.any(axis=1) if h else np.zeros(m, bool)
+    # asarray: numpy's stub types a reduction along an axis as "scalar or array"; over [M,H] it is [M]
+    ever = np.asarray(valid.any(axis=1)) if h else np.zeros(m, bool)
     xy = np.where(ever[:, None], np.asarray(history.xy, np.float64)[rows, last], 0.0) if h else np.zeros((m, 2))
     yaw = np.where(ever, np.asarray(history.yaw, np.float64)[rows, last], 0.0) if h else np.zeros(m)
     v = np.where(ever, np.asarray(history.v, np.float64)[rows, last], 0.0) if h else np.zeros(m)

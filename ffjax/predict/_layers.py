@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import cast
 
 import torch
 from torch import nn
@@ -73,10 +75,12 @@ class FourierEmbedding(nn.Module):
                     nn.init.xavier_uniform_(w.data[i])
         self.out = nn.Sequential(nn.LayerNorm(hidden), nn.ReLU(inplace=True), nn.Linear(hidden, hidden))
 
-    def forward(self, x: torch.Tensor | None, cats: list[torch.Tensor] = ()) -> torch.Tensor:
+    def forward(self, x: torch.Tensor | None, cats: Sequence[torch.Tensor] = ()) -> torch.Tensor:
         """``x [E,in_dim]`` (or None when in_dim = 0), ``cats`` list of ``[E,D]`` → ``[E,D]``."""
         h = None
         if self.in_dim:
+            if x is None:
+                raise ValueError(f"FourierEmbedding with in_dim = {self.in_dim} needs x [E,{self.in_dim}], got None")
             e, n, d = x.shape[0], self.in_dim, self.hidden
             ang = x[..., None] * (self.freqs * (2 * math.pi))
             feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1)
@@ -91,7 +95,10 @@ class FourierEmbedding(nn.Module):
             h = torch.addmm(b2, z, w2)
         for c in cats:
             h = c if h is None else h + c
-        ln, lin = self.out[0], self.out[2]
+        if h is None:
+            raise ValueError("FourierEmbedding with in_dim = 0 needs at least one categorical embedding in cats")
+        # the layers __init__ put in self.out (a Sequential, for the checkpoint's parameter names)
+        ln, lin = cast(nn.LayerNorm, self.out[0]), cast(nn.Linear, self.out[2])
         return F.linear(torch.relu_(F.layer_norm(h, (self.hidden,), ln.weight, ln.bias)), lin.weight, lin.bias)
 
 
@@ -134,15 +141,18 @@ class AttentionLayer(nn.Module):
         return self.attend(*self.keys_values(x_src, r, edges[0]), x_dst, edges[1], modes=modes)
 
     def keys_values(self, x_src: torch.Tensor, r: torch.Tensor | None,
-                    src: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                    src: torch.Tensor | slice) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-edge keys and values ``[E,H·hd]`` each (they do not depend on x_dst, so a caller
-        that attends with the same sources several times computes them once)."""
+        that attends with the same sources several times computes them once). ``src [E]``: the
+        edges' source rows of ``x_src`` (a slice such as ``slice(None)``: one edge per row)."""
         inner = self.heads * self.head_dim
         w, bias = _derived(self, "kv", (self.to_k.weight, self.to_v.weight, self.to_v.bias), lambda: (
             torch.cat([self.to_k.weight, self.to_v.weight]),
             torch.cat([torch.zeros_like(self.to_v.bias), self.to_v.bias])))
         kv = F.linear(_ln(self.ln_src, x_src), w, bias)[src]
         if self.has_r:
+            if r is None:
+                raise ValueError("AttentionLayer with has_r = True needs edge encodings r [E,D], got None")
             w, bias = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight, self.to_v_r.bias), lambda: (
                 torch.cat([self.to_k_r.weight, self.to_v_r.weight]),
                 torch.cat([torch.zeros_like(self.to_v_r.bias), self.to_v_r.bias])))
@@ -207,7 +217,9 @@ class AttentionLayer(nn.Module):
         if self.training:
             out = self.drop(out)
         x = x_dst + _ln(self.ln_post, out)
-        ln1, lin1, lin2, ln2 = self.ff[0], self.ff[1], self.ff[4], self.ff[5]
+        # the layers __init__ put in self.ff (a Sequential, for the checkpoint's parameter names)
+        ln1, lin1 = cast(nn.LayerNorm, self.ff[0]), cast(nn.Linear, self.ff[1])
+        lin2, ln2 = cast(nn.Linear, self.ff[4]), cast(nn.LayerNorm, self.ff[5])
         y = torch.relu_(F.linear(_ln(ln1, x), lin1.weight, lin1.bias))
         if self.training:
             y = self.ff[3](y)

@@ -6,6 +6,8 @@ last history state); ``_qcnet.py`` maps them back to the scenario frame.
 """
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -23,6 +25,16 @@ NUM_POINT_TYPES = len(LINE_MARKINGS) + 1  # boundary markings + centre line
 
 def _mlp(hidden: int, out: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(hidden, hidden), nn.LayerNorm(hidden), nn.ReLU(inplace=True), nn.Linear(hidden, out))
+
+
+def _attention(cfg: QCNetConfig, *, bipartite: bool, has_r: bool) -> AttentionLayer:
+    return AttentionLayer(cfg.hidden, cfg.heads, cfg.head_dim, cfg.dropout, bipartite=bipartite, has_r=has_r)
+
+
+def _rows(layers: nn.ModuleList) -> list[list[AttentionLayer]]:
+    """``layers`` (ModuleLists of AttentionLayer, nested so the checkpoint's parameter names stay
+    as they are) as typed rows: a ModuleList's items are plain ``nn.Module`` to the type checker."""
+    return [[cast(AttentionLayer, att) for att in cast(nn.ModuleList, row)] for row in layers]
 
 
 def _init(module: nn.Module) -> None:
@@ -48,10 +60,9 @@ class _Stack(nn.Module):
 
     def __init__(self, cfg: QCNetConfig):
         super().__init__()
-        att = dict(hidden=cfg.hidden, heads=cfg.heads, head_dim=cfg.head_dim, dropout=cfg.dropout)
-        self.ctx = nn.ModuleList(nn.ModuleList(AttentionLayer(**att, bipartite=True, has_r=True) for _ in range(3))
+        self.ctx = nn.ModuleList(nn.ModuleList(_attention(cfg, bipartite=True, has_r=True) for _ in range(3))
                                  for _ in range(cfg.dec_layers))
-        self.m2m = AttentionLayer(**att, bipartite=False, has_r=False)
+        self.m2m = _attention(cfg, bipartite=False, has_r=False)
 
     def context(self, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]], num_agents: int) -> list:
         """Per layer and context (x_src, r, edges): keys, values ``[A,M,H·hd]`` in each agent's slots
@@ -61,11 +72,11 @@ class _Stack(nn.Module):
         return [[(to_slots(k, edges[1], slot, mask), to_slots(v, edges[1], slot, mask), mask)
                  for att, (x_src, r, edges), (slot, mask) in zip(layer, ctx, slots)
                  for k, v in [att.keys_values(x_src, r, edges[0])]]
-                for layer in self.ctx]
+                for layer in _rows(self.ctx)]
 
     def forward(self, m: torch.Tensor, kv: list, modes: int) -> torch.Tensor:
         """``m [A·K,D]`` mode queries, ``kv`` from ``context`` → updated queries."""
-        for layer, layer_kv in zip(self.ctx, kv):
+        for layer, layer_kv in zip(_rows(self.ctx), kv):
             for att, (keys, values, mask) in zip(layer, layer_kv):
                 m = att.attend_dense(keys, values, mask, m, modes=modes)
         # m2m: all K×K pairs of one agent's queries: one node per agent, K queries, its K modes as slots
@@ -82,22 +93,21 @@ class QCNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         d, nb = cfg.hidden, cfg.bands
-        att = dict(hidden=d, heads=cfg.heads, head_dim=cfg.head_dim, dropout=cfg.dropout)
         # map encoder
         self.pt_type, self.pt_side = nn.Embedding(NUM_POINT_TYPES, d), nn.Embedding(3, d)
         self.pl_inter, self.pl2pl_type = nn.Embedding(2, d), nn.Embedding(len(EDGE_TYPES), d)
         self.pt_emb, self.pl_emb = FourierEmbedding(1, d, nb), FourierEmbedding(0, d, nb)
         self.r_pt2pl, self.r_pl2pl = FourierEmbedding(3, d, nb), FourierEmbedding(3, d, nb)
-        self.map_layers = nn.ModuleList(nn.ModuleList([AttentionLayer(**att, bipartite=True, has_r=True),
-                                                       AttentionLayer(**att, bipartite=False, has_r=True)])
+        self.map_layers = nn.ModuleList(nn.ModuleList([_attention(cfg, bipartite=True, has_r=True),
+                                                       _attention(cfg, bipartite=False, has_r=True)])
                                         for _ in range(cfg.map_layers))
         # agent encoder
         self.x_a_emb, self.r_t = FourierEmbedding(4, d, nb), FourierEmbedding(4, d, nb)
         self.r_pl2a, self.r_a2a = FourierEmbedding(3, d, nb), FourierEmbedding(3, d, nb)
         self.agent_layers = nn.ModuleList(
-            nn.ModuleList([AttentionLayer(**att, bipartite=False, has_r=True),
-                           AttentionLayer(**att, bipartite=True, has_r=True),
-                           AttentionLayer(**att, bipartite=False, has_r=True)]) for _ in range(cfg.agent_layers))
+            nn.ModuleList([_attention(cfg, bipartite=False, has_r=True),
+                           _attention(cfg, bipartite=True, has_r=True),
+                           _attention(cfg, bipartite=False, has_r=True)]) for _ in range(cfg.agent_layers))
         # decoder
         self.modes = nn.Embedding(cfg.num_modes, d)
         self.r_t2m, self.r_pl2m, self.r_a2m = (FourierEmbedding(4, d, nb), FourierEmbedding(3, d, nb),
@@ -119,7 +129,7 @@ class QCNet(nn.Module):
         e1, r1 = g["pt2pl"]
         e2, r2 = g["pl2pl"]
         r1, r2 = self.r_pt2pl(r1), self.r_pl2pl(r2, [self.pl2pl_type(g["pl2pl_type"])])
-        for pt2pl, pl2pl in self.map_layers:
+        for pt2pl, pl2pl in _rows(self.map_layers):
             x_pl = pt2pl(x_pt, x_pl, r1, e1)
             x_pl = pl2pl(x_pl, x_pl, r2, e2)
         return x_pl
@@ -135,7 +145,7 @@ class QCNet(nn.Module):
         x_a = self.x_a_emb(feat)
         (et, rt), (epl, rpl), (ea, ra) = g["t"], g["pl2a"], g["a2a"]
         rt, rpl, ra = self.r_t(rt), self.r_pl2a(rpl), self.r_a2a(ra)
-        for t_att, pl_att, a_att in self.agent_layers:
+        for t_att, pl_att, a_att in _rows(self.agent_layers):
             x_a = t_att(x_a, x_a, rt, et)
             x_a = pl_att(x_pl, x_a, rpl, epl)
             x_a = a_att(x_a, x_a, ra, ea)

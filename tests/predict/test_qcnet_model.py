@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from ffjax.predict import QCNet, collate, evaluate_samples, make_optimizer, qcnet_loss, scene_sample
-from ffjax.predict._layers import segment_softmax
+from ffjax.predict._layers import AttentionLayer, FourierEmbedding, segment_softmax
 from ffjax.world import ObstacleHistory
 
 
@@ -30,6 +30,16 @@ def test_segment_softmax_sums_to_one_and_ignores_empty_segments():
     assert torch.isfinite(out).all()
     np.testing.assert_allclose(out[:2].sum().item(), 1.0, rtol=1e-6)
     np.testing.assert_allclose(out[2:].sum().item(), 1.0, rtol=1e-6)
+
+
+def test_layers_name_a_missing_input():
+    with pytest.raises(ValueError, match="in_dim = 2 needs x"):
+        FourierEmbedding(2, 8, 4)(None)
+    with pytest.raises(ValueError, match="at least one categorical"):
+        FourierEmbedding(0, 8, 4)(None, [])
+    att = AttentionLayer(8, 2, 4, 0.0, bipartite=True, has_r=True)
+    with pytest.raises(ValueError, match="needs edge encodings r"):
+        att(torch.zeros(3, 8), torch.zeros(2, 8), None, torch.tensor([[0, 1], [1, 0]]))
 
 
 @pytest.mark.parametrize("cv_prior", [False, True])

@@ -39,13 +39,20 @@ from pathlib import Path
 import numpy as np
 from commonroad.scenario.state import KSState
 
-from ffjax.baselines import (BaselineConfig, GoalTest, MotionPrimitivePlanner, PrimitiveGrid, SearchConfig,
-                             generate_primitives, load_primitives)
+from ffjax.baselines import (
+    BaselineConfig,
+    GoalTest,
+    MotionPrimitivePlanner,
+    PrimitiveGrid,
+    SearchConfig,
+    generate_primitives,
+    load_primitives,
+)
 from ffjax.collision import ALL_MODES, CollisionConfig, dc_collision_free
+from ffjax.experiment import int_at_least, number_above, write_csv, write_json
 from ffjax.interface import WorldView
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_geometry, paper_setup, project
-from ffjax.experiment import int_at_least, number_above, write_csv, write_json
 
 FILES = {"p167": "V_0.0_20.0_Vstep_4.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml",
          "p524": "V_0.0_20.0_Vstep_2.0_SA_-1.066_1.066_SAstep_0.18_T_0.5_Model_BMW_320i.xml"}

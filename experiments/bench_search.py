@@ -28,8 +28,8 @@ import math
 import statistics
 import time
 
-from ffjax.search import enhsp_available, ground, layered_driving_problem, run_enhsp, solve
 from ffjax.experiment import int_at_least, number_above, write_json
+from ffjax.search import enhsp_available, ground, layered_driving_problem, run_enhsp, solve
 
 SETTINGS = {"wastar1": dict(algorithm="wastar", heuristic="ff", weight=1.0),
             "wastar3": dict(algorithm="wastar", heuristic="ff", weight=3.0),
@@ -107,7 +107,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int_at_least(1), nargs="+", default=[10, 50, 200, 1000])
     parser.add_argument("--obstacles", type=int_at_least(0), default=4)
-    parser.add_argument("--seeds", type=int_at_least(1), default=20, help="solvable problems per size (median over them)")
+    parser.add_argument("--seeds", type=int_at_least(1), default=20,
+                        help="solvable problems per size (median over them)")
     parser.add_argument("--goal", choices=["target", "moved", "done"], default="target",
                         help="target: reach a given last-layer conf (multi-step); moved/done: as the planner asks")
     parser.add_argument("--p-checked", type=float, default=0.97, help="P(a trajectory clears an obstacle)")
@@ -138,7 +139,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
 
 
 def _key(name: str, n: int) -> str:
-    """``ground_search_ms_wastar1`` at 50 confs → ``ground_search_ms_c50_wastar1``; ``ground_ms`` → ``ground_ms_c50``."""
+    """``ground_search_ms_wastar1`` at 50 confs → ``ground_search_ms_c50_wastar1``;
+    ``ground_ms`` → ``ground_ms_c50``."""
     for setting in SETTINGS:
         if name.endswith("_" + setting):
             return f"{name[:-len(setting) - 1]}_c{n}_{setting}"

@@ -13,19 +13,55 @@ The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tabl
 ``soak``, ``maps``, ``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
 """
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
-from ._commands import benchmarks, run_bench, run_demo
 from ._args import int_at_least, number_above
-from ._executors import (EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task,
-                         thread_settings, use_jax_cache)
+from ._commands import benchmarks, run_bench, run_demo
+from ._executors import (
+    EXECUTORS,
+    EpisodeRunner,
+    RunReport,
+    Task,
+    make_executor,
+    make_task,
+    run_task,
+    thread_settings,
+    use_jax_cache,
+)
 from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure, sweep_figures
 from ._maps import show_maps
 from ._outputs import export_results, open_results, write_csv, write_json
 from ._provenance import Provenance, canonical_config, code_version, config_hash, provenance
-from ._results import (OUTCOMES, RESULT_FIELDS, RESULT_KEY_FIELDS, UNKNOWN, DuplicateRowError, ImportReport,
-                       ResultsStore, RowError, RowProblem, validate_row)
-from ._rows import (PLANNERS, PREDICTORS, PSEUDO_PARAMS, Workspace, apply_overrides, baseline_config, checkout_root,
-                    config_keys, default_results_dir, default_scenarios_dir, make_planner, make_predictor,
-                    planner_config, resolve_config, resolve_map, row_criteria, row_provenance, run_row)
+from ._results import (
+    OUTCOMES,
+    RESULT_FIELDS,
+    RESULT_KEY_FIELDS,
+    UNKNOWN,
+    DuplicateRowError,
+    ImportReport,
+    ResultsStore,
+    RowError,
+    RowProblem,
+    validate_row,
+)
+from ._rows import (
+    PLANNERS,
+    PREDICTORS,
+    PSEUDO_PARAMS,
+    Workspace,
+    apply_overrides,
+    baseline_config,
+    checkout_root,
+    config_keys,
+    default_results_dir,
+    default_scenarios_dir,
+    make_planner,
+    make_predictor,
+    planner_config,
+    resolve_config,
+    resolve_map,
+    row_criteria,
+    row_provenance,
+    run_row,
+)
 from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables

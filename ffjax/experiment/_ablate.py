@@ -23,8 +23,8 @@ Every variant changes one thing against the full planner (3 levels, all streams)
 switch for it): one level, no chaining, and only the cheapest collision-free candidate of each stream
 certified, so the FF search can only return one single-maneuver plan made of one stream's cheapest
 candidate, the cheapest one that reaches the goal. The emergency braking level is kept in every variant.
-``streams_off`` lets those streams sample but never certifies them (``PlannerConfig.streams``). The QCNet variants need a trained checkpoint
-(``experiments/train_qcnet.py``); without one they are skipped with a note.
+``streams_off`` lets those streams sample but never certifies them (``PlannerConfig.streams``). The QCNet
+variants need a trained checkpoint (``experiments/train_qcnet.py``); without one they are skipped with a note.
 
 Rows go to the results store ``<out>/results.sqlite`` (point = variant name; resumable; keyed with the
 config hash and code version) and are exported to ``<out>/episodes.csv``; a run with failed tasks exits 1
@@ -90,7 +90,8 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
-    parser.add_argument("--n", type=int_at_least(1), default=20, help="episodes per variant and scenario (seeds 0..n-1)")
+    parser.add_argument("--n", type=int_at_least(1), default=20,
+                        help="episodes per variant and scenario (seeds 0..n-1)")
     parser.add_argument("--variants", nargs="+", default=list(ABLATION_VARIANTS), choices=list(ABLATION_VARIANTS))
     parser.add_argument("--predictor", default="cv", choices=PREDICTORS, help="predictor of the non-pred_ variants")
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))

@@ -70,7 +70,8 @@ def show_maps(argv=None, *, prog: str | None = None) -> dict:
             setups = [paper_setup(n, map_kind=kind, scenarios_dir=args.scenarios) for n in group]
             for s in setups:
                 g = lane_geometry(s.loaded.scenario.lanelet_network, s.route)
-                print(f"{kind:8s} {s.name:10s} {str(s.route):22s} {g.path.length:9.1f} {np.abs(g.path.kappa).max():11.3f} "
+                print(f"{kind:8s} {s.name:10s} {str(s.route):22s} {g.path.length:9.1f} "
+                      f"{np.abs(g.path.kappa).max():11.3f} "
                       f"{'yes' if g.left else '-':>5s} {'yes' if g.right else '-':>5s}")
                 summary[f"route_length_m_{kind}_{s.name}"] = round(g.path.length, 2)
             png = args.out / f"{kind}_{'intersection' if group[0] != 'overtake' else 'highway'}.png"

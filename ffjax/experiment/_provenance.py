@@ -14,14 +14,16 @@ import importlib.metadata
 import json
 import math
 import subprocess
+import types
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path, PurePath
+from typing import Any
 
 import numpy as np
 
 
-def _canon(obj, where: str):
+def _canon(obj: object, where: str):
     """A JSON-able canonical form of a config tree; numbers compare as Python's == does (1 == 1.0)."""
     if obj is None or isinstance(obj, (bool, str)):
         return obj
@@ -49,8 +51,8 @@ def _canon(obj, where: str):
         return {k: _canon(v, f"{where}[{k!r}]") for k, v in obj.items()}
     if isinstance(obj, (set, frozenset)):
         return {"__set__": sorted(json.dumps(_canon(v, where), sort_keys=True) for v in obj)}
-    if callable(obj) and hasattr(obj, "__code__"):      # a stream's grid builder or predicate: name and code
-        code = obj.__code__
+    code = getattr(obj, "__code__", None)
+    if callable(obj) and isinstance(code, types.CodeType):  # a stream's grid builder or predicate: name and code
         digest = hashlib.sha256(code.co_code + repr(code.co_consts).encode()).hexdigest()[:16]
         return {"__function__": f"{obj.__module__}.{obj.__qualname__}", "code": digest}
     if hasattr(obj, "__array__"):                                        # numpy / JAX arrays
@@ -135,6 +137,9 @@ def provenance(rows: Iterable[Mapping], by: tuple[str, ...] = ("scenario",)) -> 
     """The ``Provenance`` of the rows a table is computed from."""
     rows = list(rows)
     cell = (lambda r: r[by[0]]) if len(by) == 1 else (lambda r: tuple(r[b] for b in by))
-    count = lambda key: dict(sorted(Counter(key(r) for r in rows).items(), key=lambda kv: str(kv[0])))
+
+    def count(key: Callable[[Mapping], Any]) -> dict:
+        return dict(sorted(Counter(key(r) for r in rows).items(), key=lambda kv: str(kv[0])))
+
     return Provenance(tuple(by), count(cell), count(lambda r: r["code_version"]),
                       count(lambda r: r["config_hash"]))

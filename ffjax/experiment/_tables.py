@@ -34,8 +34,15 @@ from ._args import check_points, int_at_least
 from ._outputs import export_results, open_results, write_json
 from ._provenance import provenance
 from ._results import RowError
-from ._rows import (PLANNERS, PREDICTORS, Workspace, default_results_dir, default_scenarios_dir, resolve_map,
-                    row_provenance)
+from ._rows import (
+    PLANNERS,
+    PREDICTORS,
+    Workspace,
+    default_results_dir,
+    default_scenarios_dir,
+    resolve_map,
+    row_provenance,
+)
 
 PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "waited": 0.47},
          "baseline": {"straight": 0.75, "left_turn": 0.53, "overtake": 0.34, "waited": 0.16}}

@@ -5,8 +5,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import pytest
-
 from ffjax.experiment import ResultsStore
 
 README = Path(__file__).resolve().parents[2] / "README.md"

@@ -5,7 +5,14 @@ import json
 
 import pytest
 
-from ffjax.experiment import ABLATION_VARIANTS, ResultsStore, make_planner, planner_config, qcnet_available, run_ablations
+from ffjax.experiment import (
+    ABLATION_VARIANTS,
+    ResultsStore,
+    make_planner,
+    planner_config,
+    qcnet_available,
+    run_ablations,
+)
 
 
 @pytest.mark.parametrize("variant", list(ABLATION_VARIANTS))

@@ -90,7 +90,8 @@ def test_ray_executor_gives_the_local_rows(local_sweep, tmp_path, jax_cache_dir)
 
 def test_parse_grid_is_the_ordered_product():
     points = parse_grid(["horizon=3,5", "sampling.w_jerk=0.1,x", "flag=true"])
-    assert [p for p, _ in points] == [f"horizon={h};sampling.w_jerk={j};flag=true" for h in (3, 5) for j in ("0.1", "x")]
+    assert [p for p, _ in points] == [f"horizon={h};sampling.w_jerk={j};flag=true"
+                                      for h in (3, 5) for j in ("0.1", "x")]
     assert points[0][1] == {"horizon": 3, "sampling.w_jerk": 0.1, "flag": True}
     assert parse_grid([]) == [("default", {})]
     for bad in (["horizon"], ["=1"], ["a=1", "a=2"]):

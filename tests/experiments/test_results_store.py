@@ -21,8 +21,18 @@ import numpy as np
 import pytest
 
 from ffjax.baselines import BaselineConfig
-from ffjax.experiment import (RESULT_FIELDS, UNKNOWN, DuplicateRowError, ResultsStore, RowError, canonical_config,
-                              code_version, config_hash, provenance, validate_row)
+from ffjax.experiment import (
+    RESULT_FIELDS,
+    UNKNOWN,
+    DuplicateRowError,
+    ResultsStore,
+    RowError,
+    canonical_config,
+    code_version,
+    config_hash,
+    provenance,
+    validate_row,
+)
 from ffjax.planner import PlannerConfig
 
 REPO = Path(__file__).resolve().parents[2]

@@ -1,14 +1,13 @@
 """Closed-loop episodes: every scenario type on both maps, determinism, a planted collision, resuming."""
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
 from ffjax.planner import FFStreamsPlanner
 from ffjax.predict import ConstantVelocityPredictor, Prediction
 from ffjax.sim import make_episode, run_episode
-from ffjax.world import ObstacleTrack, SETUP_NAMES, paper_setup, project
+from ffjax.world import SETUP_NAMES, ObstacleTrack, paper_setup, project
 
 VOLATILE = ("latency_ms", "prediction_ms")
 

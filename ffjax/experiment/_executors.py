@@ -35,7 +35,7 @@ import os
 import sys
 from collections import deque
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 from ._results import DuplicateRowError, RowError
 from ._rows import Workspace, row_provenance
@@ -282,8 +282,10 @@ class RayExecutor(_Executor):
 
     def _drain(self, queue: deque, finish) -> None:
         ray = self.ray
-        actor_cls = ray.remote(num_cpus=1, max_restarts=-1,
-                               runtime_env={"env_vars": thread_settings(self.threads)})(_Worker)
+        # Any, as ray means for actors: its decorator's overloads match a class as a function of its required
+        # constructor arguments (here two) before reaching its ``type -> Any`` overload for actors
+        actor_cls: Any = ray.remote(num_cpus=1, max_restarts=-1,
+                                    runtime_env={"env_vars": thread_settings(self.threads)})(_Worker)
         idle = [actor_cls.remote(self.fn, self.jax_cache, self.threads) for _ in range(self.workers)]
         running: dict = {}
         try:
@@ -332,6 +334,8 @@ def _init_worker(fn: Callable[[Task], dict], jax_cache: str | None, threads: int
 
 
 def _run_in_worker(task: Task) -> dict:
+    if _worker_fn is None:
+        raise RuntimeError("_run_in_worker: this process has no task function (the pool runs _init_worker first)")
     return _worker_fn(task)
 
 

@@ -103,6 +103,7 @@ def profile_figure(episode, result, path: Path) -> Path:
 def episode_gif(episode, result, path: Path, *, every: int = 2) -> Path:
     """An animated GIF of the episode (one frame per ``every`` cycles)."""
     plt = _pyplot()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     driven = np.array([[r["ego_x"], r["ego_y"]] for r in result.log])
     frames = []
     for row in result.log[::every]:
@@ -117,8 +118,11 @@ def episode_gif(episode, result, path: Path, *, every: int = 2) -> Path:
                  tr.width, fc="tab:red")
         _limits(ax, np.array([[row["ego_x"], row["ego_y"]]]), pad=40.0)
         ax.set_title(f"t = {row['time']:.1f} s  {row['decision']}")
-        fig.canvas.draw()
-        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        canvas = fig.canvas                  # an Agg canvas (``_pyplot`` selects Agg): it has the pixel buffer
+        if not isinstance(canvas, FigureCanvasAgg):
+            raise RuntimeError(f"episode_gif needs matplotlib's Agg backend, got a {type(canvas).__name__}")
+        canvas.draw()
+        frames.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
         plt.close(fig)
     imageio.mimsave(path, frames, duration=0.2 * every, loop=0)
     return path

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -23,6 +24,7 @@ def draw(setups, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
     loaded = setups[0].loaded
     fig, ax = plt.subplots(figsize=(8, 8))
     for lanelet in loaded.scenario.lanelet_network.lanelets:
@@ -41,7 +43,7 @@ def draw(setups, path: Path) -> None:
             ref = reference_path(net, obstacle.route)
             ax.plot(ref.x, ref.y, color="k", lw=0.8, ls=":")
         goal = setup.goal.state_list[0].position
-        ax.add_patch(plt.Polygon(goal.vertices, fc=c, alpha=0.3))
+        ax.add_patch(Polygon(goal.vertices, fc=c, alpha=0.3))
     x0, y0, yaw0 = setups[0].ego_start
     ax.arrow(x0, y0, 4 * np.cos(yaw0), 4 * np.sin(yaw0), width=0.6, color="k")
     ax.set_aspect("equal")
@@ -60,7 +62,7 @@ def show_maps(argv=None, *, prog: str | None = None) -> dict:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    kinds = ["builtin"] + (["real"] if args.scenarios.is_dir() else [])
+    kinds: list[Literal["builtin", "real"]] = ["builtin", "real"] if args.scenarios.is_dir() else ["builtin"]
     if "real" not in kinds:
         print(f"note: {args.scenarios} not found; showing the built-in maps only")
     summary = {}

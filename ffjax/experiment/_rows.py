@@ -12,11 +12,12 @@ import dataclasses
 import math
 import os
 from pathlib import Path
+from typing import Literal, overload
 
 from ffjax.baselines import BaselineConfig, MotionPrimitivePlanner
 from ffjax.planner import STREAMS, FFStreamsPlanner, PlannerConfig
 from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, GroundTruthPredictor, QCNetPredictor
-from ffjax.sim import make_episode, run_episode
+from ffjax.sim import Episode, EpisodeResult, make_episode, run_episode
 from ffjax.world import paper_setup
 
 from ._provenance import canonical_config, code_version, config_hash
@@ -228,8 +229,8 @@ class Workspace:
                 if params:
                     raise ValueError(f"params {sorted(params)} given with a {type(name).__name__}: "
                                      "set them on the config instead")
-                self.planners[key] = (FFStreamsPlanner if isinstance(name, PlannerConfig)
-                                      else MotionPrimitivePlanner)(name)
+                self.planners[key] = (FFStreamsPlanner(name) if isinstance(name, PlannerConfig)
+                                      else MotionPrimitivePlanner(name))
             else:
                 self.planners[key] = make_planner(name, params)
         planner = self.planners[key]
@@ -247,12 +248,26 @@ class Workspace:
     def setup(self, scenario: str, map_kind: str, scenarios_dir: Path):
         key = (scenario, map_kind)
         if key not in self.setups:
+            if map_kind not in ("builtin", "real"):     # the map kinds of paper_setup, as its own check words it
+                raise ValueError(f"map_kind must be 'builtin' or 'real', got {map_kind!r}")
             self.setups[key] = paper_setup(scenario, map_kind=map_kind, scenarios_dir=scenarios_dir)
         return self.setups[key]
 
+    @overload
     def run_row(self, planner: str | PlannerConfig | BaselineConfig, predictor: str, map_kind: str, scenario: str,
                 seed: int, *, point: str = "default", params: dict | None = None, scenarios_dir: Path | None = None,
-                keep: bool = False, snapshot: float | None = None, wrap=None):
+                keep: Literal[False] = False, snapshot: float | None = None, wrap=None) -> dict: ...
+
+    @overload
+    def run_row(self, planner: str | PlannerConfig | BaselineConfig, predictor: str, map_kind: str, scenario: str,
+                seed: int, *, point: str = "default", params: dict | None = None, scenarios_dir: Path | None = None,
+                keep: Literal[True], snapshot: float | None = None,
+                wrap=None) -> tuple[dict, EpisodeResult, Episode]: ...
+
+    def run_row(self, planner: str | PlannerConfig | BaselineConfig, predictor: str, map_kind: str, scenario: str,
+                seed: int, *, point: str = "default", params: dict | None = None, scenarios_dir: Path | None = None,
+                keep: bool = False, snapshot: float | None = None,
+                wrap=None) -> dict | tuple[dict, EpisodeResult, Episode]:
         """Run one episode and return its results row (and the ``EpisodeResult`` and episode when ``keep``).
 
         ``planner``: a name of ``PLANNERS`` with config overrides ``params``, or a ``PlannerConfig`` /

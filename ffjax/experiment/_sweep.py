@@ -200,7 +200,7 @@ def run_sweep(argv=None, *, prog: str | None = None) -> dict:
     if not args.no_plots and any(s["n"] for s in summaries):
         for path in sweep_figures(points, summaries, args.out):
             print(f"figure: {path}")
-    flat = {"rows_written": report.written, "failed_tasks": len(report.failed)}
+    flat: dict[str, object] = {"rows_written": report.written, "failed_tasks": len(report.failed)}
     for i, ((point, _), s) in enumerate(zip(points, summaries)):
         flat[f"point_{i}"] = point
         flat.update({f"{k}_{i}": v for k, v in s.items()})

@@ -1,11 +1,20 @@
 """Per-cycle latency of the FFStreams++ planner (median / p95 after warm-up) with the stage breakdown.
 
     python experiments/bench_cycle.py [--cycles 200] [--per-stream 2000] [--csv PATH] [--json PATH]
+    python experiments/bench_cycle.py --roofline [--repeats 20] [--json PATH]
 
 States: the paper's highway and intersection set-ups on the built-in maps, the ego at random places and
 speeds, 4 obstacles with 2 prediction modes each (probabilities 0.6 / 0.4; the second mode drifts
 sideways). Two planner configurations: the default and one whose level-1 streams sample at least
-``--per-stream`` candidates each. Timings are wall clock on this machine; see the load average printed.
+``--per-stream`` candidates each; each dense row also reports its median as a ratio to the default's on the
+same scenario (``ratio_vs_default``). Timings are wall clock on this machine; the load average (1 min) is
+printed and written (``loadavg_1min`` before, ``loadavg_1min_end`` after).
+
+``--roofline``: the dense configuration's level-1 kernel of one overtake cycle, split into its stages
+(sampling, braking tail, masks, collision; each compiled alone on the previous stage's outputs) and fused:
+FLOPs and bytes per candidate from XLA's cost analysis of each compiled function, the median time, and the
+achieved FLOP/s and bytes/s as shares of this machine's peak measured in the same run (a 2048² float32
+matmul, a 64 MiB copy).
 """
 from __future__ import annotations
 
@@ -15,14 +24,19 @@ import os
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+from ffjax.collision import ObstacleWindow
 from ffjax.experiment import write_csv, write_json
 from ffjax.interface import WorldView
-from ffjax.planner import FFStreamsPlanner, LevelGrid, PlannerConfig
+from ffjax.planner import (FFStreamsPlanner, LevelGrid, LevelParams, PlannerConfig, StreamContext, level_stages,
+                           prediction_window)
 from ffjax.predict import Prediction
+from ffjax.sampling import FrenetStart, PathTable
 from ffjax.sim import make_episode
-from ffjax.world import CartesianState, paper_setup, project
+from ffjax.world import CartesianState, paper_setup, project, to_frenet
 
 STAGES = ("t_prediction", "t_sampling_collision", "t_certify", "t_grounding", "t_search", "t_total")
 
@@ -98,6 +112,95 @@ def bench(config: PlannerConfig, name: str, cycles: int, seed: int) -> dict:
     return out
 
 
+def level_inputs(config: PlannerConfig, name: str, seed: int):
+    """The level-1 call of one ``states`` cycle, built like the planner builds it (route padded to the planner's
+    512-point bucket, the root start, its stream context, the t = 0 prediction window)."""
+    view, pred = states(name, 1, seed)[0]
+    route = view.lanes.path
+    pad = -len(route.s) % 512
+    extra = route.ds * np.arange(1, pad + 1)
+    path = PathTable.from_arrays(np.r_[route.s, route.s[-1] + extra],
+                                 np.r_[route.x, route.x[-1] + extra * np.cos(route.theta[-1])],
+                                 np.r_[route.y, route.y[-1] + extra * np.sin(route.theta[-1])],
+                                 np.r_[route.theta, np.full(pad, route.theta[-1])], np.r_[route.kappa, np.zeros(pad)])
+    st = to_frenet(route, view.ego)
+    stack = lambda item: jax.tree.map(lambda a: np.asarray(a)[None], item)  # noqa: E731
+    start = stack(FrenetStart(*(np.float32(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl"))))
+    ctx = stack(StreamContext.create(s0=float(st.s), v0=float(st.ds), lane_l=0.0, left_l=3.5, has_left=True,
+                                     v_desired=view.v_desired, leader_s=float(st.s) + 30.0, leader_v=5.0,
+                                     has_leader=True))
+    top = pred.top_modes(config.collision.num_modes)
+    xy, yaw = prediction_window(top, 0, config.sampling.num_steps + config.brake_steps)
+    window = ObstacleWindow(xy, yaw, top.prob.astype(np.float32), top.length.astype(np.float32),
+                            top.width.astype(np.float32))
+    params = LevelParams(dt=np.float32(config.sampling.dt), decel=np.float32(config.brake_decel),
+                         a_lat_max=np.float32(config.a_lat_max), zone=np.full(2, np.inf, np.float32),
+                         ego_half=np.float32(2.3))
+    return (config.sampling, config.collision, path, start, ctx, window, window, params)
+
+
+def _median_time(fn, args, repeats: int) -> float:
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def machine_peak(repeats: int) -> tuple[float, float]:
+    """(FLOP/s of a 2048² float32 matmul, bytes/s of copying a 64 MiB float32 array), measured now."""
+    n = 2048
+    a = jnp.ones((n, n), jnp.float32)
+    matmul = jax.jit(lambda u, v: u @ v)
+    flops = 2.0 * n ** 3 / _median_time(matmul, (a, a), repeats)
+    big = jnp.ones(16 * 2 ** 20, jnp.float32)
+    copy = jax.jit(lambda u: u + 1.0)          # one read and one write per element
+    bandwidth = 2.0 * big.nbytes / _median_time(copy, (big,), repeats)
+    return flops, bandwidth
+
+
+def _cost(fn, args) -> tuple[float, float]:
+    """(FLOPs, bytes accessed) of one call, by XLA's cost analysis of the compiled function."""
+    analysis = fn.lower(*args).compile().cost_analysis()
+    if isinstance(analysis, (list, tuple)):
+        analysis = analysis[0]
+    return float(analysis.get("flops", 0.0)), float(analysis.get("bytes accessed", 0.0))
+
+
+def roofline(config: PlannerConfig, name: str, seed: int, repeats: int) -> list[dict]:
+    """Per stage of the fused level kernel: FLOPs and bytes per candidate, time, achieved FLOP/s and bytes/s
+    as shares of the machine peak measured in the same run."""
+    args = level_inputs(config, name, seed)
+    level = config.levels[0]
+    stages = level_stages(*args, level=level, streams=config.registry, brake_steps=config.brake_steps)
+    num_cand = level.size * len(config.registry)
+    peak_flops, peak_bytes = machine_peak(repeats)
+    print(f"machine peak (this run): {peak_flops / 1e9:.1f} GFLOP/s (2048² f32 matmul), "
+          f"{peak_bytes / 1e9:.1f} GB/s (64 MiB copy)")
+    rows = []
+    for stage, fn, stage_args in stages:
+        flops, nbytes = _cost(fn, stage_args)
+        seconds = _median_time(fn, stage_args, repeats)
+        rows.append({"stage": stage, "flops_per_cand": flops / num_cand, "bytes_per_cand": nbytes / num_cand,
+                     "ms": 1e3 * seconds, "cand_per_s": num_cand / seconds,
+                     "flops_share": flops / seconds / peak_flops, "bytes_share": nbytes / seconds / peak_bytes,
+                     "intensity": flops / max(nbytes, 1.0)})
+    parts = sum(r["ms"] for r in rows[:-1])
+    print(f"{name}, level 1 of {num_cand} candidates (B=1, S={config.sampling.num_steps}, E={config.brake_steps}, "
+          f"M={args[5].xy.shape[0]}, K={args[5].xy.shape[1]}); median of {repeats}")
+    print(f"{'stage':14s} {'FLOP/cand':>10s} {'B/cand':>9s} {'FLOP/B':>7s} {'ms':>8s} {'M cand/s':>9s} "
+          f"{'% peak FLOP':>11s} {'% peak B/s':>10s}")
+    for r in rows:
+        print(f"{r['stage']:14s} {r['flops_per_cand']:10.0f} {r['bytes_per_cand']:9.0f} {r['intensity']:7.2f} "
+              f"{r['ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} {100 * r['flops_share']:11.1f} {100 * r['bytes_share']:10.1f}")
+    print(f"fused / sum of stages alone: {rows[-1]['ms'] / parts:.2f} ({rows[-1]['ms']:.2f} vs {parts:.2f} ms)")
+    for r in rows:
+        r.update(peak_gflops=peak_flops / 1e9, peak_gbytes_per_s=peak_bytes / 1e9, fused_vs_parts=rows[-1]["ms"] / parts)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cycles", type=int, default=200)
@@ -105,26 +208,47 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--csv", type=Path, default=None)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--roofline", action="store_true", help="the level kernel's roofline table instead")
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls per stage (--roofline)")
     args = parser.parse_args()
+    load = {"loadavg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
+    if args.roofline:
+        print(f"load average {load['loadavg_1min']:.1f} on {load['cpu_count']} cores")
+        rows = roofline(dense_config(args.per_stream), "overtake", args.seed, args.repeats)
+        load["loadavg_1min_end"] = os.getloadavg()[0]
+        print(f"load average at the end {load['loadavg_1min_end']:.1f}")
+        if args.csv:
+            write_csv(args.csv, rows)
+        if args.json:
+            write_json(args.json, {**load, **{f"{k}_{r['stage'].replace(' ', '_')}": v for r in rows
+                                              for k, v in r.items() if k != "stage"}})
+        return
     configs = {"default": PlannerConfig(), f"dense{args.per_stream}": dense_config(args.per_stream)}
     rows = []
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; {args.cycles} cycles per cell")
+    print(f"load average {load['loadavg_1min']:.1f} on {load['cpu_count']} cores; {args.cycles} cycles per cell")
     header = (f"{'config':12s} {'scenario':10s} {'per stream':>10s} {'cand/cycle':>10s} {'median ms':>9s} {'p95 ms':>7s} "
               f"{'L1 share':>8s} " + " ".join(f"{s[2:]:>10s}" for s in STAGES[:-1]))
     print(header)
     for cname, cfg in configs.items():
         for scenario in ("overtake", "left_turn"):
             r = bench(cfg, scenario, args.cycles, args.seed)
+            reference = next((q for q in rows if q["config"] == "default" and q["scenario"] == scenario), None)
+            if reference is not None:
+                r["ratio_vs_default"] = r["median_ms"] / reference["median_ms"]
             rows.append({"config": cname, "scenario": scenario, **r})
             print(f"{cname:12s} {scenario:10s} {r['per_stream_level1']:10d} {r['candidates_median']:10.0f} "
                   f"{r['median_ms']:9.2f} {r['p95_ms']:7.2f} {r['level1_share']:8.0%} "
                   + " ".join(f"{r[f'{s[2:]}_median_ms']:10.2f}" for s in STAGES[:-1]))
+    load["loadavg_1min_end"] = os.getloadavg()[0]
+    print("dense / default median: " + ", ".join(f"{r['scenario']} {r['ratio_vs_default']:.2f}" for r in rows
+                                                 if "ratio_vs_default" in r)
+          + f"; load average at the end {load['loadavg_1min_end']:.1f}")
     if args.csv:
         write_csv(args.csv, rows)
     if args.json:
         flat = {f"{k}_{r['config']}_{r['scenario']}": v for r in rows for k, v in r.items()
                 if k not in ("config", "scenario")}
-        write_json(args.json, flat)
+        write_json(args.json, {**load, **flat})
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from ffjax.interface import (Action, Decision, FrontObstacle, Plan, PlannedTraje
                              WorldView)
 
 from ._config import DEFAULT_LEVELS, LevelGrid, PlannerConfig
-from ._kernels import LevelParams, LevelResult
+from ._kernels import LevelParams, LevelResult, level_stages
 from ._planner import FFStreamsPlanner, prediction_window
 from ._stats import CycleStats
 from ._streams import (DEFAULT_STREAMS, MARGINS, STREAMS, Stream, StreamContext, StreamMargins, applicable,
@@ -18,4 +18,4 @@ from ._streams import (DEFAULT_STREAMS, MARGINS, STREAMS, Stream, StreamContext,
 __all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner",
            "FrontObstacle", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan", "PlannedTrajectory",
            "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "Stream", "StreamContext", "StreamMargins",
-           "WorldView", "applicable", "check_streams", "prediction_window", "stream_grids"]
+           "WorldView", "applicable", "check_streams", "level_stages", "prediction_window", "stream_grids"]

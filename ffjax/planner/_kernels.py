@@ -13,6 +13,7 @@ M obstacles, P picks.
 from __future__ import annotations
 
 import functools
+import types
 
 import jax
 import jax.numpy as jnp
@@ -23,7 +24,7 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 
 from ._streams import stream_grids
 
-__all__ = ["LevelParams", "LevelResult", "evaluate_level", "resample_picks", "TRAJECTORY_FIELDS"]
+__all__ = ["LevelParams", "LevelResult", "evaluate_level", "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
@@ -83,6 +84,35 @@ def _footprint_with_brake_tail(cand: Candidates, path, dt, decel, steps: int):
     return x, y, yaw, s_last[..., 0] + travelled[..., -1]
 
 
+def _sample_stage(sampling, path, starts: FrenetStart, contexts, *, level, streams) -> Candidates:
+    """Stage 1: every start's stream grids, sampled (``[B,N,...]``)."""
+    return jax.vmap(lambda st, ctx: sample_candidates(sampling, path, st, stream_grids(ctx, level, streams),
+                                                      check=False))(starts, contexts)
+
+
+def _mask_stage(cand: Candidates, s_rest, params: LevelParams):
+    """Stage 2: the planner's own masks, ``lat_ok`` and ``zone_ok`` ``[B,N]``."""
+    lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
+                     & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01), axis=-1)
+    zone, half = params.zone, params.ego_half
+    zone_ok = (s_rest + half <= zone[0]) | (s_rest - half >= zone[1])
+    return lat_ok, zone_ok
+
+
+def _collision_stage(collision, x, y, yaw, root_window: ObstacleWindow, chain_window: ObstacleWindow, n: int):
+    """Stage 4: first colliding steps ``[B·N, M]``; the first ``n`` footprints (the root start's) against the
+    root window, the rest against the chained one."""
+    first = [check_collisions(collision, x[:n], y[:n], yaw[:n], root_window).first_collision_step]
+    if x.shape[0] > n:
+        first.append(check_collisions(collision, x[n:], y[n:], yaw[n:], chain_window).first_collision_step)
+    return jnp.concatenate(first)
+
+
+def _flat(a):
+    """``[B,N,...]`` -> ``[B·N,...]``."""
+    return a.reshape((-1,) + a.shape[2:])
+
+
 @functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps"))
 def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
                    chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
@@ -95,22 +125,14 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         params: the level's traced scalars.
         level, streams: the ``LevelGrid`` and the stream registry (static: they fix the shapes).
     """
-    cand = jax.vmap(lambda st, ctx: sample_candidates(sampling, path, st, stream_grids(ctx, level, streams),
-                                                      check=False))(starts, contexts)
+    cand = _sample_stage(sampling, path, starts, contexts, level=level, streams=streams)
     x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
-    lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
-                     & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01), axis=-1)
-    zone, half = params.zone, params.ego_half
-    zone_ok = (s_rest + half <= zone[0]) | (s_rest - half >= zone[1])
-    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
-    x, y, yaw = flat(x), flat(y), flat(yaw)
-    n = cand.T.shape[1]
-    first = [check_collisions(collision, x[:n], y[:n], yaw[:n], root_window).first_collision_step]
-    if starts.s.shape[0] > 1:
-        first.append(check_collisions(collision, x[n:], y[n:], yaw[n:], chain_window).first_collision_step)
+    lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
+    first = _collision_stage(collision, _flat(x), _flat(y), _flat(yaw), root_window, chain_window,
+                             cand.T.shape[1])
     rejected = jnp.stack([jnp.sum(~getattr(cand, m)) for m in MASK_NAMES])
-    return LevelResult(cost=flat(cand.cost), T=flat(cand.T), feasible=flat(cand.feasible & lat_ok),
-                       zone_ok=flat(zone_ok), first=jnp.concatenate(first), rejected=rejected)
+    return LevelResult(cost=_flat(cand.cost), T=_flat(cand.T), feasible=_flat(cand.feasible & lat_ok),
+                       zone_ok=_flat(zone_ok), first=first, rejected=rejected)
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams"))
@@ -125,3 +147,38 @@ def resample_picks(sampling, path, starts: FrenetStart, contexts, flat_index, *,
     cand = jax.vmap(one)(start, grid)
     out = {k: getattr(cand, k)[:, 0] for k in TRAJECTORY_FIELDS + END_FIELDS}
     return out
+
+
+# -- the level kernel's stages, one jit each (for the roofline of ``experiments/bench_cycle.py``) ---------
+_CONSUMED = ("x", "y", "yaw", "s", "ds", "l", "dl", "v", "kappa", "cost", "T", "feasible") + MASK_NAMES
+
+
+def _as_candidates(fields: dict) -> types.SimpleNamespace:
+    """The consumed ``Candidates`` fields as an attribute namespace (what the later stages read)."""
+    return types.SimpleNamespace(**fields)
+
+
+def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
+                 chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int):
+    """``evaluate_level``'s four stages as separate jit calls, each on the previous stage's (materialized)
+    outputs: ``[(name, jitted function, args), ...]`` for sampling, braking tail, masks and collision,
+    then the fused ``evaluate_level`` itself. Same arguments as ``evaluate_level``; runs each stage once
+    to produce the next one's inputs. For cost analysis and timing only (the planner calls the fused kernel).
+    """
+    sample = jax.jit(lambda sp, p, st, ctx: {k: getattr(c, k) for c in [_sample_stage(
+        sp, p, st, ctx, level=level, streams=streams)] for k in _CONSUMED})
+    tail = jax.jit(lambda c, p, prm: _footprint_with_brake_tail(_as_candidates(c), p, prm.dt, prm.decel,
+                                                                brake_steps))
+    masks = jax.jit(lambda c, s_rest, prm: _mask_stage(_as_candidates(c), s_rest, prm))
+    collide = jax.jit(lambda col, x, y, yaw, rw, cw, n_root: _collision_stage(
+        col, _flat(x), _flat(y), _flat(yaw), rw, cw, n_root), static_argnums=6)
+    fused = jax.jit(lambda *a: evaluate_level(*a, level=level, streams=streams, brake_steps=brake_steps))
+    args_sample = (sampling, path, starts, contexts)
+    cand = sample(*args_sample)
+    args_tail = (cand, path, params)
+    x, y, yaw, s_rest = tail(*args_tail)
+    args_masks = (cand, s_rest, params)
+    args_collide = (collision, x, y, yaw, root_window, chain_window, cand["T"].shape[1])
+    return [("sampling", sample, args_sample), ("braking tail", tail, args_tail), ("masks", masks, args_masks),
+            ("collision", collide, args_collide),
+            ("fused level", fused, (sampling, collision, path, starts, contexts, root_window, chain_window, params))]

@@ -1,0 +1,107 @@
+"""No compilation inside an episode: after ``warmup`` every kernel a cycle reaches is compiled (issue 18).
+
+Closed-loop episodes of the three set-ups on the built-in maps (shortened), and one whose road is walled
+off across both lanes just ahead, so that the cycle reaches the emergency level and the fallback. A
+listener on JAX's backend-compile event counts compilations from the end of ``warmup`` on.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from ffjax.planner import FFStreamsPlanner
+from ffjax.predict import ConstantVelocityPredictor
+from ffjax.sim import make_episode, run_episode
+from ffjax.world import SETUP_NAMES, ObstacleTrack, paper_setup, project
+from scenes import lane_pose, straight_prediction, view_of
+
+_COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+_compiles: list[str] = []
+
+
+def _on_event(event: str, duration: float, **kwargs) -> None:
+    if event == _COMPILE_EVENT:
+        _compiles.append(event)
+
+
+jax.monitoring.register_event_duration_secs_listener(_on_event)
+
+
+class _Counting(FFStreamsPlanner):
+    """Records, per cycle after warm-up, how many compilations it triggered and what it decided."""
+
+    def __init__(self):
+        super().__init__()
+        self.after_warmup: int | None = None
+        self.cycles: list[tuple[int, dict]] = []
+
+    def warmup(self, view, prediction, **kwargs):
+        super().warmup(view, prediction, **kwargs)
+        self.after_warmup = len(_compiles)
+
+    def plan(self, view, prediction):
+        before = len(_compiles)
+        plan = super().plan(view, prediction)
+        self.cycles.append((len(_compiles) - before, plan.diagnostics))
+        return plan
+
+
+def _short(name: str, seed: int, time_limit: float):
+    setup = paper_setup(name)
+    return make_episode(dataclasses.replace(setup, time_limit=min(time_limit, setup.time_limit)), seed)
+
+
+def _walled(time_limit: float):
+    """The overtake episode with two standing cars across both lanes 22 m ahead of the ego's start."""
+    episode = _short("overtake", 0, time_limit)
+    lanes = episode.lanes
+    s0 = float(project(lanes.path, *episode.setup.ego_start[:2])[0])
+    t = episode.tracks[0].t
+    walls = []
+    for j, lane in enumerate((lanes.path, lanes.left)):
+        s_lane = float(project(lane, *lanes.path.interpolate(s0 + 22.0)[:2])[0])
+        x, y, th, _, _ = lane.interpolate(np.full(len(t), s_lane))
+        walls.append(ObstacleTrack(90 + j, t, x, y, th, np.zeros(len(t)), np.zeros(len(t)), 4.5, 2.0))
+    return dataclasses.replace(episode, tracks=walls + episode.tracks, names=["wall0", "wall1"] + episode.names)
+
+
+def _run(episode) -> _Counting:
+    planner = _Counting()
+    run_episode(episode, planner, ConstantVelocityPredictor())
+    assert planner.after_warmup is not None, "run_episode did not call warmup"
+    return planner
+
+
+@pytest.mark.parametrize("name", SETUP_NAMES)
+def test_episode_compiles_nothing_after_warmup(name):
+    planner = _run(_short(name, 1, 20.0))
+    compiled = [(k, d["level"]) for k, (n, d) in enumerate(planner.cycles) if n]
+    assert not compiled, f"{name}: cycles (index, level) compiled after warmup: {compiled}"
+    assert len(_compiles) == planner.after_warmup
+
+
+def test_emergency_and_fallback_compile_nothing_after_warmup():
+    planner = _run(_walled(6.0))
+    emergency = [d for _, d in planner.cycles if d.get("emergency")]
+    fallback = [d for _, d in planner.cycles if d.get("fallback")]
+    assert emergency and fallback, "the walled episode must reach the emergency level and the fallback"
+    compiled = [(k, d["level"], d.get("emergency")) for k, (n, d) in enumerate(planner.cycles) if n]
+    assert not compiled, f"cycles (index, level, emergency) compiled after warmup: {compiled}"
+
+
+def test_warmup_covers_every_obstacle_count_up_to_max_obstacles():
+    view, episode = view_of("overtake", 12.0)
+    s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
+
+    def ahead(m):     # m cars in the route lane, 30 m apart from 25 m ahead on
+        return straight_prediction([lane_pose(episode.lanes, s0 + 25.0 + 30.0 * i) for i in range(m)], [5.0] * m)
+
+    planner = FFStreamsPlanner()
+    planner.warmup(view, ahead(1), max_obstacles=9)
+    before = len(_compiles)
+    for m in range(10):
+        planner.plan(view, ahead(m))
+    assert len(_compiles) == before, f"{len(_compiles) - before} compilations for 0..9 obstacles after warmup"

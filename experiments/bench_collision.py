@@ -25,6 +25,7 @@ sparse scene, where the broad phase has work to save).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import jax
@@ -132,6 +133,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--json", type=str, default=None, help="write flat summary keys as JSON")
     args = parser.parse_args(argv)
     config = CollisionConfig(num_modes=NUM_MODES)
+    load = {"loadavg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     rows = []
     for num_cand in args.n:
         for num_obs in args.m:
@@ -141,7 +143,9 @@ def main(argv=None) -> dict:
             rows.append({"N": num_cand, "M": num_obs, **stats})
     header = ("N", "M", "cand/s", "cand/s best", "box pairs/s", "cand/s nobroad", "DC cand/s", "ratio", "exact frac", "DC mism")
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}, K={NUM_MODES}, S={NUM_STEPS}, "
-          f"far fraction {args.far_fraction}, median of {args.repeats} (shared CPU: timings are noisy)")
+          f"far fraction {args.far_fraction}, median of {args.repeats} (shared CPU: timings are noisy), "
+          f"load average {load['loadavg_1min']:.1f} -> {os.getloadavg()[0]:.1f} on {load['cpu_count']} cores; "
+          "ratio = JAX / drivability checker, both timed in this run")
     print(" | ".join(f"{h:>12}" for h in header))
     for r in rows:
         print(" | ".join(f"{v:>12}" for v in (
@@ -151,7 +155,8 @@ def main(argv=None) -> dict:
             f"{r['exact_pair_fraction']:.3f}", r["dc_mismatches"])))
     if args.csv:
         write_csv(args.csv, rows)
-    summary = {f"{key}_n{r['N']}_m{r['M']}": r[key] for r in rows for key in r if key not in ("N", "M")}
+    summary = {**load, "loadavg_1min_end": os.getloadavg()[0],
+               **{f"{key}_n{r['N']}_m{r['M']}": r[key] for r in rows for key in r if key not in ("N", "M")}}
     if args.json:
         write_json(args.json, summary)
     return summary

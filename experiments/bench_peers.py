@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import statistics
 import time
 from pathlib import Path
@@ -245,6 +246,7 @@ def main(argv=None) -> dict:
     logging.basicConfig(level=logging.WARNING)
     logging.getLogger("commonroad_rp").setLevel(logging.ERROR)
     import_rp()
+    load = {"loadavg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     map_kind = resolve_map(args.map, args.scenarios_dir)
     setup = paper_setup(args.scenario, map_kind=map_kind, scenarios_dir=args.scenarios_dir)
     episode, states = collect_states(setup, args.seed, every=args.every, limit=args.states)
@@ -255,7 +257,9 @@ def main(argv=None) -> dict:
     rp = time_rp(episode, states, args.rp_levels)
     summary, rows = summarize(ff, dense, rp, args.rp_levels)
     print(f"\nffjax vs CommonRoad reactive planner: {len(states)} states of {args.scenario} ({map_kind} map, "
-          f"seed {args.seed}); medians over states, ratios pair by pair; shared CPU, noisy\n")
+          f"seed {args.seed}); medians over states, ratios pair by pair; shared CPU, noisy; load average "
+          f"{load['loadavg_1min']:.1f} -> {os.getloadavg()[0]:.1f} on {load['cpu_count']} cores\n")
+    summary.update(load, loadavg_1min_end=os.getloadavg()[0])
     print(table(summary, args.rp_levels))
     if args.csv:
         write_csv(args.csv, rows)

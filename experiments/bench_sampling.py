@@ -106,6 +106,7 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
+    load_start = os.getloadavg()[0]
     malloc_tuned = tune_malloc() if args.tune_malloc else False
     rng = np.random.default_rng(args.seed)
     config, path = SamplingConfig(num_steps=args.steps), curved_path()
@@ -123,7 +124,7 @@ def main() -> None:
 
     print(f"sampling benchmark: S={args.steps}, median of {args.repeats} calls, "
           f"numpy reference {1e6 * per_candidate_np:.0f} us/candidate "
-          f"(timed on {args.ref_subset}, extrapolated), loadavg {os.getloadavg()[0]:.2f}, "
+          f"(timed on {args.ref_subset}, extrapolated), loadavg {load_start:.2f} -> {os.getloadavg()[0]:.2f}, "
           f"malloc tuned: {malloc_tuned}")
     print(f"{'N':>7} {'median ms':>10} {'p10-p90 ms':>15} {'cand/s':>12} {'numpy ms':>10} "
           f"{'speedup':>8}")
@@ -136,7 +137,7 @@ def main() -> None:
     if args.json:
         summary = dict(numpy_us_per_candidate=1e6 * per_candidate_np, num_steps=args.steps,
                        repeats=args.repeats, cpu_count=os.cpu_count(),
-                       loadavg_1min=os.getloadavg()[0], malloc_tuned=int(malloc_tuned))
+                       loadavg_1min=load_start, loadavg_1min_end=os.getloadavg()[0], malloc_tuned=int(malloc_tuned))
         for r in rows:
             for key in ("candidates_per_s", "median_ms", "p10_ms", "p90_ms", "speedup_vs_numpy"):
                 summary[f"{key}_n{r['N']}"] = r[key]

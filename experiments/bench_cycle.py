@@ -139,14 +139,21 @@ def level_inputs(config: PlannerConfig, name: str, seed: int):
     return (config.sampling, config.collision, path, start, ctx, window, window, params)
 
 
-def _median_time(fn, args, repeats: int) -> float:
+def _median_times(fn, args, repeats: int) -> tuple[float, float]:
+    """Median (wall, process CPU) seconds of ``repeats`` calls after one untimed call. On a shared machine the
+    CPU time (all of this process's threads) is the steadier measure of the work done."""
     jax.block_until_ready(fn(*args))
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.median(cpu))
+
+
+def _median_time(fn, args, repeats: int) -> float:
+    return _median_times(fn, args, repeats)[0]
 
 
 def machine_peak(repeats: int) -> tuple[float, float]:
@@ -182,22 +189,26 @@ def roofline(config: PlannerConfig, name: str, seed: int, repeats: int) -> list[
     rows = []
     for stage, fn, stage_args in stages:
         flops, nbytes = _cost(fn, stage_args)
-        seconds = _median_time(fn, stage_args, repeats)
+        seconds, cpu = _median_times(fn, stage_args, repeats)
         rows.append({"stage": stage, "flops_per_cand": flops / num_cand, "bytes_per_cand": nbytes / num_cand,
-                     "ms": 1e3 * seconds, "cand_per_s": num_cand / seconds,
+                     "ms": 1e3 * seconds, "cpu_ms": 1e3 * cpu, "cand_per_s": num_cand / seconds,
                      "flops_share": flops / seconds / peak_flops, "bytes_share": nbytes / seconds / peak_bytes,
                      "intensity": flops / max(nbytes, 1.0)})
     parts = sum(r["ms"] for r in rows[:-1])
+    parts_cpu = sum(r["cpu_ms"] for r in rows[:-1])
     print(f"{name}, level 1 of {num_cand} candidates (B=1, S={config.sampling.num_steps}, E={config.brake_steps}, "
           f"M={args[5].xy.shape[0]}, K={args[5].xy.shape[1]}); median of {repeats}")
-    print(f"{'stage':14s} {'FLOP/cand':>10s} {'B/cand':>9s} {'FLOP/B':>7s} {'ms':>8s} {'M cand/s':>9s} "
+    print(f"{'stage':14s} {'FLOP/cand':>10s} {'B/cand':>9s} {'FLOP/B':>7s} {'ms':>8s} {'cpu ms':>8s} {'M cand/s':>9s} "
           f"{'% peak FLOP':>11s} {'% peak B/s':>10s}")
     for r in rows:
         print(f"{r['stage']:14s} {r['flops_per_cand']:10.0f} {r['bytes_per_cand']:9.0f} {r['intensity']:7.2f} "
-              f"{r['ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} {100 * r['flops_share']:11.1f} {100 * r['bytes_share']:10.1f}")
-    print(f"fused / sum of stages alone: {rows[-1]['ms'] / parts:.2f} ({rows[-1]['ms']:.2f} vs {parts:.2f} ms)")
+              f"{r['ms']:8.2f} {r['cpu_ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} {100 * r['flops_share']:11.1f} "
+              f"{100 * r['bytes_share']:10.1f}")
+    print(f"fused / sum of stages alone: {rows[-1]['ms'] / parts:.2f} wall ({rows[-1]['ms']:.2f} vs {parts:.2f} ms), "
+          f"{rows[-1]['cpu_ms'] / parts_cpu:.2f} CPU ({rows[-1]['cpu_ms']:.2f} vs {parts_cpu:.2f} ms)")
     for r in rows:
-        r.update(peak_gflops=peak_flops / 1e9, peak_gbytes_per_s=peak_bytes / 1e9, fused_vs_parts=rows[-1]["ms"] / parts)
+        r.update(peak_gflops=peak_flops / 1e9, peak_gbytes_per_s=peak_bytes / 1e9,
+                 fused_vs_parts=rows[-1]["ms"] / parts, fused_vs_parts_cpu=rows[-1]["cpu_ms"] / parts_cpu)
     return rows
 
 

@@ -28,6 +28,8 @@ __all__ = ["LevelParams", "LevelResult", "evaluate_level", "level_stages", "resa
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
+#: The ``Candidates`` fields the level kernel reads after sampling.
+_CONSUMED = ("x", "y", "yaw", "s", "ds", "l", "dl", "v", "kappa", "cost", "T", "feasible") + MASK_NAMES
 END_FIELDS = ("T", "cost", "end_s", "end_ds", "end_dds", "end_l", "end_dl", "end_ddl", "end_x", "end_y", "end_yaw")
 
 
@@ -90,6 +92,20 @@ def _sample_stage(sampling, path, starts: FrenetStart, contexts, *, level, strea
                                                       check=False))(starts, contexts)
 
 
+def _consumed_samples(sampling, path, starts: FrenetStart, contexts, *, level, streams) -> dict:
+    """Stage 1 reduced to the ``Candidates`` fields the later stages read (``_CONSUMED``)."""
+    cand = _sample_stage(sampling, path, starts, contexts, level=level, streams=streams)
+    return {k: getattr(cand, k) for k in _CONSUMED}
+
+
+def _isolated(fn, token, *operands):
+    """``fn(*operands)`` as a separate XLA computation: a conditional whose branches are both ``fn``. XLA:CPU
+    otherwise fuses the sampler's ``[B,N,S]`` outputs into each consumer (braking tail, masks, the collision
+    broad and narrow phases) and recomputes them there; a conditional's results are materialized once
+    (``optimization_barrier`` is dropped on CPU). ``token`` is any traced bool."""
+    return jax.lax.cond(token, fn, fn, *operands)
+
+
 def _mask_stage(cand: Candidates, s_rest, params: LevelParams):
     """Stage 2: the planner's own masks, ``lat_ok`` and ``zone_ok`` ``[B,N]``."""
     lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
@@ -125,7 +141,8 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         params: the level's traced scalars.
         level, streams: the ``LevelGrid`` and the stream registry (static: they fix the shapes).
     """
-    cand = _sample_stage(sampling, path, starts, contexts, level=level, streams=streams)
+    cand = _as_candidates(_isolated(functools.partial(_consumed_samples, level=level, streams=streams),
+                                    params.dt == params.dt, sampling, path, starts, contexts))
     x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
     lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
     first = _collision_stage(collision, _flat(x), _flat(y), _flat(yaw), root_window, chain_window,
@@ -150,9 +167,6 @@ def resample_picks(sampling, path, starts: FrenetStart, contexts, flat_index, *,
 
 
 # -- the level kernel's stages, one jit each (for the roofline of ``experiments/bench_cycle.py``) ---------
-_CONSUMED = ("x", "y", "yaw", "s", "ds", "l", "dl", "v", "kappa", "cost", "T", "feasible") + MASK_NAMES
-
-
 def _as_candidates(fields: dict) -> types.SimpleNamespace:
     """The consumed ``Candidates`` fields as an attribute namespace (what the later stages read)."""
     return types.SimpleNamespace(**fields)
@@ -165,8 +179,7 @@ def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_
     then the fused ``evaluate_level`` itself. Same arguments as ``evaluate_level``; runs each stage once
     to produce the next one's inputs. For cost analysis and timing only (the planner calls the fused kernel).
     """
-    sample = jax.jit(lambda sp, p, st, ctx: {k: getattr(c, k) for c in [_sample_stage(
-        sp, p, st, ctx, level=level, streams=streams)] for k in _CONSUMED})
+    sample = jax.jit(functools.partial(_consumed_samples, level=level, streams=streams))
     tail = jax.jit(lambda c, p, prm: _footprint_with_brake_tail(_as_candidates(c), p, prm.dt, prm.decel,
                                                                 brake_steps))
     masks = jax.jit(lambda c, s_rest, prm: _mask_stage(_as_candidates(c), s_rest, prm))

@@ -37,6 +37,7 @@ from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
 from ._streams import applicable
+from ._warmup import placeholder_prediction, warm_levels, warm_shapes
 
 log = logging.getLogger(__name__)
 
@@ -258,8 +259,9 @@ class FFStreamsPlanner:
         path bucket is this view's route; a prediction with more obstacles or modes compiles again.
         """
         self._cycle(view, prediction, search=False)
-        for count, modes in _warm_shapes(self.config, view, self._check_prediction(prediction), max_obstacles):
-            _warm_levels(self, view, _placeholder_prediction(prediction.t, count, modes))
+        pred = self._check_prediction(prediction)
+        for count, modes in warm_shapes(self.config, view, pred, max_obstacles, OBSTACLE_BUCKET):
+            warm_levels(self, view, placeholder_prediction(prediction.t, count, modes, _FAR))
 
     def reset(self) -> None:
         """Nothing to forget between episodes: a cycle depends only on its view and prediction."""
@@ -362,52 +364,4 @@ def _flag_route_end(plan: Plan, route) -> Plan:
     plan.diagnostics["beyond_route_end"] = bool(len(s) and np.nanmax(s) > route_end)
     plan.diagnostics["route_remaining"] = route_end - float(s[0]) if len(s) else float("nan")
     return plan
-
-
-# -- warm-up helpers ------------------------------------------------------------------------------
-def _warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction,
-                 max_obstacles: int | None) -> list[tuple[int, int]]:
-    """(obstacle count, modes K) pairs, one per obstacle bucket an episode starting at ``view`` can meet:
-    every bucket up to the one holding ``max_obstacles`` (default: ``pred``'s count, doubled by the conflict
-    reservation where ``view`` has a conflict zone), at ``pred``'s K; the first bucket (where an empty
-    prediction, K = 1, lands too) also at K = 1."""
-    if max_obstacles is None:
-        reserves = config.conflict_reservation and view.conflict_s is not None
-        max_obstacles = pred.num_obstacles * (2 if reserves else 1)
-    if max_obstacles < 0:
-        raise ValueError(f"warmup: max_obstacles must be >= 0, got {max_obstacles}")
-    modes = pred.num_modes if pred.num_obstacles else config.collision.num_modes     # K yet unseen
-    buckets = range(1, max(1, -(-max_obstacles // OBSTACLE_BUCKET)) + 1)
-    shapes = [(b * OBSTACLE_BUCKET, modes) for b in buckets]
-    if modes != 1:
-        shapes.append((0, 1))
-    return shapes
-
-
-def _placeholder_prediction(t: np.ndarray, count: int, modes: int) -> Prediction:
-    """``count`` obstacles with ``modes`` equally likely modes standing far from any route (``_FAR``): the
-    shapes of a real prediction, none of its collisions."""
-    steps = len(t)
-    return Prediction(np.asarray(t), np.full((count, modes, steps, 2), _FAR), np.zeros((count, modes, steps)),
-                      np.full((count, modes), 1.0 / modes), np.full(count, 4.5), np.full(count, 1.9),
-                      np.arange(count))
-
-
-def _warm_levels(planner: FFStreamsPlanner, view: WorldView, prediction: Prediction) -> None:
-    """Every level (chained starts included), then the emergency level, on ``prediction`` (no search and no
-    reservation: the placeholder's count already is the bucket to compile)."""
-    cfg = planner.config
-    stats = CycleStats(tuple(s.name for s in cfg.registry))
-    pred = planner._check_prediction(prediction)
-    path = planner._path_table(view.lanes.path)
-    scene = analyse_scene(view, pred, cfg)
-    st = scene.start
-    root = Conf("q0", 0.0, tuple(float(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
-                float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)
-    graph, chain = ConfGraph(root), []
-    for index, grid in enumerate(cfg.levels):
-        chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats)
-    if cfg.emergency_decel > cfg.sampling.a_max:          # as in ``_cycle``'s emergency level
-        hard = cfg.sampling.replace(a_max=cfg.emergency_decel)
-        planner._level(0, cfg.levels[0], graph, scene, pred, path, [], stats, sampling=hard, only=("yield", "stop"))
 

@@ -11,12 +11,12 @@ import dataclasses
 import jax
 import numpy as np
 import pytest
+from scenes import lane_pose, straight_prediction, view_of
 
 from ffjax.planner import FFStreamsPlanner
 from ffjax.predict import ConstantVelocityPredictor
 from ffjax.sim import make_episode, run_episode
 from ffjax.world import SETUP_NAMES, ObstacleTrack, paper_setup, project
-from scenes import lane_pose, straight_prediction, view_of
 
 _COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
 _compiles: list[str] = []

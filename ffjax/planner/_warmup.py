@@ -1,0 +1,63 @@
+"""What ``FFStreamsPlanner.warmup`` runs: every level and the emergency level once per obstacle bucket an
+episode can meet, on placeholder predictions of that bucket's shape (so that no cycle compiles)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ffjax.interface import WorldView
+from ffjax.predict import Prediction
+
+from ._config import PlannerConfig
+from ._graph import Conf, ConfGraph
+from ._scene import analyse_scene
+from ._stats import CycleStats
+
+__all__ = ["placeholder_prediction", "warm_levels", "warm_shapes"]
+
+
+def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_obstacles: int | None,
+                bucket: int) -> list[tuple[int, int]]:
+    """(obstacle count, modes K) pairs, one per obstacle bucket an episode starting at ``view`` can meet:
+    every bucket up to the one holding ``max_obstacles`` (default: ``pred``'s count, doubled by the conflict
+    reservation where ``view`` has a conflict zone), at ``pred``'s K; the first bucket (where an empty
+    prediction, K = 1, lands too) also at K = 1."""
+    if max_obstacles is None:
+        reserves = config.conflict_reservation and view.conflict_s is not None
+        max_obstacles = pred.num_obstacles * (2 if reserves else 1)
+    if max_obstacles < 0:
+        raise ValueError(f"warmup: max_obstacles must be >= 0, got {max_obstacles}")
+    modes = pred.num_modes if pred.num_obstacles else config.collision.num_modes     # K yet unseen
+    buckets = range(1, max(1, -(-max_obstacles // bucket)) + 1)
+    shapes = [(b * bucket, modes) for b in buckets]
+    if modes != 1:
+        shapes.append((0, 1))
+    return shapes
+
+
+def placeholder_prediction(t: np.ndarray, count: int, modes: int, far: float) -> Prediction:
+    """``count`` obstacles with ``modes`` equally likely modes standing ``far`` m out on both axes: the
+    shapes of a real prediction, none of its collisions."""
+    steps = len(t)
+    return Prediction(np.asarray(t), np.full((count, modes, steps, 2), far), np.zeros((count, modes, steps)),
+                      np.full((count, modes), 1.0 / modes), np.full(count, 4.5), np.full(count, 1.9),
+                      np.arange(count))
+
+
+def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
+    """Every level (chained starts included), then the emergency level, on ``prediction`` (no search and no
+    reservation: the placeholder's count already is the bucket to compile)."""
+    cfg = planner.config
+    stats = CycleStats(tuple(s.name for s in cfg.registry))
+    pred = planner._check_prediction(prediction)
+    path = planner._path_table(view.lanes.path)
+    scene = analyse_scene(view, pred, cfg)
+    st = scene.start
+    root = Conf("q0", 0.0, tuple(float(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
+                float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)
+    graph, chain = ConfGraph(root), []
+    for index, grid in enumerate(cfg.levels):
+        chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats)
+    if cfg.emergency_decel > cfg.sampling.a_max:          # as in ``_cycle``'s emergency level
+        hard = cfg.sampling.replace(a_max=cfg.emergency_decel)
+        planner._level(0, cfg.levels[0], graph, scene, pred, path, [], stats, sampling=hard, only=("yield", "stop"))
+

@@ -163,8 +163,14 @@ def machine_peak(repeats: int) -> tuple[float, float]:
     matmul = jax.jit(lambda u, v: u @ v)
     flops = 2.0 * n ** 3 / _median_time(matmul, (a, a), repeats)
     big = jnp.ones(16 * 2 ** 20, jnp.float32)
-    copy = jax.jit(lambda u: u + 1.0)          # one read and one write per element
-    bandwidth = 2.0 * big.nbytes / _median_time(copy, (big,), repeats)
+    copy = jax.jit(lambda u: u + 1.0, donate_argnums=0)   # one read and one write per element, in place (no
+    big = jax.block_until_ready(copy(big))                # fresh pages to fault in on every call)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        big = jax.block_until_ready(copy(big))
+        times.append(time.perf_counter() - t0)
+    bandwidth = 2.0 * big.nbytes / float(np.median(times))
     return flops, bandwidth
 
 

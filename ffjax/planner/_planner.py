@@ -37,6 +37,7 @@ from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
 from ._streams import applicable
+from ._warmup import placeholder_prediction, warm_levels, warm_shapes
 
 log = logging.getLogger(__name__)
 
@@ -247,9 +248,20 @@ class FFStreamsPlanner:
         runs along the path's straight extension)."""
         return _flag_route_end(self._cycle(view, prediction, search=True), view.lanes.path)
 
-    def warmup(self, view: WorldView, prediction: Prediction) -> None:
-        """Compile every level's kernels for this map and obstacle count (runs all levels, no search)."""
+    def warmup(self, view: WorldView, prediction: Prediction, *, max_obstacles: int | None = None) -> None:
+        """Compile every kernel a cycle on this map can reach, so that no cycle compiles.
+
+        Runs all levels on ``prediction`` (no search), then every level, the emergency level and the
+        certification re-sampling once per obstacle bucket (``OBSTACLE_BUCKET``) from the smallest up to
+        the one holding ``max_obstacles`` (default: the prediction's obstacle count, doubled where the
+        view has a conflict zone, since the reservation adds one virtual row per obstacle), with the
+        prediction's modes K and, for the bucket an empty prediction falls into, K = 1 as well. The
+        path bucket is this view's route; a prediction with more obstacles or modes compiles again.
+        """
         self._cycle(view, prediction, search=False)
+        pred = self._check_prediction(prediction)
+        for count, modes in warm_shapes(self.config, view, pred, max_obstacles, OBSTACLE_BUCKET):
+            warm_levels(self, view, placeholder_prediction(prediction.t, count, modes, _FAR))
 
     def reset(self) -> None:
         """Nothing to forget between episodes: a cycle depends only on its view and prediction."""
@@ -352,3 +364,4 @@ def _flag_route_end(plan: Plan, route) -> Plan:
     plan.diagnostics["beyond_route_end"] = bool(len(s) and np.nanmax(s) > route_end)
     plan.diagnostics["route_remaining"] = route_end - float(s[0]) if len(s) else float("nan")
     return plan
+

@@ -25,6 +25,7 @@ import logging
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class
@@ -92,7 +93,31 @@ def paper_summary(rows: list[dict], planner: str) -> tuple[str, dict]:
             lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
             for c in OPM_CLASSES:
                 summary[f"opm_no_jerk_{c}_{scenario}"] = counts[c] / len(sel)
+    lines.append("")
+    lines.extend(_driving_table(rows, summary))
     return "\n".join(lines), summary
+
+
+def _driving_table(rows: list[dict], summary: dict) -> list[str]:
+    """How the episodes were driven: share with a fallback or emergency braking, median decision switches,
+    median maxima of deceleration and jerks, and the worst cycle latency (after warm-up)."""
+    lines = ["Driving (medians over episodes; hard braking = a fallback or emergency cycle; latency: worst cycle)",
+             f"{'scenario':10s} {'hard brake':>10s} {'switches':>8s} {'max dec':>8s} {'lon jerk':>8s} "
+             f"{'lat jerk':>8s} {'latency max ms':>14s}"]
+    for scenario in SETUP_NAMES:
+        sel = [r for r in rows if r["scenario"] == scenario and r.get("hard_braking") not in (None, "")]
+        if not sel:
+            continue
+        hard = sum(int(r["hard_braking"]) for r in sel) / len(sel)
+        median = {k: float(np.median([float(r[k]) for r in sel]))
+                  for k in ("decision_switches", "max_dec", "max_lon_jerk", "max_lat_jerk")}
+        latency = max(float(r["latency_max_ms"]) for r in sel)
+        lines.append(f"{scenario:10s} {hard:10.0%} {median['decision_switches']:8.1f} {median['max_dec']:8.2f} "
+                     f"{median['max_lon_jerk']:8.2f} {median['max_lat_jerk']:8.2f} {latency:14.0f}")
+        summary[f"hard_braking_share_{scenario}"] = hard
+        summary[f"median_decision_switches_{scenario}"] = median["decision_switches"]
+        summary[f"latency_max_ms_{scenario}"] = latency
+    return lines
 
 
 def parse_overrides(items: list[str]) -> dict:

@@ -36,7 +36,13 @@ from ffjax.experiment import (
 from ffjax.planner import PlannerConfig
 
 REPO = Path(__file__).resolve().parents[2]
-LEGACY_FIELDS = tuple(f for f in RESULT_FIELDS if f not in ("config_hash", "code_version"))   # old episodes.csv
+#: The columns of the old append-only ``ResultsCSV`` (removed), as its episodes.csv files have them.
+LEGACY_FIELDS = ("planner", "predictor", "map", "scenario", "point", "seed", "outcome", "success", "time",
+                 "opm_class", "max_acc", "max_dec", "max_lat_acc", "max_lon_jerk", "max_lat_jerk", "jerk_integral",
+                 "cycles", "latency_mean_ms", "latency_p95_ms", "fallback_cycles", "max_level", "overtook",
+                 "waited_for_obstacle2", "collided_with", "ego_speed")
+#: Optional columns added after the old format (issue 16's driving metrics); old rows import without them.
+DRIVING_FIELDS = ("latency_max_ms", "emergency_cycles", "hard_braking", "decision_switches")
 HASH = config_hash(PlannerConfig(), predictor="cv", map_kind="builtin")
 
 
@@ -373,12 +379,6 @@ def test_a_csv_or_foreign_file_is_not_opened_as_a_store(tmp_path):
         ResultsStore(tmp_path / "junk.sqlite")
 
 
-#: The columns of the old append-only ``ResultsCSV`` (removed), as its episodes.csv files have them.
-OLD_ROW_FIELDS = ("planner", "predictor", "map", "scenario", "point", "seed", "outcome", "success", "time",
-                  "opm_class", "max_acc", "max_dec", "max_lat_acc", "max_lon_jerk", "max_lat_jerk", "jerk_integral",
-                  "cycles", "latency_mean_ms", "latency_p95_ms", "fallback_cycles", "max_level", "overtook",
-                  "waited_for_obstacle2", "collided_with", "ego_speed")
-
-
 def test_result_fields_are_the_runner_row_fields_plus_provenance():
-    assert LEGACY_FIELDS == OLD_ROW_FIELDS
+    legacy_with_provenance = LEGACY_FIELDS[:6] + ("config_hash", "code_version") + LEGACY_FIELDS[6:]
+    assert RESULT_FIELDS == legacy_with_provenance + DRIVING_FIELDS

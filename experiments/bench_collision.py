@@ -31,8 +31,7 @@ import time
 import jax
 import numpy as np
 
-from ffjax.collision import (CollisionConfig, ObstacleWindow, check_collisions, dc_collision_free,
-                             heading_from_positions)
+from ffjax.collision import CollisionConfig, ObstacleWindow, check_collisions, dc_collision_free, heading_from_positions
 from ffjax.experiment import write_csv, write_json
 
 DT, NUM_STEPS, NUM_MODES, LANES = 0.2, 25, 2, np.array([-3.5, 0.0, 3.5])
@@ -141,7 +140,8 @@ def main(argv=None) -> dict:
                               dc_candidates=min(args.dc_candidates, num_cand), seed=args.seed,
                               far_fraction=args.far_fraction)
             rows.append({"N": num_cand, "M": num_obs, **stats})
-    header = ("N", "M", "cand/s", "cand/s best", "box pairs/s", "cand/s nobroad", "DC cand/s", "ratio", "exact frac", "DC mism")
+    header = ("N", "M", "cand/s", "cand/s best", "box pairs/s", "cand/s nobroad", "DC cand/s", "ratio",
+              "exact frac", "DC mism")
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}, K={NUM_MODES}, S={NUM_STEPS}, "
           f"far fraction {args.far_fraction}, median of {args.repeats} (shared CPU: timings are noisy), "
           f"load average {load['loadavg_1min']:.1f} -> {os.getloadavg()[0]:.1f} on {load['cpu_count']} cores; "

@@ -31,8 +31,15 @@ import numpy as np
 from ffjax.collision import ObstacleWindow
 from ffjax.experiment import write_csv, write_json
 from ffjax.interface import WorldView
-from ffjax.planner import (FFStreamsPlanner, LevelGrid, LevelParams, PlannerConfig, StreamContext, level_stages,
-                           prediction_window)
+from ffjax.planner import (
+    FFStreamsPlanner,
+    LevelGrid,
+    LevelParams,
+    PlannerConfig,
+    StreamContext,
+    level_stages,
+    prediction_window,
+)
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.sim import make_episode
@@ -243,8 +250,8 @@ def main() -> None:
     configs = {"default": PlannerConfig(), f"dense{args.per_stream}": dense_config(args.per_stream)}
     rows = []
     print(f"load average {load['loadavg_1min']:.1f} on {load['cpu_count']} cores; {args.cycles} cycles per cell")
-    header = (f"{'config':12s} {'scenario':10s} {'per stream':>10s} {'cand/cycle':>10s} {'median ms':>9s} {'p95 ms':>7s} "
-              f"{'L1 share':>8s} " + " ".join(f"{s[2:]:>10s}" for s in STAGES[:-1]))
+    header = (f"{'config':12s} {'scenario':10s} {'per stream':>10s} {'cand/cycle':>10s} {'median ms':>9s} "
+              f"{'p95 ms':>7s} {'L1 share':>8s} " + " ".join(f"{s[2:]:>10s}" for s in STAGES[:-1]))
     print(header)
     for cname, cfg in configs.items():
         for scenario in ("overtake", "left_turn"):

@@ -34,9 +34,17 @@ import time
 import jax
 import numpy as np
 
-from ffjax.sampling import (FrenetStart, PathTable, SamplingConfig, concat_grids, position_grid,
-                            sample_candidates, sample_candidates_numpy, velocity_keeping_grid)
 from ffjax.experiment import write_csv, write_json
+from ffjax.sampling import (
+    FrenetStart,
+    PathTable,
+    SamplingConfig,
+    concat_grids,
+    position_grid,
+    sample_candidates,
+    sample_candidates_numpy,
+    velocity_keeping_grid,
+)
 
 
 def curved_path(length: float = 400.0, ds: float = 0.5) -> PathTable:

@@ -9,8 +9,7 @@ and the simulator, and the only place that imports ``commonroad_dc``.
 Ego poses are the **centre** of the footprint (see :func:`rear_axle_to_center`).
 """
 from ffjax.collision._check import check_collisions
-from ffjax.collision._drivability import (DCHit, RoadBoundaryChecker, boxes_collide_dc,
-                                          dc_collision_free)
+from ffjax.collision._drivability import DCHit, RoadBoundaryChecker, boxes_collide_dc, dc_collision_free
 from ffjax.collision._geometry import heading_from_positions, rear_axle_to_center, select_modes
 from ffjax.collision._sat import CONTACT_TOLERANCE, boxes_overlap
 from ffjax.collision._types import ALL_MODES, CollisionConfig, CollisionResult, ObstacleWindow

@@ -150,7 +150,7 @@ def _hybrid_branch(num_busy: int, capacity: int):
     return branch
 
 
-def _dense_branch(ego: _Ego, obs: _Obstacles, near: jax.Array, order: jax.Array):
+def _dense_branch(ego: _Ego, obs: _Obstacles, near: jax.Array, order: jax.Array | None):
     del order
     return _first_step_dense(ego, obs), jnp.int32(near.size)
 

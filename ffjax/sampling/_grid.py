@@ -4,6 +4,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 from flax import struct

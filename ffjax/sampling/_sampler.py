@@ -1,9 +1,11 @@
 """The batched sampler: polynomials → Frenet samples → Cartesian → masks → cost, in one jit."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
@@ -235,5 +237,5 @@ def sample_candidates(config: SamplingConfig, path: PathTable, start: FrenetStar
     if _is_concrete(config):
         # One dtype for every traced field, so a Python float and a jnp scalar
         # (weak vs strong type) never cause a second compilation.
-        config = config.replace(**{f: np.float32(getattr(config, f)) for f in _TRACED_FIELDS})
+        config = dataclasses.replace(config, **{f: np.float32(getattr(config, f)) for f in _TRACED_FIELDS})
     return _sample_jit(config, path, start, grid)

@@ -76,8 +76,9 @@ def _view(episode: Episode, now: float, ego: dict, s: float) -> WorldView:
 
 
 def _in_goal(episode: Episode, x: float, y: float) -> bool:
-    return any(st.position.contains_point(np.array([x, y])) for st in episode.setup.goal.state_list
-               if getattr(st, "position", None) is not None)
+    """Whether (x, y) lies in a position of the goal's states (a goal state may carry no position)."""
+    shapes = (getattr(st, "position", None) for st in episode.setup.goal.state_list)
+    return any(shape.contains_point(np.array([x, y])) for shape in shapes if shape is not None)
 
 
 def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool = True,
@@ -182,7 +183,8 @@ def _metrics(episode: Episode, result: EpisodeResult, first_change_time, passed)
     jerk_integral = float(np.sum(0.5 * (jerk_sq[1:] + jerk_sq[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
     metrics = dict(opm_class=opm_class(maxima), **{f"max_{k}": v for k, v in zip(
         ("acc", "dec", "lat_acc", "lon_jerk", "lat_jerk"), maxima.as_tuple())},
-        jerk_integral=jerk_integral, cycles=len(log), latency_mean_ms=float(latency.mean()), latency_p95_ms=float(np.percentile(latency, 95)),
+        jerk_integral=jerk_integral, cycles=len(log), latency_mean_ms=float(latency.mean()),
+        latency_p95_ms=float(np.percentile(latency, 95)),
         latency_max_ms=float(latency.max()),
         fallback_cycles=int(sum(r["fallback"] for r in log)), max_level=int(max(r["level"] for r in log)),
         emergency_cycles=int(sum(r["emergency"] for r in log)),

@@ -10,8 +10,20 @@ import numpy as np
 import pytest
 from scenes import view_of
 
-from ffjax.planner import (DEFAULT_LEVELS, DEFAULT_STREAMS, STREAMS, CycleStats, Decision, FFStreamsPlanner,
-                           PlannerConfig, Stream, StreamContext, applicable, check_streams, stream_grids)
+from ffjax.planner import (
+    DEFAULT_LEVELS,
+    DEFAULT_STREAMS,
+    STREAMS,
+    CycleStats,
+    Decision,
+    FFStreamsPlanner,
+    PlannerConfig,
+    Stream,
+    StreamContext,
+    applicable,
+    check_streams,
+    stream_grids,
+)
 from ffjax.predict import Prediction
 from ffjax.sampling import MASK_NAMES, velocity_keeping_grid
 from ffjax.search import driving_domain, maneuvers, parse_domain

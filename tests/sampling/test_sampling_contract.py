@@ -8,9 +8,20 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ffjax.sampling import (MASK_NAMES, Candidates, EndGrid, FrenetStart, PathTable, SamplingConfig,
-                            concat_grids, path_at, position_grid, sample_candidates, select_grid,
-                            velocity_keeping_grid)
+from ffjax.sampling import (
+    MASK_NAMES,
+    Candidates,
+    EndGrid,
+    FrenetStart,
+    PathTable,
+    SamplingConfig,
+    concat_grids,
+    path_at,
+    position_grid,
+    sample_candidates,
+    select_grid,
+    velocity_keeping_grid,
+)
 from ffjax.sampling._sampler import _sample_jit
 
 START = dict(s=10.0, ds=10.0, dds=0.0, l=0.0, dl=0.0, ddl=0.0)

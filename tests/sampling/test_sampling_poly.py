@@ -7,8 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ffjax.sampling import (EndGrid, FrenetStart, SamplingConfig, evaluate, jerk_integral,
-                            quartic_coefficients, quintic_coefficients, sample_candidates)
+from ffjax.sampling import (
+    EndGrid,
+    FrenetStart,
+    SamplingConfig,
+    evaluate,
+    jerk_integral,
+    quartic_coefficients,
+    quintic_coefficients,
+    sample_candidates,
+)
 from ffjax.sampling._fastmath import atan2, sincos_small
 
 finite = dict(allow_nan=False, allow_infinity=False)

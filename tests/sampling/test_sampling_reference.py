@@ -5,8 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from ffjax.sampling import (EndGrid, FrenetStart, SamplingConfig, sample_candidates,
-                            sample_candidates_numpy)
+from ffjax.sampling import EndGrid, FrenetStart, SamplingConfig, sample_candidates, sample_candidates_numpy
 
 NUM_STARTS, PER_START = 4, 300  # 1200 random candidates in all
 RTOL = 1e-5

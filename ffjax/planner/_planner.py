@@ -117,11 +117,13 @@ class FFStreamsPlanner:
 
     # -- one level -------------------------------------------------------------------------------
     def _level(self, index: int, level: LevelGrid, graph: ConfGraph, scene: Scene, pred: Prediction,
-               path: PathTable, chain: list[Conf], stats: CycleStats, *, sampling=None, only=None) -> list[Conf]:
+               path: PathTable, chain: list[Conf], stats: CycleStats, *, sampling=None, only=None,
+               warm: bool = False) -> list[Conf]:
         """Sample, check and certify one level; returns the configurations later levels may chain from.
 
         ``sampling`` overrides the sampling config (the emergency level's a_max), ``only`` restricts the
-        streams that may be certified."""
+        streams that may be certified; ``warm`` (warm-up only) runs the re-sampling even with no picks, so
+        that it compiles for this level's shapes whatever the scene."""
         cfg = self.config
         streams = cfg.registry
         dt, steps = cfg.sampling.dt, cfg.sampling.num_steps
@@ -150,11 +152,12 @@ class FFStreamsPlanner:
         stats.t_sampling_collision += time.perf_counter() - t0
         stats.count_level(out.feasible, (out.first >= steps).all(axis=1), out.rejected, len(starts))
         return self._certify(index, graph, starts, (path, batch_start, batch_ctx), np.array(usable), out, sampling,
-                             stats)
+                             stats, warm=warm)
 
     def _certify(self, index, graph, starts, batch, applicable, out: LevelResult, sampling,
-                 stats: CycleStats) -> list[Conf]:
-        """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call."""
+                 stats: CycleStats, *, warm: bool = False) -> list[Conf]:
+        """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call.
+        ``warm``: re-sample even when nothing is picked (an all-zero pick buffer), to compile it."""
         cfg, level = self.config, self.config.levels[index]
         streams = cfg.registry
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
@@ -183,7 +186,7 @@ class FFStreamsPlanner:
                     idx = np.flatnonzero(mask)
                     for i in idx[np.argsort(cost[seg][idx], kind="stable")[:k]]:
                         picks.append((b, base + i, name, is_chain))
-        if not picks:
+        if not picks and not warm:
             return []
         flat = np.array([p[1] for p in picks], dtype=np.int32)
         cap = max(1, len(starts) * len(streams) * (2 * level.top_k + 1))

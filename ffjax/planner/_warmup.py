@@ -45,7 +45,9 @@ def placeholder_prediction(t: np.ndarray, count: int, modes: int, far: float) ->
 
 def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
     """Every level (chained starts included), then the emergency level, on ``prediction`` (no search and no
-    reservation: the placeholder's count already is the bucket to compile)."""
+    reservation: the placeholder's count already is the bucket to compile). Each level's certification
+    re-sampling runs too, on an all-zero pick buffer where nothing is picked: where the ego's start admits
+    no feasible candidate (the real left turn at t = 0) it would otherwise first compile inside a cycle."""
     cfg = planner.config
     stats = CycleStats(tuple(s.name for s in cfg.registry))
     pred = planner._check_prediction(prediction)
@@ -56,8 +58,9 @@ def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
                 float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)
     graph, chain = ConfGraph(root), []
     for index, grid in enumerate(cfg.levels):
-        chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats)
+        chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats, warm=True)
     if cfg.emergency_decel > cfg.sampling.a_max:          # as in ``_cycle``'s emergency level
         hard = cfg.sampling.replace(a_max=cfg.emergency_decel)
-        planner._level(0, cfg.levels[0], graph, scene, pred, path, [], stats, sampling=hard, only=("yield", "stop"))
+        planner._level(0, cfg.levels[0], graph, scene, pred, path, [], stats, sampling=hard, only=("yield", "stop"),
+                       warm=True)
 

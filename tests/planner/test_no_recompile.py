@@ -1,7 +1,9 @@
 """No compilation inside an episode: after ``warmup`` every kernel a cycle reaches is compiled (issue 18).
 
-Closed-loop episodes of the three set-ups on the built-in maps (shortened), and one whose road is walled
-off across both lanes just ahead, so that the cycle reaches the emergency level and the fallback. A
+Closed-loop episodes of the three set-ups on the built-in maps (shortened), the real-map left turn (whose
+start admits no feasible candidate at t = 0, so that warm-up must compile the certification re-sampling
+without picks), and one whose road is walled off across both lanes just ahead, so that the cycle reaches
+the emergency level and the fallback. A
 listener on JAX's backend-compile event counts compilations from the end of ``warmup`` on.
 """
 from __future__ import annotations
@@ -49,8 +51,8 @@ class _Counting(FFStreamsPlanner):
         return plan
 
 
-def _short(name: str, seed: int, time_limit: float):
-    setup = paper_setup(name)
+def _short(name: str, seed: int, time_limit: float, **setup_kwargs):
+    setup = paper_setup(name, **setup_kwargs)
     return make_episode(dataclasses.replace(setup, time_limit=min(time_limit, setup.time_limit)), seed)
 
 
@@ -80,6 +82,14 @@ def test_episode_compiles_nothing_after_warmup(name):
     planner = _run(_short(name, 1, 20.0))
     compiled = [(k, d["level"]) for k, (n, d) in enumerate(planner.cycles) if n]
     assert not compiled, f"{name}: cycles (index, level) compiled after warmup: {compiled}"
+    assert len(_compiles) == planner.after_warmup
+
+
+def test_real_map_episode_compiles_nothing_after_warmup(scenarios_dir):
+    # Seed 0's first cycles pick nothing on levels 2 and 3 and then, at t = 0.2 s, certify candidates there.
+    planner = _run(_short("left_turn", 0, 3.0, map_kind="real", scenarios_dir=scenarios_dir))
+    compiled = [(k, d["level"]) for k, (n, d) in enumerate(planner.cycles) if n]
+    assert not compiled, f"real left turn: cycles (index, level) compiled after warmup: {compiled}"
     assert len(_compiles) == planner.after_warmup
 
 

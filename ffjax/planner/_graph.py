@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ffjax.search import Domain, Problem, driving_domain
+from ffjax.search import Domain, Problem, driving_domain, goal_from_items
 
 from ._streams import Stream
 
@@ -82,7 +82,7 @@ class ConfGraph:
         objects = {q: "conf" for q in self.confs}
         objects.update({o: "obstacles" for o in obstacle_names})
         init = {("ego_at", self.root.name), ("idle",), *lane_facts}
-        numeric = {("cost",): 0.0, ("curr_time",): 0.0}
+        numeric: dict[tuple, float] = {("cost",): 0.0, ("curr_time",): 0.0}
         for q in self.confs.values():
             numeric.update({("at_x", q.name): q.x, ("at_y", q.name): q.y, ("at_time", q.name): q.t})
             if q.safe_end:
@@ -100,5 +100,5 @@ class ConfGraph:
             numeric.update({("at_x", mid): float(e.samples["x"][k]), ("at_y", mid): float(e.samples["y"][k]),
                             ("at_time", mid): self.confs[e.q_from].t + float(e.samples["t"][k])})
             init.add(("next", e.q_from, mid, e.q_to))
-        return Problem(domain if domain is not None else driving_domain(), objects, init, numeric,
-                       goal=[("done",)], name=name)
+        return Problem(domain if domain is not None else driving_domain(), objects, frozenset(init), numeric,
+                       goal=goal_from_items([("done",)]), name=name)

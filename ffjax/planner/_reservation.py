@@ -42,7 +42,7 @@ def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, 
     if margin_steps:
         padded = np.pad(near, ((0, 0), (0, 0), (margin_steps, margin_steps)))
         windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * margin_steps + 1, axis=2)
-        near = windows.any(axis=-1)
+        near = np.asarray(windows.any(axis=-1))
     xy = np.where(near[..., None], np.array([x, y], np.float32), np.float32(_FAR))
     yaw = np.full(near.shape, theta, np.float32)
     return Prediction(prediction.t, np.concatenate([prediction.xy, xy]), np.concatenate([prediction.yaw, yaw]),

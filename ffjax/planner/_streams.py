@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import jax
 import jax.numpy as jnp
@@ -76,7 +76,7 @@ class StreamContext:
     @classmethod
     def create(cls, **values) -> "StreamContext":
         """From Python scalars (missing optional values default to 0 / False)."""
-        fields = {k: np.float32(values.get(k, 0.0)) for k in cls.__dataclass_fields__}
+        fields: dict[str, Any] = {k: np.float32(values.get(k, 0.0)) for k in cls.__dataclass_fields__}
         for flag in ("has_left", "has_right", "has_leader", "overtaking", "has_stop", "has_entry"):
             fields[flag] = np.bool_(values.get(flag, False))
         return cls(**fields)

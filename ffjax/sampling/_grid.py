@@ -151,7 +151,7 @@ def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -
 
 
 def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
-                  s_rate=0.0) -> EndGrid:
+                  s_rate: float | jax.Array = 0.0) -> EndGrid:
     """Quintic longitudinal candidates: product of positions × speeds × lateral targets × horizons.
 
     The target arclength of a candidate with horizon T is ``s_end + s_rate·T``

@@ -10,7 +10,7 @@ from ffjax.search._driving import DrivingGraph, Maneuver, driving_domain, layere
 from ffjax.search._enhsp import EnhspResult, enhsp_available, run_enhsp
 from ffjax.search._ground import ground
 from ffjax.search._heuristics import Heuristic, make_heuristic
-from ffjax.search._model import Action, Domain, Problem
+from ffjax.search._model import Action, Domain, Problem, goal_from_items
 from ffjax.search._parse import parse_domain, parse_problem
 from ffjax.search._plan import plan
 from ffjax.search._search import SearchResult, solve
@@ -24,9 +24,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MANEUVER_COST", "Action", "Domain", "DrivingGraph", "EnhspResult", "Heuristic", "Maneuver", "NumCondition",
-    "Operator", "PDDLError", "Problem", "SearchResult", "State", "Task", "driving_domain", "enhsp_available", "ground",
-    "layered_driving_problem", "make_heuristic", "maneuvers", "parse_domain", "parse_problem", "plan", "run_enhsp",
-    "solve", "validate_plan", "write_domain", "write_problem",
+    "Operator", "PDDLError", "Problem", "SearchResult", "State", "Task", "driving_domain", "enhsp_available",
+    "goal_from_items", "ground", "layered_driving_problem", "make_heuristic", "maneuvers", "parse_domain",
+    "parse_problem", "plan", "run_enhsp", "solve", "validate_plan", "write_domain", "write_problem",
 ]
 
 

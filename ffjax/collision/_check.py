@@ -79,7 +79,7 @@ def _prepare(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow):
     ego_cos, ego_sin, obs_cos, obs_sin = _isolated(_trig, token, ego_yaw, obstacles.yaw)
     ego = _Ego(ego_x, ego_y, ego_cos, ego_sin, half_a, jnp.hypot(half_a[0], half_a[1]))
     half_b = (obstacles.length / 2, obstacles.width / 2)
-    obs = _Obstacles(obstacles.xy[..., 0], obstacles.xy[..., 1], obs_cos, obs_sin,
+    obs = _Obstacles(jnp.asarray(obstacles.xy[..., 0]), jnp.asarray(obstacles.xy[..., 1]), obs_cos, obs_sin,
                      half_b, jnp.hypot(half_b[0], half_b[1]),
                      select_modes(obstacles.prob, config.num_modes))
     return ego, obs, token

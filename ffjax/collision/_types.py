@@ -9,6 +9,7 @@ from __future__ import annotations
 import jax
 from flax import struct
 
+from ffjax._typing import HostOrDevice
 from ffjax.vehicle import EGO_VEHICLE
 
 #: ``num_modes`` value meaning "every prediction mode counts" (clipped to K).
@@ -88,11 +89,11 @@ class ObstacleWindow:
       length, width: ``[M]`` obstacle footprint, m (0 is allowed: a point).
     """
 
-    xy: jax.Array
-    yaw: jax.Array
-    prob: jax.Array
-    length: jax.Array
-    width: jax.Array
+    xy: HostOrDevice
+    yaw: HostOrDevice
+    prob: HostOrDevice
+    length: HostOrDevice
+    width: HostOrDevice
 
     @property
     def num_obstacles(self) -> int:

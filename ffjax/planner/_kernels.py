@@ -18,7 +18,9 @@ import types
 import jax
 import jax.numpy as jnp
 from flax import struct
+from jax.typing import ArrayLike
 
+from ffjax._typing import HostOrDevice
 from ffjax.collision import ObstacleWindow, check_collisions
 from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_candidates
 
@@ -45,11 +47,11 @@ class LevelParams:
         ego_half: half the ego length, m.
     """
 
-    dt: jax.Array
-    decel: jax.Array
-    a_lat_max: jax.Array
-    zone: jax.Array
-    ego_half: jax.Array
+    dt: ArrayLike
+    decel: ArrayLike
+    a_lat_max: ArrayLike
+    zone: HostOrDevice
+    ego_half: ArrayLike
 
 
 @struct.dataclass
@@ -73,7 +75,7 @@ class LevelResult:
     rejected: jax.Array
 
 
-def _footprint_with_brake_tail(cand: Candidates, path, dt, decel, steps: int):
+def _footprint_with_brake_tail(cand: Candidates | types.SimpleNamespace, path, dt, decel, steps: int):
     """Footprint centres ``[..., S+E]``: the grid, then braking at ``decel`` along the path holding l."""
     s_last, v_last, l_last = cand.s[..., -1:], jnp.maximum(cand.ds[..., -1:], 0.0), cand.l[..., -1:]
     tau = dt * jnp.arange(1, steps + 1, dtype=jnp.float32)
@@ -106,7 +108,7 @@ def _isolated(fn, token, *operands):
     return jax.lax.cond(token, fn, fn, *operands)
 
 
-def _mask_stage(cand: Candidates, s_rest, params: LevelParams):
+def _mask_stage(cand: Candidates | types.SimpleNamespace, s_rest, params: LevelParams):
     """Stage 2: the planner's own masks, ``lat_ok`` and ``zone_ok`` ``[B,N]``."""
     lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
                      & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01), axis=-1)

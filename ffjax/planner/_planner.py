@@ -16,6 +16,7 @@ Plan cost = Σ over its actions of (maneuver constant + trajectory J) (see the d
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -299,10 +300,11 @@ class FFStreamsPlanner:
             if result.solved:
                 break
         emergency = False
-        if search and not result.solved and self.config.emergency_decel > self.config.sampling.a_max:
+        if search and result is not None and not result.solved and \
+                self.config.emergency_decel > self.config.sampling.a_max:
             # Emergency level: brake harder than comfortable (yield / stop only) rather than collide.
             emergency = True
-            hard = self.config.sampling.replace(a_max=self.config.emergency_decel)
+            hard = dataclasses.replace(self.config.sampling, a_max=self.config.emergency_decel)
             self._level(0, self.config.levels[0], graph, scene, pred, path, [], stats, sampling=hard,
                         only=("yield", "stop"))
             result = self._search(graph, scene, pred, view, level + 1, stats)
@@ -343,8 +345,8 @@ class FFStreamsPlanner:
         l = np.full_like(t, float(st.l))
         fr = FrenetState(s=s, ds=ds, dds=dds, l=l, dl=np.zeros_like(t), ddl=np.zeros_like(t))
         cart = to_cartesian(view.lanes.path, fr)
-        traj = PlannedTrajectory(t=t, x=cart.x, y=cart.y, yaw=cart.yaw, v=cart.v, a=cart.a, kappa=cart.kappa,
-                                 s=s, ds=ds, dds=dds, l=l, dl=fr.dl, ddl=fr.ddl)
+        arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}
+        traj = PlannedTrajectory(t=t, **arrays, s=s, ds=ds, dds=dds, l=l, dl=np.asarray(fr.dl), ddl=np.asarray(fr.ddl))
         _require_finite(traj, st)
         log.info("no plan up to level %d at t=%.2f: fallback braking", level, view.time)
         return Plan([], traj, Decision.FALLBACK, stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[]))

@@ -8,6 +8,7 @@ import jax.core
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+from jax.typing import ArrayLike
 
 _START_FIELDS = ("s", "ds", "dds", "l", "dl", "ddl")
 _GRID_FIELDS = ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired")
@@ -21,12 +22,12 @@ class FrenetStart:
     (then ``jax.vmap`` the sampler over it). Time derivatives, not arclength ones.
     """
 
-    s: jax.Array
-    ds: jax.Array
-    dds: jax.Array
-    l: jax.Array  # noqa: E741
-    dl: jax.Array
-    ddl: jax.Array
+    s: ArrayLike
+    ds: ArrayLike
+    dds: ArrayLike
+    l: ArrayLike  # noqa: E741
+    dl: ArrayLike
+    ddl: ArrayLike
 
     @classmethod
     def create(cls, *, s, ds, dds, l, dl, ddl) -> FrenetStart:  # noqa: E741

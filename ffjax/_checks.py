@@ -1,12 +1,13 @@
 """Boundary validation of the planner's ``WorldView`` (called once per cycle from ``WorldView.__post_init__``).
 
-Cheap scalar checks plus one projection of the ego onto its route; every refusal is a
-``ffjax.world.WorldViewError`` (a ``ValueError``) naming the field, e.g. ``WorldView.ego.v = nan: must be
-finite``. Valid views pass unchanged.
+Cheap scalar checks; every refusal is a ``ffjax.world.WorldViewError`` (a ``ValueError``) naming the
+field, e.g. ``WorldView.ego.v = nan: must be finite``. Valid views pass unchanged.
 
-Decisions: a reversing ego (v below ``-EGO_REVERSE_TOL``) and an ego heading more than 90° away from
-its route are refused rather than planned: the streams only sample forward motion along the route, and
-planning from such a state used to give a fallback that silently started at v = 0.
+Decisions: a reversing ego (v below ``-EGO_REVERSE_TOL``) is refused (no planner here reverses). An ego
+heading more than 90° away from its route is a valid view (the motion-primitive baseline can end up so),
+but the FFStreams++ planner refuses it (``check_heading_along_route``, one projection onto the route):
+its streams only sample forward motion along the route, and planning from such a state used to give a
+fallback that silently started at v = 0.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import numpy as np
 
 from ffjax.world import WorldViewError, project
 
-__all__ = ["EGO_REVERSE_TOL", "MAX_HEADING_ERROR", "check_world_view"]
+__all__ = ["EGO_REVERSE_TOL", "MAX_HEADING_ERROR", "check_heading_along_route", "check_world_view"]
 
 #: Accepted ego speed below zero, m/s: planned trajectories may dip to -reverse_tol (1e-3 m/s) and the
 #: simulator starts the next cycle there; within this tolerance the ego counts as standing still.
@@ -51,11 +52,15 @@ def _positive(name: str, value) -> float:
     return number
 
 
-def _check_heading(view, x: float, y: float, yaw: float) -> None:
-    """The ego's heading must point along its route (within ``MAX_HEADING_ERROR``)."""
+def check_heading_along_route(view) -> None:
+    """Raise ``WorldViewError`` when the ego's heading is more than ``MAX_HEADING_ERROR`` off its route's
+    direction. Not part of ``check_world_view``: such a view is a valid state of the world (the
+    motion-primitive baseline may end up there); it is the FFStreams++ planner, which samples forward
+    motion along the route only, that refuses it."""
     path = getattr(view.lanes, "path", None)
     if path is None or not hasattr(path, "interpolate"):
         return
+    x, y, yaw = float(view.ego.x), float(view.ego.y), float(view.ego.yaw)
     s, _ = project(path, x, y)
     theta = float(path.interpolate(float(s))[2])
     error = abs((yaw - theta + math.pi) % (2 * math.pi) - math.pi)
@@ -87,5 +92,3 @@ def check_world_view(view) -> None:
     if view.front is not None:
         _finite("front.gap", view.front.gap)
         _finite("front.speed", view.front.speed)
-    if view.lanes is not None:
-        _check_heading(view, ego["x"], ego["y"], ego["yaw"])

@@ -13,13 +13,14 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ffjax._checks import check_world_view
+from ffjax._checks import check_heading_along_route, check_world_view
 from ffjax.vehicle import EGO_VEHICLE
 
 if TYPE_CHECKING:
     from ffjax.predict import Prediction
 
-__all__ = ["Decision", "FrontObstacle", "WorldView", "Action", "PlannedTrajectory", "Plan", "PlannerTiming",
+__all__ = ["check_heading_along_route", "Decision", "FrontObstacle", "WorldView", "Action", "PlannedTrajectory",
+           "Plan", "PlannerTiming",
            "Planner"]
 
 
@@ -62,8 +63,8 @@ class WorldView:
         v_desired: desired cruise speed, m/s.
         scenario: the ``ffjax.world.LoadedScenario`` (for lanelet network / road boundary), may be None.
 
-    Validated on construction (``ffjax._checks.check_world_view``): a finite ego state with v >= -0.01 m/s
-    and a heading within 90° of the route, sizes > 0, finite v_desired >= 0, a finite ordered conflict_s.
+    Validated on construction (``ffjax._checks.check_world_view``): a finite ego state with v >= -0.01 m/s,
+    sizes > 0, finite v_desired >= 0, a finite ordered conflict_s.
     """
 
     time: float

@@ -25,7 +25,7 @@ import jax
 import numpy as np
 
 from ffjax.collision import ObstacleWindow
-from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, WorldView
+from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, WorldView, check_heading_along_route
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
@@ -250,6 +250,7 @@ class FFStreamsPlanner:
 
         ``diagnostics["beyond_route_end"]`` flags a plan whose trajectory leaves the mapped route (it then
         runs along the path's straight extension)."""
+        check_heading_along_route(view)
         return _flag_route_end(self._cycle(view, prediction, search=True), view.lanes.path)
 
     def warmup(self, view: WorldView, prediction: Prediction, *, max_obstacles: int | None = None) -> None:

@@ -52,11 +52,13 @@ def test_bad_ego_state_is_refused(overtake, field, value, match):
         _ego(view, **{field: value})
 
 
-def test_reversed_heading_is_refused(overtake):
+def test_reversed_heading_is_refused_by_the_planner(planner, overtake):
     view, _, _ = overtake
+    empty = Prediction.empty(0.2 * np.arange(61))
+    reversed_view = _ego(view, yaw=view.ego.yaw + np.pi)      # a valid state of the world ...
     with pytest.raises(WorldViewError, match=r"WorldView\.ego\.yaw = .*180° off the route's direction"):
-        _ego(view, yaw=view.ego.yaw + np.pi)
-    _ego(view, yaw=view.ego.yaw + 1.2)                      # 69° off: still accepted
+        planner.plan(reversed_view, empty)                     # ... that FFStreams++ cannot plan from
+    assert np.isfinite(planner.plan(_ego(view, yaw=view.ego.yaw + 1.2), empty).trajectory.x).all()  # 69° off
 
 
 @pytest.mark.parametrize("changes,match", [

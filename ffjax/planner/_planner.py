@@ -18,18 +18,20 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from ffjax.collision import ObstacleWindow
+from ffjax.collision import ObstacleWindow, check_collisions
 from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, WorldView
 from ffjax.predict import Prediction
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
-from ffjax.world import FrenetState, PredictionError, to_cartesian
+from ffjax.world import PredictionError
 
+from ._braking import BRAKING_LEVELS, as_trajectory, braking_profile, continuation, with_tail
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
 from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
@@ -87,6 +89,7 @@ class FFStreamsPlanner:
         self.config = config or PlannerConfig()
         self._path_memo: tuple | None = None
         self._stream_of_action = {s.action: s for s in self.config.registry}
+        self._previous: tuple[float, object, Plan] | None = None     # (time, route, plan) of the last cycle
 
     # -- helpers ---------------------------------------------------------------------------------
     def _path_table(self, path) -> PathTable:
@@ -245,14 +248,17 @@ class FFStreamsPlanner:
 
         ``diagnostics["beyond_route_end"]`` flags a plan whose trajectory leaves the mapped route (it then
         runs along the path's straight extension)."""
-        return _flag_route_end(self._cycle(view, prediction, search=True), view.lanes.path)
+        plan = _flag_route_end(self._cycle(view, prediction, search=True), view.lanes.path)
+        self._previous = (float(view.time), view.lanes.path, plan)
+        return plan
 
     def warmup(self, view: WorldView, prediction: Prediction) -> None:
         """Compile every level's kernels for this map and obstacle count (runs all levels, no search)."""
         self._cycle(view, prediction, search=False)
 
     def reset(self) -> None:
-        """Nothing to forget between episodes: a cycle depends only on its view and prediction."""
+        """Forget the previous cycle's plan (a cycle may continue it when nothing new is found)."""
+        self._previous = None
 
     @property
     def timing(self):
@@ -283,7 +289,12 @@ class FFStreamsPlanner:
             result = self._search(graph, scene, pred, view, level, stats)
             if result.solved:
                 break
-        emergency = False
+        emergency, resort = False, None
+        if search and not result.solved:
+            resort = self._last_resorts(view, scene, pred)
+            if resort.comfortable is not None:
+                stats.t_total = time.perf_counter() - t_start
+                return self._resort_plan(resort, resort.comfortable, level, stats)
         if search and not result.solved and self.config.emergency_decel > self.config.sampling.a_max:
             # Emergency level: brake harder than comfortable (yield / stop only) rather than collide.
             emergency = True
@@ -294,7 +305,9 @@ class FFStreamsPlanner:
         stats.emergency = emergency
         stats.t_total = time.perf_counter() - t_start
         if result is None or not result.solved:
-            return self._fallback(view, scene, level, stats)
+            if resort is None:           # warm-up: no search ran
+                resort = self._last_resorts(view, scene, pred)
+            return self._resort_plan(resort, resort.fallback, level, stats)
         return self._to_plan(graph, result, level, stats)
 
     def _to_plan(self, graph: ConfGraph, result, level: int, stats: CycleStats) -> Plan:
@@ -312,36 +325,111 @@ class FFStreamsPlanner:
         diagnostics = stats.diagnostics(level, fallback=False, cost=result.cost, maneuvers=[e.stream for e in edges])
         return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
-    def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats) -> Plan:
-        """Strongest braking within the vehicle's limits (``emergency_decel``) in the current lane offset,
-        to a stop. Starts from the ego's speed along the route (``WorldView`` refuses non-finite states, a
-        reversing ego and a heading against the route, so ``ds`` is finite and, but for rounding, >= 0)."""
+    def _last_resorts(self, view: WorldView, scene: Scene, pred: Prediction) -> "_Resorts":
+        """What a cycle without a plan can still do, checked like a certified candidate (collision-free over
+        the grid and a braking tail, not resting in the conflict zone): the previous plan continued (when the
+        ego is where that plan put it), and the ``BRAKING_LEVELS`` stops steering back to the nearest lane
+        centre; ``comfortable`` is the continuation or else the gentlest stop within the comfort bounds when
+        safe, ``fallback`` the gentlest collision-free stop (resting outside the zone where one does), else
+        the one whose first collision comes latest (ties: the strongest)."""
         cfg = self.config
+        dt, steps, tail = cfg.sampling.dt, cfg.sampling.num_steps, cfg.brake_steps
+        path = view.lanes.path
         st = scene.start
-        t = cfg.sampling.times().astype(np.float64)
-        v0, decel = max(float(st.ds), 0.0), float(max(cfg.emergency_decel, cfg.sampling.a_max))
-        t_stop = v0 / decel if decel > 0 else np.inf
-        moving = t < t_stop
-        ds = np.where(moving, v0 - decel * t, 0.0)
-        s = float(st.s) + np.where(moving, v0 * t - 0.5 * decel * t ** 2, 0.5 * v0 * t_stop)
-        dds = np.where(moving, -decel, 0.0)
-        l = np.full_like(t, float(st.l))
-        fr = FrenetState(s=s, ds=ds, dds=dds, l=l, dl=np.zeros_like(t), ddl=np.zeros_like(t))
-        cart = to_cartesian(view.lanes.path, fr)
-        traj = PlannedTrajectory(t=t, x=cart.x, y=cart.y, yaw=cart.yaw, v=cart.v, a=cart.a, kappa=cart.kappa,
-                                 s=s, ds=ds, dds=dds, l=l, dl=fr.dl, ddl=fr.ddl)
-        _require_finite(traj, st)
-        log.info("no plan up to level %d at t=%.2f: fallback braking", level, view.time)
-        return Plan([], traj, Decision.FALLBACK, stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[]))
+        candidates, labels = [], []
+        prev = self._continuation(view, scene)
+        if prev is not None:
+            candidates.append(with_tail(prev, tail, dt, cfg.brake_decel, path))
+            labels.append(("continue", prev))
+        times = dt * np.arange(steps + tail)
+        for lvl in BRAKING_LEVELS:
+            fr = braking_profile(st, lvl, scene.lanes[scene.current], times)
+            traj = as_trajectory(path, fr, dt)
+            candidates.append((traj.x, traj.y, np.unwrap(traj.yaw), float(fr.s[-1])))
+            labels.append((lvl, traj))
+        n = len(candidates)
+        cap = 1 + len(BRAKING_LEVELS)
+        x, y, yaw = (np.stack([c[k] for c in candidates] + [candidates[-1][k]] * (cap - n)).astype(np.float32)
+                     for k in range(3))
+        if pred.num_obstacles:
+            first = np.asarray(check_collisions(cfg.collision, x, y, yaw, _obstacle_window(pred, 0, steps + tail))
+                               .first_collision_step)[:n, : pred.num_obstacles].min(axis=1)
+        else:
+            first = np.full(n, steps + tail)
+        zone = scene.conflict or (np.inf, np.inf)
+        half = scene.ego_half_length
+        zone_ok = np.array([c[3] + half <= zone[0] or c[3] - half >= zone[1] for c in candidates])
+        safe = (first >= steps + tail) & zone_ok
+        comfortable = None
+        for k, (label, traj) in enumerate(labels):
+            gentle = label == "continue" or (label.decel <= cfg.sampling.a_max and label.jerk < 0.9)
+            if safe[k] and gentle:
+                comfortable = k
+                break
+        brakes = range(n - len(BRAKING_LEVELS), n)
+        order = [k for k in brakes if safe[k]] or [k for k in brakes if first[k] >= steps + tail] or \
+            sorted(brakes, key=lambda k: (-first[k], -k))
+        return _Resorts(labels, first, safe, comfortable, order[0])
+
+    def _continuation(self, view: WorldView, scene: Scene):
+        """The previous cycle's plan from now on, if there is one on this route, it was not a fallback, and
+        the ego is where it planned to be (0.5 m, 0.5 m/s, 0.3 m laterally)."""
+        if self._previous is None:
+            return None
+        t_prev, route, plan = self._previous
+        dt = self.config.sampling.dt
+        shift = round((float(view.time) - t_prev) / dt)
+        if route is not view.lanes.path or plan.is_fallback or shift < 1 or abs(shift * dt - (view.time - t_prev)) > 1e-6:
+            return None
+        traj = continuation(plan.trajectory, shift, self.config.sampling.num_steps, dt, view.lanes.path)
+        st = scene.start
+        if traj is None or abs(traj.s[0] - st.s) > 0.5 or abs(traj.ds[0] - st.ds) > 0.5 or abs(traj.l[0] - st.l) > 0.3:
+            return None
+        # Past the previous plan's end it runs on at constant speed: it must keep the sampled candidates' bounds.
+        sampling, v, kappa = self.config.sampling, np.asarray(traj.v), np.asarray(traj.kappa)
+        if (np.abs(v ** 2 * kappa) > self.config.a_lat_max).any() or (np.abs(kappa) > sampling.kappa_max).any() \
+                or (np.abs(traj.a) > sampling.a_max + 1e-3).any():
+            return None
+        return traj
+
+    def _resort_plan(self, resort: "_Resorts", k: int, level: int, stats: CycleStats) -> Plan:
+        label, traj = resort.labels[k]
+        _require_finite(traj)
+        if label == "continue":
+            _, _, prev = self._previous
+            diagnostics = stats.diagnostics(level, fallback=False, cost=np.inf, maneuvers=["continue"])
+            diagnostics["continued"] = True
+            return Plan(list(prev.actions), traj, prev.decision, diagnostics)
+        gentle = k == resort.comfortable
+        if not gentle:
+            log.info("no plan up to level %d: fallback braking (%.1f m/s², %.1f m/s³)", level, label.decel,
+                     label.jerk)
+        diagnostics = stats.diagnostics(level, fallback=not gentle, cost=np.inf, maneuvers=[])
+        diagnostics.update(brake_decel=label.decel, brake_jerk=label.jerk, brake_safe=bool(resort.safe[k]),
+                           gentle_stop=gentle)
+        return Plan([], traj, Decision.STOP if gentle else Decision.FALLBACK, diagnostics)
 
 
-def _require_finite(traj: PlannedTrajectory, start: FrenetState) -> None:
-    """A planner never returns a non-finite trajectory: refuse (naming the Frenet start) instead."""
+@dataclass(frozen=True)
+class _Resorts:
+    """The last resorts of one cycle (see ``FFStreamsPlanner._last_resorts``): per candidate its label
+    ("continue" or a ``BrakingLevel``) and trajectory, first collision step and safety; the indices of the
+    comfortable choice (None) and of the fallback."""
+
+    labels: list
+    first: np.ndarray
+    safe: np.ndarray
+    comfortable: int | None
+    fallback: int
+
+
+def _require_finite(traj: PlannedTrajectory) -> None:
+    """A planner never returns a non-finite trajectory: refuse (naming its start) instead."""
     fields = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds")
     bad = [k for k in fields if not np.isfinite(getattr(traj, k)).all()]
     if bad:
-        raise ValueError(f"fallback trajectory is not finite in {bad} (Frenet start s={float(start.s)}, "
-                         f"ds={float(start.ds)}, l={float(start.l)}): the WorldView bypassed validation")
+        raise ValueError(f"fallback trajectory is not finite in {bad} (Frenet start s={float(traj.s[0])}, "
+                         f"ds={float(traj.ds[0])}, l={float(traj.l[0])}): the WorldView bypassed validation")
 
 
 def _flag_route_end(plan: Plan, route) -> Plan:

@@ -124,6 +124,7 @@ def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool =
         row = dict(time=now, **{f"ego_{k2}": v for k2, v in ego.items()}, ego_s=float(s_ego), ego_l=float(l_ego),
                    decision=plan.decision.value, level=plan.diagnostics.get("level", 0),
                    fallback=bool(plan.diagnostics.get("fallback", plan.is_fallback)),
+                   emergency=bool(plan.diagnostics.get("emergency", False)),
                    latency_ms=1e3 * latency, prediction_ms=1e3 * t_pred)
         obs_now = _obstacle_poses(episode, [now])[:, 0]
         for name, pose in zip(episode.names, obs_now):
@@ -182,7 +183,11 @@ def _metrics(episode: Episode, result: EpisodeResult, first_change_time, passed)
     metrics = dict(opm_class=opm_class(maxima), **{f"max_{k}": v for k, v in zip(
         ("acc", "dec", "lat_acc", "lon_jerk", "lat_jerk"), maxima.as_tuple())},
         jerk_integral=jerk_integral, cycles=len(log), latency_mean_ms=float(latency.mean()), latency_p95_ms=float(np.percentile(latency, 95)),
+        latency_max_ms=float(latency.max()),
         fallback_cycles=int(sum(r["fallback"] for r in log)), max_level=int(max(r["level"] for r in log)),
+        emergency_cycles=int(sum(r["emergency"] for r in log)),
+        hard_braking=bool(any(r["fallback"] or r["emergency"] for r in log)),
+        decision_switches=int(sum(a["decision"] != b["decision"] for a, b in zip(log, log[1:]))),
         overtook=bool(passed) if episode.setup.requires_passing is not None else None)
     # Did the ego let the set-up's waiting reference (the highway's left_behind car) go by before its first
     # lane change?

@@ -63,6 +63,10 @@ class PlannerConfig:
         brake_steps, brake_decel: the safe-end test: after the grid ends, the ego brakes at
             ``brake_decel`` m/s² for ``brake_steps`` steps; a configuration is a safe end when that
             continuation is collision-free too (no inevitable collision right after the horizon).
+        comfort_lat_acc, comfort_lat_jerk, comfort_decel, curve_preview: the cruise speed target is limited
+            where the route curves, so that v²|κ| ≤ comfort_lat_acc (m/s²) and v³|dκ/ds| ≤ comfort_lat_jerk
+            (m/s³, the lateral jerk of driving the curve at constant speed), reached by slowing at
+            comfort_decel (m/s²) from up to curve_preview m ahead (OPM normal-driver bounds, with margin).
         roi: region of interest ahead for front obstacles, m.
         passed_margin: the ego has passed an obstacle when its rear is this far ahead of it, m.
         follow_gap, follow_time_gap: following distance behind a leader: gap + time_gap·v, m and s.
@@ -90,6 +94,10 @@ class PlannerConfig:
         margin_lon=0.5, margin_lat=0.25, num_modes=2))
     levels: tuple[LevelGrid, ...] = DEFAULT_LEVELS
     a_lat_max: float = 3.0
+    comfort_lat_acc: float = 2.0
+    comfort_lat_jerk: float = 0.6
+    comfort_decel: float = 0.8
+    curve_preview: float = 80.0
     brake_steps: int = 10
     brake_decel: float = 4.0
     roi: float = 80.0

@@ -58,10 +58,20 @@ def _lane_of(l_value: float, lanes: dict) -> str:
     return min(options, key=lambda k: abs(options[k] - l_value))
 
 
-def _curve_speed(route: ReferencePath, s0: float, v0: float, a_lat_max: float) -> float:
-    ahead = (route.s >= s0) & (route.s <= s0 + max(30.0, 4.0 * v0))
-    kappa = np.abs(route.kappa[ahead]).max() if ahead.any() else 0.0
-    return float(np.sqrt(a_lat_max / max(kappa, 1e-6)))
+def _curve_speed(route: ReferencePath, s0: float, config: PlannerConfig) -> float:
+    """The comfortable speed target at ``s0``: the lowest over the route ahead of the speed each point
+    allows — lateral acceleration v²|κ| ≤ ``comfort_lat_acc`` and lateral jerk v³|dκ/ds| ≤
+    ``comfort_lat_jerk`` — raised by what braking at ``comfort_decel`` until that point sheds,
+    √(v_point² + 2·b·distance), so the ego slows down gently and early, not at the curve."""
+    b = config.comfort_decel
+    ahead = (route.s >= s0) & (route.s <= s0 + config.curve_preview)
+    if not ahead.any():
+        return np.inf
+    kappa = np.abs(route.kappa)
+    dkappa = np.abs(np.gradient(route.kappa, route.s)) if len(route.s) > 1 else np.zeros_like(kappa)
+    v_point = np.minimum(np.sqrt(config.comfort_lat_acc / np.maximum(kappa[ahead], 1e-9)),
+                         np.cbrt(config.comfort_lat_jerk / np.maximum(dkappa[ahead], 1e-9)))
+    return float(np.sqrt(v_point ** 2 + 2.0 * b * (route.s[ahead] - s0)).min())
 
 
 def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
@@ -84,7 +94,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
     ego_half = 0.5 * view.ego_length
-    v_des = min(view.v_desired, _curve_speed(route, s0, float(start.ds), config.a_lat_max))
+    v_des = min(view.v_desired, _curve_speed(route, s0, config))
     # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
     ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
              and obstacle_lane[i] == "init" and speed[i] < v_des - 1.0 for i in range(m)]

@@ -5,15 +5,23 @@
 here for compatibility. Maneuvers are ``Stream`` records in ``PlannerConfig.registry``
 (``DEFAULT_STREAMS``: the paper's six).
 """
-from ffjax.interface import (Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, PlannerTiming,
-                             WorldView)
+from ffjax.interface import Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, PlannerTiming, WorldView
 
 from ._config import DEFAULT_LEVELS, LevelGrid, PlannerConfig
 from ._kernels import LevelParams, LevelResult
 from ._planner import FFStreamsPlanner, prediction_window
 from ._stats import CycleStats
-from ._streams import (DEFAULT_STREAMS, MARGINS, STREAMS, Stream, StreamContext, StreamMargins, applicable,
-                       check_streams, stream_grids)
+from ._streams import (
+                             DEFAULT_STREAMS,
+                             MARGINS,
+                             STREAMS,
+                             Stream,
+                             StreamContext,
+                             StreamMargins,
+                             applicable,
+                             check_streams,
+                             stream_grids,
+)
 
 __all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner",
            "FrontObstacle", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan", "PlannedTrajectory",

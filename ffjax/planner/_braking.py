@@ -17,8 +17,8 @@ import numpy as np
 from ffjax.interface import PlannedTrajectory
 from ffjax.world import FrenetState, to_cartesian
 
-__all__ = ["BrakingLevel", "BRAKING_LEVELS", "as_trajectory", "braking_profile", "continuation", "frenet_tail",
-           "with_tail"]
+__all__ = ["BRAKING_LEVELS", "BrakingLevel", "Resorts", "as_trajectory", "braking_levels", "braking_profile",
+           "choose_resort", "continuation", "frenet_tail", "require_finite", "with_tail"]
 
 MAX_SLOPE = 0.15               # bound on |dl/ds| of the steer-back (≈ 8.5°), below the kernels' tan 15°
 TRAJECTORY_KEYS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
@@ -41,9 +41,15 @@ BRAKING_LEVELS = (BrakingLevel(2.0, 0.8), BrakingLevel(3.0, 1.5), BrakingLevel(4
                   BrakingLevel(5.0, 1.8), BrakingLevel(5.0, 4.0), BrakingLevel(5.0, 25.0))
 
 
+def braking_levels(decel_max: float) -> tuple[BrakingLevel, ...]:
+    """``BRAKING_LEVELS`` with every cap limited to ``decel_max`` (the vehicle's, ``emergency_decel``), m/s²."""
+    return tuple(BrakingLevel(min(b.decel, decel_max), b.jerk) for b in BRAKING_LEVELS)
+
+
 def _longitudinal(v0: float, a0: float, decel: float, jerk: float, t: np.ndarray):
     """s − s0, ṡ, s̈ at times ``t`` of a jerk-limited stop: s̈ moves from ``a0`` toward −``decel`` at rate
-    ``jerk`` and back to 0 at rate ``jerk`` once the speed left equals what that ramp-out consumes."""
+    ``jerk`` and back to 0 at rate ``jerk`` once the speed left equals what that ramp-out consumes (from a
+    start already braking too hard for that, at the rate a²/(2v) that stops exactly)."""
     n = int(np.ceil(t[-1] / _FINE)) + 2
     s = np.zeros(n)
     v = np.zeros(n)
@@ -55,7 +61,7 @@ def _longitudinal(v0: float, a0: float, decel: float, jerk: float, t: np.ndarray
         if vi <= 0.0:
             a_next = 0.0
         elif vi <= 0.5 * ai * ai / jerk - 2.0 * ai * _FINE:     # ramp out: reach v = 0 with a = 0
-            a_next = min(ai + step, 0.0)
+            a_next = min(ai + max(jerk, 0.5 * ai * ai / vi) * _FINE, 0.0)    # started too late: just enough jerk
         else:
             a_next = max(ai - step, -decel) if ai > -decel else min(ai + step, -decel)
         v_next = vi + 0.5 * (ai + a_next) * _FINE
@@ -155,3 +161,44 @@ def with_tail(traj: PlannedTrajectory, steps: int, dt: float, decel: float, path
     c = _cartesian(path, tail)
     return (np.concatenate([traj.x, c["x"]]), np.concatenate([traj.y, c["y"]]),
             np.concatenate([np.unwrap(traj.yaw), c["yaw"]]), float(tail.s[-1]))
+
+
+@dataclass(frozen=True)
+class Resorts:
+    """The last resorts of one cycle (see ``choose_resort``): per candidate its label
+    ("continue" or a ``BrakingLevel``) and trajectory, first collision step and safety; the indices of the
+    comfortable choice (None) and of the fallback."""
+
+    labels: list
+    first: np.ndarray
+    safe: np.ndarray
+    comfortable: int | None
+    fallback: int
+
+
+def require_finite(traj: PlannedTrajectory) -> None:
+    """A planner never returns a non-finite trajectory: refuse (naming its start) instead."""
+    fields = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds")
+    bad = [k for k in fields if not np.isfinite(getattr(traj, k)).all()]
+    if bad:
+        raise ValueError(f"fallback trajectory is not finite in {bad} (Frenet start s={float(traj.s[0])}, "
+                         f"ds={float(traj.ds[0])}, l={float(traj.l[0])}): the WorldView bypassed validation")
+
+
+def choose_resort(labels: list, first: np.ndarray, rest_s: np.ndarray, zone, ego_half: float, clear_steps: int,
+                  a_max: float) -> Resorts:
+    """Pick among the last resorts (``labels[k]`` = ("continue", trajectory) first if there is one, then one
+    (``BrakingLevel``, trajectory) per stop, gentlest first): a candidate is safe when its first collision
+    step ``first[k]`` is ``clear_steps`` (none) and it rests (``rest_s[k]``, m) outside ``zone`` (s range or
+    None); ``comfortable`` is the first safe continuation or stop within a_max and a jerk below 0.9 m/s³,
+    the fallback the first safe stop, else the first collision-free one, else the one colliding latest
+    (ties: the strongest)."""
+    zone = zone or (np.inf, np.inf)
+    zone_ok = (rest_s + ego_half <= zone[0]) | (rest_s - ego_half >= zone[1])
+    safe = (first >= clear_steps) & zone_ok
+    comfortable = next((k for k, (label, _) in enumerate(labels) if safe[k] and (
+        label == "continue" or (label.decel <= a_max and label.jerk < 0.9))), None)
+    brakes = [k for k, (label, _) in enumerate(labels) if label != "continue"]
+    order = [k for k in brakes if safe[k]] or [k for k in brakes if first[k] >= clear_steps] or \
+        sorted(brakes, key=lambda k: (-first[k], -k))
+    return Resorts(labels, first, safe, comfortable, order[0])

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -31,7 +30,17 @@ from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
 from ffjax.world import PredictionError
 
-from ._braking import BRAKING_LEVELS, as_trajectory, braking_profile, continuation, with_tail
+from ._braking import (
+    BRAKING_LEVELS,
+    Resorts,
+    as_trajectory,
+    braking_levels,
+    braking_profile,
+    choose_resort,
+    continuation,
+    require_finite,
+    with_tail,
+)
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
 from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
@@ -325,7 +334,7 @@ class FFStreamsPlanner:
         diagnostics = stats.diagnostics(level, fallback=False, cost=result.cost, maneuvers=[e.stream for e in edges])
         return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
-    def _last_resorts(self, view: WorldView, scene: Scene, pred: Prediction) -> "_Resorts":
+    def _last_resorts(self, view: WorldView, scene: Scene, pred: Prediction) -> Resorts:
         """What a cycle without a plan can still do, checked like a certified candidate (collision-free over
         the grid and a braking tail, not resting in the conflict zone): the previous plan continued (when the
         ego is where that plan put it), and the ``BRAKING_LEVELS`` stops steering back to the nearest lane
@@ -342,13 +351,13 @@ class FFStreamsPlanner:
             candidates.append(with_tail(prev, tail, dt, cfg.brake_decel, path))
             labels.append(("continue", prev))
         times = dt * np.arange(steps + tail)
-        for lvl in BRAKING_LEVELS:
+        for lvl in braking_levels(max(cfg.emergency_decel, cfg.sampling.a_max)):
             fr = braking_profile(st, lvl, scene.lanes[scene.current], times)
             traj = as_trajectory(path, fr, dt)
             candidates.append((traj.x, traj.y, np.unwrap(traj.yaw), float(fr.s[-1])))
             labels.append((lvl, traj))
         n = len(candidates)
-        cap = 1 + len(BRAKING_LEVELS)
+        cap = 1 + len(BRAKING_LEVELS)                      # one compiled shape
         x, y, yaw = (np.stack([c[k] for c in candidates] + [candidates[-1][k]] * (cap - n)).astype(np.float32)
                      for k in range(3))
         if pred.num_obstacles:
@@ -356,20 +365,9 @@ class FFStreamsPlanner:
                                .first_collision_step)[:n, : pred.num_obstacles].min(axis=1)
         else:
             first = np.full(n, steps + tail)
-        zone = scene.conflict or (np.inf, np.inf)
-        half = scene.ego_half_length
-        zone_ok = np.array([c[3] + half <= zone[0] or c[3] - half >= zone[1] for c in candidates])
-        safe = (first >= steps + tail) & zone_ok
-        comfortable = None
-        for k, (label, traj) in enumerate(labels):
-            gentle = label == "continue" or (label.decel <= cfg.sampling.a_max and label.jerk < 0.9)
-            if safe[k] and gentle:
-                comfortable = k
-                break
-        brakes = range(n - len(BRAKING_LEVELS), n)
-        order = [k for k in brakes if safe[k]] or [k for k in brakes if first[k] >= steps + tail] or \
-            sorted(brakes, key=lambda k: (-first[k], -k))
-        return _Resorts(labels, first, safe, comfortable, order[0])
+        rest_s = np.array([c[3] for c in candidates])
+        return choose_resort(labels, first, rest_s, scene.conflict, scene.ego_half_length, steps + tail,
+                             cfg.sampling.a_max)
 
     def _continuation(self, view: WorldView, scene: Scene):
         """The previous cycle's plan from now on, if there is one on this route, it was not a fallback, and
@@ -379,7 +377,8 @@ class FFStreamsPlanner:
         t_prev, route, plan = self._previous
         dt = self.config.sampling.dt
         shift = round((float(view.time) - t_prev) / dt)
-        if route is not view.lanes.path or plan.is_fallback or shift < 1 or abs(shift * dt - (view.time - t_prev)) > 1e-6:
+        if route is not view.lanes.path or plan.is_fallback or shift < 1 or \
+                abs(shift * dt - (view.time - t_prev)) > 1e-6:
             return None
         traj = continuation(plan.trajectory, shift, self.config.sampling.num_steps, dt, view.lanes.path)
         st = scene.start
@@ -392,9 +391,9 @@ class FFStreamsPlanner:
             return None
         return traj
 
-    def _resort_plan(self, resort: "_Resorts", k: int, level: int, stats: CycleStats) -> Plan:
+    def _resort_plan(self, resort: Resorts, k: int, level: int, stats: CycleStats) -> Plan:
         label, traj = resort.labels[k]
-        _require_finite(traj)
+        require_finite(traj)
         if label == "continue":
             _, _, prev = self._previous
             diagnostics = stats.diagnostics(level, fallback=False, cost=np.inf, maneuvers=["continue"])
@@ -408,28 +407,6 @@ class FFStreamsPlanner:
         diagnostics.update(brake_decel=label.decel, brake_jerk=label.jerk, brake_safe=bool(resort.safe[k]),
                            gentle_stop=gentle)
         return Plan([], traj, Decision.STOP if gentle else Decision.FALLBACK, diagnostics)
-
-
-@dataclass(frozen=True)
-class _Resorts:
-    """The last resorts of one cycle (see ``FFStreamsPlanner._last_resorts``): per candidate its label
-    ("continue" or a ``BrakingLevel``) and trajectory, first collision step and safety; the indices of the
-    comfortable choice (None) and of the fallback."""
-
-    labels: list
-    first: np.ndarray
-    safe: np.ndarray
-    comfortable: int | None
-    fallback: int
-
-
-def _require_finite(traj: PlannedTrajectory) -> None:
-    """A planner never returns a non-finite trajectory: refuse (naming its start) instead."""
-    fields = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds")
-    bad = [k for k in fields if not np.isfinite(getattr(traj, k)).all()]
-    if bad:
-        raise ValueError(f"fallback trajectory is not finite in {bad} (Frenet start s={float(traj.s[0])}, "
-                         f"ds={float(traj.ds[0])}, l={float(traj.l[0])}): the WorldView bypassed validation")
 
 
 def _flag_route_end(plan: Plan, route) -> Plan:

@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ffjax.world import (LaneGeometry, ObstacleTrack, PaperSetup, lane_geometry, path_crossing, project,
-                         reference_path)
+from ffjax.world import LaneGeometry, ObstacleTrack, PaperSetup, lane_geometry, path_crossing, project, reference_path
 
 __all__ = ["Episode", "make_episode", "HISTORY", "HISTORY_DT", "V_DESIRED"]
 

@@ -186,19 +186,24 @@ def require_finite(traj: PlannedTrajectory) -> None:
 
 
 def choose_resort(labels: list, first: np.ndarray, rest_s: np.ndarray, zone, ego_half: float, clear_steps: int,
-                  a_max: float) -> Resorts:
+                  a_max: float, feasible: np.ndarray | None = None) -> Resorts:
     """Pick among the last resorts (``labels[k]`` = ("continue", trajectory) first if there is one, then one
-    (``BrakingLevel``, trajectory) per stop, gentlest first): a candidate is safe when its first collision
-    step ``first[k]`` is ``clear_steps`` (none) and it rests (``rest_s[k]``, m) outside ``zone`` (s range or
-    None); ``comfortable`` is the first safe continuation or stop within a_max and a jerk below 0.9 m/s³,
-    the fallback the first safe stop, else the first collision-free one, else the one colliding latest
-    (ties: the strongest)."""
+    (``BrakingLevel``, trajectory) per stop, gentlest first): a candidate is safe when it is ``feasible[k]``
+    (within the bounds a certified candidate keeps, e.g. lateral acceleration; None: all are), its first
+    collision step ``first[k]`` is ``clear_steps`` (none) and it rests (``rest_s[k]``, m) outside ``zone``
+    (s range or None) — the certification of a normal plan; ``comfortable`` is the first safe continuation
+    or stop within a_max and a jerk below 0.9 m/s³, the fallback the first safe stop, else the first
+    feasible collision-free one, else the first collision-free one, else the one colliding latest (ties:
+    the strongest). A stop that is collision-free only because it drives a curve faster than the bounds
+    allow (it outruns a crossing car) is no safe stop: the ego cannot drive it."""
     zone = zone or (np.inf, np.inf)
+    feasible = np.ones(len(labels), bool) if feasible is None else np.asarray(feasible, bool)
     zone_ok = (rest_s + ego_half <= zone[0]) | (rest_s - ego_half >= zone[1])
-    safe = (first >= clear_steps) & zone_ok
+    clear = first >= clear_steps
+    safe = feasible & clear & zone_ok
     comfortable = next((k for k, (label, _) in enumerate(labels) if safe[k] and (
         label == "continue" or (label.decel <= a_max and label.jerk < 0.9))), None)
     brakes = [k for k, (label, _) in enumerate(labels) if label != "continue"]
-    order = [k for k in brakes if safe[k]] or [k for k in brakes if first[k] >= clear_steps] or \
-        sorted(brakes, key=lambda k: (-first[k], -k))
+    order = [k for k in brakes if safe[k]] or [k for k in brakes if feasible[k] and clear[k]] or \
+        [k for k in brakes if clear[k]] or sorted(brakes, key=lambda k: (-first[k], -k))
     return Resorts(labels, first, safe, comfortable, order[0])

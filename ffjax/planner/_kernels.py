@@ -16,6 +16,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from ffjax.collision import ObstacleWindow, check_collisions
@@ -23,7 +24,7 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 
 from ._streams import stream_grids
 
-__all__ = ["LevelParams", "LevelResult", "evaluate_level", "resample_picks", "TRAJECTORY_FIELDS"]
+__all__ = ["LevelParams", "LevelResult", "evaluate_level", "resample_picks", "TRAJECTORY_FIELDS", "within_lateral_bounds"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
@@ -83,6 +84,14 @@ def _footprint_with_brake_tail(cand: Candidates, path, dt, decel, steps: int):
     return x, y, yaw, s_last[..., 0] + travelled[..., -1]
 
 
+def within_lateral_bounds(v, kappa, dl, ds, a_lat_max, *, xp=np):
+    """Per trajectory (the last axis is time): lateral acceleration |v²κ| ≤ ``a_lat_max`` (m/s²) and heading
+    relative to the route |dl/dt| ≤ tan 15°·ṡ (+0.01 m/s) at every step; the bound every certified
+    trajectory keeps, sampled candidate or last resort (``xp``: ``jnp`` inside jit, ``np`` on the host)."""
+    return xp.all((xp.abs(v ** 2 * kappa) <= a_lat_max)
+                  & (xp.abs(dl) <= MAX_HEADING_TAN * xp.maximum(ds, 0.0) + 0.01), axis=-1)
+
+
 @functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps"))
 def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
                    chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
@@ -98,8 +107,7 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
     cand = jax.vmap(lambda st, ctx: sample_candidates(sampling, path, st, stream_grids(ctx, level, streams),
                                                       check=False))(starts, contexts)
     x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
-    lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
-                     & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01), axis=-1)
+    lat_ok = within_lateral_bounds(cand.v, cand.kappa, cand.dl, cand.ds, params.a_lat_max, xp=jnp)
     zone, half = params.zone, params.ego_half
     zone_ok = (s_rest + half <= zone[0]) | (s_rest - half >= zone[1])
     flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731

@@ -43,7 +43,14 @@ from ._braking import (
 )
 from ._config import LevelGrid, PlannerConfig
 from ._graph import Conf, ConfGraph, Edge
-from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
+from ._kernels import (
+    TRAJECTORY_FIELDS,
+    LevelParams,
+    LevelResult,
+    evaluate_level,
+    resample_picks,
+    within_lateral_bounds,
+)
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
@@ -335,8 +342,8 @@ class FFStreamsPlanner:
         return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
     def _last_resorts(self, view: WorldView, scene: Scene, pred: Prediction) -> Resorts:
-        """What a cycle without a plan can still do, checked like a certified candidate (collision-free over
-        the grid and a braking tail, not resting in the conflict zone): the previous plan continued (when the
+        """What a cycle without a plan can still do, checked like a certified candidate (within its bounds,
+        ``_within_bounds``, collision-free over the grid and a braking tail, not resting in the conflict zone): the previous plan continued (when the
         ego is where that plan put it), and the ``BRAKING_LEVELS`` stops steering back to the nearest lane
         centre; ``comfortable`` is the continuation or else the gentlest stop within the comfort bounds when
         safe, ``fallback`` the gentlest collision-free stop (resting outside the zone where one does), else
@@ -356,6 +363,9 @@ class FFStreamsPlanner:
             traj = as_trajectory(path, fr, dt)
             candidates.append((traj.x, traj.y, np.unwrap(traj.yaw), float(fr.s[-1])))
             labels.append((lvl, traj))
+        stop_a_max = max(cfg.emergency_decel, cfg.sampling.a_max)
+        feasible = np.array([self._within_bounds(traj, continued=True) if label == "continue" else
+                             self._within_bounds(traj, continued=False, a_max=stop_a_max) for label, traj in labels])
         n = len(candidates)
         cap = 1 + len(BRAKING_LEVELS)                      # one compiled shape
         x, y, yaw = (np.stack([c[k] for c in candidates] + [candidates[-1][k]] * (cap - n)).astype(np.float32)
@@ -367,7 +377,21 @@ class FFStreamsPlanner:
             first = np.full(n, steps + tail)
         rest_s = np.array([c[3] for c in candidates])
         return choose_resort(labels, first, rest_s, scene.conflict, scene.ego_half_length, steps + tail,
-                             cfg.sampling.a_max)
+                             cfg.sampling.a_max, feasible)
+
+    def _within_bounds(self, traj: PlannedTrajectory, *, continued: bool, a_max: float | None = None) -> bool:
+        """A last resort keeps the bounds a sampled candidate is certified with: lateral acceleration and
+        heading (``within_lateral_bounds``), curvature ``kappa_max``, and acceleration: a continuation
+        |a|, |s̈| ≤ ``sampling.a_max`` like the plan it continues, a stop its deceleration |s̈| ≤ ``a_max``
+        (its cap, the vehicle's ``emergency_decel``; the Cartesian part beyond s̈ is the curve's, bounded by
+        the lateral test)."""
+        sampling = self.config.sampling
+        v, kappa, a, dds, dl, ds = (np.asarray(getattr(traj, k), np.float64) for k in ("v", "kappa", "a", "dds",
+                                                                                      "dl", "ds"))
+        accel = np.maximum(np.abs(a), np.abs(dds)) if continued else np.abs(dds)
+        bound = sampling.a_max if continued else a_max
+        return bool(within_lateral_bounds(v, kappa, dl, ds, self.config.a_lat_max)
+                    and (np.abs(kappa) <= sampling.kappa_max).all() and (accel <= bound + 1e-3).all())
 
     def _continuation(self, view: WorldView, scene: Scene):
         """The previous cycle's plan from now on, if there is one on this route, it was not a fallback, and
@@ -384,12 +408,7 @@ class FFStreamsPlanner:
         st = scene.start
         if traj is None or abs(traj.s[0] - st.s) > 0.5 or abs(traj.ds[0] - st.ds) > 0.5 or abs(traj.l[0] - st.l) > 0.3:
             return None
-        # Past the previous plan's end it runs on at constant speed: it must keep the sampled candidates' bounds.
-        sampling, v, kappa = self.config.sampling, np.asarray(traj.v), np.asarray(traj.kappa)
-        if (np.abs(v ** 2 * kappa) > self.config.a_lat_max).any() or (np.abs(kappa) > sampling.kappa_max).any() \
-                or (np.abs(traj.a) > sampling.a_max + 1e-3).any():
-            return None
-        return traj
+        return traj          # past the previous plan's end it runs on at constant speed: _within_bounds checks it
 
     def _resort_plan(self, resort: Resorts, k: int, level: int, stats: CycleStats) -> Plan:
         label, traj = resort.labels[k]

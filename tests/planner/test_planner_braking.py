@@ -9,7 +9,16 @@ from scenes import lane_pose, straight_prediction, view_of
 from ffjax.collision import CollisionConfig, dc_collision_free
 from ffjax.interface import PlannedTrajectory
 from ffjax.planner import FFStreamsPlanner, PlannerConfig
-from ffjax.planner._braking import BRAKING_LEVELS, IN_LANE, BrakingLevel, braking_levels, braking_profile, continuation
+from ffjax.planner._braking import (
+    BRAKING_LEVELS,
+    IN_LANE,
+    BrakingLevel,
+    as_trajectory,
+    braking_levels,
+    braking_profile,
+    choose_resort,
+    continuation,
+)
 from ffjax.predict import Prediction
 from ffjax.world import FrenetState, project, to_cartesian
 
@@ -105,3 +114,28 @@ def test_reset_forgets_the_previous_plan():
     assert planner._previous is not None
     planner.reset()
     assert planner._previous is None
+
+
+def test_a_stop_driving_the_turn_too_fast_is_no_safe_resort():
+    """Seed 27 of the real-map left turn: at 9.1 m/s before the turn the gentlest stop (2 m/s², 0.8 m/s³)
+    was collision-free only because it drove the turn at v²κ ≈ 8 m/s² (bound 3) and so crossed the zone
+    before the oncoming car; taken as the "comfortable" stop, it left the ego too fast to stop short of
+    the zone a second later. A last resort must keep the bounds a sampled candidate keeps."""
+    planner = FFStreamsPlanner(PlannerConfig(emergency_decel=5.0))
+    view, episode = view_of("left_turn", 9.08)
+    path = episode.lanes.path
+    s0 = float(project(path, view.ego.x, view.ego.y)[0])
+    start = FrenetState(s=s0, ds=9.08, dds=0.0, l=0.0, dl=0.0, ddl=0.0)
+    times = 0.2 * np.arange(35)
+    gentle = as_trajectory(path, braking_profile(start, BRAKING_LEVELS[0], 0.0, times), 0.2)
+    strong = as_trajectory(path, braking_profile(start, BRAKING_LEVELS[-1], 0.0, times), 0.2)
+    assert np.abs(gentle.v ** 2 * gentle.kappa).max() > planner.config.a_lat_max     # the set-up holds
+    assert not planner._within_bounds(gentle, continued=False, a_max=5.0)
+    assert planner._within_bounds(strong, continued=False, a_max=5.0)
+    # Both collision-free and resting outside the zone: only the bounds tell them apart.
+    labels = [(BRAKING_LEVELS[0], gentle), (BRAKING_LEVELS[-1], strong)]
+    first, rest = np.array([35, 35]), np.array([float(gentle.s[-1]), float(strong.s[-1])])
+    unchecked = choose_resort(labels, first, rest, None, 2.5, 35, 2.0)
+    assert unchecked.comfortable == 0                          # what wip-F did
+    checked = choose_resort(labels, first, rest, None, 2.5, 35, 2.0, np.array([False, True]))
+    assert checked.comfortable is None and checked.fallback == 1 and not checked.safe[0]

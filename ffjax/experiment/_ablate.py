@@ -44,8 +44,8 @@ from ffjax.planner import DEFAULT_LEVELS
 from ffjax.predict import QCNetPredictor
 from ffjax.world import SETUP_NAMES
 
-from ._args import fail_on_tasks, int_at_least
-from ._executors import EXECUTORS, make_executor, make_task
+from ._args import add_executor_arguments, fail_on_tasks, int_at_least
+from ._executors import make_executor, make_task
 from ._outputs import export_results, open_results, write_json
 from ._provenance import provenance
 from ._results import ResultsStore
@@ -96,11 +96,7 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
     parser.add_argument("--predictor", default="cv", choices=PREDICTORS, help="predictor of the non-pred_ variants")
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
     parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
-    parser.add_argument("--executor", default="local", choices=EXECUTORS)
-    parser.add_argument("--workers", type=int_at_least(1), default=None,
-                        help="worker processes (default: all cores)")
-    parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
-    parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
+    add_executor_arguments(parser)
     parser.add_argument("--out", type=Path, default=default_results_dir() / "ablate")
     parser.add_argument("--jax-cache", default="", help="persistent JAX compilation cache shared by the workers "
                         "(default: <out>/jax_cache; 'none' = off)")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from ._executors import EXECUTORS
 from ._rows import resolve_config
 
 
@@ -65,3 +66,13 @@ def fail_on_tasks(report, total: int, prog: str) -> None:
     every = "all" if len(report.failed) == total else f"{len(report.failed)} of"
     raise SystemExit(f"{prog}: {every} {total} tasks failed (not stored: a rerun retries them); first error, "
                      f"{task.point} {task.scenario} seed {task.seed}: {error}")
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser, *, workers: int | None = None) -> None:
+    """``--executor``, ``--workers`` (default ``workers``; None = all cores), ``--threads`` and ``--address``:
+    how a command that runs many episodes spreads them (sweep, ablate, soak)."""
+    parser.add_argument("--executor", default="local", choices=EXECUTORS)
+    parser.add_argument("--workers", type=int_at_least(1), default=workers,
+                        help="worker processes" + (" (default: all cores)" if workers is None else ""))
+    parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
+    parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")

@@ -28,8 +28,8 @@ import numpy as np
 
 from ffjax.world import SETUP_NAMES
 
-from ._args import int_at_least
-from ._executors import EXECUTORS, EpisodeRunner, make_executor, make_task
+from ._args import add_executor_arguments, int_at_least
+from ._executors import EpisodeRunner, make_executor, make_task
 from ._outputs import export_results, open_results, write_json
 from ._provenance import provenance
 from ._results import OUTCOMES, ResultsStore
@@ -96,10 +96,7 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
     parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
     parser.add_argument("--maps", nargs="+", default=["builtin", "real"], choices=("builtin", "real"))
     parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
-    parser.add_argument("--executor", default="local", choices=EXECUTORS)
-    parser.add_argument("--workers", type=int_at_least(1), default=2)
-    parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
-    parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
+    add_executor_arguments(parser, workers=2)
     parser.add_argument("--out", type=Path, default=default_results_dir() / "soak")
     parser.add_argument("--jax-cache", default="", help="persistent JAX compilation cache shared by the workers "
                         "(default: <out>/jax_cache; 'none' = off)")

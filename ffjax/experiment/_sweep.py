@@ -43,8 +43,8 @@ from pathlib import Path
 from ffjax.sim import OPM_CLASSES
 from ffjax.world import SETUP_NAMES
 
-from ._args import check_points, fail_on_tasks, int_at_least
-from ._executors import EXECUTORS, make_executor, make_task
+from ._args import add_executor_arguments, check_points, fail_on_tasks, int_at_least
+from ._executors import make_executor, make_task
 from ._figures import sweep_figures
 from ._outputs import export_results, open_results, write_json
 from ._provenance import provenance
@@ -154,11 +154,7 @@ def _parser(prog: str | None) -> argparse.ArgumentParser:
     parser.add_argument("--predictor", default="cv", choices=PREDICTORS)
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
     parser.add_argument("--scenarios-dir", type=Path, default=default_scenarios_dir())
-    parser.add_argument("--executor", default="local", choices=EXECUTORS)
-    parser.add_argument("--workers", type=int_at_least(1), default=None,
-                        help="worker processes (default: all cores)")
-    parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
-    parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
+    add_executor_arguments(parser)
     parser.add_argument("--retries", type=int_at_least(0), default=2)
     parser.add_argument("--out", type=Path, default=default_results_dir() / "sweep")
     parser.add_argument("--no-plots", action="store_true")

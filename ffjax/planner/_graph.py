@@ -33,6 +33,13 @@ class Conf:
     yaw: float
     safe_end: bool
 
+    @classmethod
+    def root(cls, start, ego) -> "Conf":
+        """``q0``, the cycle's start: the ego's Frenet ``start`` (s, ds, dds, l, dl, ddl) and its Cartesian
+        pose ``ego`` (x, y, yaw) at t = 0; never a safe end (a plan must move)."""
+        frenet = tuple(float(getattr(start, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl"))
+        return cls("q0", 0.0, frenet, float(ego.x), float(ego.y), float(ego.yaw), safe_end=False)
+
 
 @dataclass(frozen=True, eq=False)
 class Edge:

@@ -288,10 +288,7 @@ class FFStreamsPlanner:
                 pred, view.lanes.path, view.conflict_s, float(scene.start.s), scene.ego_half_length,
                 lane_width=view.lanes.width, extra_radius=self.config.reservation_radius,
                 margin_steps=int(round(self.config.reservation_margin / self.config.sampling.dt)))
-        st = scene.start
-        root = Conf("q0", 0.0, tuple(float(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
-                    float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)
-        graph, chain, result, level = ConfGraph(root), [], None, 0
+        graph, chain, result, level = ConfGraph(Conf.root(scene.start, view.ego)), [], None, 0
         for level in range(1, self.config.max_level + 1):
             grid = self.config.levels[level - 1]
             chain = self._level(level - 1, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats)

@@ -53,10 +53,7 @@ def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
     pred = planner._check_prediction(prediction)
     path = planner._path_table(view.lanes.path)
     scene = analyse_scene(view, pred, cfg)
-    st = scene.start
-    root = Conf("q0", 0.0, tuple(float(getattr(st, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")),
-                float(view.ego.x), float(view.ego.y), float(view.ego.yaw), safe_end=False)
-    graph, chain = ConfGraph(root), []
+    graph, chain = ConfGraph(Conf.root(scene.start, view.ego)), []
     for index, grid in enumerate(cfg.levels):
         chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats, warm=True)
     if cfg.emergency_decel > cfg.sampling.a_max:          # as in ``_cycle``'s emergency level

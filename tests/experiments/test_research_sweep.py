@@ -13,7 +13,7 @@ from ffjax.planner import DEFAULT_LEVELS
 
 GRID = ["--param", "sampling.w_jerk=0.1,0.5", "--param", "sampling.w_time=0.1,0.3"]
 POINTS = {f"sampling.w_jerk={j};sampling.w_time={t}" for j in ("0.1", "0.5") for t in ("0.1", "0.3")}
-VOLATILE = ("latency_mean_ms", "latency_p95_ms")      # wall-clock: differs between runs
+VOLATILE = ("latency_mean_ms", "latency_p95_ms", "latency_max_ms")      # wall-clock: differs between runs
 
 
 def _args(out, cache, *extra):

@@ -75,10 +75,8 @@ COLUMNS = (
     Column("waited_for_obstacle2", "bool", required=False), Column("collided_with", "text", required=False),
     Column("ego_speed", "real", minimum=0),
     # Driving-quality columns (issue 16), optional so that rows of older runs still import.
-    Column("latency_max_ms", "real", required=False, minimum=0),
-    Column("emergency_cycles", "int", required=False, minimum=0),
-    Column("hard_braking", "bool", required=False),
-    Column("decision_switches", "int", required=False, minimum=0))
+    Column("latency_max_ms", "real", required=False, minimum=0), Column("hard_braking", "bool", required=False),
+    *(Column(n, "int", required=False, minimum=0) for n in ("emergency_cycles", "decision_switches")))
 RESULT_FIELDS = tuple(c.name for c in COLUMNS)
 RESULT_KEY_FIELDS = RESULT_FIELDS[:8]
 _BY_NAME = {c.name: c for c in COLUMNS}

@@ -42,7 +42,7 @@ LEGACY_FIELDS = ("planner", "predictor", "map", "scenario", "point", "seed", "ou
                  "cycles", "latency_mean_ms", "latency_p95_ms", "fallback_cycles", "max_level", "overtook",
                  "waited_for_obstacle2", "collided_with", "ego_speed")
 #: Optional columns added after the old format (issue 16's driving metrics); old rows import without them.
-DRIVING_FIELDS = ("latency_max_ms", "emergency_cycles", "hard_braking", "decision_switches")
+DRIVING_FIELDS = ("latency_max_ms", "hard_braking", "emergency_cycles", "decision_switches")
 HASH = config_hash(PlannerConfig(), predictor="cv", map_kind="builtin")
 
 

@@ -8,7 +8,7 @@ and the simulator, and the only place that imports ``commonroad_dc``.
 
 Ego poses are the **centre** of the footprint (see :func:`rear_axle_to_center`).
 """
-from ffjax.collision._check import check_collisions
+from ffjax.collision._check import check_collisions, fusion_barrier
 from ffjax.collision._drivability import DCHit, RoadBoundaryChecker, boxes_collide_dc, dc_collision_free
 from ffjax.collision._geometry import heading_from_positions, rear_axle_to_center, select_modes
 from ffjax.collision._sat import CONTACT_TOLERANCE, boxes_overlap
@@ -19,6 +19,7 @@ __all__ = [
     "CONTACT_TOLERANCE",
     "CollisionConfig",
     "CollisionResult",
+    "fusion_barrier",
     "DCHit",
     "ObstacleWindow",
     "RoadBoundaryChecker",

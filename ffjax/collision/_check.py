@@ -54,7 +54,7 @@ class _Obstacles(NamedTuple):
     selected: jax.Array  # [M,K] bool
 
 
-def _isolated(fn, token, *operands):
+def fusion_barrier(fn, token, *operands):
     """``fn(*operands)`` as a separate XLA computation (both branches of a conditional).
 
     XLA CPU fuses cheap-looking producers into consumers: left alone it
@@ -76,7 +76,7 @@ def _prepare(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow):
     half_a = (config.ego_length / 2 + config.margin_lon + CONTACT_TOLERANCE,
               config.ego_width / 2 + config.margin_lat + CONTACT_TOLERANCE)
     token = config.ego_length == config.ego_length
-    ego_cos, ego_sin, obs_cos, obs_sin = _isolated(_trig, token, ego_yaw, obstacles.yaw)
+    ego_cos, ego_sin, obs_cos, obs_sin = fusion_barrier(_trig, token, ego_yaw, obstacles.yaw)
     ego = _Ego(ego_x, ego_y, ego_cos, ego_sin, half_a, jnp.hypot(half_a[0], half_a[1]))
     half_b = (obstacles.length / 2, obstacles.width / 2)
     obs = _Obstacles(jnp.asarray(obstacles.xy[..., 0]), jnp.asarray(obstacles.xy[..., 1]), obs_cos, obs_sin,
@@ -181,7 +181,7 @@ def _first_step_broad(ego: _Ego, obs: _Obstacles, near: jax.Array, *, busy: floa
 def _check_kernel(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow,
                   broad_phase: bool) -> CollisionResult:
     ego, obs, token = _prepare(config, ego_x, ego_y, ego_yaw, obstacles)
-    d2 = _isolated(_min_center_dist2, token, ego, obs)  # [M,N]
+    d2 = fusion_barrier(_min_center_dist2, token, ego, obs)  # [M,N]
     center_dist = jnp.sqrt(d2)
     radii = ego.radius + obs.radius[:, None]  # [M,1]
     if broad_phase:
@@ -189,7 +189,7 @@ def _check_kernel(config, ego_x, ego_y, ego_yaw, obstacles: ObstacleWindow,
         first, exact_pairs = _first_step_broad(ego, obs, near, busy=config.broad_phase_busy,
                                                tiers=config.broad_phase_tiers)
     else:
-        first, exact_pairs = _isolated(_first_step_dense, token, ego, obs), jnp.int32(d2.size)
+        first, exact_pairs = fusion_barrier(_first_step_dense, token, ego, obs), jnp.int32(d2.size)
     # A non-finite ego pose counts as a collision from its first bad step on.
     num_steps = ego_x.shape[1]
     bad = ~(jnp.isfinite(ego_x) & jnp.isfinite(ego_y) & jnp.isfinite(ego_yaw))  # [N,S]

@@ -234,8 +234,7 @@ class Workspace:
             else:
                 self.planners[key] = make_planner(name, params)
         planner = self.planners[key]
-        if hasattr(planner, "reset"):          # FFStreamsPlanner keeps no state between episodes yet
-            planner.reset()
+        planner.reset()                        # every Planner has one (ffjax.interface.Planner)
         return planner
 
     def predictor(self, name: str, episode):

@@ -21,7 +21,7 @@ from flax import struct
 from jax.typing import ArrayLike
 
 from ffjax._typing import HostOrDevice
-from ffjax.collision import ObstacleWindow, check_collisions
+from ffjax.collision import ObstacleWindow, check_collisions, fusion_barrier
 from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_candidates
 
 from ._streams import stream_grids
@@ -100,14 +100,6 @@ def _consumed_samples(sampling, path, starts: FrenetStart, contexts, *, level, s
     return {k: getattr(cand, k) for k in _CONSUMED}
 
 
-def _isolated(fn, token, *operands):
-    """``fn(*operands)`` as a separate XLA computation: a conditional whose branches are both ``fn``. XLA:CPU
-    otherwise fuses the sampler's ``[B,N,S]`` outputs into each consumer (braking tail, masks, the collision
-    broad and narrow phases) and recomputes them there; a conditional's results are materialized once
-    (``optimization_barrier`` is dropped on CPU). ``token`` is any traced bool."""
-    return jax.lax.cond(token, fn, fn, *operands)
-
-
 def _mask_stage(cand: Candidates | types.SimpleNamespace, s_rest, params: LevelParams):
     """Stage 2: the planner's own masks, ``lat_ok`` and ``zone_ok`` ``[B,N]``."""
     lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
@@ -143,7 +135,9 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         params: the level's traced scalars.
         level, streams: the ``LevelGrid`` and the stream registry (static: they fix the shapes).
     """
-    cand = _as_candidates(_isolated(functools.partial(_consumed_samples, level=level, streams=streams),
+    # Materialize the sampler's [B,N,S] outputs once: fused, XLA:CPU recomputes them inside the braking tail,
+    # the masks and both collision phases.
+    cand = _as_candidates(fusion_barrier(functools.partial(_consumed_samples, level=level, streams=streams),
                                     params.dt == params.dt, sampling, path, starts, contexts))
     x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
     lat_ok, zone_ok = _mask_stage(cand, s_rest, params)

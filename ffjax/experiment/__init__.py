@@ -9,8 +9,9 @@ An ablation in a few lines (the README's example, run as a test)::
             for name, config in configs.items()}
     print(summary_table(list(rows), [point_summary(r) for r in rows.values()], label="config"))
 
-The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tables``, ``sweep``, ``ablate``,
-``soak``, ``maps``, ``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the same functions.
+The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tables``, ``paper-report``,
+``sweep``, ``ablate``, ``soak``, ``maps``, ``demo`` and ``bench NAME``; the scripts in ``experiments/`` call the
+same functions.
 """
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
 from ._args import int_at_least, number_above
@@ -20,6 +21,7 @@ from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure,
 from ._maps import show_maps
 from ._outputs import export_results, open_results, write_csv, write_json
 from ._provenance import Provenance, canonical_config, code_version, config_hash, provenance
+from ._report import PAPER_OPM, comparison_tables, load_rows, run_paper_report, select_variants
 from ._results import (
     OUTCOMES,
     RESULT_FIELDS,
@@ -60,7 +62,8 @@ from ._workerenv import thread_settings, use_jax_cache
 __all__ = ["DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",
            "provenance", "validate_row",
-           "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
+           "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PAPER_OPM", "comparison_tables", "load_rows", "run_paper_report",
+           "select_variants", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",
            "apply_overrides", "config_keys", "export_results", "int_at_least", "number_above", "NonFinitePlanError",
            "open_results",
            "resolve_config", "row_criteria", "row_provenance", "run_soak", "SoakRunner", "soak_tasks",

@@ -1,6 +1,7 @@
 """The ``ffjax`` command: ``ffjax <command> [arguments]`` (``ffjax <command> --help`` for each).
 
     ffjax paper-tables [--n 100] [--map real] ...   the paper's success / OPM tables
+    ffjax paper-report [--results results/paper]   both tables, every stored planner / predictor side by side
     ffjax sweep --param horizon=3,4,5 ...          a grid over planner parameters
     ffjax ablate [--variants ...] ...              the ablation variants
     ffjax soak [--episodes 1000] [--workers 2]     randomized episodes, each checked (exceptions, NaN plans)
@@ -18,12 +19,13 @@ import sys
 from ._ablate import run_ablations
 from ._commands import run_bench, run_demo
 from ._maps import show_maps
+from ._report import run_paper_report
 from ._soak import run_soak
 from ._sweep import run_sweep
 from ._tables import run_paper_tables
 
-COMMANDS = {"paper-tables": run_paper_tables, "sweep": run_sweep, "ablate": run_ablations, "soak": run_soak,
-            "maps": show_maps,
+COMMANDS = {"paper-tables": run_paper_tables, "paper-report": run_paper_report, "sweep": run_sweep,
+            "ablate": run_ablations, "soak": run_soak, "maps": show_maps,
             "demo": run_demo, "bench": run_bench}
 
 

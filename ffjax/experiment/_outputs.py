@@ -12,20 +12,31 @@ STORE_NAME, EXPORT_NAME = "results.sqlite", "episodes.csv"
 
 
 def open_results(out: Path | str) -> ResultsStore:
-    """The store ``<out>/results.sqlite``. A folder with only an old-format ``<out>/episodes.csv`` (written by
-    the append-only CSV before the store) has it imported once: its bad lines are reported with their line
-    numbers and skipped; its rows carry ``config_hash``/``code_version`` "unknown", so they are kept (and
-    exported) but never count as done or as a result of this code. The old file is kept as
-    ``episodes.csv.imported``."""
+    """The store ``<out>/results.sqlite``. A folder with only an ``<out>/episodes.csv`` has it imported once
+    (its bad lines are reported with their line numbers and skipped):
+
+    * an export of the store (it has the ``config_hash`` and ``code_version`` columns, e.g. the rows committed
+      under ``results/paper/``): its rows keep their keys, so they count as done for the code that made them,
+      and a file without bad lines stays where it is (the next export rewrites it with the same rows plus the
+      new ones);
+    * an old-format file (the append-only CSV before the store): its rows carry ``config_hash`` /
+      ``code_version`` "unknown", so they are kept (and exported) but never count as done or as a result of
+      this code.
+
+    A file that is not kept in place is kept as ``episodes.csv.imported`` beside the clean export."""
     out = Path(out)
-    legacy = out / EXPORT_NAME
+    csv_file = out / EXPORT_NAME
     fresh = not (out / STORE_NAME).exists()
     store = ResultsStore(out / STORE_NAME)
-    if fresh and legacy.exists():
-        report = store.import_csv(legacy)
-        print(f"note: imported the old results file once: {report}")
-        legacy.replace(legacy.with_name(EXPORT_NAME + ".imported"))
-        export_results(store, out)
+    if fresh and csv_file.exists():
+        with open(csv_file, newline="") as f:
+            header = next(csv.reader(f), [])
+        report = store.import_csv(csv_file)
+        export = {"config_hash", "code_version"} <= set(header)
+        print(f"note: imported {'the rows of ' + str(csv_file) if export else 'the old results file'} once: {report}")
+        if not export or report.problems:     # what was read stays beside the clean export
+            csv_file.replace(csv_file.with_name(EXPORT_NAME + ".imported"))
+            export_results(store, out)
     return store
 
 

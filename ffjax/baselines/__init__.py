@@ -5,7 +5,15 @@ search (GBFS / A* / weighted A* / UCS) with time-variant collision, road-boundar
 checks, and ``MotionPrimitivePlanner.plan(view, prediction) -> Plan`` for closed-loop use.
 """
 from ._checks import GoalTest, ObstacleChecker, boundary_free, resample_prediction, road_boundary
-from ._generate import KSParameters, PrimitiveGrid, bmw320i, generate_primitives, simulate_ks
+from ._generate import (
+    KSParameters,
+    PrimitiveCounts,
+    PrimitiveGrid,
+    bmw320i,
+    count_primitives,
+    generate_primitives,
+    simulate_ks,
+)
 from ._planner import BaselineConfig, MotionPrimitivePlanner
 from ._primitives import (
     STATES_PER_PRIMITIVE,
@@ -21,7 +29,8 @@ from ._search import SearchConfig, SearchProblem, SearchResult, search
 __all__ = [
     "MotionPrimitives", "PrimitiveFileError", "build_automaton", "load_primitives", "read_primitive_file",
     "STATES_PER_PRIMITIVE", "SUCCESSOR_TOLERANCE",
-    "PrimitiveGrid", "generate_primitives", "simulate_ks", "KSParameters", "bmw320i",
+    "PrimitiveGrid", "PrimitiveCounts", "generate_primitives", "count_primitives", "simulate_ks",
+    "KSParameters", "bmw320i",
     "GoalTest", "ObstacleChecker", "road_boundary", "boundary_free", "resample_prediction",
     "SearchConfig", "SearchProblem", "SearchResult", "search",
     "BaselineConfig", "MotionPrimitivePlanner",

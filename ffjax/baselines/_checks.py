@@ -47,14 +47,23 @@ def resample_prediction(prediction, dt: float = 0.1) -> tuple[np.ndarray, np.nda
 class ObstacleChecker:
     """Time-variant collision test of ego segments against a prediction's selected modes.
 
-    ``backend="batched"`` tests all N segments of a node in one call of
+    ``backend="numpy"`` (the default) tests all N segments of a node against
+    every selected mode in one vectorised separating-axis test (exact for
+    oriented boxes, float64, with a bounding-circle pre-filter);
+    ``backend="batched"`` does the same in one call of the jitted
     ``ffjax.collision.check_collisions`` (N padded to a fixed size, M to a
     power of two, so it compiles once per size class); ``backend="dc"`` uses the
     drivability checker (one ``pycrcc`` time-variant object per obstacle mode).
+
+    Why numpy is the default: a search expansion checks at most ~30 segments of
+    5 steps against a handful of obstacles. Measured on the real left turn
+    (one-shot search, 6630 expansions): the jitted call cost 2.3 ms per
+    expansion (dispatch and transfers, 15.2 s of 19.6 s), the numpy test
+    ~0.1 ms; the three backends agree (tests/baselines/test_baseline_checks.py).
     """
 
     def __init__(self, prediction, *, ego_length: float, ego_width: float, num_modes: int = 1,
-                 backend: Literal["batched", "dc"] = "batched", pad_to: int = 32, dt: float = 0.1):
+                 backend: Literal["numpy", "batched", "dc"] = "numpy", pad_to: int = 32, dt: float = 0.1):
         pred = prediction.top_modes(num_modes) if prediction.num_obstacles else prediction
         self.xy, self.yaw, self.t = resample_prediction(pred, dt)
         self.length, self.width = pred.length.astype(np.float64), pred.width.astype(np.float64)
@@ -96,11 +105,40 @@ class ObstacleChecker:
             return np.ones(len(x), dtype=bool)
         if self.backend == "dc":
             return self._free_dc(x, y, yaw, first_step)
+        if self.backend == "numpy":
+            return self._free_numpy(x, y, yaw, first_step)
         if x.shape[1] < _SEGMENT:           # one compiled shape: park the missing steps far away
             extra = _SEGMENT - x.shape[1]
             x, y, yaw = (np.pad(a, ((0, 0), (0, extra)), constant_values=c)
                          for a, c in ((x, _FAR), (y, _FAR), (yaw, 0.0)))
         return self._free_batched(x, y, yaw, first_step)
+
+    def _free_numpy(self, x, y, yaw, first_step: int) -> np.ndarray:
+        """Separating-axis test of ego boxes ``[N,S]`` against every selected mode's box (touching collides)."""
+        steps = first_step + np.arange(x.shape[1])
+        valid = steps <= self.horizon_steps            # later steps are not checked (see module doc)
+        x, y, yaw, idx = x[:, valid], y[:, valid], yaw[:, valid], steps[valid]
+        m, k = self.xy.shape[:2]
+        ox = self.xy[:, :, idx, 0].reshape(m * k, -1)[None]                       # [1,MK,S]
+        oy = self.xy[:, :, idx, 1].reshape(m * k, -1)[None]
+        oyaw = self.yaw[:, :, idx].reshape(m * k, -1)[None]
+        ol = np.repeat(0.5 * self.length, k)[None, :, None]                        # half sizes [1,MK,1]
+        ow = np.repeat(0.5 * self.width, k)[None, :, None]
+        el, ew = 0.5 * self.ego_length, 0.5 * self.ego_width
+        dx, dy = ox - x[:, None], oy - y[:, None]                                  # [N,MK,S]
+        reach = np.hypot(el, ew) + np.hypot(ol, ow)
+        near = dx * dx + dy * dy <= reach * reach
+        if not near.any():
+            return np.ones(len(x), dtype=bool)
+        ea = yaw[:, None]
+        ca, sa = np.cos(ea), np.sin(ea)
+        cb, sb = np.cos(oyaw), np.sin(oyaw)
+        c, s = np.abs(np.cos(oyaw - ea)), np.abs(np.sin(oyaw - ea))
+        separated = ((np.abs(dx * ca + dy * sa) > el + ol * c + ow * s)
+                     | (np.abs(-dx * sa + dy * ca) > ew + ol * s + ow * c)
+                     | (np.abs(dx * cb + dy * sb) > ol + el * c + ew * s)
+                     | (np.abs(-dx * sb + dy * cb) > ow + el * s + ew * c))
+        return ~(near & ~separated).any(axis=(1, 2))
 
     def _free_dc(self, x, y, yaw, first_step: int) -> np.ndarray:
         cc = self._cc

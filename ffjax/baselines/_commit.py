@@ -16,13 +16,14 @@ import numpy as np
 
 from ._primitives import STATES_PER_PRIMITIVE
 
-__all__ = ["PlanMemory", "commitment", "stitch"]
+__all__ = ["PlanMemory", "commitment", "stitch", "tail"]
 
 
 @dataclass(frozen=True, eq=False)
 class PlanMemory:
     """The last plan: centre states ``x, y, yaw, v, steer [S']`` at dt from ``time`` (s), the state
-    indices where its primitives end ``boundary [D]`` and their primitive indices ``prims [D]``."""
+    indices where its primitives end ``boundary [D]``, their primitive indices ``prims [D]``, and whether
+    its last state reaches the goal (``goal``)."""
 
     time: float
     x: np.ndarray
@@ -32,6 +33,7 @@ class PlanMemory:
     steer: np.ndarray
     boundary: np.ndarray
     prims: np.ndarray
+    goal: bool = False
 
     def __len__(self) -> int:
         return len(self.x)
@@ -57,6 +59,13 @@ def commitment(memory: PlanMemory | None, view, *, dt: float, pos_tol: float = 0
         return None
     k = int(later[0])
     return i, int(memory.boundary[k]), int(memory.prims[k])
+
+
+def tail(memory: PlanMemory, i: int, time: float) -> PlanMemory:
+    """The part of ``memory`` from its state ``i`` on, as a plan starting at ``time`` (s)."""
+    later = memory.boundary > i
+    return PlanMemory(time, *(a[i:] for a in (memory.x, memory.y, memory.yaw, memory.v, memory.steer)),
+                      boundary=memory.boundary[later] - i, prims=memory.prims[later], goal=memory.goal)
 
 
 def stitch(result, prefix: np.ndarray | None = None, prefix_prim: int = -1) -> tuple[tuple, np.ndarray, np.ndarray]:

@@ -44,6 +44,7 @@ from ffjax.world import project
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
 from ._commit import PlanMemory, commitment
 from ._commit import stitch as _stitch
+from ._commit import tail as _tail
 from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
@@ -68,8 +69,14 @@ class BaselineConfig:
             250 expansions per search, a 2 s wall-clock guard; see ``SearchConfig``).
         snap: how an off-grid start state maps onto the automaton (see module doc).
         commit: finish the primitive being executed and plan from its end (see module doc).
+        keep_goal_plan: execute a found goal plan while the ego is on it and it stays collision-free
+            against each new prediction; search (with ``search.max_expansions``) only without one
+            (see module doc).
+        cycle_expansions: the expansion budget of the cycles within ``retry_interval`` s of a full
+            search that missed the goal (they execute the best branch found).
         num_modes: prediction modes per obstacle that count (most probable first).
-        collision_backend: "batched" (``ffjax.collision``) or "dc" (drivability checker).
+        collision_backend: "numpy" (vectorised separating axes, the fastest for one expansion's ~30
+            segments), "batched" (``ffjax.collision``, jitted) or "dc" (drivability checker); all exact.
         use_road_boundary: reject footprints touching the road boundary.
         accept_partial: return the best branch when the goal is not reached within the budget.
         fallback_decel: braking of the fallback trajectory, m/s².
@@ -83,8 +90,11 @@ class BaselineConfig:
     search: SearchConfig = field(default_factory=SearchConfig)
     snap: Literal["speed", "speed_steering"] = "speed_steering"
     commit: bool = True
+    keep_goal_plan: bool = True
+    cycle_expansions: int = 250
+    retry_interval: float = 1.0
     num_modes: int = 1
-    collision_backend: Literal["batched", "dc"] = "batched"
+    collision_backend: Literal["numpy", "batched", "dc"] = "numpy"
     use_road_boundary: bool = True
     accept_partial: bool = True
     fallback_decel: float = 8.0
@@ -97,7 +107,7 @@ class BaselineConfig:
     def __post_init__(self):
         if self.snap not in ("speed", "speed_steering"):
             raise ValueError(f"BaselineConfig.snap: unknown {self.snap!r}")
-        if self.collision_backend not in ("batched", "dc"):
+        if self.collision_backend not in ("numpy", "batched", "dc"):
             raise ValueError(f"BaselineConfig.collision_backend: unknown {self.collision_backend!r}")
         if self.num_modes < 1 or self.fallback_decel <= 0 or self.fallback_horizon <= 0:
             raise ValueError("BaselineConfig: num_modes, fallback_decel and fallback_horizon must be positive")
@@ -160,10 +170,12 @@ class MotionPrimitivePlanner:
         self.primitives = config.primitives if config.primitives is not None else \
             generate_primitives(PrimitiveGrid())
         self._memory: PlanMemory | None = None
+        self._goal_search_failed_at: float | None = None   # time (s) of the last full search that missed the goal
 
     def reset(self) -> None:
         """Forget the previous plan (start of a new episode)."""
         self._memory = None
+        self._goal_search_failed_at = None
 
     @property
     def timing(self) -> PlannerTiming:
@@ -190,18 +202,26 @@ class MotionPrimitivePlanner:
         """
         t_start = time.perf_counter()
         context = self._context(view, prediction)
+        kept = self._kept_goal_plan(view, context) if self.config.keep_goal_plan else None
+        if kept is not None:
+            self._memory = kept
+            plan = self._plan_of(view, kept, self._kept_diagnostics(kept, context))
+            plan.diagnostics["time_total"] = time.perf_counter() - t_start
+            return plan
+        search_config = self._budget(view)
         committed = self._committed_start(view, context) if self.config.commit else None
-        search_config = self.config.search
         found = None
         if committed is not None:    # a committed start counts only when it finds something usable
             found = self._solve(view, context, committed, search_config)
             if not self._usable(found[0]):
                 found = None
-        if found is None:            # the second search gets what is left of the cycle's budget
+        if found is None:            # the second search gets what is left of the cycle's budgets
             left = search_config.time_budget - (time.perf_counter() - t_start)
             found = self._solve(view, context, None,
                                 dataclasses.replace(search_config, time_budget=max(left, 1e-3)))
         result, problem, prefix, prefix_prim = found
+        if search_config.max_expansions > self.config.cycle_expansions:
+            self._goal_search_failed_at = None if result.reached_goal else view.time
         diag = self._diagnostics(result, problem)
         diag["committed_steps"] = prefix.shape[1] - 1 if prefix is not None else 0
         diag["committed"] = prefix is not None
@@ -212,13 +232,49 @@ class MotionPrimitivePlanner:
             plan = self.fallback(view, diag)
         else:
             states, prims, ends = _stitch(result, prefix, prefix_prim)
-            self._memory = PlanMemory(view.time, *states, boundary=ends, prims=prims)
-            traj = _trajectory(view, states, self.primitives.dt)
-            actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(prims)]
+            self._memory = PlanMemory(view.time, *states, boundary=ends, prims=prims, goal=result.reached_goal)
             diag["status"] = "goal" if result.reached_goal else "partial"
-            plan = Plan(actions, traj, self.decision(view, traj), diag)
+            plan = self._plan_of(view, self._memory, diag)
         plan.diagnostics["time_total"] = time.perf_counter() - t_start
         return plan
+
+    def _plan_of(self, view: WorldView, memory: PlanMemory, diag: dict) -> Plan:
+        states = (memory.x, memory.y, memory.yaw, memory.v, memory.steer)
+        traj = _trajectory(view, states, self.primitives.dt)
+        actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(memory.prims)]
+        return Plan(actions, traj, self.decision(view, traj), diag)
+
+    def _budget(self, view: WorldView) -> SearchConfig:
+        """The full search budget, except within ``retry_interval`` of a full search that missed the goal:
+        then the cycle budget (``cycle_expansions``), whose best branch is executed meanwhile."""
+        cfg = self.config
+        failed = self._goal_search_failed_at
+        if not cfg.keep_goal_plan or failed is None or view.time - failed >= cfg.retry_interval - 1e-9:
+            return cfg.search
+        return dataclasses.replace(cfg.search, max_expansions=min(cfg.cycle_expansions, cfg.search.max_expansions))
+
+    def _kept_goal_plan(self, view: WorldView, context: dict) -> PlanMemory | None:
+        """The rest of the remembered goal plan when the ego is on it and it is still free of the new
+        prediction (one check of all its remaining states; the road boundary is static); else None."""
+        mem = self._memory
+        if mem is None or not mem.goal:
+            return None
+        hit = commitment(mem, view, dt=self.primitives.dt)
+        if hit is None:
+            return None
+        rest = _tail(mem, hit[0], view.time)
+        obstacles = context["obstacles"]
+        if obstacles is not None and len(rest) > 1 and \
+                not obstacles.free(rest.x[None, 1:], rest.y[None, 1:], rest.yaw[None, 1:], 1)[0]:
+            return None
+        return rest
+
+    def _kept_diagnostics(self, kept: PlanMemory, context: dict) -> dict:
+        return dict(status="goal", fallback=False, partial=False, goal_reached=True, kept=True, expansions=0,
+                    generated=0, rejected=0, depth=len(kept.prims), time_search=0.0, dt=self.primitives.dt,
+                    num_primitives=len(self.primitives), algorithm=self.config.search.algorithm,
+                    snapped_v=float("nan"), snapped_steer=float("nan"), start_step=context["step"],
+                    committed_steps=0, committed=False)
 
     def _usable(self, result: SearchResult) -> bool:
         return result.reached_goal or (self.config.accept_partial and len(result.primitives) > 0)
@@ -282,7 +338,7 @@ class MotionPrimitivePlanner:
         return search(problem, search_config), problem, prefix, prim
 
     def _diagnostics(self, result: SearchResult, problem: SearchProblem) -> dict:
-        return dict(status=result.status, fallback=False, partial=not result.reached_goal,
+        return dict(status=result.status, fallback=False, partial=not result.reached_goal, kept=False,
                     goal_reached=result.reached_goal, expansions=result.expansions, generated=result.generated,
                     rejected=result.stats["rejected"], depth=result.stats["depth"], time_search=result.time,
                     dt=self.primitives.dt, num_primitives=len(self.primitives),

@@ -68,8 +68,8 @@ class SearchConfig:
 
     algorithm: Literal["gbfs", "astar", "wastar", "ucs"] = "gbfs"
     weight: float = 3.0            # weighted A*: f = g + weight * h
-    max_expansions: int = 250      # ~0.2 s here, the closed loop's cycle; the budget that binds (reproducible)
-    time_budget: float = 2.0       # s of wall-clock time per search: a guard, not the intended limit
+    max_expansions: int = 10000    # the budget that binds (reproducible); see the module doc for the measurement
+    time_budget: float = 30.0      # s of wall-clock time per search (the original's batch timeout): a guard only
     max_depth: int = 100           # primitives (50 s), as commonroad-search's batch config
     partial_depth: int = 2         # a returned partial branch should hold at least this many primitives
     heuristic: Literal["time_to_go", "distance", "route"] = "time_to_go"
@@ -77,6 +77,8 @@ class SearchConfig:
     lateral_weight: float = 10.0   # "route": metres of progress one metre of lateral offset costs
     route_lat_acc: float = 2.5     # "route": m/s², lateral acceleration that sets the speed limit in curves
     route_decel: float = 4.0       # "route": m/s², braking assumed when judging overspeed before a curve
+    lattice_cell: float = 2.0      # m; > 0: prune a successor whose end state falls into an already generated
+    lattice_yaw: float = 0.2       # rad;    cell (x, y per lattice_cell, yaw per lattice_yaw, v); 0: pure tree
 
     def __post_init__(self):
         if self.heuristic not in ("time_to_go", "distance", "route"):
@@ -277,6 +279,7 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
     tree.add(-1, -1, seg=np.array([[x0], [y0], [yaw0], [v0], [steer0]], dtype=np.float64),
              step=problem.start_step, g=0.0, h=np.inf, depth=0, goal_at=-1)
     heap: list = [(0.0, 0, 0)]
+    seen: set = set()
     best, status = 0, "exhausted"
     while heap:
         if counters["expansions"] >= config.max_expansions or \
@@ -294,6 +297,13 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
         counters["rejected"] += kids["rejected"]
         f = config.priority(np.full(len(kids["h"]), kids["g"]), kids["h"])
         for i in range(len(kids["prim"])):
+            if config.lattice_cell > 0:
+                end = kids["seg"][i][:, -1]
+                key = (int(np.floor(end[0] / config.lattice_cell)), int(np.floor(end[1] / config.lattice_cell)),
+                       int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2))
+                if key in seen:
+                    continue
+                seen.add(key)
             child = tree.add(node, int(kids["prim"][i]), seg=kids["seg"][i], step=kids["step"], g=kids["g"],
                              h=float(kids["h"][i]), depth=tree.depth[node] + 1, goal_at=int(kids["goal_at"][i]))
             counters["generated"] += 1

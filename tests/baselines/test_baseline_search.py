@@ -95,7 +95,7 @@ def test_ucs_is_not_slower_than_gbfs(prims, road):
     assert times["ucs"] <= times["gbfs"] + 1e-9      # UCS (f = g) finds the minimum-time primitive sequence
 
 
-@pytest.mark.parametrize("backend", ["batched", "dc"])
+@pytest.mark.parametrize("backend", ["numpy", "batched", "dc"])
 def test_static_obstacle_blocking_lane_is_passed_or_no_plan(prims, road, backend):
     prediction = static_obstacle(40.0, 0.0)
     search = SearchConfig(time_budget=20.0, max_expansions=1500)        # the budget includes the first jit compile

@@ -171,11 +171,13 @@ class MotionPrimitivePlanner:
             generate_primitives(PrimitiveGrid())
         self._memory: PlanMemory | None = None
         self._goal_search_failed_at: float | None = None   # time (s) of the last full search that missed the goal
+        self._retry_wait = config.retry_interval           # s until the next full search after that miss
 
     def reset(self) -> None:
         """Forget the previous plan (start of a new episode)."""
         self._memory = None
         self._goal_search_failed_at = None
+        self._retry_wait = self.config.retry_interval
 
     @property
     def timing(self) -> PlannerTiming:
@@ -220,8 +222,10 @@ class MotionPrimitivePlanner:
             found = self._solve(view, context, None,
                                 dataclasses.replace(search_config, time_budget=max(left, 1e-3)))
         result, problem, prefix, prefix_prim = found
-        if search_config.max_expansions > self.config.cycle_expansions:
-            self._goal_search_failed_at = None if result.reached_goal else view.time
+        if search_config.max_expansions > self.config.cycle_expansions:     # a full search: back off on a miss
+            failed, self._goal_search_failed_at = self._goal_search_failed_at, None if result.reached_goal else view.time
+            self._retry_wait = self.config.retry_interval if result.reached_goal or failed is None \
+                else 2.0 * self._retry_wait
         diag = self._diagnostics(result, problem)
         diag["committed_steps"] = prefix.shape[1] - 1 if prefix is not None else 0
         diag["committed"] = prefix is not None
@@ -245,11 +249,12 @@ class MotionPrimitivePlanner:
         return Plan(actions, traj, self.decision(view, traj), diag)
 
     def _budget(self, view: WorldView) -> SearchConfig:
-        """The full search budget, except within ``retry_interval`` of a full search that missed the goal:
-        then the cycle budget (``cycle_expansions``), whose best branch is executed meanwhile."""
+        """The full search budget, except within the retry wait after a full search that missed the goal
+        (``retry_interval``, doubled after each further miss): then the cycle budget (``cycle_expansions``),
+        whose best branch is executed meanwhile."""
         cfg = self.config
         failed = self._goal_search_failed_at
-        if not cfg.keep_goal_plan or failed is None or view.time - failed >= cfg.retry_interval - 1e-9:
+        if not cfg.keep_goal_plan or failed is None or view.time - failed >= self._retry_wait - 1e-9:
             return cfg.search
         return dataclasses.replace(cfg.search, max_expansions=min(cfg.cycle_expansions, cfg.search.max_expansions))
 

@@ -78,7 +78,8 @@ class SearchConfig:
     route_lat_acc: float = 2.5     # "route": m/s², lateral acceleration that sets the speed limit in curves
     route_decel: float = 4.0       # "route": m/s², braking assumed when judging overspeed before a curve
     lattice_cell: float = 2.0      # m; > 0: prune a successor whose end state falls into an already generated
-    lattice_yaw: float = 0.2       # rad;    cell (x, y per lattice_cell, yaw per lattice_yaw, v); 0: pure tree
+    lattice_yaw: float = 0.2       # rad;    cell (x, y per lattice_cell, yaw per lattice_yaw, v, t per
+    lattice_time: float = 0.0      # s;      lattice_time s); lattice_cell = 0: pure tree; lattice_time = 0: no t
 
     def __post_init__(self):
         if self.heuristic not in ("time_to_go", "distance", "route"):
@@ -300,7 +301,8 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
             if config.lattice_cell > 0:
                 end = kids["seg"][i][:, -1]
                 key = (int(np.floor(end[0] / config.lattice_cell)), int(np.floor(end[1] / config.lattice_cell)),
-                       int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2))
+                       int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2),
+                       int(kids["step"] * problem.primitives.dt // config.lattice_time) if config.lattice_time > 0 else 0)
                 if key in seen:
                     continue
                 seen.add(key)

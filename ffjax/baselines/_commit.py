@@ -7,6 +7,10 @@ current time), the rest of the current primitive is kept (it is re-checked
 against the new prediction by the planner) and the search starts at its end,
 which lies exactly on the automaton's (v, steer) grid with the primitive's
 own successor list. This is option (a) of the spec's closed-loop section.
+
+A remembered plan that reaches the goal is kept whole (``kept_goal_plan``):
+commonroad-search executes its one-shot plan open loop; here it is executed
+as long as each new prediction leaves it collision-free.
 """
 from __future__ import annotations
 
@@ -16,7 +20,7 @@ import numpy as np
 
 from ._primitives import STATES_PER_PRIMITIVE
 
-__all__ = ["PlanMemory", "commitment", "stitch", "tail"]
+__all__ = ["PlanMemory", "commitment", "kept_goal_plan", "stitch", "tail"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +72,23 @@ def tail(memory: PlanMemory, i: int, time: float) -> PlanMemory:
                       boundary=memory.boundary[later] - i, prims=memory.prims[later], goal=memory.goal)
 
 
+def kept_goal_plan(memory: PlanMemory | None, view, obstacles, *, dt: float) -> PlanMemory | None:
+    """The rest of the remembered goal plan from the ego's state on, when the ego is on it (``commitment``)
+    and its remaining states are free of ``obstacles`` (an ``ObstacleChecker`` of the new prediction, or
+    None): one vectorised check of all of them (the road boundary is static, checked when planned).
+    None otherwise: the planner then searches again."""
+    if memory is None or not memory.goal:
+        return None
+    hit = commitment(memory, view, dt=dt)
+    if hit is None:
+        return None
+    rest = tail(memory, hit[0], view.time)
+    if obstacles is not None and len(rest) > 1 and \
+            not obstacles.free(rest.x[None, 1:], rest.y[None, 1:], rest.yaw[None, 1:], 1)[0]:
+        return None
+    return rest
+
+
 def stitch(result, prefix: np.ndarray | None = None, prefix_prim: int = -1) -> tuple[tuple, np.ndarray, np.ndarray]:
     """A search result behind an optional committed prefix (``[5,c+1]`` centre states of primitive
     ``prefix_prim``, ending at the result's start).
@@ -83,4 +104,5 @@ def stitch(result, prefix: np.ndarray | None = None, prefix_prim: int = -1) -> t
         states = tuple(np.concatenate([prefix[j][:-1], states[j]]) for j in range(5))
         ends = np.concatenate([[offset], ends])
         prims = np.concatenate([[prefix_prim], prims])
-    return states, prims, ends
+    # a goal plan's last primitive is trimmed at its first goal state: it ends at the plan's last state
+    return states, prims, np.minimum(ends, len(states[0]) - 1)

@@ -1,8 +1,36 @@
 """The closed-loop motion-primitive planner: ``plan(view, prediction) -> Plan``, like FFStreams++.
 
-Each cycle searches from the ego's current state to the episode's goal region
-against the given prediction and the road boundary, and returns the found
-trajectory on the primitives' 0.1 s grid (``diagnostics["dt"]``).
+commonroad-search plans ONE-SHOT: it searches until it reaches the goal (30 s
+batch timeout) and executes that plan open loop. The closed loop here keeps
+that character (``keep_goal_plan``, default):
+
+* without a goal plan, a full search to the goal (``search.max_expansions``,
+  the budget that binds; ``search.time_budget`` is a wall-clock guard only);
+* once a goal plan exists it is executed while the ego is on it and its
+  remaining states stay collision-free against each new prediction (one
+  vectorised check per cycle; the road boundary is static); only when a new
+  prediction invalidates it is the goal searched again (from the end of the
+  primitive being executed, see ``commit``);
+* a full search that misses the goal is retried ``retry_interval`` s later
+  (doubling per consecutive miss); the cycles in between search with
+  ``cycle_expansions`` and execute their best branch (see ``accept_partial``).
+
+Why (measured, real left turn, CV prediction, seeds 1000-1012, never 0-99):
+the former loop searched 250 expansions per 0.2 s cycle and executed the
+lowest-h branch. With h = distance / v that branch is always the fastest
+straight-on one (the fastest successor of every primitive has steering 0:
+the friction circle forbids steering at full acceleration), so the ego never
+turned: 0 / 2 (two time-outs), 17-25 s wall each. A one-shot search from the
+start state, without duplicate pruning, does not reach the goal within
+50 000 expansions (47 s) either: it exhausts the plateau of fast straight-on
+nodes (h ~ 1.4-2.3 s) on the road north of the junction. With the lattice
+pruning of ``_search.py`` it reaches the goal in ~2000-9800 expansions (2-5 s),
+and the kept plan needs no further search in most cycles: left turn 14 / 20
+(seeds 1003-1022; failures: 4 collisions with the car on the curved cross
+road, whose constant-velocity prediction turns with the road and invalidates
+the plan too late, 1 time-out), straight 9 / 10, overtake 15 / 15, median
+wall 4.4 s (left turn), 0.3 s (straight), 0.7 s (overtake) per episode (2
+shared cores; before: ~20 s).
 
 0.2 s replanning vs 0.5 s primitives (spec section 5). Replanning every 0.2 s
 cuts a primitive in the middle, so the ego's speed and steering angle are
@@ -44,7 +72,7 @@ from ffjax.world import project
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
 from ._commit import PlanMemory, commitment
 from ._commit import stitch as _stitch
-from ._commit import tail as _tail
+from ._commit import kept_goal_plan as _kept_goal_plan
 from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
@@ -72,8 +100,9 @@ class BaselineConfig:
         keep_goal_plan: execute a found goal plan while the ego is on it and it stays collision-free
             against each new prediction; search (with ``search.max_expansions``) only without one
             (see module doc).
-        cycle_expansions: the expansion budget of the cycles within ``retry_interval`` s of a full
+        cycle_expansions: the expansion budget of the cycles within the retry wait after a full
             search that missed the goal (they execute the best branch found).
+        retry_interval: s after a missed full search until the next one (doubled per further miss).
         num_modes: prediction modes per obstacle that count (most probable first).
         collision_backend: "numpy" (vectorised separating axes, the fastest for one expansion's ~30
             segments), "batched" (``ffjax.collision``, jitted) or "dc" (drivability checker); all exact.
@@ -204,7 +233,8 @@ class MotionPrimitivePlanner:
         """
         t_start = time.perf_counter()
         context = self._context(view, prediction)
-        kept = self._kept_goal_plan(view, context) if self.config.keep_goal_plan else None
+        kept = _kept_goal_plan(self._memory, view, context["obstacles"], dt=self.primitives.dt) \
+            if self.config.keep_goal_plan else None
         if kept is not None:
             self._memory = kept
             plan = self._plan_of(view, kept, self._kept_diagnostics(kept, context))
@@ -257,22 +287,6 @@ class MotionPrimitivePlanner:
         if not cfg.keep_goal_plan or failed is None or view.time - failed >= self._retry_wait - 1e-9:
             return cfg.search
         return dataclasses.replace(cfg.search, max_expansions=min(cfg.cycle_expansions, cfg.search.max_expansions))
-
-    def _kept_goal_plan(self, view: WorldView, context: dict) -> PlanMemory | None:
-        """The rest of the remembered goal plan when the ego is on it and it is still free of the new
-        prediction (one check of all its remaining states; the road boundary is static); else None."""
-        mem = self._memory
-        if mem is None or not mem.goal:
-            return None
-        hit = commitment(mem, view, dt=self.primitives.dt)
-        if hit is None:
-            return None
-        rest = _tail(mem, hit[0], view.time)
-        obstacles = context["obstacles"]
-        if obstacles is not None and len(rest) > 1 and \
-                not obstacles.free(rest.x[None, 1:], rest.y[None, 1:], rest.yaw[None, 1:], 1)[0]:
-            return None
-        return rest
 
     def _kept_diagnostics(self, kept: PlanMemory, context: dict) -> dict:
         return dict(status="goal", fallback=False, partial=False, goal_reached=True, kept=True, expansions=0,

@@ -25,11 +25,23 @@ seconds, is 0 once the goal is reached, else (``SearchConfig.heuristic``):
 With no goal position: the time left until the goal's time interval starts
 (the original counts it in time steps; here in seconds, the unit of g).
 
-Like the original it is a tree search: no closed set, duplicates are
-re-expanded, ties in f go to the earlier inserted node, successors of a node
-are exactly its last primitive's successor list. The goal is tested when a
+Like the original, ties in f go to the earlier inserted node and successors
+of a node are exactly its last primitive's successor list. Departure: the
+original is a pure tree search (no closed set, duplicates re-expanded); here,
+by default, a successor whose end state falls into an already generated
+lattice cell (x, y per ``lattice_cell`` = 2 m, yaw per ``lattice_yaw`` =
+0.2 rad, exact speed; optionally a time bin ``lattice_time``) is dropped
+(``lattice_cell = 0`` restores the pure tree). Measured on the real left turn
+from its start state (GBFS, time-to-go h): the pure tree reaches no goal in
+50 000 expansions (47 s; all expanded nodes drive straight north at 12-20 m/s,
+h = 1.6-2.5 s), nor does a 1 m / 0.1 rad lattice in 10 000; the 2 m / 0.2 rad
+lattice reaches it after 6630 expansions. The pruning is incomplete (a
+stop-and-wait state is pruned by the cell it stopped in; the 1 s time bin
+that keeps it found no more goals on seeds 1003-1012 and was slower). The goal is tested when a
 node is popped, on the states of its newest segment; states after the first
-goal state are trimmed. Budgets: expansions, wall-clock seconds, tree depth;
+goal state are trimmed. Budgets: expansions (the one that binds; the
+original has none, only its 30 s timeout, kept here as the wall-clock
+guard), wall-clock seconds, tree depth;
 successors starting after the goal's last admissible time step are pruned.
 """
 from __future__ import annotations
@@ -79,6 +91,7 @@ class SearchConfig:
     route_decel: float = 4.0       # "route": m/s², braking assumed when judging overspeed before a curve
     lattice_cell: float = 2.0      # m; > 0: prune a successor whose end state falls into an already generated
     lattice_yaw: float = 0.2       # rad;    cell (x, y per lattice_cell, yaw per lattice_yaw, v, t per
+    lattice_steer: bool = True     # the key holds the exact steering angle too
     lattice_time: float = 0.0      # s;      lattice_time s); lattice_cell = 0: pure tree; lattice_time = 0: no t
 
     def __post_init__(self):
@@ -302,6 +315,7 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
                 end = kids["seg"][i][:, -1]
                 key = (int(np.floor(end[0] / config.lattice_cell)), int(np.floor(end[1] / config.lattice_cell)),
                        int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2),
+                       round(float(end[4]), 2) if config.lattice_steer else 0,
                        int(kids["step"] * problem.primitives.dt // config.lattice_time) if config.lattice_time > 0 else 0)
                 if key in seen:
                     continue

@@ -50,7 +50,7 @@ def test_replanning_with_commitment_passes_static_obstacle(prims):
     assert _free(obstacle, poses[:, 0], poses[:, 1], poses[:, 2])          # what was executed
     assert poses[-1, 0] > 50.0 and poses[-1, 1] > 1.5                       # lane change carried through
     assert not any(p.is_fallback for p in plans)
-    assert all(p.diagnostics["committed"] for p in plans[1:])
+    assert all(p.diagnostics["committed"] or p.diagnostics["kept"] for p in plans[1:])   # on the previous plan
     assert any(p.decision is Decision.LEFT_CHANGE for p in plans)
 
 

@@ -71,8 +71,8 @@ from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
 from ._commit import PlanMemory, commitment
-from ._commit import stitch as _stitch
 from ._commit import kept_goal_plan as _kept_goal_plan
+from ._commit import stitch as _stitch
 from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
@@ -253,9 +253,10 @@ class MotionPrimitivePlanner:
                                 dataclasses.replace(search_config, time_budget=max(left, 1e-3)))
         result, problem, prefix, prefix_prim = found
         if search_config.max_expansions > self.config.cycle_expansions:     # a full search: back off on a miss
-            failed, self._goal_search_failed_at = self._goal_search_failed_at, None if result.reached_goal else view.time
-            self._retry_wait = self.config.retry_interval if result.reached_goal or failed is None \
-                else 2.0 * self._retry_wait
+            missed_before = self._goal_search_failed_at is not None
+            self._goal_search_failed_at = None if result.reached_goal else view.time
+            self._retry_wait = 2.0 * self._retry_wait if missed_before and not result.reached_goal \
+                else self.config.retry_interval
         diag = self._diagnostics(result, problem)
         diag["committed_steps"] = prefix.shape[1] - 1 if prefix is not None else 0
         diag["committed"] = prefix is not None

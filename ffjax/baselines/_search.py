@@ -253,6 +253,14 @@ def _children(problem: SearchProblem, config: SearchConfig, tree: _Tree, node: i
                 g=tree.g[node] + px.shape[1] * p.dt, rejected=int(len(succ) - len(keep)))
 
 
+def _lattice_key(config: SearchConfig, end: np.ndarray, t: float) -> tuple:
+    """The lattice cell of a segment's end state (rear x, y, yaw, v, steer ``[5]``) at time ``t`` (s)."""
+    return (int(np.floor(end[0] / config.lattice_cell)), int(np.floor(end[1] / config.lattice_cell)),
+            int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2),
+            round(float(end[4]), 2) if config.lattice_steer else 0.0,
+            int(t // config.lattice_time) if config.lattice_time > 0 else 0)
+
+
 def _path(problem: SearchProblem, tree: _Tree, node: int, status: Status, counters: dict) -> SearchResult:
     chain = []
     while node > 0:
@@ -312,11 +320,7 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
         f = config.priority(np.full(len(kids["h"]), kids["g"]), kids["h"])
         for i in range(len(kids["prim"])):
             if config.lattice_cell > 0:
-                end = kids["seg"][i][:, -1]
-                key = (int(np.floor(end[0] / config.lattice_cell)), int(np.floor(end[1] / config.lattice_cell)),
-                       int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2),
-                       round(float(end[4]), 2) if config.lattice_steer else 0,
-                       int(kids["step"] * problem.primitives.dt // config.lattice_time) if config.lattice_time > 0 else 0)
+                key = _lattice_key(config, kids["seg"][i][:, -1], kids["step"] * problem.primitives.dt)
                 if key in seen:
                     continue
                 seen.add(key)

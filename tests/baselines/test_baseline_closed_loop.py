@@ -59,7 +59,7 @@ def test_replanning_with_original_snapping_plans_are_collision_free(prims):
     (spec section 5a); every plan it returns is still collision-free. Its braking fallback is not checked
     (strongest braking, as in FFStreams++), so what is executed after a late stall may touch the obstacle."""
     obstacle = static_obstacle(45.0, 0.0, horizon=5.0)
-    config = BaselineConfig(primitives=prims, commit=False, snap="speed",
+    config = BaselineConfig(primitives=prims, commit=False, snap="speed", keep_goal_plan=False,   # search each cycle
                             search=SearchConfig(time_budget=5.0, max_expansions=1000))
     _, plans = _run(MotionPrimitivePlanner(config), view_on(straight_road(), goal_ahead(110.0)), obstacle, 30)
     assert all(p.diagnostics["committed_steps"] == 0 for p in plans)

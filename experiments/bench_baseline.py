@@ -12,7 +12,7 @@ overtake one with the front car driving at 4 m/s along the ego lane (its exact f
 until the goal is reached, a collision (drivability checker), or the set-up's time limit (or the end of
 the goal's time window, whichever is first).
 
-Usage: python experiments/bench_baseline.py [--shared ../shared] [--budget 1.0] [--expansions 3000]
+Usage: python experiments/bench_baseline.py [--shared ../shared] [--budget 30.0] [--expansions 10000]
                                             [--loop-set p167] [--json out.json] [--csv out.csv]
 
 JSON keys (flat; SET in p167, p524, gen2071; ALG in gbfs, wastar; CASE in left_turn, straight, overtake,
@@ -170,8 +170,10 @@ def closed_loop(planner: MotionPrimitivePlanner, name: str) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[1].parent / "shared")
-    parser.add_argument("--budget", type=number_above(0), default=1.0, help="search time budget per cycle, s")
-    parser.add_argument("--expansions", type=int_at_least(1), default=3000, help="expansion budget per cycle")
+    parser.add_argument("--budget", type=number_above(0), default=SearchConfig().time_budget,
+                        help="wall-clock guard per search, s")
+    parser.add_argument("--expansions", type=int_at_least(1), default=SearchConfig().max_expansions,
+                        help="expansion budget per search (the one that binds)")
     parser.add_argument("--loop-set", default="p167", help="primitive set of the closed-loop section")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--csv", type=Path)

@@ -15,22 +15,19 @@ that character (``keep_goal_plan``, default):
   (doubling per consecutive miss); the cycles in between search with
   ``cycle_expansions`` and execute their best branch (see ``accept_partial``).
 
-Why (measured, real left turn, CV prediction, seeds 1000-1012, never 0-99):
+Why (measured on the real maps, CV prediction, seeds >= 1000, never 0-99):
 the former loop searched 250 expansions per 0.2 s cycle and executed the
-lowest-h branch. With h = distance / v that branch is always the fastest
-straight-on one (the fastest successor of every primitive has steering 0:
-the friction circle forbids steering at full acceleration), so the ego never
-turned: 0 / 2 (two time-outs), 17-25 s wall each. A one-shot search from the
-start state, without duplicate pruning, does not reach the goal within
-50 000 expansions (47 s) either: it exhausts the plateau of fast straight-on
-nodes (h ~ 1.4-2.3 s) on the road north of the junction. With the lattice
-pruning of ``_search.py`` it reaches the goal in ~2000-9800 expansions (2-5 s),
-and the kept plan needs no further search in most cycles: left turn 14 / 20
-(seeds 1003-1022; failures: 4 collisions with the car on the curved cross
-road, whose constant-velocity prediction turns with the road and invalidates
-the plan too late, 1 time-out), straight 9 / 10, overtake 15 / 15, median
-wall 4.4 s (left turn), 0.3 s (straight), 0.7 s (overtake) per episode (2
-shared cores; before: ~20 s).
+lowest-h branch. With h = distance / v that is always the fastest straight-on
+branch (the fastest successor of a primitive has steering 0: the friction
+circle forbids steering at full acceleration), so the ego never turned left
+(2 / 2 time-outs, 17-25 s wall each). A one-shot pure-tree search from the
+start does not reach the goal in 50 000 expansions (47 s) either; with the
+lattice pruning of ``_search.py`` it does in ~2000-9800. Now: left turn 14 /
+20 (seeds 1003-1012, 1023-1032; the 6 failures are collisions with the car on
+the curved cross road, whose constant-velocity prediction swings with the road
+and invalidates the plan only ~0.5 s before the conflict), straight 10 / 10,
+overtake 20 / 20; median wall per episode 7 s (left turn), 0.3 s (straight),
+1.2 s (overtake) on 2 shared cores (overtake before: 12-30 s).
 
 0.2 s replanning vs 0.5 s primitives (spec section 5). Replanning every 0.2 s
 cuts a primitive in the middle, so the ego's speed and steering angle are
@@ -46,9 +43,7 @@ default:
   default ``snap="speed_steering"`` snaps (v, steering) jointly to the nearest
   initial state of the automaton (steering from the ego's path curvature).
   Position and heading are exact. The original's reset stalls lane changes
-  under 0.2 s replanning (tested).
-
-The returned trajectory's t = 0 sample is the actual ego state.
+  under 0.2 s replanning (tested). The returned trajectory's t = 0 sample is the actual ego state.
 
 No goal within the budget: with ``accept_partial`` (default) the most
 promising collision-free branch of at least ``search.partial_depth``
@@ -94,7 +89,8 @@ class BaselineConfig:
     Attributes:
         primitives: the automaton; None = the paper-like generated set (21 speeds x 17 angles).
         search: algorithm, heuristic and budgets (default GBFS with the original time-to-go heuristic,
-            250 expansions per search, a 2 s wall-clock guard; see ``SearchConfig``).
+            10 000 expansions per full search (the budget that binds), a 30 s wall-clock guard,
+            lattice duplicate pruning; see ``SearchConfig``).
         snap: how an off-grid start state maps onto the automaton (see module doc).
         commit: finish the primitive being executed and plan from its end (see module doc).
         keep_goal_plan: execute a found goal plan while the ego is on it and it stays collision-free
@@ -290,11 +286,11 @@ class MotionPrimitivePlanner:
         return dataclasses.replace(cfg.search, max_expansions=min(cfg.cycle_expansions, cfg.search.max_expansions))
 
     def _kept_diagnostics(self, kept: PlanMemory, context: dict) -> dict:
+        nan = float("nan")
         return dict(status="goal", fallback=False, partial=False, goal_reached=True, kept=True, expansions=0,
                     generated=0, rejected=0, depth=len(kept.prims), time_search=0.0, dt=self.primitives.dt,
-                    num_primitives=len(self.primitives), algorithm=self.config.search.algorithm,
-                    snapped_v=float("nan"), snapped_steer=float("nan"), start_step=context["step"],
-                    committed_steps=0, committed=False)
+                    num_primitives=len(self.primitives), algorithm=self.config.search.algorithm, snapped_v=nan,
+                    snapped_steer=nan, start_step=context["step"], committed_steps=0, committed=False)
 
     def _usable(self, result: SearchResult) -> bool:
         return result.reached_goal or (self.config.accept_partial and len(result.primitives) > 0)

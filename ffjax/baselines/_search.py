@@ -30,16 +30,20 @@ of a node are exactly its last primitive's successor list. Departure: the
 original is a pure tree search (no closed set, duplicates re-expanded); here,
 by default, a successor whose end state falls into an already generated
 lattice cell (x, y per ``lattice_cell`` = 2 m, yaw per ``lattice_yaw`` =
-0.2 rad, exact speed; optionally a time bin ``lattice_time``) is dropped
-(``lattice_cell = 0`` restores the pure tree). Measured on the real left turn
-from its start state (GBFS, time-to-go h): the pure tree reaches no goal in
-50 000 expansions (47 s; all expanded nodes drive straight north at 12-20 m/s,
-h = 1.6-2.5 s), nor does a 1 m / 0.1 rad lattice in 10 000; the 2 m / 0.2 rad
-lattice reaches it after 6630 expansions. The pruning is incomplete (a
-stop-and-wait state is pruned by the cell it stopped in; the 1 s time bin
-that keeps it found no more goals on seeds 1003-1012 and was slower). The goal is tested when a
-node is popped, on the states of its newest segment; states after the first
-goal state are trimmed. Budgets: expansions (the one that binds; the
+0.2 rad, exact speed and steering angle; optionally a time bin
+``lattice_time``) is dropped (``lattice_cell = 0`` restores the pure tree).
+Measured on the real left turn from its start state (GBFS, time-to-go h):
+the pure tree reaches no goal in 50 000 expansions (47 s; every expanded node
+drives straight north at 12-20 m/s, h = 1.6-2.5 s), nor does a 1 m / 0.1 rad
+lattice in 10 000; the 2 m / 0.2 rad lattice reaches it after 3762 (1.4 s).
+Without the steering angle in the key it needed 6630, and it pruned the lane
+changes of the 167 set (a straight node claims the cell first). The pruning
+is incomplete (a stopped-and-waiting state is pruned by the cell it stopped
+in; a 1 s time bin, which keeps it, found no more goals on seeds 1003-1012
+and was slower, measured with the steering-free key).
+
+The goal is tested when a node is popped, on the states of its newest
+segment; states after the first goal state are trimmed. Budgets: expansions (the one that binds; the
 original has none, only its 30 s timeout, kept here as the wall-clock
 guard), wall-clock seconds, tree depth;
 successors starting after the goal's last admissible time step are pruned.
@@ -72,7 +76,7 @@ Status = Literal["goal", "exhausted", "budget"]
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Search variant, heuristic and budgets (defaults suit closed-loop use, ~0.2 s per cycle).
+    """Search variant, heuristic, duplicate pruning and budgets (defaults: one full search to the goal).
 
     The expansion budget, not the wall clock, is meant to bind, so that a run can be repeated exactly
     on another machine or under another load.

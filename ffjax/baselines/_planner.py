@@ -25,9 +25,9 @@ start does not reach the goal in 50 000 expansions (47 s) either; with the
 lattice pruning of ``_search.py`` it does in ~2000-9800. Now: left turn 14 /
 20 (seeds 1003-1012, 1023-1032; the 6 failures are collisions with the car on
 the curved cross road, whose constant-velocity prediction swings with the road
-and invalidates the plan only ~0.5 s before the conflict), straight 10 / 10,
-overtake 20 / 20; median wall per episode 7 s (left turn), 0.3 s (straight),
-1.2 s (overtake) on 2 shared cores (overtake before: 12-30 s).
+and invalidates the plan only ~0.5 s before the conflict), straight 15 / 15,
+overtake 15 / 15; median wall per episode 7 s (left turn), 0.3 s (straight),
+1.2 s (overtake), two episodes at a time on 2 shared cores (before: 12-30 s).
 
 0.2 s replanning vs 0.5 s primitives (spec section 5). Replanning every 0.2 s
 cuts a primitive in the middle, so the ego's speed and steering angle are

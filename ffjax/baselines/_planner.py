@@ -1,8 +1,33 @@
 """The closed-loop motion-primitive planner: ``plan(view, prediction) -> Plan``, like FFStreams++.
 
-Each cycle searches from the ego's current state to the episode's goal region
-against the given prediction and the road boundary, and returns the found
-trajectory on the primitives' 0.1 s grid (``diagnostics["dt"]``).
+commonroad-search plans ONE-SHOT: it searches until it reaches the goal (30 s
+batch timeout) and executes that plan open loop. The closed loop here keeps
+that character (``keep_goal_plan``, default):
+
+* without a goal plan, a full search to the goal (``search.max_expansions``,
+  the budget that binds; ``search.time_budget`` is a wall-clock guard only);
+* once a goal plan exists it is executed while the ego is on it and its
+  remaining states stay collision-free against each new prediction (one
+  vectorised check per cycle; the road boundary is static); only when a new
+  prediction invalidates it is the goal searched again (from the end of the
+  primitive being executed, see ``commit``);
+* a full search that misses the goal is retried ``retry_interval`` s later
+  (doubling per consecutive miss); the cycles in between search with
+  ``cycle_expansions`` and execute their best branch (see ``accept_partial``).
+
+Why (measured on the real maps, CV prediction, seeds >= 1000, never 0-99):
+the former loop searched 250 expansions per 0.2 s cycle and executed the
+lowest-h branch. With h = distance / v that is always the fastest straight-on
+branch (the fastest successor of a primitive has steering 0: the friction
+circle forbids steering at full acceleration), so the ego never turned left
+(2 / 2 time-outs, 17-25 s wall each). A one-shot pure-tree search from the
+start does not reach the goal in 50 000 expansions (47 s) either; with the
+lattice pruning of ``_search.py`` it does in ~2000-9800. Now: left turn 14 /
+20 (seeds 1003-1012, 1023-1032; the 6 failures are collisions with the car on
+the curved cross road, whose constant-velocity prediction swings with the road
+and invalidates the plan only ~0.5 s before the conflict), straight 15 / 15,
+overtake 15 / 15; median wall per episode 7 s (left turn), 0.3 s (straight),
+1.2 s (overtake), two episodes at a time on 2 shared cores (before: 12-30 s).
 
 0.2 s replanning vs 0.5 s primitives (spec section 5). Replanning every 0.2 s
 cuts a primitive in the middle, so the ego's speed and steering angle are
@@ -18,9 +43,7 @@ default:
   default ``snap="speed_steering"`` snaps (v, steering) jointly to the nearest
   initial state of the automaton (steering from the ego's path curvature).
   Position and heading are exact. The original's reset stalls lane changes
-  under 0.2 s replanning (tested).
-
-The returned trajectory's t = 0 sample is the actual ego state.
+  under 0.2 s replanning (tested). The returned trajectory's t = 0 sample is the actual ego state.
 
 No goal within the budget: with ``accept_partial`` (default) the most
 promising collision-free branch of at least ``search.partial_depth``
@@ -43,6 +66,7 @@ from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
 from ._commit import PlanMemory, commitment
+from ._commit import kept_goal_plan as _kept_goal_plan
 from ._commit import stitch as _stitch
 from ._generate import PrimitiveGrid, bmw320i, generate_primitives
 from ._primitives import MotionPrimitives
@@ -65,11 +89,19 @@ class BaselineConfig:
     Attributes:
         primitives: the automaton; None = the paper-like generated set (21 speeds x 17 angles).
         search: algorithm, heuristic and budgets (default GBFS with the original time-to-go heuristic,
-            250 expansions per search, a 2 s wall-clock guard; see ``SearchConfig``).
+            10 000 expansions per full search (the budget that binds), a 30 s wall-clock guard,
+            lattice duplicate pruning; see ``SearchConfig``).
         snap: how an off-grid start state maps onto the automaton (see module doc).
         commit: finish the primitive being executed and plan from its end (see module doc).
+        keep_goal_plan: execute a found goal plan while the ego is on it and it stays collision-free
+            against each new prediction; search (with ``search.max_expansions``) only without one
+            (see module doc).
+        cycle_expansions: the expansion budget of the cycles within the retry wait after a full
+            search that missed the goal (they execute the best branch found).
+        retry_interval: s after a missed full search until the next one (doubled per further miss).
         num_modes: prediction modes per obstacle that count (most probable first).
-        collision_backend: "batched" (``ffjax.collision``) or "dc" (drivability checker).
+        collision_backend: "numpy" (vectorised separating axes, the fastest for one expansion's ~30
+            segments), "batched" (``ffjax.collision``, jitted) or "dc" (drivability checker); all exact.
         use_road_boundary: reject footprints touching the road boundary.
         accept_partial: return the best branch when the goal is not reached within the budget.
         fallback_decel: braking of the fallback trajectory, m/s².
@@ -83,8 +115,11 @@ class BaselineConfig:
     search: SearchConfig = field(default_factory=SearchConfig)
     snap: Literal["speed", "speed_steering"] = "speed_steering"
     commit: bool = True
+    keep_goal_plan: bool = True
+    cycle_expansions: int = 250
+    retry_interval: float = 1.0
     num_modes: int = 1
-    collision_backend: Literal["batched", "dc"] = "batched"
+    collision_backend: Literal["numpy", "batched", "dc"] = "numpy"
     use_road_boundary: bool = True
     accept_partial: bool = True
     fallback_decel: float = 8.0
@@ -97,7 +132,7 @@ class BaselineConfig:
     def __post_init__(self):
         if self.snap not in ("speed", "speed_steering"):
             raise ValueError(f"BaselineConfig.snap: unknown {self.snap!r}")
-        if self.collision_backend not in ("batched", "dc"):
+        if self.collision_backend not in ("numpy", "batched", "dc"):
             raise ValueError(f"BaselineConfig.collision_backend: unknown {self.collision_backend!r}")
         if self.num_modes < 1 or self.fallback_decel <= 0 or self.fallback_horizon <= 0:
             raise ValueError("BaselineConfig: num_modes, fallback_decel and fallback_horizon must be positive")
@@ -160,10 +195,14 @@ class MotionPrimitivePlanner:
         self.primitives = config.primitives if config.primitives is not None else \
             generate_primitives(PrimitiveGrid())
         self._memory: PlanMemory | None = None
+        self._goal_search_failed_at: float | None = None   # time (s) of the last full search that missed the goal
+        self._retry_wait = config.retry_interval           # s until the next full search after that miss
 
     def reset(self) -> None:
         """Forget the previous plan (start of a new episode)."""
         self._memory = None
+        self._goal_search_failed_at = None
+        self._retry_wait = self.config.retry_interval
 
     @property
     def timing(self) -> PlannerTiming:
@@ -190,18 +229,30 @@ class MotionPrimitivePlanner:
         """
         t_start = time.perf_counter()
         context = self._context(view, prediction)
+        kept = _kept_goal_plan(self._memory, view, context["obstacles"], dt=self.primitives.dt) \
+            if self.config.keep_goal_plan else None
+        if kept is not None:
+            self._memory = kept
+            plan = self._plan_of(view, kept, self._kept_diagnostics(kept, context))
+            plan.diagnostics["time_total"] = time.perf_counter() - t_start
+            return plan
+        search_config = self._budget(view)
         committed = self._committed_start(view, context) if self.config.commit else None
-        search_config = self.config.search
         found = None
         if committed is not None:    # a committed start counts only when it finds something usable
             found = self._solve(view, context, committed, search_config)
             if not self._usable(found[0]):
                 found = None
-        if found is None:            # the second search gets what is left of the cycle's budget
+        if found is None:            # the second search gets what is left of the cycle's budgets
             left = search_config.time_budget - (time.perf_counter() - t_start)
             found = self._solve(view, context, None,
                                 dataclasses.replace(search_config, time_budget=max(left, 1e-3)))
         result, problem, prefix, prefix_prim = found
+        if search_config.max_expansions > self.config.cycle_expansions:     # a full search: back off on a miss
+            missed_before = self._goal_search_failed_at is not None
+            self._goal_search_failed_at = None if result.reached_goal else view.time
+            self._retry_wait = 2.0 * self._retry_wait if missed_before and not result.reached_goal \
+                else self.config.retry_interval
         diag = self._diagnostics(result, problem)
         diag["committed_steps"] = prefix.shape[1] - 1 if prefix is not None else 0
         diag["committed"] = prefix is not None
@@ -212,13 +263,34 @@ class MotionPrimitivePlanner:
             plan = self.fallback(view, diag)
         else:
             states, prims, ends = _stitch(result, prefix, prefix_prim)
-            self._memory = PlanMemory(view.time, *states, boundary=ends, prims=prims)
-            traj = _trajectory(view, states, self.primitives.dt)
-            actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(prims)]
+            self._memory = PlanMemory(view.time, *states, boundary=ends, prims=prims, goal=result.reached_goal)
             diag["status"] = "goal" if result.reached_goal else "partial"
-            plan = Plan(actions, traj, self.decision(view, traj), diag)
+            plan = self._plan_of(view, self._memory, diag)
         plan.diagnostics["time_total"] = time.perf_counter() - t_start
         return plan
+
+    def _plan_of(self, view: WorldView, memory: PlanMemory, diag: dict) -> Plan:
+        states = (memory.x, memory.y, memory.yaw, memory.v, memory.steer)
+        traj = _trajectory(view, states, self.primitives.dt)
+        actions = [Action(f"primitive_{int(p)}", f"q{i}", f"q{i + 1}") for i, p in enumerate(memory.prims)]
+        return Plan(actions, traj, self.decision(view, traj), diag)
+
+    def _budget(self, view: WorldView) -> SearchConfig:
+        """The full search budget, except within the retry wait after a full search that missed the goal
+        (``retry_interval``, doubled after each further miss): then the cycle budget (``cycle_expansions``),
+        whose best branch is executed meanwhile."""
+        cfg = self.config
+        failed = self._goal_search_failed_at
+        if not cfg.keep_goal_plan or failed is None or view.time - failed >= self._retry_wait - 1e-9:
+            return cfg.search
+        return dataclasses.replace(cfg.search, max_expansions=min(cfg.cycle_expansions, cfg.search.max_expansions))
+
+    def _kept_diagnostics(self, kept: PlanMemory, context: dict) -> dict:
+        nan = float("nan")
+        return dict(status="goal", fallback=False, partial=False, goal_reached=True, kept=True, expansions=0,
+                    generated=0, rejected=0, depth=len(kept.prims), time_search=0.0, dt=self.primitives.dt,
+                    num_primitives=len(self.primitives), algorithm=self.config.search.algorithm, snapped_v=nan,
+                    snapped_steer=nan, start_step=context["step"], committed_steps=0, committed=False)
 
     def _usable(self, result: SearchResult) -> bool:
         return result.reached_goal or (self.config.accept_partial and len(result.primitives) > 0)
@@ -282,7 +354,7 @@ class MotionPrimitivePlanner:
         return search(problem, search_config), problem, prefix, prim
 
     def _diagnostics(self, result: SearchResult, problem: SearchProblem) -> dict:
-        return dict(status=result.status, fallback=False, partial=not result.reached_goal,
+        return dict(status=result.status, fallback=False, partial=not result.reached_goal, kept=False,
                     goal_reached=result.reached_goal, expansions=result.expansions, generated=result.generated,
                     rejected=result.stats["rejected"], depth=result.stats["depth"], time_search=result.time,
                     dt=self.primitives.dt, num_primitives=len(self.primitives),

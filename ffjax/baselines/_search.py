@@ -25,11 +25,27 @@ seconds, is 0 once the goal is reached, else (``SearchConfig.heuristic``):
 With no goal position: the time left until the goal's time interval starts
 (the original counts it in time steps; here in seconds, the unit of g).
 
-Like the original it is a tree search: no closed set, duplicates are
-re-expanded, ties in f go to the earlier inserted node, successors of a node
-are exactly its last primitive's successor list. The goal is tested when a
-node is popped, on the states of its newest segment; states after the first
-goal state are trimmed. Budgets: expansions, wall-clock seconds, tree depth;
+Like the original, ties in f go to the earlier inserted node and successors
+of a node are exactly its last primitive's successor list. Departure: the
+original is a pure tree search (no closed set, duplicates re-expanded); here,
+by default, a successor whose end state falls into an already generated
+lattice cell (x, y per ``lattice_cell`` = 2 m, yaw per ``lattice_yaw`` =
+0.2 rad, exact speed and steering angle; optionally a time bin
+``lattice_time``) is dropped (``lattice_cell = 0`` restores the pure tree).
+Measured on the real left turn from its start state (GBFS, time-to-go h):
+the pure tree reaches no goal in 50 000 expansions (47 s; every expanded node
+drives straight north at 12-20 m/s, h = 1.6-2.5 s), nor does a 1 m / 0.1 rad
+lattice in 10 000; the 2 m / 0.2 rad lattice reaches it after 3762 (1.4 s).
+Without the steering angle in the key it needed 6630, and it pruned the lane
+changes of the 167 set (a straight node claims the cell first). The pruning
+is incomplete (a stopped-and-waiting state is pruned by the cell it stopped
+in; a 1 s time bin, which keeps it, found no more goals on seeds 1003-1012
+and was slower, measured with the steering-free key).
+
+The goal is tested when a node is popped, on the states of its newest
+segment; states after the first goal state are trimmed. Budgets: expansions (the one that binds; the
+original has none, only its 30 s timeout, kept here as the wall-clock
+guard), wall-clock seconds, tree depth;
 successors starting after the goal's last admissible time step are pruned.
 """
 from __future__ import annotations
@@ -60,7 +76,7 @@ Status = Literal["goal", "exhausted", "budget"]
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Search variant, heuristic and budgets (defaults suit closed-loop use, ~0.2 s per cycle).
+    """Search variant, heuristic, duplicate pruning and budgets (defaults: one full search to the goal).
 
     The expansion budget, not the wall clock, is meant to bind, so that a run can be repeated exactly
     on another machine or under another load.
@@ -68,8 +84,8 @@ class SearchConfig:
 
     algorithm: Literal["gbfs", "astar", "wastar", "ucs"] = "gbfs"
     weight: float = 3.0            # weighted A*: f = g + weight * h
-    max_expansions: int = 250      # ~0.2 s here, the closed loop's cycle; the budget that binds (reproducible)
-    time_budget: float = 2.0       # s of wall-clock time per search: a guard, not the intended limit
+    max_expansions: int = 10000    # the budget that binds (reproducible); see the module doc for the measurement
+    time_budget: float = 30.0      # s of wall-clock time per search (the original's batch timeout): a guard only
     max_depth: int = 100           # primitives (50 s), as commonroad-search's batch config
     partial_depth: int = 2         # a returned partial branch should hold at least this many primitives
     heuristic: Literal["time_to_go", "distance", "route"] = "time_to_go"
@@ -77,6 +93,10 @@ class SearchConfig:
     lateral_weight: float = 10.0   # "route": metres of progress one metre of lateral offset costs
     route_lat_acc: float = 2.5     # "route": m/s², lateral acceleration that sets the speed limit in curves
     route_decel: float = 4.0       # "route": m/s², braking assumed when judging overspeed before a curve
+    lattice_cell: float = 2.0      # m; > 0: prune a successor whose end state falls into an already generated
+    lattice_yaw: float = 0.2       # rad;    cell (x, y per lattice_cell, yaw per lattice_yaw, v, t per
+    lattice_steer: bool = True     # the key holds the exact steering angle too
+    lattice_time: float = 0.0      # s;      lattice_time s); lattice_cell = 0: pure tree; lattice_time = 0: no t
 
     def __post_init__(self):
         if self.heuristic not in ("time_to_go", "distance", "route"):
@@ -237,6 +257,14 @@ def _children(problem: SearchProblem, config: SearchConfig, tree: _Tree, node: i
                 g=tree.g[node] + px.shape[1] * p.dt, rejected=int(len(succ) - len(keep)))
 
 
+def _lattice_key(config: SearchConfig, end: np.ndarray, t: float) -> tuple:
+    """The lattice cell of a segment's end state (rear x, y, yaw, v, steer ``[5]``) at time ``t`` (s)."""
+    return (int(np.floor(end[0] / config.lattice_cell)), int(np.floor(end[1] / config.lattice_cell)),
+            int(np.floor(end[2] / config.lattice_yaw)), round(float(end[3]), 2),
+            round(float(end[4]), 2) if config.lattice_steer else 0.0,
+            int(t // config.lattice_time) if config.lattice_time > 0 else 0)
+
+
 def _path(problem: SearchProblem, tree: _Tree, node: int, status: Status, counters: dict) -> SearchResult:
     chain = []
     while node > 0:
@@ -277,6 +305,7 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
     tree.add(-1, -1, seg=np.array([[x0], [y0], [yaw0], [v0], [steer0]], dtype=np.float64),
              step=problem.start_step, g=0.0, h=np.inf, depth=0, goal_at=-1)
     heap: list = [(0.0, 0, 0)]
+    seen: set = set()
     best, status = 0, "exhausted"
     while heap:
         if counters["expansions"] >= config.max_expansions or \
@@ -294,6 +323,11 @@ def search(problem: SearchProblem, config: SearchConfig = SearchConfig()) -> Sea
         counters["rejected"] += kids["rejected"]
         f = config.priority(np.full(len(kids["h"]), kids["g"]), kids["h"])
         for i in range(len(kids["prim"])):
+            if config.lattice_cell > 0:
+                key = _lattice_key(config, kids["seg"][i][:, -1], kids["step"] * problem.primitives.dt)
+                if key in seen:
+                    continue
+                seen.add(key)
             child = tree.add(node, int(kids["prim"][i]), seg=kids["seg"][i], step=kids["step"], g=kids["g"],
                              h=float(kids["h"][i]), depth=tree.depth[node] + 1, goal_at=int(kids["goal_at"][i]))
             counters["generated"] += 1

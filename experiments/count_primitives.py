@@ -1,7 +1,8 @@
 """Count motion primitives through the pipeline for each generator rule set, and for the shared XMLs.
 
-Why the paper's 2697 and this project's 2071 differ: both sample the same BMW 320i grid (21 speeds
-x 17 steering angles, T = 0.5 s), but with the rules of two different commonroad-search generators.
+Why the paper's 2697, the tutorial generator's 2071 and the baseline's 2709 differ: all sample the same
+BMW 320i grid (21 speeds x 17 steering angles, T = 0.5 s), but with the rules of two different
+commonroad-search generators.
 ``PrimitiveGrid.gsmp()`` (the 2019 GSMP notebook that made the published file) reproduces every one
 of its 2697 primitives to 1e-15 (checked against the SM pickle) plus 12 more: two borderline 0.1 s
 transitions (0.0188 m and 0.019996 m misfit against the 0.02 m margin) that the original's SLSQP fit
@@ -24,14 +25,14 @@ import numpy as np
 
 from ffjax.baselines import PrimitiveGrid, count_primitives, load_primitives, read_primitive_file
 
-# name -> (grid, what it is). The first is what the baseline uses (ffjax.baselines default).
+# name -> (grid, what it is). The baseline's default set is "GSMP (reproduces 2697)" (MotionPrimitivePlanner).
 RULES = {
-    "tutorial (baseline default)": (PrimitiveGrid(), "SM tutorial generator: RK4~odeint, check per 0.1 s, quirk"),
+    "tutorial (PrimitiveGrid())": (PrimitiveGrid(), "SM tutorial generator: RK4~odeint, check per 0.1 s, quirk"),
     "tutorial, no quirk": (PrimitiveGrid(original_quirk=False), "as above, without the first-failure break"),
     "tutorial, Euler 0.05 s": (PrimitiveGrid(integrator="euler", substeps=2), "quirk kept"),
     "GSMP without validator": (PrimitiveGrid.gsmp(validator="none"), "Euler 0.05, check per sub-step"),
     "GSMP with RK4": (PrimitiveGrid.gsmp(integrator="rk4", substeps=10), "GSMP rules, exact integration"),
-    "GSMP (reproduces 2697)": (PrimitiveGrid.gsmp(), "Euler 0.05, check per sub-step, 0.02 m fit"),
+    "GSMP (reproduces 2697; baseline default)": (PrimitiveGrid.gsmp(), "Euler 0.05, check per sub-step, 0.02 m fit"),
 }
 PUBLISHED = {"raw": 3066, "unique": 2858, "loaded": 2697, "mean_successors": 21.24}  # GS output + SM pickle
 SPEC_LOADED = {"V_0.0_20.0_Vstep_4.0": 167, "V_0.0_20.0_Vstep_2.0": 524, "V_0.0_20.0_Vstep_1.0": 207}

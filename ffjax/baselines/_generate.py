@@ -36,7 +36,8 @@ Steering changes by at most one grid step per primitive on the 17-angle grid:
 Two rule sets matter for the paper's 21 x 17 BMW 320i grid (``experiments/count_primitives.py``):
 ``PrimitiveGrid()`` (the tutorial generator: RK4 ~ odeint, per-step check, quirk) gives 2071
 primitives; ``PrimitiveGrid.gsmp()`` (the 2019 generator that made the published 2697 file:
-Euler at 0.05 s, per-sub-step check, position-fit validator, no quirk) gives 2709.
+Euler at 0.05 s, per-sub-step check, position-fit validator, no quirk) gives 2709, and is the set the
+baseline planner uses by default.
 
 States are rear-axle referenced, starting at x = y = yaw = 0.
 """

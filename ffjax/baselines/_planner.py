@@ -87,7 +87,9 @@ class BaselineConfig:
     """Configuration of :class:`MotionPrimitivePlanner` (override by keyword / ``dataclasses.replace``).
 
     Attributes:
-        primitives: the automaton; None = the paper-like generated set (21 speeds x 17 angles).
+        primitives: the automaton; None = the paper's set regenerated (``PrimitiveGrid.gsmp()``: 21 speeds x
+            17 angles by the rules of the generator that made the paper's 2697 file; 2709 primitives, its 2697
+            plus 12 borderline ones, see ``experiments/count_primitives.py``).
         search: algorithm, heuristic and budgets (default GBFS with the original time-to-go heuristic,
             10 000 expansions per full search (the budget that binds), a 30 s wall-clock guard,
             lattice duplicate pruning; see ``SearchConfig``).
@@ -193,7 +195,7 @@ class MotionPrimitivePlanner:
     def __init__(self, config: BaselineConfig = BaselineConfig()):
         self.config = config
         self.primitives = config.primitives if config.primitives is not None else \
-            generate_primitives(PrimitiveGrid())
+            generate_primitives(PrimitiveGrid.gsmp())
         self._memory: PlanMemory | None = None
         self._goal_search_failed_at: float | None = None   # time (s) of the last full search that missed the goal
         self._retry_wait = config.retry_interval           # s until the next full search after that miss

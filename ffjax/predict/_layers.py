@@ -3,13 +3,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import cast
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots",
+__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots", "SlotKV",
            "FourierEmbedding", "AttentionLayer"]
 
 
@@ -177,28 +178,34 @@ class AttentionLayer(nn.Module):
         agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).reshape(nodes * modes, inner)
         return self._update(agg, qsg, x_dst)
 
-    def attend_dense(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor, x_dst: torch.Tensor, *,
-                     modes: int = 1) -> torch.Tensor:
-        """``attend`` with every dst's edges padded into slots: ``keys``/``values [N,M,H·hd]``,
-        ``mask [N,M]`` (True = a real edge; see ``dense_slots``). Batched products instead of
-        per-edge gathers and scatters: the fast path for the K mode queries of each agent."""
+    def slot_kv(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor) -> "SlotKV":
+        """``keys``/``values [N,M,H·hd]`` in every dst's edge slots (zeros where ``mask [N,M]`` is
+        False; see ``dense_slots``) in the layout ``attend_dense`` multiplies with."""
+        h, hd = self.heads, self.head_dim
+        nodes, slots = mask.shape
+        keys_t = keys.reshape(nodes, slots, h, hd).permute(0, 2, 3, 1).reshape(nodes * h, hd, slots)
+        values = values.reshape(nodes, slots, h, hd).transpose(1, 2).reshape(nodes * h, slots, hd)
+        # −inf on padding; a dst without edges keeps 0 on its (zero-valued) slots: agg = 0
+        bias = torch.zeros(mask.shape, dtype=keys.dtype, device=keys.device).masked_fill_(
+            ~mask & mask.any(dim=1, keepdim=True), -torch.inf)
+        return SlotKV(keys_t, values, bias[:, None, None].expand(-1, h, 1, -1).reshape(nodes * h, 1, slots))
+
+    def attend_dense(self, kv: "SlotKV", x_dst: torch.Tensor, *, modes: int = 1) -> torch.Tensor:
+        """``attend`` with every dst's edges padded into slots (``kv`` from ``slot_kv``). Batched
+        products instead of per-edge gathers and scatters: the fast path for the K mode queries
+        of each agent."""
         xd = _ln(self.ln_dst, x_dst)
         h, hd = self.heads, self.head_dim
         inner = h * hd
-        nodes, slots = mask.shape
+        nodes = x_dst.shape[0] // modes
         qsg = F.linear(xd, *self._qsg_weights())
-        if slots == 0:  # no dst has an edge: agg = 0
+        if kv.values.shape[1] == 0:  # no dst has an edge: agg = 0
             return self._update(x_dst.new_zeros((nodes * modes, inner)), qsg, x_dst)
-        q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2)  # [N,H,K,hd]
-        kt = keys.reshape(nodes, slots, h, hd).permute(0, 2, 3, 1)  # [N,H,hd,M]
-        logits = torch.matmul(q, kt).div_(math.sqrt(hd)).masked_fill_(~mask[:, None, None], -torch.inf)
-        top = logits.amax(dim=-1, keepdim=True)
-        top = torch.where(torch.isfinite(top), top, torch.zeros_like(top))  # a dst without edges: agg = 0
-        ex = torch.exp(logits - top)
-        attn = ex / ex.sum(dim=-1, keepdim=True).clamp_min(1e-30)
+        q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2).reshape(nodes * h, modes, hd)
+        attn = torch.softmax(torch.baddbmm(kv.bias, q, kv.keys_t, alpha=1 / math.sqrt(hd)), dim=-1)
         if self.training:
             attn = self.drop(attn)
-        agg = torch.matmul(attn, values.reshape(nodes, slots, h, hd).transpose(1, 2))  # [N,H,K,hd]
+        agg = torch.bmm(attn, kv.values).view(nodes, h, modes, hd)
         return self._update(agg.transpose(1, 2).reshape(nodes * modes, inner), qsg, x_dst)
 
     def _qsg_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -224,6 +231,16 @@ class AttentionLayer(nn.Module):
         if self.training:
             y = self.ff[3](y)
         return x + _ln(ln2, F.linear(y, lin2.weight, lin2.bias))
+
+
+@dataclass(frozen=True, eq=False)
+class SlotKV:
+    """Keys and values of N dst nodes' edge slots for ``AttentionLayer.attend_dense``:
+    ``keys_t [N·H,hd,M]``, ``values [N·H,M,hd]``, additive logit ``bias [N·H,1,M]``."""
+
+    keys_t: torch.Tensor
+    values: torch.Tensor
+    bias: torch.Tensor
 
 
 def dense_slots(dst: torch.Tensor, nodes: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -16,7 +16,7 @@ from ffjax.world import EDGE_TYPES, LINE_MARKINGS
 
 from ._config import QCNetConfig
 from ._graph import build_graph, build_map_graph
-from ._layers import AttentionLayer, FourierEmbedding, angle_between, dense_slots, to_slots
+from ._layers import AttentionLayer, FourierEmbedding, SlotKV, angle_between, dense_slots, to_slots
 
 __all__ = ["QCNet"]
 
@@ -64,26 +64,27 @@ class _Stack(nn.Module):
                                  for _ in range(cfg.dec_layers))
         self.m2m = _attention(cfg, bipartite=False, has_r=False)
 
-    def context(self, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]], num_agents: int) -> list:
-        """Per layer and context (x_src, r, edges): keys, values ``[A,M,H·hd]`` in each agent's slots
-        and ``mask [A,M]``. They do not depend on the queries, so the recurrent proposal computes
-        them once for all its iterations."""
-        slots = [dense_slots(edges[1], num_agents) for _, _, edges in ctx]
-        return [[(to_slots(k, edges[1], slot, mask), to_slots(v, edges[1], slot, mask), mask)
+    def context(self, ctx: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]],
+                slots: list[tuple[torch.Tensor, torch.Tensor]]) -> list[list[SlotKV]]:
+        """Per layer and context (x_src, r, edges): keys and values in each agent's edge slots
+        (``slots``: ``dense_slots`` of every context's dst). They do not depend on the queries, so
+        the recurrent proposal computes them once for all its iterations."""
+        return [[att.slot_kv(to_slots(k, edges[1], slot, mask), to_slots(v, edges[1], slot, mask), mask)
                  for att, (x_src, r, edges), (slot, mask) in zip(layer, ctx, slots)
                  for k, v in [att.keys_values(x_src, r, edges[0])]]
                 for layer in _rows(self.ctx)]
 
-    def forward(self, m: torch.Tensor, kv: list, modes: int) -> torch.Tensor:
+    def forward(self, m: torch.Tensor, kv: list[list[SlotKV]], modes: int) -> torch.Tensor:
         """``m [A·K,D]`` mode queries, ``kv`` from ``context`` → updated queries."""
         for layer, layer_kv in zip(_rows(self.ctx), kv):
-            for att, (keys, values, mask) in zip(layer, layer_kv):
-                m = att.attend_dense(keys, values, mask, m, modes=modes)
+            for att, slot_kv in zip(layer, layer_kv):
+                m = att.attend_dense(slot_kv, m, modes=modes)
         # m2m: all K×K pairs of one agent's queries: one node per agent, K queries, its K modes as slots
         a = m.shape[0] // modes
         k, v = self.m2m.keys_values(m, None, slice(None))
         full = torch.ones((a, modes), dtype=torch.bool, device=m.device)
-        return self.m2m.attend_dense(k.reshape(a, modes, -1), v.reshape(a, modes, -1), full, m, modes=modes)
+        return self.m2m.attend_dense(self.m2m.slot_kv(k.reshape(a, modes, -1), v.reshape(a, modes, -1), full), m,
+                                     modes=modes)
 
 
 class QCNet(nn.Module):
@@ -168,7 +169,8 @@ class QCNet(nn.Module):
         ctx = self._mode_context(g, x_a, x_pl)
         m = self.modes.weight.repeat(a, 1)
         locs, scales = [], []
-        kv = self.propose.context(ctx, a)
+        slots = [dense_slots(edges[1], a) for _, _, edges in ctx]  # the same edges for both stacks
+        kv = self.propose.context(ctx, slots)
         for _ in range(cfg.num_recurrent):
             m = self.propose(m, kv, k)
             locs.append(self.loc_prop(m))
@@ -183,7 +185,7 @@ class QCNet(nn.Module):
         coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
         y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
         _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
-        m = self.refine(hn[-1], self.refine.context(ctx, a), k)
+        m = self.refine(hn[-1], self.refine.context(ctx, slots), k)
         loc_r = self.loc_ref(m).view(a, k, f, 2) + anchor
         scale_r = F.elu(self.scale_ref(m).view(a, k, f, 2)) + 1.1
         return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,

@@ -112,16 +112,21 @@ def trajectory_yaw(xy: np.ndarray, yaw0: np.ndarray) -> np.ndarray:
     """
     xy = np.asarray(xy, dtype=np.float64)
     s = xy.shape[-2]
-    yaw = np.empty(xy.shape[:-1])
-    yaw[..., 0] = yaw0
-    for k in range(1, s):
-        d = xy[..., min(k + 1, s - 1), :] - xy[..., k - 1, :]
-        ang = np.arctan2(d[..., 1], d[..., 0])
-        prev = yaw[..., k - 1]
-        ang = prev + (ang - prev + np.pi) % (2 * np.pi) - np.pi
-        moving = np.linalg.norm(d, axis=-1) >= STANDSTILL_STEP * (2 if k + 1 < s else 1)
-        yaw[..., k] = np.where(moving, ang, prev)
-    return yaw
+    yaw0 = np.broadcast_to(np.asarray(yaw0, dtype=np.float64), xy.shape[:-2])
+    if s < 2:
+        return np.array(yaw0[..., None][..., :s])
+    # step k = 1..S−1: the difference xy[min(k+1, S−1)] − xy[k−1] and whether it counts as moving
+    d = xy[..., np.minimum(np.arange(2, s + 1), s - 1), :] - xy[..., :-1, :]
+    threshold = np.where(np.arange(2, s + 1) < s, 2 * STANDSTILL_STEP, STANDSTILL_STEP)
+    moving = np.linalg.norm(d, axis=-1) >= threshold
+    # the heading each step holds (a standing step keeps the last moving one; step 0: yaw0), then
+    # unwrapped as a running sum of the wrapped changes (a held step adds exactly 0)
+    held = np.concatenate([yaw0[..., None], np.arctan2(d[..., 1], d[..., 0])], axis=-1)
+    last = np.maximum.accumulate(np.where(np.concatenate([np.ones_like(moving[..., :1]), moving], axis=-1),
+                                          np.arange(s), 0), axis=-1)
+    held = np.take_along_axis(held, last, axis=-1)
+    step = (np.diff(held, axis=-1) + np.pi) % (2 * np.pi) - np.pi
+    return np.concatenate([yaw0[..., None], yaw0[..., None] + np.cumsum(step, axis=-1)], axis=-1)
 
 
 def resample_modes(xy_native: np.ndarray, xy0: np.ndarray, native_dt: float, t: np.ndarray) -> np.ndarray:

@@ -82,18 +82,17 @@ class FourierEmbedding(nn.Module):
         if self.in_dim:
             if x is None:
                 raise ValueError(f"FourierEmbedding with in_dim = {self.in_dim} needs x [E,{self.in_dim}], got None")
-            e, n, d = x.shape[0], self.in_dim, self.hidden
-            ang = x[..., None] * (self.freqs * (2 * math.pi))
-            feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1)
-            feat = feat.reshape(e, n * feat.shape[-1])
-            # all scalars' first layers as one product with a block-diagonal weight ([E,in·D], scalar-major)
-            w1, b1 = _derived(self, "w1", (self.w1, self.b1), lambda: (torch.block_diag(*self.w1),
-                                                                      self.b1.reshape(-1)))
-            z = F.layer_norm(torch.addmm(b1, feat, w1).view(e, n, d), (d,))
-            z = torch.relu_(torch.addcmul(self.ln_b, z, self.ln_g)).view(e, n * d)
-            # Σ_i z_i @ w2_i as one product over the concatenated scalars
-            w2, b2 = _derived(self, "w2", (self.w2, self.b2), lambda: (self.w2.reshape(n * d, d), self.b2.sum(0)))
-            h = torch.addmm(b2, z, w2)
+            n, d = self.in_dim, self.hidden
+            # scalar-major layout [n,E,·]: one batched first layer, then per scalar a contiguous [E,d]
+            # block whose layer norm applies its own affine (no broadcast multiply over [E,n,d])
+            xt = x.T[..., None]
+            ang = xt * _derived(self, "freqs", (self.freqs,), lambda: (self.freqs * (2 * math.pi))[:, None, :])
+            z = torch.baddbmm(self.b1[:, None], torch.cat([torch.cos(ang), torch.sin(ang), xt], dim=-1), self.w1)
+            # Σ_i z_i @ w2_i accumulated in place, the biases summed once
+            h = _derived(self, "b2", (self.b2,), lambda: self.b2.sum(0))
+            for i in range(n):
+                zi = torch.relu_(F.layer_norm(z[i], (d,), self.ln_g[i], self.ln_b[i]))
+                h = torch.addmm(h, zi, self.w2[i]) if i == 0 else h.addmm_(zi, self.w2[i])
         for c in cats:
             h = c if h is None else h + c
         if h is None:

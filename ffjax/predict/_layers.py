@@ -138,6 +138,10 @@ class AttentionLayer(nn.Module):
         With ``modes`` = K > 1, ``x_dst`` holds K queries per dst node (``[Nd·K,D]``, node-major)
         and every edge feeds all K of them: keys and values are computed once per edge.
         """
+        if x_src is x_dst and self.ln_src is self.ln_dst:
+            # self-attention: one layer norm and one product give the sources' keys/values and q/s/gate
+            kv, qsg = self._self_projections(x_src)
+            return self.attend(*self._edge_keys_values(kv[edges[0]], r), x_dst, edges[1], modes=modes, qsg=qsg)
         return self.attend(*self.keys_values(x_src, r, edges[0]), x_dst, edges[1], modes=modes)
 
     def keys_values(self, x_src: torch.Tensor, r: torch.Tensor | None,
@@ -145,29 +149,61 @@ class AttentionLayer(nn.Module):
         """Per-edge keys and values ``[E,H·hd]`` each (they do not depend on x_dst, so a caller
         that attends with the same sources several times computes them once). ``src [E]``: the
         edges' source rows of ``x_src`` (a slice such as ``slice(None)``: one edge per row)."""
+        return self._edge_keys_values(F.linear(_ln(self.ln_src, x_src), *self._kv_weights())[src], r)
+
+    def _edge_keys_values(self, kv: torch.Tensor, r: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Keys and values from the edges' source projections ``kv [E,2·H·hd]`` (which carry the
+        v biases of both products) plus the projected edge encodings ``r``."""
         inner = self.heads * self.head_dim
-        w, bias = _derived(self, "kv", (self.to_k.weight, self.to_v.weight, self.to_v.bias), lambda: (
-            torch.cat([self.to_k.weight, self.to_v.weight]),
-            torch.cat([torch.zeros_like(self.to_v.bias), self.to_v.bias])))
-        kv = F.linear(_ln(self.ln_src, x_src), w, bias)[src]
         if self.has_r:
             if r is None:
                 raise ValueError("AttentionLayer with has_r = True needs edge encodings r [E,D], got None")
-            w, bias = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight, self.to_v_r.bias), lambda: (
-                torch.cat([self.to_k_r.weight, self.to_v_r.weight]),
-                torch.cat([torch.zeros_like(self.to_v_r.bias), self.to_v_r.bias])))
-            kv = torch.addmm(kv, _ln(self.ln_r, r), w.T) + bias
+            w = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight),
+                         lambda: torch.cat([self.to_k_r.weight, self.to_v_r.weight]).T)
+            kv = torch.addmm(kv, _ln(self.ln_r, r), w)
         return kv[:, :inner], kv[:, inner:]
 
+    def _kv_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The sources' k/v product: weight ``[2·H·hd,D]`` and bias (0 for k; v's own bias plus,
+        with edge encodings, v_r's, added once per source instead of once per edge)."""
+        params = (self.to_k.weight, self.to_v.weight, self.to_v.bias) + (
+            (self.to_v_r.bias,) if self.has_r else ())
+        return _derived(self, "kv", params, lambda: (
+            torch.cat([self.to_k.weight, self.to_v.weight]),
+            torch.cat([torch.zeros_like(self.to_v.bias),
+                       self.to_v.bias + self.to_v_r.bias if self.has_r else self.to_v.bias])))
+
+    def _self_projections(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(kv [N,2·H·hd], qsg [N,3·H·hd])`` of a self-attention layer's nodes ``x [N,D]``."""
+        params = (self.to_k.weight, self.to_v.weight, self.to_v.bias, self.to_q.weight, self.to_q.bias,
+                  self.to_s.weight, self.to_s.bias, self.to_g.weight, self.to_g.bias) + (
+            (self.to_v_r.bias,) if self.has_r else ())
+        w, bias = _derived(self, "self", params, lambda: (
+            torch.cat([self._kv_weights()[0], self._qsg_weights()[0]]),
+            torch.cat([self._kv_weights()[1], self._qsg_weights()[1]])))
+        out = F.linear(_ln(self.ln_src, x), w, bias)
+        split = 2 * self.heads * self.head_dim
+        return out[:, :split], out[:, split:]
+
+    def self_attend_dense(self, x: torch.Tensor, *, modes: int) -> torch.Tensor:
+        """Each node's K queries ``x [N·K,D]`` attend to the node's K queries (all K×K pairs)."""
+        nodes = x.shape[0] // modes
+        kv, qsg = self._self_projections(x)
+        k, v = self._edge_keys_values(kv, None)
+        full = torch.ones((nodes, modes), dtype=torch.bool, device=x.device)
+        return self.attend_dense(self.slot_kv(k.reshape(nodes, modes, -1), v.reshape(nodes, modes, -1), full), x,
+                                 modes=modes, qsg=qsg)
+
     def attend(self, k: torch.Tensor, v: torch.Tensor, x_dst: torch.Tensor, dst: torch.Tensor, *,
-               modes: int = 1) -> torch.Tensor:
-        """New ``x_dst`` from per-edge ``k``, ``v`` (see ``keys_values``) and the edges' ``dst [E]``."""
-        xd = _ln(self.ln_dst, x_dst)
+               modes: int = 1, qsg: torch.Tensor | None = None) -> torch.Tensor:
+        """New ``x_dst`` from per-edge ``k``, ``v`` (see ``keys_values``) and the edges' ``dst [E]``
+        (``qsg``: x_dst's q/s/gate product when the caller has it already)."""
         e, h, hd = dst.shape[0], self.heads, self.head_dim
         inner = h * hd
         nodes = x_dst.shape[0] // modes
         # q, the skip s and the x_dst part of the gate from one product
-        qsg = F.linear(xd, *self._qsg_weights())
+        if qsg is None:
+            qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
         q = qsg[:, :inner].reshape(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
         logits = (q * k.reshape(e, 1, h, hd)).sum(-1).reshape(e, modes * h) / math.sqrt(hd)
         attn = segment_softmax(logits, dst, nodes)
@@ -189,15 +225,16 @@ class AttentionLayer(nn.Module):
             ~mask & mask.any(dim=1, keepdim=True), -torch.inf)
         return SlotKV(keys_t, values, bias[:, None, None].expand(-1, h, 1, -1).reshape(nodes * h, 1, slots))
 
-    def attend_dense(self, kv: "SlotKV", x_dst: torch.Tensor, *, modes: int = 1) -> torch.Tensor:
+    def attend_dense(self, kv: "SlotKV", x_dst: torch.Tensor, *, modes: int = 1,
+                     qsg: torch.Tensor | None = None) -> torch.Tensor:
         """``attend`` with every dst's edges padded into slots (``kv`` from ``slot_kv``). Batched
         products instead of per-edge gathers and scatters: the fast path for the K mode queries
         of each agent."""
-        xd = _ln(self.ln_dst, x_dst)
         h, hd = self.heads, self.head_dim
         inner = h * hd
         nodes = x_dst.shape[0] // modes
-        qsg = F.linear(xd, *self._qsg_weights())
+        if qsg is None:
+            qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
         if kv.values.shape[1] == 0:  # no dst has an edge: agg = 0
             return self._update(x_dst.new_zeros((nodes * modes, inner)), qsg, x_dst)
         q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2).reshape(nodes * h, modes, hd)

@@ -80,11 +80,7 @@ class _Stack(nn.Module):
             for att, slot_kv in zip(layer, layer_kv):
                 m = att.attend_dense(slot_kv, m, modes=modes)
         # m2m: all K×K pairs of one agent's queries: one node per agent, K queries, its K modes as slots
-        a = m.shape[0] // modes
-        k, v = self.m2m.keys_values(m, None, slice(None))
-        full = torch.ones((a, modes), dtype=torch.bool, device=m.device)
-        return self.m2m.attend_dense(self.m2m.slot_kv(k.reshape(a, modes, -1), v.reshape(a, modes, -1), full), m,
-                                     modes=modes)
+        return self.m2m.self_attend_dense(m, modes=modes)
 
 
 class QCNet(nn.Module):

@@ -11,12 +11,13 @@ from torch import nn
 from torch.nn import functional as F
 
 __all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots", "SlotKV",
-           "FourierEmbedding", "AttentionLayer"]
+           "FourierEmbedding", "AttentionLayer", "mlp"]
 
 
 # Angles within this of −π are moved to just above +π, so that rounding noise on a value of
 # exactly ±π (a neighbour straight behind, a reversed lane piece) cannot flip it by 2π.
 ANGLE_SEAM = 1e-4
+LN_EPS = 1e-5  # nn.LayerNorm's default, for the Fourier embedding's per-scalar norms
 
 
 def _canonical(a: torch.Tensor) -> torch.Tensor:
@@ -91,7 +92,7 @@ class FourierEmbedding(nn.Module):
             # Σ_i z_i @ w2_i accumulated in place, the biases summed once
             h = _derived(self, "b2", (self.b2,), lambda: self.b2.sum(0))
             for i in range(n):
-                zi = torch.relu_(F.layer_norm(z[i], (d,), self.ln_g[i], self.ln_b[i]))
+                zi = torch.relu_(torch.layer_norm(z[i], (d,), self.ln_g[i], self.ln_b[i], LN_EPS, False))
                 h = torch.addmm(h, zi, self.w2[i]) if i == 0 else h.addmm_(zi, self.w2[i])
         for c in cats:
             h = c if h is None else h + c
@@ -99,7 +100,7 @@ class FourierEmbedding(nn.Module):
             raise ValueError("FourierEmbedding with in_dim = 0 needs at least one categorical embedding in cats")
         # the layers __init__ put in self.out (a Sequential, for the checkpoint's parameter names)
         ln, lin = cast(nn.LayerNorm, self.out[0]), cast(nn.Linear, self.out[2])
-        return F.linear(torch.relu_(F.layer_norm(h, (self.hidden,), ln.weight, ln.bias)), lin.weight, lin.bias)
+        return F.linear(torch.relu_(_ln(ln, h)), lin.weight, lin.bias)
 
 
 class AttentionLayer(nn.Module):
@@ -299,7 +300,15 @@ def to_slots(x: torch.Tensor, dst: torch.Tensor, slot: torch.Tensor, mask: torch
 
 
 def _ln(ln: nn.LayerNorm, x: torch.Tensor) -> torch.Tensor:
-    return F.layer_norm(x, ln.normalized_shape, ln.weight, ln.bias, ln.eps)
+    # torch.layer_norm, not F.layer_norm: the same kernel without F's per-call Python checks
+    # (a cuDNN flag lookup), which cost more than the kernel on these small rows
+    return torch.layer_norm(x, ln.normalized_shape, ln.weight, ln.bias, ln.eps, False)
+
+
+def mlp(seq: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """``seq`` = Linear–LayerNorm–ReLU–Linear applied to ``x`` without the module calls."""
+    lin1, ln, lin2 = cast(nn.Linear, seq[0]), cast(nn.LayerNorm, seq[1]), cast(nn.Linear, seq[3])
+    return F.linear(torch.relu_(_ln(ln, F.linear(x, lin1.weight, lin1.bias))), lin2.weight, lin2.bias)
 
 
 def _derived(module: nn.Module, name: str, params: tuple[torch.Tensor, ...], build):

@@ -16,7 +16,7 @@ from ffjax.world import EDGE_TYPES, LINE_MARKINGS
 
 from ._config import QCNetConfig
 from ._graph import build_graph, build_map_graph
-from ._layers import AttentionLayer, FourierEmbedding, SlotKV, angle_between, dense_slots, to_slots
+from ._layers import AttentionLayer, FourierEmbedding, SlotKV, angle_between, dense_slots, mlp, to_slots
 
 __all__ = ["QCNet"]
 
@@ -169,8 +169,8 @@ class QCNet(nn.Module):
         kv = self.propose.context(ctx, slots)
         for _ in range(cfg.num_recurrent):
             m = self.propose(m, kv, k)
-            locs.append(self.loc_prop(m))
-            scales.append(self.scale_prop(m))
+            locs.append(mlp(self.loc_prop, m))
+            scales.append(mlp(self.scale_prop, m))
         loc_p = torch.cumsum(torch.cat(locs, -1).view(a, k, f, 2), dim=2)
         if cfg.cv_prior and speed is not None:
             t = cfg.step_dt * torch.arange(1, f + 1, device=speed.device, dtype=speed.dtype)
@@ -182,10 +182,10 @@ class QCNet(nn.Module):
         y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
         _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
         m = self.refine(hn[-1], self.refine.context(ctx, slots), k)
-        loc_r = self.loc_ref(m).view(a, k, f, 2) + anchor
-        scale_r = F.elu(self.scale_ref(m).view(a, k, f, 2)) + 1.1
+        loc_r = mlp(self.loc_ref, m).view(a, k, f, 2) + anchor
+        scale_r = F.elu(mlp(self.scale_ref, m).view(a, k, f, 2)) + 1.1
         return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,
-                "pi": self.pi(m).view(a, k)}
+                "pi": mlp(self.pi, m).view(a, k)}
 
     def forward(self, b: dict, x_pl: torch.Tensor | None = None) -> dict:
         """Batch dict (see ``_features.collate``) → local-frame outputs of every agent.

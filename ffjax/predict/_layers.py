@@ -207,12 +207,17 @@ class AttentionLayer(nn.Module):
             qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
         q = qsg[:, :inner].reshape(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
         logits = (q * k.reshape(e, 1, h, hd)).sum(-1).reshape(e, modes * h) / math.sqrt(hd)
-        attn = segment_softmax(logits, dst, nodes)
+        # segment softmax (see segment_softmax) with the division by each dst's sum after the
+        # aggregation: once per dst instead of once per edge (an edge-less dst: 0 / 1 = 0)
+        top = logits.new_full((nodes, modes * h), -torch.inf).scatter_reduce(
+            0, dst[:, None].expand(-1, modes * h), logits.detach(), "amax", include_self=True)
+        ex = torch.exp(logits - top[dst])
+        den = logits.new_zeros((nodes, modes * h)).index_add_(0, dst, ex).clamp_min_(1.0)
         if self.training:
-            attn = self.drop(attn)
-        msg = v.reshape(e, 1, h, hd) * attn.view(e, modes, h, 1)
-        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).reshape(nodes * modes, inner)
-        return self._update(agg, qsg, x_dst)
+            ex = self.drop(ex)
+        msg = v.reshape(e, 1, h, hd) * ex.view(e, modes, h, 1)
+        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).div_(den.view(nodes, modes, h, 1))
+        return self._update(agg.reshape(nodes * modes, inner), qsg, x_dst)
 
     def slot_kv(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor) -> "SlotKV":
         """``keys``/``values [N,M,H·hd]`` in every dst's edge slots (zeros where ``mask [N,M]`` is

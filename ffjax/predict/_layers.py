@@ -3,19 +3,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import cast
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots",
-           "FourierEmbedding", "AttentionLayer"]
+__all__ = ["wrap_angle", "angle_between", "relative_pose", "segment_softmax", "dense_slots", "to_slots", "SlotKV",
+           "FourierEmbedding", "AttentionLayer", "mlp"]
 
 
 # Angles within this of −π are moved to just above +π, so that rounding noise on a value of
 # exactly ±π (a neighbour straight behind, a reversed lane piece) cannot flip it by 2π.
 ANGLE_SEAM = 1e-4
+LN_EPS = 1e-5  # nn.LayerNorm's default, for the Fourier embedding's per-scalar norms
 
 
 def _canonical(a: torch.Tensor) -> torch.Tensor:
@@ -81,25 +83,24 @@ class FourierEmbedding(nn.Module):
         if self.in_dim:
             if x is None:
                 raise ValueError(f"FourierEmbedding with in_dim = {self.in_dim} needs x [E,{self.in_dim}], got None")
-            e, n, d = x.shape[0], self.in_dim, self.hidden
-            ang = x[..., None] * (self.freqs * (2 * math.pi))
-            feat = torch.cat([torch.cos(ang), torch.sin(ang), x[..., None]], dim=-1)
-            feat = feat.reshape(e, n * feat.shape[-1])
-            # all scalars' first layers as one product with a block-diagonal weight ([E,in·D], scalar-major)
-            w1, b1 = _derived(self, "w1", (self.w1, self.b1), lambda: (torch.block_diag(*self.w1),
-                                                                      self.b1.reshape(-1)))
-            z = F.layer_norm(torch.addmm(b1, feat, w1).view(e, n, d), (d,))
-            z = torch.relu_(torch.addcmul(self.ln_b, z, self.ln_g)).view(e, n * d)
-            # Σ_i z_i @ w2_i as one product over the concatenated scalars
-            w2, b2 = _derived(self, "w2", (self.w2, self.b2), lambda: (self.w2.reshape(n * d, d), self.b2.sum(0)))
-            h = torch.addmm(b2, z, w2)
+            n, d = self.in_dim, self.hidden
+            # scalar-major layout [n,E,·]: one batched first layer, then per scalar a contiguous [E,d]
+            # block whose layer norm applies its own affine (no broadcast multiply over [E,n,d])
+            xt = x.T[..., None]
+            ang = xt * _derived(self, "freqs", (self.freqs,), lambda: (self.freqs * (2 * math.pi))[:, None, :])
+            z = torch.baddbmm(self.b1[:, None], torch.cat([torch.cos(ang), torch.sin(ang), xt], dim=-1), self.w1)
+            # Σ_i z_i @ w2_i accumulated in place, the biases summed once
+            h = _derived(self, "b2", (self.b2,), lambda: self.b2.sum(0))
+            for i in range(n):
+                zi = torch.relu_(torch.layer_norm(z[i], (d,), self.ln_g[i], self.ln_b[i], LN_EPS, False))
+                h = torch.addmm(h, zi, self.w2[i]) if i == 0 else h.addmm_(zi, self.w2[i])
         for c in cats:
             h = c if h is None else h + c
         if h is None:
             raise ValueError("FourierEmbedding with in_dim = 0 needs at least one categorical embedding in cats")
         # the layers __init__ put in self.out (a Sequential, for the checkpoint's parameter names)
         ln, lin = cast(nn.LayerNorm, self.out[0]), cast(nn.Linear, self.out[2])
-        return F.linear(torch.relu_(F.layer_norm(h, (self.hidden,), ln.weight, ln.bias)), lin.weight, lin.bias)
+        return F.linear(torch.relu_(_ln(ln, h)), lin.weight, lin.bias)
 
 
 class AttentionLayer(nn.Module):
@@ -138,6 +139,10 @@ class AttentionLayer(nn.Module):
         With ``modes`` = K > 1, ``x_dst`` holds K queries per dst node (``[Nd·K,D]``, node-major)
         and every edge feeds all K of them: keys and values are computed once per edge.
         """
+        if x_src is x_dst and self.ln_src is self.ln_dst:
+            # self-attention: one layer norm and one product give the sources' keys/values and q/s/gate
+            kv, qsg = self._self_projections(x_src)
+            return self.attend(*self._edge_keys_values(kv[edges[0]], r), x_dst, edges[1], modes=modes, qsg=qsg)
         return self.attend(*self.keys_values(x_src, r, edges[0]), x_dst, edges[1], modes=modes)
 
     def keys_values(self, x_src: torch.Tensor, r: torch.Tensor | None,
@@ -145,60 +150,104 @@ class AttentionLayer(nn.Module):
         """Per-edge keys and values ``[E,H·hd]`` each (they do not depend on x_dst, so a caller
         that attends with the same sources several times computes them once). ``src [E]``: the
         edges' source rows of ``x_src`` (a slice such as ``slice(None)``: one edge per row)."""
+        return self._edge_keys_values(F.linear(_ln(self.ln_src, x_src), *self._kv_weights())[src], r)
+
+    def _edge_keys_values(self, kv: torch.Tensor, r: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Keys and values from the edges' source projections ``kv [E,2·H·hd]`` (which carry the
+        v biases of both products) plus the projected edge encodings ``r``."""
         inner = self.heads * self.head_dim
-        w, bias = _derived(self, "kv", (self.to_k.weight, self.to_v.weight, self.to_v.bias), lambda: (
-            torch.cat([self.to_k.weight, self.to_v.weight]),
-            torch.cat([torch.zeros_like(self.to_v.bias), self.to_v.bias])))
-        kv = F.linear(_ln(self.ln_src, x_src), w, bias)[src]
         if self.has_r:
             if r is None:
                 raise ValueError("AttentionLayer with has_r = True needs edge encodings r [E,D], got None")
-            w, bias = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight, self.to_v_r.bias), lambda: (
-                torch.cat([self.to_k_r.weight, self.to_v_r.weight]),
-                torch.cat([torch.zeros_like(self.to_v_r.bias), self.to_v_r.bias])))
-            kv = torch.addmm(kv, _ln(self.ln_r, r), w.T) + bias
+            w = _derived(self, "kv_r", (self.to_k_r.weight, self.to_v_r.weight),
+                         lambda: torch.cat([self.to_k_r.weight, self.to_v_r.weight]).T)
+            kv = torch.addmm(kv, _ln(self.ln_r, r), w)
         return kv[:, :inner], kv[:, inner:]
 
+    def _kv_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The sources' k/v product: weight ``[2·H·hd,D]`` and bias (0 for k; v's own bias plus,
+        with edge encodings, v_r's, added once per source instead of once per edge)."""
+        params = (self.to_k.weight, self.to_v.weight, self.to_v.bias) + (
+            (self.to_v_r.bias,) if self.has_r else ())
+        return _derived(self, "kv", params, lambda: (
+            torch.cat([self.to_k.weight, self.to_v.weight]),
+            torch.cat([torch.zeros_like(self.to_v.bias),
+                       self.to_v.bias + self.to_v_r.bias if self.has_r else self.to_v.bias])))
+
+    def _self_projections(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(kv [N,2·H·hd], qsg [N,3·H·hd])`` of a self-attention layer's nodes ``x [N,D]``."""
+        params = (self.to_k.weight, self.to_v.weight, self.to_v.bias, self.to_q.weight, self.to_q.bias,
+                  self.to_s.weight, self.to_s.bias, self.to_g.weight, self.to_g.bias) + (
+            (self.to_v_r.bias,) if self.has_r else ())
+        w, bias = _derived(self, "self", params, lambda: (
+            torch.cat([self._kv_weights()[0], self._qsg_weights()[0]]),
+            torch.cat([self._kv_weights()[1], self._qsg_weights()[1]])))
+        out = F.linear(_ln(self.ln_src, x), w, bias)
+        split = 2 * self.heads * self.head_dim
+        return out[:, :split], out[:, split:]
+
+    def self_attend_dense(self, x: torch.Tensor, *, modes: int) -> torch.Tensor:
+        """Each node's K queries ``x [N·K,D]`` attend to the node's K queries (all K×K pairs)."""
+        nodes = x.shape[0] // modes
+        kv, qsg = self._self_projections(x)
+        k, v = self._edge_keys_values(kv, None)
+        full = torch.ones((nodes, modes), dtype=torch.bool, device=x.device)
+        return self.attend_dense(self.slot_kv(k.reshape(nodes, modes, -1), v.reshape(nodes, modes, -1), full), x,
+                                 modes=modes, qsg=qsg)
+
     def attend(self, k: torch.Tensor, v: torch.Tensor, x_dst: torch.Tensor, dst: torch.Tensor, *,
-               modes: int = 1) -> torch.Tensor:
-        """New ``x_dst`` from per-edge ``k``, ``v`` (see ``keys_values``) and the edges' ``dst [E]``."""
-        xd = _ln(self.ln_dst, x_dst)
+               modes: int = 1, qsg: torch.Tensor | None = None) -> torch.Tensor:
+        """New ``x_dst`` from per-edge ``k``, ``v`` (see ``keys_values``) and the edges' ``dst [E]``
+        (``qsg``: x_dst's q/s/gate product when the caller has it already)."""
         e, h, hd = dst.shape[0], self.heads, self.head_dim
         inner = h * hd
         nodes = x_dst.shape[0] // modes
         # q, the skip s and the x_dst part of the gate from one product
-        qsg = F.linear(xd, *self._qsg_weights())
+        if qsg is None:
+            qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
         q = qsg[:, :inner].reshape(nodes, modes, h, hd)[dst]  # [E,K,H,hd]
         logits = (q * k.reshape(e, 1, h, hd)).sum(-1).reshape(e, modes * h) / math.sqrt(hd)
-        attn = segment_softmax(logits, dst, nodes)
+        # segment softmax (see segment_softmax) with the division by each dst's sum after the
+        # aggregation: once per dst instead of once per edge (an edge-less dst: 0 / 1 = 0)
+        top = logits.new_full((nodes, modes * h), -torch.inf).scatter_reduce(
+            0, dst[:, None].expand(-1, modes * h), logits.detach(), "amax", include_self=True)
+        ex = torch.exp(logits - top[dst])
+        den = logits.new_zeros((nodes, modes * h)).index_add_(0, dst, ex).clamp_min_(1.0)
         if self.training:
-            attn = self.drop(attn)
-        msg = v.reshape(e, 1, h, hd) * attn.view(e, modes, h, 1)
-        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).reshape(nodes * modes, inner)
-        return self._update(agg, qsg, x_dst)
+            ex = self.drop(ex)
+        msg = v.reshape(e, 1, h, hd) * ex.view(e, modes, h, 1)
+        agg = x_dst.new_zeros((nodes, modes, h, hd)).index_add_(0, dst, msg).div_(den.view(nodes, modes, h, 1))
+        return self._update(agg.reshape(nodes * modes, inner), qsg, x_dst)
 
-    def attend_dense(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor, x_dst: torch.Tensor, *,
-                     modes: int = 1) -> torch.Tensor:
-        """``attend`` with every dst's edges padded into slots: ``keys``/``values [N,M,H·hd]``,
-        ``mask [N,M]`` (True = a real edge; see ``dense_slots``). Batched products instead of
-        per-edge gathers and scatters: the fast path for the K mode queries of each agent."""
-        xd = _ln(self.ln_dst, x_dst)
+    def slot_kv(self, keys: torch.Tensor, values: torch.Tensor, mask: torch.Tensor) -> "SlotKV":
+        """``keys``/``values [N,M,H·hd]`` in every dst's edge slots (zeros where ``mask [N,M]`` is
+        False; see ``dense_slots``) in the layout ``attend_dense`` multiplies with."""
+        h, hd = self.heads, self.head_dim
+        nodes, slots = mask.shape
+        keys_t = keys.reshape(nodes, slots, h, hd).permute(0, 2, 3, 1).reshape(nodes * h, hd, slots)
+        values = values.reshape(nodes, slots, h, hd).transpose(1, 2).reshape(nodes * h, slots, hd)
+        # −inf on padding; a dst without edges keeps 0 on its (zero-valued) slots: agg = 0
+        bias = torch.zeros(mask.shape, dtype=keys.dtype, device=keys.device).masked_fill_(
+            ~mask & mask.any(dim=1, keepdim=True), -torch.inf)
+        return SlotKV(keys_t, values, bias[:, None, None].expand(-1, h, 1, -1).reshape(nodes * h, 1, slots))
+
+    def attend_dense(self, kv: "SlotKV", x_dst: torch.Tensor, *, modes: int = 1,
+                     qsg: torch.Tensor | None = None) -> torch.Tensor:
+        """``attend`` with every dst's edges padded into slots (``kv`` from ``slot_kv``). Batched
+        products instead of per-edge gathers and scatters: the fast path for the K mode queries
+        of each agent."""
         h, hd = self.heads, self.head_dim
         inner = h * hd
-        nodes, slots = mask.shape
-        qsg = F.linear(xd, *self._qsg_weights())
-        if slots == 0:  # no dst has an edge: agg = 0
+        nodes = x_dst.shape[0] // modes
+        if qsg is None:
+            qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
+        if kv.values.shape[1] == 0:  # no dst has an edge: agg = 0
             return self._update(x_dst.new_zeros((nodes * modes, inner)), qsg, x_dst)
-        q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2)  # [N,H,K,hd]
-        kt = keys.reshape(nodes, slots, h, hd).permute(0, 2, 3, 1)  # [N,H,hd,M]
-        logits = torch.matmul(q, kt).div_(math.sqrt(hd)).masked_fill_(~mask[:, None, None], -torch.inf)
-        top = logits.amax(dim=-1, keepdim=True)
-        top = torch.where(torch.isfinite(top), top, torch.zeros_like(top))  # a dst without edges: agg = 0
-        ex = torch.exp(logits - top)
-        attn = ex / ex.sum(dim=-1, keepdim=True).clamp_min(1e-30)
+        q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2).reshape(nodes * h, modes, hd)
+        attn = torch.softmax(torch.baddbmm(kv.bias, q, kv.keys_t, alpha=1 / math.sqrt(hd)), dim=-1)
         if self.training:
             attn = self.drop(attn)
-        agg = torch.matmul(attn, values.reshape(nodes, slots, h, hd).transpose(1, 2))  # [N,H,K,hd]
+        agg = torch.bmm(attn, kv.values).view(nodes, h, modes, hd)
         return self._update(agg.transpose(1, 2).reshape(nodes * modes, inner), qsg, x_dst)
 
     def _qsg_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -226,6 +275,16 @@ class AttentionLayer(nn.Module):
         return x + _ln(ln2, F.linear(y, lin2.weight, lin2.bias))
 
 
+@dataclass(frozen=True, eq=False)
+class SlotKV:
+    """Keys and values of N dst nodes' edge slots for ``AttentionLayer.attend_dense``:
+    ``keys_t [N·H,hd,M]``, ``values [N·H,M,hd]``, additive logit ``bias [N·H,1,M]``."""
+
+    keys_t: torch.Tensor
+    values: torch.Tensor
+    bias: torch.Tensor
+
+
 def dense_slots(dst: torch.Tensor, nodes: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Slot of every edge among its dst's edges: ``(slot [E], mask [nodes,M])``, M = the largest in-degree."""
     count = torch.bincount(dst, minlength=nodes)
@@ -246,7 +305,15 @@ def to_slots(x: torch.Tensor, dst: torch.Tensor, slot: torch.Tensor, mask: torch
 
 
 def _ln(ln: nn.LayerNorm, x: torch.Tensor) -> torch.Tensor:
-    return F.layer_norm(x, ln.normalized_shape, ln.weight, ln.bias, ln.eps)
+    # torch.layer_norm, not F.layer_norm: the same kernel without F's per-call Python checks
+    # (a cuDNN flag lookup), which cost more than the kernel on these small rows
+    return torch.layer_norm(x, ln.normalized_shape, ln.weight, ln.bias, ln.eps, False)
+
+
+def mlp(seq: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """``seq`` = Linear–LayerNorm–ReLU–Linear applied to ``x`` without the module calls."""
+    lin1, ln, lin2 = cast(nn.Linear, seq[0]), cast(nn.LayerNorm, seq[1]), cast(nn.Linear, seq[3])
+    return F.linear(torch.relu_(_ln(ln, F.linear(x, lin1.weight, lin1.bias))), lin2.weight, lin2.bias)
 
 
 def _derived(module: nn.Module, name: str, params: tuple[torch.Tensor, ...], build):

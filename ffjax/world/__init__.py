@@ -35,6 +35,7 @@ from ._maps import (
 )
 from ._obstacles import ObstacleHistory, ObstacleTrack, histories, obstacle_tracks
 from ._reference import ReferencePath, reference_path_from_polyline
+from ._routes import ScenarioRoute, goal_positions, route_speed_limit, scenario_route
 from ._setups import SETUP_NAMES, ObstacleSpec, PaperSetup, SpeedProfile, load_profile_csv, paper_setup
 
 __all__ = [
@@ -48,5 +49,6 @@ __all__ = [
     "builtin_intersection", "builtin_highway", "TURN_RADIUS", "HIGHWAY_RADIUS", "LANE_WIDTH_HIGHWAY",
     "LANE_WIDTH_INTERSECTION", "INTERSECTION_START", "HIGHWAY_START",
     "MapFeatures", "map_features", "EDGE_TYPES", "LINE_MARKINGS",
+    "ScenarioRoute", "scenario_route", "route_speed_limit", "goal_positions",
     "SETUP_NAMES", "PaperSetup", "ObstacleSpec", "SpeedProfile", "paper_setup", "load_profile_csv",
 ]

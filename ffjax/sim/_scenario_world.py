@@ -1,0 +1,139 @@
+"""What a CommonRoad scenario run needs besides the route: true obstacle tracks, the goal's time window
+and the desired speed.
+
+* Obstacles: every dynamic obstacle as its recorded ``ObstacleTrack`` (at the scenario's dt, absolute time
+  ``time_step * dt``; present only within its recorded span), every static obstacle as a standing track over
+  the whole run. An obstacle that coincides with the ego's initial state (the ego's own recorded vehicle
+  kept in the file: centre within ``COINCIDENT_DISTANCE`` and heading within ``COINCIDENT_HEADING``) is
+  dropped and reported.
+* Desired speed: the goal's velocity interval (its middle) where given; else the map's speed limit on the
+  route; else the recorded traffic's median speed near the route; else ``URBAN_SPEED`` — never the initial
+  speed (0-2 m/s in some urban files). Raised, up to ``1.3`` times that value, to what reaching the goal
+  region before the goal's time window closes needs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ffjax.world import ObstacleTrack, ScenarioRoute, obstacle_tracks, project, route_speed_limit
+
+__all__ = ["COINCIDENT_DISTANCE", "ScenarioObstacles", "desired_speed", "goal_time_window", "scenario_obstacles"]
+
+COINCIDENT_DISTANCE = 1.0              # m
+COINCIDENT_HEADING = math.radians(20.0)
+URBAN_SPEED = 13.9                     # m/s (50 km/h) when neither the goal, the map nor the traffic says more
+MIN_TRAFFIC_SPEED = 3.0                # m/s: recorded traffic slower than this (a queue) says nothing
+TRAFFIC_RADIUS = 60.0                  # m around the route lane where the traffic's speed is read
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioObstacles:
+    """The obstacles of a run: tracks (absolute time) and the ids dropped as the ego's own vehicle."""
+
+    tracks: list[ObstacleTrack]
+    static: list[bool]
+    dropped: list[int]
+
+
+def _static_track(obstacle, t_end: float) -> ObstacleTrack | None:
+    shape, state = obstacle.obstacle_shape, obstacle.initial_state
+    length = float(getattr(shape, "length", 0.0) or 0.0)
+    width = float(getattr(shape, "width", 0.0) or 0.0)
+    if length == 0.0 and hasattr(shape, "radius"):
+        length = width = 2.0 * float(shape.radius)
+    if length <= 0.0 or width <= 0.0 or getattr(state, "position", None) is None:
+        return None     # polygons and shape groups: not a box the judge handles
+    x, y = (float(v) for v in np.asarray(state.position, float)[:2])
+    yaw = float(getattr(state, "orientation", 0.0) or 0.0)
+    t = np.array([0.0, t_end])
+    return ObstacleTrack(int(obstacle.obstacle_id), t, np.full(2, x), np.full(2, y), np.full(2, yaw), np.zeros(2),
+                         np.zeros(2), length, width)
+
+
+def _coincides(track: ObstacleTrack, t0: float, x: float, y: float, yaw: float) -> bool:
+    state = track.state_at(t0)
+    if not np.isfinite(state["x"]):
+        return False
+    heading = abs((state["yaw"] - yaw + math.pi) % (2 * math.pi) - math.pi)
+    return math.hypot(state["x"] - x, state["y"] - y) < COINCIDENT_DISTANCE and heading < COINCIDENT_HEADING
+
+
+def scenario_obstacles(scenario, problem, t_end: float) -> ScenarioObstacles:
+    """Tracks of the scenario's dynamic and static obstacles (see the module docstring)."""
+    init = problem.initial_state
+    t0 = float(init.time_step) * float(scenario.dt)
+    x0, y0 = (float(v) for v in init.position)
+    yaw0 = float(getattr(init, "orientation", 0.0))
+    tracks, static, dropped = [], [], []
+    for track in obstacle_tracks(scenario):
+        if _coincides(track, t0, x0, y0, yaw0):
+            dropped.append(track.obstacle_id)
+            continue
+        tracks.append(track)
+        static.append(False)
+    for obstacle in scenario.static_obstacles:
+        track = _static_track(obstacle, t_end)
+        if track is not None:
+            tracks.append(track)
+            static.append(True)
+    return ScenarioObstacles(tracks, static, dropped)
+
+
+def goal_time_window(goal, dt: float) -> tuple[float, float]:
+    """(earliest, latest) time (s) of the goal region's time intervals (their union's hull)."""
+    lows, highs = [], []
+    for state in goal.state_list:
+        step = getattr(state, "time_step", None)
+        if step is None:
+            continue
+        lows.append(float(getattr(step, "start", step)))
+        highs.append(float(getattr(step, "end", step)))
+    if not highs:
+        return 0.0, math.inf
+    return min(lows) * dt, max(highs) * dt
+
+
+def _goal_velocity(goal) -> float | None:
+    for state in goal.state_list:
+        velocity = getattr(state, "velocity", None)
+        if velocity is not None:
+            low, high = float(getattr(velocity, "start", velocity)), float(getattr(velocity, "end", velocity))
+            return 0.5 * (low + high)
+    return None
+
+
+def _traffic_speed(route: ScenarioRoute, tracks: list[ObstacleTrack], static: list[bool], t0: float) -> float | None:
+    speeds = []
+    for track, is_static in zip(tracks, static):
+        state = track.state_at(t0) if track.t[0] <= t0 + 1e-9 <= track.t[-1] + 2e-9 else track.state_at(track.t[0])
+        if is_static or not np.isfinite(state["x"]):
+            continue
+        s, l = project(route.lanes.path, state["x"], state["y"])
+        if abs(float(l)) < 2.0 * route.lanes.width and -TRAFFIC_RADIUS < float(s) < route.lanes.path.length:
+            speeds.append(float(np.median(track.v)))
+    return float(np.median(speeds)) if speeds else None
+
+
+def desired_speed(network, route: ScenarioRoute, problem, obstacles: ScenarioObstacles, dt: float) -> tuple[float, str]:
+    """(desired cruise speed m/s, where it came from: goal | speed_limit | traffic | default)."""
+    init = problem.initial_state
+    t0 = float(init.time_step) * dt
+    goal_v = _goal_velocity(problem.goal)
+    if goal_v is not None:
+        return max(goal_v, 0.5), "goal"
+    limit = route_speed_limit(network, route.lanes.sequence)
+    if limit is not None:
+        v, source = limit, "speed_limit"
+    else:
+        traffic = _traffic_speed(route, obstacles.tracks, obstacles.static, t0)
+        v, source = (traffic, "traffic") if traffic is not None and traffic >= MIN_TRAFFIC_SPEED \
+            else (URBAN_SPEED, "default")
+    _, t_last = goal_time_window(problem.goal, dt)
+    s0, _ = project(route.lanes.path, *(float(c) for c in init.position))
+    distance = route.goal_s - float(s0)
+    if math.isfinite(t_last) and math.isfinite(distance) and t_last - t0 > 1.0 and distance > 0:
+        v = max(v, min(1.1 * distance / (t_last - t0), 1.3 * v))
+    return float(v), source

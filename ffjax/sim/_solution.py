@@ -1,0 +1,130 @@
+"""CommonRoad solutions of scenario runs: the driven trajectory as a KS / BMW 320i ``PlanningProblemSolution``,
+judged by the drivability checker's ``valid_solution`` checks one by one (so the failing check is named),
+written as a CommonRoad solution XML.
+
+KS states are (position, steering angle, velocity, orientation, time step); the position is the footprint
+centre like the planning problem's initial state (the checker compares the first state with it), the
+steering angle ``atan(kappa * wheelbase)`` with the BMW 320i's wheelbase. The check runs against the
+scenario without the obstacles the run dropped as the ego's own recorded vehicle, and against a problem set
+holding only the solved problem (``solved_all_problems`` asks for every problem of the set).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SolutionVerdict", "WHEELBASE", "check_solution", "ks_trajectory", "make_solution", "write_solution"]
+
+WHEELBASE = 2.578        # m, BMW 320i (vehiclemodels parameters_vehicle2: a + b = 1.156 + 1.422)
+
+
+@dataclass(frozen=True)
+class SolutionVerdict:
+    """The solution checker's verdict: valid, and the first failing check with its message ('' when valid)."""
+
+    valid: bool
+    failed_check: str = ""
+    message: str = ""
+
+
+def ks_trajectory(states: list[dict], first_step: int):
+    """A CommonRoad ``Trajectory`` of ``KSState`` from driven states (dicts with x, y, yaw, v, kappa), one
+    per scenario time step from ``first_step``."""
+    from commonroad.scenario.state import KSState  # noqa: PLC0415
+    from commonroad.scenario.trajectory import Trajectory  # noqa: PLC0415
+
+    ks = [KSState(time_step=first_step + k, position=np.array([st["x"], st["y"]]),
+                  steering_angle=float(math.atan(st["kappa"] * WHEELBASE)), velocity=float(st["v"]),
+                  orientation=float(st["yaw"])) for k, st in enumerate(states)]
+    return Trajectory(first_step, ks)
+
+
+def make_solution(scenario, problem_id: int, states: list[dict], first_step: int):
+    """The CommonRoad ``Solution`` (KS, BMW 320i, cost JB1) of one planning problem."""
+    from commonroad.common.solution import (  # noqa: PLC0415
+        CostFunction,
+        PlanningProblemSolution,
+        Solution,
+        VehicleModel,
+        VehicleType,
+    )
+
+    pps = PlanningProblemSolution(planning_problem_id=problem_id, vehicle_model=VehicleModel.KS,
+                                  vehicle_type=VehicleType.BMW_320i, cost_function=CostFunction.JB1,
+                                  trajectory=ks_trajectory(states, first_step))
+    return Solution(scenario.scenario_id, [pps])
+
+
+def _checked_scenario(scenario, dropped: list[int]):
+    if not dropped:
+        return scenario
+    scenario = copy.deepcopy(scenario)
+    for obstacle_id in dropped:
+        obstacle = scenario.obstacle_by_id(obstacle_id)
+        if obstacle is not None:
+            scenario.remove_obstacle(obstacle)
+    return scenario
+
+
+def _boundary_ok(sc, scenario, problems, solution) -> bool:
+    """``boundary_collision`` of the checker; where its triangulation needs the (non-free) ``triangle``
+    package that is not installed, the same question asked of ``ffjax.collision.RoadBoundaryChecker``
+    (the road boundary the simulator judges with) on the solution's states."""
+    try:
+        import triangle  # noqa: F401, PLC0415
+    except ImportError:
+        from ffjax.collision import RoadBoundaryChecker  # noqa: PLC0415
+        from ffjax.vehicle import EGO_VEHICLE  # noqa: PLC0415
+
+        states = solution.planning_problem_solutions[0].trajectory.state_list[1:]
+        if not states:
+            return True
+        xy = np.array([st.position for st in states])
+        yaw = np.array([st.orientation for st in states])
+        checker = RoadBoundaryChecker(scenario.lanelet_network)
+        return not bool(checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width).any())
+    return not sc.boundary_collision(scenario, problems, solution)
+
+
+def check_solution(scenario, problem, solution, *, dropped: list[int] = ()) -> SolutionVerdict:
+    """Run ``valid_solution``'s checks in its order; the first that fails (returns False or raises) is named."""
+    from commonroad.planning.planning_problem import PlanningProblemSet  # noqa: PLC0415
+    from commonroad_dc.feasibility import solution_checker as sc  # noqa: PLC0415
+
+    scenario = _checked_scenario(scenario, list(dropped))
+    problems = PlanningProblemSet([problem])
+    checks = [
+        ("solved_all_problems", lambda: sc.solved_all_problems(problems, solution)),
+        ("starts_at_correct_state", lambda: sc.starts_at_correct_state(solution, problems)),
+        ("goal_reached", lambda: sc.goal_reached(scenario, problems, solution)),
+        ("obstacle_collision", lambda: not sc.obstacle_collision(scenario, problems, solution)),
+        ("boundary_collision", lambda: _boundary_ok(sc, scenario, problems, solution)),
+        ("feasibility", lambda: all(r[0] for r in sc.solution_feasible(solution, scenario.dt, problems).values())),
+    ]
+    for name, check in checks:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ok = bool(check())
+        except Exception as err:  # noqa: BLE001 - the checker raises its own exception per failed check
+            return SolutionVerdict(False, name, f"{type(err).__name__}: {err}"[:300])
+        if not ok:
+            return SolutionVerdict(False, name, "check returned False")
+    return SolutionVerdict(True)
+
+
+def write_solution(solution, folder: str | Path) -> Path:
+    """Write ``solution`` as CommonRoad solution XML into ``folder`` (overwrites); returns the file."""
+    from commonroad.common.solution import CommonRoadSolutionWriter  # noqa: PLC0415
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    writer = CommonRoadSolutionWriter(solution)
+    name = f"solution_{solution.benchmark_id}.xml"
+    writer.write_to_file(output_path=str(folder), filename=name, overwrite=True)
+    return folder / name

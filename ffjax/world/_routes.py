@@ -1,0 +1,182 @@
+"""Routes of CommonRoad planning problems on any lane graph: the lanes the planner's ``WorldView`` carries.
+
+``scenario_route(network, problem)`` asks ``commonroad-route-planner`` for the lanelet route from the
+problem's initial state to its goal (goal lanelets, or the lanelets containing the goal shapes) and turns
+it into what the planner consumes (``LaneGeometry``): the route *lane* is the lane the route ends in (the
+goal lane), extended backwards beside the lanes the route starts on and forwards past the goal, so that a
+route that needs a lane change starts on a neighbour of the route lane (the planner's left/right-change
+streams bring it over); its same-direction neighbours come from ``lane_geometry``. Also derived here: the
+first conflict zone where the route lane crosses an intersection lanelet that is not part of it, where the
+goal region begins on the route lane, and the map's speed limit along the route.
+
+The paper's set-ups do not use this module (their routes are fixed in ``_setups``).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from commonroad.scenario.lanelet import LaneletNetwork
+
+from ._errors import ScenarioError
+from ._frenet import project
+from ._lanes import (
+    LaneGeometry,
+    _lanelet,
+    intersection_lanelets,
+    lane_geometry,
+    lane_sequence,
+    locate_lanelet,
+    path_crossing,
+    reference_path,
+)
+
+__all__ = ["ScenarioRoute", "scenario_route", "route_speed_limit", "goal_positions"]
+
+AHEAD = 150.0          # m of lane kept past the goal lanelet (plans reach beyond the goal region)
+CONFLICT_HALF = 4.0    # m: half length of a conflict zone on the route lane around a crossing
+
+
+@dataclass(frozen=True)
+class ScenarioRoute:
+    """A planning problem's route as the planner consumes it.
+
+    Attributes:
+        route: the lanelet ids the route planner returned (lane changes are adjacent pairs).
+        lanes: ``LaneGeometry`` of the route lane (the lane holding the goal) and its neighbours.
+        lane_changes: signed number of lane changes the route needs (+ left, - right).
+        conflict_s: (start, end) arclength on ``lanes.path`` of the first crossing with an intersection
+            lanelet that is not on the route lane, or None.
+        goal_s: arclength on ``lanes.path`` where the goal region begins (inf when the goal has no position).
+    """
+
+    route: tuple[int, ...]
+    lanes: LaneGeometry
+    lane_changes: int
+    conflict_s: tuple[float, float] | None
+    goal_s: float
+
+
+def goal_positions(goal) -> list:
+    """The goal region's position shapes (a goal state may carry none)."""
+    shapes = []
+    for state in goal.state_list:
+        position = getattr(state, "position", None)
+        if position is None:
+            continue
+        shapes.extend(getattr(position, "shapes", None) or [position])
+    return shapes
+
+
+def _planned_route(network: LaneletNetwork, problem, start_id: int) -> list[int]:
+    """The route planner's shortest route from ``start_id`` (its first route when none starts there)."""
+    from commonroad_route_planner.route_planner import RoutePlanner  # noqa: PLC0415  (slow import)
+
+    try:
+        routes = RoutePlanner(network, problem, logging_level=logging.ERROR).plan_routes()
+    except (ValueError, KeyError, IndexError, AttributeError) as err:
+        raise ScenarioError("route planner", f"no route to the goal ({type(err).__name__}: {err})") from err
+    ids = [list(r.lanelet_ids) for r in routes if len(r.lanelet_ids)]
+    if not ids:
+        raise ScenarioError("route planner", "returned only empty routes")
+    length = lambda seq: sum(float(np.linalg.norm(np.diff(_lanelet(network, i).center_vertices, axis=0),  # noqa: E731
+                                                  axis=1).sum()) for i in seq)
+    mine = [seq for seq in ids if seq[0] == start_id]
+    return min(mine or ids, key=length)
+
+
+def _side(network: LaneletNetwork, a: int, b: int) -> int:
+    """+1 when ``b`` is the same-direction left neighbour of ``a``, -1 right, 0 otherwise."""
+    lanelet = _lanelet(network, a)
+    if lanelet.adj_left == b and lanelet.adj_left_same_direction:
+        return 1
+    if lanelet.adj_right == b and lanelet.adj_right_same_direction:
+        return -1
+    return 0
+
+
+def _route_lane(network: LaneletNetwork, route: list[int]) -> tuple[list[int], int]:
+    """The successor chain of the route's last lane section, extended backwards beside the earlier
+    sections and forwards ``AHEAD`` m; and the signed number of lane changes."""
+    sections, changes = [[route[0]]], 0
+    for a, b in zip(route, route[1:]):
+        side = _side(network, a, b)
+        if side and b not in _lanelet(network, a).successor:
+            sections.append([b])
+            changes += side
+        else:
+            sections[-1].append(b)
+    lane = list(sections[-1])
+    earlier = {i for sec in sections[:-1] for i in sec}
+    while True:      # prepend predecessors that run beside the route's earlier sections
+        preds = [p for p in _lanelet(network, lane[0]).predecessor if p not in lane]
+        beside = [p for p in preds if any(_side(network, e, p) or _side(network, p, e) for e in earlier)]
+        if not beside:
+            break
+        lane.insert(0, beside[0])
+    ahead = lane_sequence(network, lane[-1], max_length=AHEAD)
+    lane += [i for i in ahead[1:] if i not in lane]
+    return lane, changes
+
+
+def _conflict(network: LaneletNetwork, lanes: LaneGeometry) -> tuple[float, float] | None:
+    """First crossing of the route lane with an intersection lanelet off it (not at a shared joint)."""
+    on_route = set(lanes.sequence)
+    best = None
+    for lanelet_id in sorted(intersection_lanelets(network) - on_route):
+        lanelet = _lanelet(network, lanelet_id)
+        if on_route & (set(lanelet.predecessor) | set(lanelet.successor)):
+            continue        # diverges from / merges into the route: shares a joint, not a crossing
+        other = reference_path(network, [lanelet_id], smoothing=0.0)
+        crossing = path_crossing(lanes.path, other)
+        if crossing is not None and (best is None or crossing[0] < best):
+            best = crossing[0]
+    return None if best is None else (best - CONFLICT_HALF, best + CONFLICT_HALF)
+
+
+def _goal_s(lanes: LaneGeometry, goal) -> float:
+    shapes = goal_positions(goal)
+    if not shapes:
+        return float("inf")
+    starts = []
+    for shape in shapes:
+        vertices = getattr(shape, "vertices", None)
+        pts = np.asarray(vertices) if vertices is not None else np.asarray([shape.center])
+        s, _ = project(lanes.path, pts[:, 0], pts[:, 1])
+        starts.append(float(np.min(s)))
+    return min(starts)
+
+
+def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
+    """The route of ``problem`` (a CommonRoad ``PlanningProblem``) on ``network`` (see the module docstring).
+
+    Raises ``ScenarioError`` when the initial state is on no lanelet or no route reaches the goal.
+    """
+    init = problem.initial_state
+    x, y = (float(v) for v in init.position)
+    start_id = locate_lanelet(network, x, y, float(getattr(init, "orientation", 0.0)))
+    route = _planned_route(network, problem, start_id)
+    lane, changes = _route_lane(network, route)
+    lanes = lane_geometry(network, lane)
+    return ScenarioRoute(route=tuple(route), lanes=lanes, lane_changes=changes,
+                         conflict_s=_conflict(network, lanes), goal_s=_goal_s(lanes, problem.goal))
+
+
+def route_speed_limit(network: LaneletNetwork, lanelet_ids) -> float | None:
+    """The lowest speed limit (m/s) that the map's traffic signs set on ``lanelet_ids``, or None."""
+    from commonroad.scenario.traffic_sign import TrafficSignIDGermany  # noqa: PLC0415
+
+    limits = []
+    for lanelet_id in lanelet_ids:
+        for sign_id in _lanelet(network, lanelet_id).traffic_signs or ():
+            sign = network.find_traffic_sign_by_id(sign_id)
+            for element in getattr(sign, "traffic_sign_elements", ()) or ():
+                kind = getattr(element.traffic_sign_element_id, "value", "")
+                if kind in (TrafficSignIDGermany.MAX_SPEED.value, "R2-1", "274") and element.additional_values:
+                    try:
+                        limits.append(float(element.additional_values[0]))
+                    except ValueError:
+                        continue
+    limits = [v for v in limits if 0.0 < v < 70.0]
+    return min(limits) if limits else None

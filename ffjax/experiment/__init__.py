@@ -14,6 +14,14 @@ The ``ffjax`` console command (``ffjax.experiment._cli:main``) runs ``paper-tabl
 """
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
 from ._args import int_at_least, number_above
+from ._benchmark import (
+    BENCHMARK_FIELDS,
+    BenchmarkStore,
+    benchmark_row,
+    failures_table,
+    family_table,
+    scenario_family,
+)
 from ._commands import benchmarks, run_bench, run_demo
 from ._executors import EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task
 from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure, sweep_figures
@@ -52,12 +60,14 @@ from ._rows import (
     row_provenance,
     run_row,
 )
+from ._scenario_bench import run_benchmark, scenario_files
 from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
 from ._workerenv import thread_settings, use_jax_cache
 
-__all__ = ["DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
+__all__ = ["BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
+           "scenario_family", "run_benchmark", "scenario_files", "DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",
            "provenance", "validate_row",
            "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",

@@ -1,0 +1,107 @@
+"""``experiments/benchmark.py``: every CommonRoad scenario of a folder, closed loop, one stored row per file.
+
+``run_benchmark(argv)`` runs ``ffjax.sim.run_scenario`` on the folder's ``*.xml`` files in name order (the
+first ``--limit``), one planner and predictor in this process, appending each row to
+``OUT/scenario_runs.sqlite`` as it ends (``BenchmarkStore``); files stored for the same configuration hash
+and code version are skipped, so an interrupted run resumes where it stopped. Solutions go to
+``OUT/solutions/<planner>-<predictor>/``. At the end: the per-family table, the failures with their reasons
+(and, with ``--json``, both as JSON on stdout).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+from ._benchmark import BenchmarkStore, benchmark_row, failures_table, family_table
+from ._provenance import code_version, config_hash
+from ._rows import default_results_dir, default_scenarios_dir, resolve_config
+from ._workerenv import use_jax_cache
+
+__all__ = ["run_benchmark", "scenario_files"]
+
+BENCH_PREDICTORS = ("cv", "ca", "qcnet")
+
+
+def scenario_files(folder: str | Path, limit: int | None = None) -> list[Path]:
+    """The CommonRoad files of ``folder`` (``*.xml``, name order), the first ``limit`` of them."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"--scenarios {folder}: not a folder")
+    files = sorted(p for p in folder.glob("*.xml") if p.is_file())
+    return files[:limit] if limit is not None else files
+
+
+def _predictor(name: str):
+    from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor  # noqa: PLC0415
+
+    if name == "cv":
+        return ConstantVelocityPredictor()
+    if name == "ca":
+        return ConstantAccelerationPredictor()
+    return QCNetPredictor.from_checkpoint()
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description="Closed-loop benchmark on CommonRoad scenario files (issue 19).")
+    p.add_argument("--scenarios", type=Path, default=None, help="folder of CommonRoad XML files "
+                   "(default: the shared scenarios)")
+    p.add_argument("--planner", choices=("ffstreams", "baseline"), default="ffstreams")
+    p.add_argument("--predictor", choices=BENCH_PREDICTORS, default="cv")
+    p.add_argument("--limit", type=int, default=None, help="only the first K files (name order)")
+    p.add_argument("--only", nargs="*", default=None, help="only these file names")
+    p.add_argument("--out", type=Path, default=None, help="results folder (default: the results dir)")
+    p.add_argument("--no-check", action="store_true", help="skip the solution checker")
+    p.add_argument("--jax-cache", default=None, help="persistent JAX compilation cache folder")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return p
+
+
+def run_benchmark(argv: list[str] | None = None) -> int:
+    """The CLI (see the module docstring); returns the exit status (0, also when runs failed)."""
+    args = _parser().parse_args(argv)
+    use_jax_cache(args.jax_cache)
+    logging.getLogger("ffjax").setLevel(logging.WARNING)
+    folder = args.scenarios or default_scenarios_dir()
+    files = scenario_files(folder, args.limit)
+    if args.only:
+        files = [f for f in files if f.name in set(args.only)]
+    out = args.out or (default_results_dir() / "benchmark")
+    store = BenchmarkStore(out / "scenario_runs.sqlite")
+    name, config = resolve_config(args.planner)
+    key = dict(planner=name, predictor=args.predictor,
+               config_hash=config_hash(config, predictor=args.predictor, map_kind="scenarios"),
+               code_version=code_version())
+    done = store.done(**key)
+    todo = [f for f in files if f.name not in done]
+    print(f"{len(files)} files, {len(files) - len(todo)} stored already, {len(todo)} to run "
+          f"-> {store.path}", file=sys.stderr)
+    if todo:
+        from ffjax.sim import run_scenario  # noqa: PLC0415  (imports JAX)
+
+        from ._rows import make_planner  # noqa: PLC0415
+
+        planner, predictor = make_planner(name), _predictor(args.predictor)
+        solutions = out / "solutions" / f"{name}-{args.predictor}"
+        for k, path in enumerate(todo, 1):
+            t0 = time.perf_counter()
+            episode = run_scenario(path, planner, predictor, solution_dir=solutions, check=not args.no_check)
+            wall = time.perf_counter() - t0
+            store.append(benchmark_row(episode, wall_s=wall, **key))
+            print(f"[{k}/{len(todo)}] {path.name}: {episode.outcome}"
+                  + (f" ({episode.reason})" if episode.reason else "")
+                  + f", solution {episode.solution_valid} {episode.solution_check[:80]}, {wall:.1f} s",
+                  file=sys.stderr, flush=True)
+    names = {f.name for f in files}
+    rows = [r for r in store.rows(**key) if r["scenario"] in names]
+    if args.json:
+        print(json.dumps({"families": family_table(rows), "rows": rows}, indent=1, default=str))
+    else:
+        print(family_table(rows))
+        print()
+        print(failures_table(rows))
+    store.close()
+    return 0

@@ -67,7 +67,8 @@ from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
 from ._workerenv import thread_settings, use_jax_cache
 
 __all__ = ["BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
-           "scenario_family", "run_benchmark", "scenario_files", "DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
+           "scenario_family", "run_benchmark", "scenario_files",
+           "DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",
            "provenance", "validate_row",
            "ABLATION_VARIANTS", "EXECUTORS", "PAPER", "PLANNERS", "PREDICTORS", "PSEUDO_PARAMS",

@@ -178,7 +178,7 @@ def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predic
     if len(episode.states) > 1 and (check or solution_dir is not None):
         t0 = time.perf_counter()
         try:
-            solution = make_solution(loaded.scenario, episode.problem_id, episode.states,
+            solution = make_solution(loaded.scenario, int(problem.planning_problem_id), episode.states,
                                      int(problem.initial_state.time_step))
             if solution_dir is not None:
                 episode.solution_path = str(write_solution(solution, solution_dir))
@@ -272,7 +272,8 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
             episode.reason = (f"{'rear-ended by' if rear else 'hit'} obstacle {tr.obstacle_id} at "
                               f"t = {episode.time:.2f} s" + (" (at start)" if step == step0 else ""))
             break
-        off = boundary.collides(ego_pose[:, 0], ego_pose[:, 1], ego_pose[:, 2], EGO_VEHICLE.length, EGO_VEHICLE.width)
+        off = np.asarray(boundary.collides(ego_pose[:, 0], ego_pose[:, 1], ego_pose[:, 2], EGO_VEHICLE.length,
+                                           EGO_VEHICLE.width), bool)
         if not armed:
             clear = np.flatnonzero(~off)
             off = off & (np.arange(n) > clear[0]) if len(clear) else np.zeros(n, bool)

@@ -8,8 +8,8 @@ and the desired speed.
   dropped and reported.
 * Desired speed: the goal's velocity interval (its middle) where given; else the map's speed limit on the
   route; else the recorded traffic's median speed near the route; else ``URBAN_SPEED`` — never the initial
-  speed (0-2 m/s in some urban files). Raised, up to ``1.3`` times that value, to what reaching the goal
-  region before the goal's time window closes needs.
+  speed (0-2 m/s in some urban files). Raised to what reaching the goal region before the goal's time
+  window closes needs, up to the goal interval's upper end (or ``1.3`` times the value).
 """
 from __future__ import annotations
 
@@ -96,12 +96,12 @@ def goal_time_window(goal, dt: float) -> tuple[float, float]:
     return min(lows) * dt, max(highs) * dt
 
 
-def _goal_velocity(goal) -> float | None:
+def _goal_velocity(goal) -> tuple[float, float] | None:
+    """The goal's velocity interval (low, high), m/s, or None."""
     for state in goal.state_list:
         velocity = getattr(state, "velocity", None)
         if velocity is not None:
-            low, high = float(getattr(velocity, "start", velocity)), float(getattr(velocity, "end", velocity))
-            return 0.5 * (low + high)
+            return float(getattr(velocity, "start", velocity)), float(getattr(velocity, "end", velocity))
     return None
 
 
@@ -123,17 +123,20 @@ def desired_speed(network, route: ScenarioRoute, problem, obstacles: ScenarioObs
     t0 = float(init.time_step) * dt
     goal_v = _goal_velocity(problem.goal)
     if goal_v is not None:
-        return max(goal_v, 0.5), "goal"
-    limit = route_speed_limit(network, route.lanes.sequence)
-    if limit is not None:
-        v, source = limit, "speed_limit"
+        v, source, cap = max(0.5 * (goal_v[0] + goal_v[1]), 0.5), "goal", goal_v[1]
     else:
-        traffic = _traffic_speed(route, obstacles.tracks, obstacles.static, t0)
-        v, source = (traffic, "traffic") if traffic is not None and traffic >= MIN_TRAFFIC_SPEED \
-            else (URBAN_SPEED, "default")
+        limit = route_speed_limit(network, route.lanes.sequence)
+        traffic = _traffic_speed(route, obstacles.tracks, obstacles.static, t0) if limit is None else None
+        if limit is not None:
+            v, source = limit, "speed_limit"
+        elif traffic is not None and traffic >= MIN_TRAFFIC_SPEED:
+            v, source = traffic, "traffic"
+        else:
+            v, source = URBAN_SPEED, "default"
+        cap = 1.3 * v
     _, t_last = goal_time_window(problem.goal, dt)
     s0, _ = project(route.lanes.path, *(float(c) for c in init.position))
     distance = route.goal_s - float(s0)
     if math.isfinite(t_last) and math.isfinite(distance) and t_last - t0 > 1.0 and distance > 0:
-        v = max(v, min(1.1 * distance / (t_last - t0), 1.3 * v))
+        v = max(v, min(1.1 * distance / (t_last - t0), cap))
     return float(v), source

@@ -87,11 +87,11 @@ def _boundary_ok(sc, scenario, problems, solution) -> bool:
         xy = np.array([st.position for st in states])
         yaw = np.array([st.orientation for st in states])
         checker = RoadBoundaryChecker(scenario.lanelet_network)
-        return not bool(checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width).any())
+        return not bool(np.asarray(checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width)).any())
     return not sc.boundary_collision(scenario, problems, solution)
 
 
-def check_solution(scenario, problem, solution, *, dropped: list[int] = ()) -> SolutionVerdict:
+def check_solution(scenario, problem, solution, *, dropped: tuple[int, ...] | list[int] = ()) -> SolutionVerdict:
     """Run ``valid_solution``'s checks in its order; the first that fails (returns False or raises) is named."""
     from commonroad.planning.planning_problem import PlanningProblemSet  # noqa: PLC0415
     from commonroad_dc.feasibility import solution_checker as sc  # noqa: PLC0415

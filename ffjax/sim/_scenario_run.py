@@ -40,6 +40,7 @@ from ffjax.world import (
     scenario_route,
 )
 
+from ._ks_follow import follow_plan
 from ._scenario_world import desired_speed, goal_time_window, scenario_obstacles
 from ._scenarios import HISTORY, HISTORY_DT
 from ._solution import check_solution, make_solution, write_solution
@@ -145,18 +146,22 @@ def _ks_state(st: dict, step: int):
 
 def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predictor, *, problem_id: int | None = None,
                  warmup: bool = True, solution_dir: str | Path | None = None, check: bool = True,
-                 sensor_range: float = SENSOR_RANGE) -> ScenarioEpisode:
+                 sensor_range: float = SENSOR_RANGE, tracking: str = "ks") -> ScenarioEpisode:
     """Run one planning problem of ``scenario`` (a file or a loaded scenario) closed loop; never raises for
     the scenario's or the planner's faults (they become ``error`` episodes, see the module docstring).
 
     ``problem_id``: the planning problem to plan (default: the lowest id). ``solution_dir``: where the
     CommonRoad solution XML goes (not written when None); ``check``: run the solution checker.
+    ``tracking``: ``"ks"`` drives each plan with the BMW 320i's KS model (``_ks_follow``: states the solution
+    checker can reproduce), ``"perfect"`` copies the plan's states (as ``run_episode`` does).
 
     Raises:
         TypeError: ``planner`` does not implement ``ffjax.interface.Planner``.
     """
     if not isinstance(planner, Planner):
         raise TypeError(f"planner: {type(planner).__name__} does not implement ffjax.interface.Planner")
+    if tracking not in ("ks", "perfect"):
+        raise ValueError(f"tracking must be 'ks' or 'perfect', got {tracking!r}")
     name = str(scenario.source if isinstance(scenario, LoadedScenario) else scenario)
     try:
         loaded = scenario if isinstance(scenario, LoadedScenario) else load_scenario(scenario)
@@ -170,7 +175,8 @@ def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predic
         return ScenarioEpisode(name, problem_id, "error", reason=str(err), dt=loaded.dt)
     episode = ScenarioEpisode(name, int(problem.planning_problem_id), "timeout", dt=loaded.dt)
     try:
-        _drive(loaded, problem, planner, predictor, episode, warmup=warmup, sensor_range=sensor_range)
+        _drive(loaded, problem, planner, predictor, episode, warmup=warmup, sensor_range=sensor_range,
+               tracking=tracking)
     except Exception as err:  # noqa: BLE001 - one scenario's fault must not end a benchmark
         frame = traceback.extract_tb(err.__traceback__)[-1]
         episode.outcome = "error"
@@ -179,7 +185,7 @@ def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predic
         t0 = time.perf_counter()
         try:
             solution = make_solution(loaded.scenario, int(problem.planning_problem_id), episode.states,
-                                     int(problem.initial_state.time_step))
+                                     int(problem.initial_state.time_step), inputs=tracking == "ks")
             if solution_dir is not None:
                 episode.solution_path = str(write_solution(solution, solution_dir))
             if check:
@@ -194,7 +200,7 @@ def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predic
 
 
 def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode: ScenarioEpisode, *,
-           warmup: bool, sensor_range: float) -> None:
+           warmup: bool, sensor_range: float, tracking: str) -> None:
     """The loop of ``run_scenario``; fills ``episode`` in place (outcome, states, metrics)."""
     net, dt = loaded.scenario.lanelet_network, loaded.dt
     init = problem.initial_state
@@ -219,7 +225,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
     yaw_rate = float(getattr(init, "yaw_rate", 0.0) or 0.0)
     ego = dict(x=float(init.position[0]), y=float(init.position[1]), yaw=float(getattr(init, "orientation", 0.0)),
                v=max(v0, 0.0), a=float(getattr(init, "acceleration", 0.0) or 0.0),
-               kappa=yaw_rate / v0 if v0 > 1.0 else 0.0)
+               kappa=yaw_rate / v0 if v0 > 1.0 and tracking == "perfect" else 0.0)   # KS starts unsteered
     episode.states = [dict(t=t_start, **ego)]
     # A start that already touches the road boundary (some recorded files) counts as off-road only once
     # the ego has been clear of it.
@@ -251,7 +257,8 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
         episode.cycles += 1
         n = min(replan, end_step - step)
         offsets = dt * np.arange(1, n + 1)
-        states = [_state_at(plan.trajectory, float(o)) for o in offsets]
+        states = follow_plan(ego, plan.trajectory, dt, n) if tracking == "ks" else \
+            [_state_at(plan.trajectory, float(o)) for o in offsets]
         ego_pose = np.array([[st["x"], st["y"], st["yaw"]] for st in states])
         true = _poses(tracks, now + offsets)
         hit = boxes_collide_dc(ego_pose, true, lengths, widths, ego_length=EGO_VEHICLE.length,

@@ -4,7 +4,11 @@ written as a CommonRoad solution XML.
 
 KS states are (position, steering angle, velocity, orientation, time step); the position is the footprint
 centre like the planning problem's initial state (the checker compares the first state with it), the
-steering angle ``atan(kappa * wheelbase)`` with the BMW 320i's wheelbase. The check runs against the
+steering angle ``atan(kappa * wheelbase)`` with the BMW 320i's wheelbase. Runs driven by the KS follower
+(``_ks_follow``) are written as *input-vector* solutions (steering angle speed, acceleration per step), which
+the checker simulates from the initial state: its state-trajectory check reconstructs each step's input by
+an optimisation over position and orientation only, which misses steering rates near the 0.4 rad/s limit
+and rejected KS-exact trajectories (BEL_Putte-10_2: 5 of 33 transitions). The check runs against the
 scenario without the obstacles the run dropped as the ego's own recorded vehicle, and against a problem set
 holding only the solved problem (``solved_all_problems`` asks for every problem of the set).
 """
@@ -18,9 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ._ks_follow import KS_WHEELBASE
+
 __all__ = ["SolutionVerdict", "WHEELBASE", "check_solution", "ks_trajectory", "make_solution", "write_solution"]
 
-WHEELBASE = 2.578        # m, BMW 320i (vehiclemodels parameters_vehicle2: a + b = 1.156 + 1.422)
+WHEELBASE = KS_WHEELBASE   # m, BMW 320i (vehiclemodels parameters_vehicle2: a + b)
 
 
 @dataclass(frozen=True)
@@ -44,8 +50,20 @@ def ks_trajectory(states: list[dict], first_step: int):
     return Trajectory(first_step, ks)
 
 
-def make_solution(scenario, problem_id: int, states: list[dict], first_step: int):
-    """The CommonRoad ``Solution`` (KS, BMW 320i, cost JB1) of one planning problem."""
+def input_trajectory(states: list[dict], first_step: int):
+    """A CommonRoad ``Trajectory`` of ``InputState`` (steering angle speed, acceleration) from the inputs the
+    KS follower applied (``states[1:]`` hold the inputs that led to them), from ``first_step``."""
+    from commonroad.scenario.state import InputState  # noqa: PLC0415
+    from commonroad.scenario.trajectory import Trajectory  # noqa: PLC0415
+
+    inputs = [InputState(time_step=first_step + k, steering_angle_speed=float(st["steering_rate"]),
+                         acceleration=float(st["a"])) for k, st in enumerate(states[1:])]
+    return Trajectory(first_step, inputs)
+
+
+def make_solution(scenario, problem_id: int, states: list[dict], first_step: int, *, inputs: bool = False):
+    """The CommonRoad ``Solution`` (KS, BMW 320i, cost JB1) of one planning problem: the driven states, or
+    with ``inputs`` the KS inputs that drove them (the checker then simulates them)."""
     from commonroad.common.solution import (  # noqa: PLC0415
         CostFunction,
         PlanningProblemSolution,
@@ -54,9 +72,10 @@ def make_solution(scenario, problem_id: int, states: list[dict], first_step: int
         VehicleType,
     )
 
+    trajectory = input_trajectory(states, first_step) if inputs else ks_trajectory(states, first_step)
     pps = PlanningProblemSolution(planning_problem_id=problem_id, vehicle_model=VehicleModel.KS,
                                   vehicle_type=VehicleType.BMW_320i, cost_function=CostFunction.JB1,
-                                  trajectory=ks_trajectory(states, first_step))
+                                  trajectory=trajectory)
     return Solution(scenario.scenario_id, [pps])
 
 
@@ -81,7 +100,16 @@ def _boundary_ok(sc, scenario, problems, solution) -> bool:
         from ffjax.collision import RoadBoundaryChecker  # noqa: PLC0415
         from ffjax.vehicle import EGO_VEHICLE  # noqa: PLC0415
 
-        states = solution.planning_problem_solutions[0].trajectory.state_list[1:]
+        pps = solution.planning_problem_solutions[0]
+        if pps.trajectory_type.name in ("Input", "PMInput"):
+            from commonroad_dc.feasibility.vehicle_dynamics import VehicleDynamics  # noqa: PLC0415
+
+            dynamics = VehicleDynamics.from_model(pps.vehicle_model, pps.vehicle_type)
+            problem = problems.planning_problem_dict[pps.planning_problem_id]
+            trajectory = dynamics.simulate_trajectory(problem.initial_state, pps.trajectory, scenario.dt)
+        else:
+            trajectory = pps.trajectory
+        states = trajectory.state_list[1:]
         if not states:
             return True
         xy = np.array([st.position for st in states])

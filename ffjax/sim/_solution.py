@@ -115,7 +115,8 @@ def _boundary_ok(sc, scenario, problems, solution) -> bool:
         xy = np.array([st.position for st in states])
         yaw = np.array([st.orientation for st in states])
         checker = RoadBoundaryChecker(scenario.lanelet_network)
-        return not bool(np.asarray(checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width)).any())
+        hits = checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width)
+        return not bool(np.asarray(hits).any())
     return not sc.boundary_collision(scenario, problems, solution)
 
 

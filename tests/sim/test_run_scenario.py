@@ -152,3 +152,24 @@ def test_families_come_from_the_file_names():
     assert scenario_family("CHN_SIND-834_1052_T-1127.cr.xml") == "SinD"
     assert scenario_family("DEU_MONAEast-2_4316_T-4341.xml") == "MONA"
     assert scenario_family("ZAM_Over-1_1.xml") == "planner maps"
+
+
+def test_the_ks_follower_keeps_the_steering_rate_and_speed_within_the_model_limits():
+    from ffjax.interface import PlannedTrajectory
+    from ffjax.sim._ks_follow import KS_WHEELBASE, STEERING_RATE, follow_plan
+
+    t = np.arange(0.0, 3.01, 0.1)
+    kappa = np.full_like(t, 0.08)          # a curvature jump at t = 0 no KS vehicle can follow at once
+    v = np.maximum(8.0 - 4.0 * t, 0.0)     # braking to a stop, which must not turn into reversing
+    yaw = np.concatenate([[0.0], np.cumsum(v[:-1] * kappa[:-1] * 0.1)])
+    x = np.concatenate([[0.0], np.cumsum(v[:-1] * np.cos(yaw[:-1]) * 0.1)])
+    y = np.concatenate([[0.0], np.cumsum(v[:-1] * np.sin(yaw[:-1]) * 0.1)])
+    nan = np.full_like(t, np.nan)
+    plan = PlannedTrajectory(t, x, y, yaw, v, np.gradient(v, t), kappa, nan, nan, nan, nan, nan, nan)
+    ego = dict(x=0.0, y=0.0, yaw=0.0, v=8.0, a=0.0, kappa=0.0)
+    states = follow_plan(ego, plan, 0.1, 30)
+    delta = np.arctan(np.array([0.0] + [s["kappa"] for s in states]) * KS_WHEELBASE)
+    assert np.abs(np.diff(delta) / 0.1).max() <= STEERING_RATE + 1e-9
+    assert np.abs([s["steering_rate"] for s in states]).max() <= STEERING_RATE
+    assert min(s["v"] for s in states) >= 0.0 and states[-1]["v"] < 0.5
+    assert delta[-1] > 0.1                  # it did steer into the curve, within the rate limit

@@ -22,6 +22,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -185,7 +186,7 @@ def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predic
         t0 = time.perf_counter()
         try:
             solution = make_solution(loaded.scenario, int(problem.planning_problem_id), episode.states,
-                                     int(problem.initial_state.time_step), inputs=tracking == "ks")
+                                     int(cast(int, problem.initial_state.time_step)), inputs=tracking == "ks")
             if solution_dir is not None:
                 episode.solution_path = str(write_solution(solution, solution_dir))
             if check:

@@ -19,6 +19,7 @@ import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -47,7 +48,7 @@ def ks_trajectory(states: list[dict], first_step: int):
     ks = [KSState(time_step=first_step + k, position=np.array([st["x"], st["y"]]),
                   steering_angle=float(math.atan(st["kappa"] * WHEELBASE)), velocity=float(st["v"]),
                   orientation=float(st["yaw"])) for k, st in enumerate(states)]
-    return Trajectory(first_step, ks)
+    return Trajectory(first_step, cast(Any, ks))      # list invariance: a KSState list is a TraceState list
 
 
 def input_trajectory(states: list[dict], first_step: int):
@@ -58,7 +59,7 @@ def input_trajectory(states: list[dict], first_step: int):
 
     inputs = [InputState(time_step=first_step + k, steering_angle_speed=float(st["steering_rate"]),
                          acceleration=float(st["a"])) for k, st in enumerate(states[1:])]
-    return Trajectory(first_step, inputs)
+    return Trajectory(first_step, cast(Any, inputs))
 
 
 def make_solution(scenario, problem_id: int, states: list[dict], first_step: int, *, inputs: bool = False):
@@ -95,7 +96,7 @@ def _boundary_ok(sc, scenario, problems, solution) -> bool:
     package that is not installed, the same question asked of ``ffjax.collision.RoadBoundaryChecker``
     (the road boundary the simulator judges with) on the solution's states."""
     try:
-        import triangle  # noqa: F401, PLC0415
+        import triangle  # noqa: F401, PLC0415  # pyright: ignore[reportMissingImports]
     except ImportError:
         from ffjax.collision import RoadBoundaryChecker  # noqa: PLC0415
         from ffjax.vehicle import EGO_VEHICLE  # noqa: PLC0415
@@ -109,11 +110,11 @@ def _boundary_ok(sc, scenario, problems, solution) -> bool:
             trajectory = dynamics.simulate_trajectory(problem.initial_state, pps.trajectory, scenario.dt)
         else:
             trajectory = pps.trajectory
-        states = trajectory.state_list[1:]
+        states = [] if trajectory is None else trajectory.state_list[1:]
         if not states:
             return True
-        xy = np.array([st.position for st in states])
-        yaw = np.array([st.orientation for st in states])
+        xy = np.array([getattr(st, "position") for st in states])       # KS states: every one has both
+        yaw = np.array([getattr(st, "orientation") for st in states])
         checker = RoadBoundaryChecker(scenario.lanelet_network)
         hits = checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width)
         return not bool(np.asarray(hits).any())

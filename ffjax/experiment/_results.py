@@ -292,7 +292,9 @@ class ResultsStore:
         return None if found is None else found[0]
 
     def export_csv(self, path: str | Path) -> int:
-        """Write the valid rows to a CSV (header ``RESULT_FIELDS``, '' for empty), atomically; returns rows."""
+        """Write the valid rows of the file (re-read first: other processes may have appended since this store
+        was opened) to a CSV (header ``RESULT_FIELDS``, '' for empty), atomically; returns rows."""
+        self.reload()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")

@@ -382,3 +382,17 @@ def test_a_csv_or_foreign_file_is_not_opened_as_a_store(tmp_path):
 def test_result_fields_are_the_runner_row_fields_plus_provenance():
     legacy_with_provenance = LEGACY_FIELDS[:6] + ("config_hash", "code_version") + LEGACY_FIELDS[6:]
     assert RESULT_FIELDS == legacy_with_provenance + DRIVING_FIELDS
+
+
+def test_export_holds_the_rows_other_processes_appended(tmp_path):
+    """Two runs on one store (two paper-tables processes): the one that exports last must not drop the rows
+    the other appended after it opened the store (found: 300 baseline rows missing from an export)."""
+    first, second = ResultsStore(tmp_path / "r.sqlite"), ResultsStore(tmp_path / "r.sqlite")
+    first.append(_row(0))
+    second.append(_row(1))
+    first.append(_row(2))
+    assert second.export_csv(tmp_path / "episodes.csv") == 3
+    with open(tmp_path / "episodes.csv", newline="") as f:
+        assert sorted(int(r["seed"]) for r in csv.DictReader(f)) == [0, 1, 2]
+    first.close()
+    second.close()

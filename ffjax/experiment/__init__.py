@@ -25,7 +25,14 @@ from ._benchmark import (
 )
 from ._commands import benchmarks, run_bench, run_demo
 from ._executors import EXECUTORS, EpisodeRunner, RunReport, Task, make_executor, make_task, run_task
-from ._figures import episode_gif, horizon_figure, profile_figure, scene_figure, sweep_figures
+from ._figures import (
+    episode_gif,
+    horizon_figure,
+    predictor_comparison_figure,
+    profile_figure,
+    scene_figure,
+    sweep_figures,
+)
 from ._maps import show_maps
 from ._outputs import export_results, open_results, write_csv, write_json
 from ._provenance import Provenance, canonical_config, code_version, config_hash, provenance
@@ -81,7 +88,8 @@ __all__ = ["BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_tabl
            "thread_settings", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
            "default_scenarios_dir", "episode_gif", "EpisodeRunner", "horizon_figure", "jax_cache_arg",
            "make_executor", "make_planner", "make_predictor", "make_task", "paper_summary", "parse_grid",
-           "parse_overrides", "parse_value", "planner_config", "point_summary", "profile_figure", "qcnet_available",
+           "parse_overrides", "parse_value", "planner_config", "predictor_comparison_figure", "point_summary",
+           "profile_figure", "qcnet_available",
            "resolve_map", "run_ablations", "run_bench", "run_demo", "run_paper_tables", "run_row",
            "run_sweep", "run_task", "RunReport", "scene_figure", "show_maps", "summary_table", "sweep_figures",
            "Task", "use_jax_cache", "variant_tasks", "wilson", "Workspace", "write_csv", "write_json"]

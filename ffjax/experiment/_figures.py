@@ -206,3 +206,60 @@ def horizon_figure(points, summaries, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def predictor_comparison_figure(runs: list, path: Path, *, at: float | None = None) -> Path:
+    """The same episode under several predictors: top, the scene at time ``at`` (s; default the first cycle
+    whose decision differs between the runs) with each run's plan and its predictions (all stored modes,
+    the most probable darkest); bottom, speed and arclength over time with each cycle's decision.
+
+    Args:
+        runs: ``[(label, episode, result), ...]``; each result recorded with snapshots every cycle
+            (``run_row(..., keep=True, snapshot=cycle_dt)``).
+    """
+    plt = _pyplot()
+    logs = [result.log for _, _, result in runs]
+    if at is None:
+        steps = min(len(log) for log in logs)
+        differ = [k for k in range(steps) if len({log[k]["decision"] for log in logs}) > 1]
+        at = logs[0][differ[0]]["time"] if differ else 0.0
+    fig = plt.figure(figsize=(5.5 * len(runs), 9))
+    grid = fig.add_gridspec(2, len(runs), height_ratios=(3, 2))
+    for i, (label, episode, result) in enumerate(runs):
+        ax = fig.add_subplot(grid[0, i])
+        t_snap, plan_xy, pred_xy, decision = min(result.snapshots, key=lambda snap: abs(snap[0] - at))
+        driven = np.array([[r["ego_x"], r["ego_y"]] for r in result.log])
+        _road(ax, episode)
+        row = min(result.log, key=lambda r: abs(r["time"] - t_snap))
+        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], 4.508, 1.61, fc="tab:blue")
+        ax.plot(plan_xy[:, 0], plan_xy[:, 1], color=DECISION_COLORS.get(decision, "k"), lw=2, label=f"plan: {decision}")
+        for m in range(len(episode.tracks)):
+            tr = episode.tracks[m]
+            _box(ax, np.interp(t_snap, tr.t, tr.x), np.interp(t_snap, tr.t, tr.y), np.interp(t_snap, tr.t, tr.yaw),
+                 tr.length, tr.width, fc="tab:red", alpha=0.8)
+            true = (tr.t >= t_snap) & (tr.t <= t_snap + 6.0)
+            ax.plot(tr.x[true], tr.y[true], color="k", lw=1, ls=":", label="true future" if m == 0 else None)
+            for k in range(pred_xy.shape[1]):
+                ax.plot(pred_xy[m, k, :, 0], pred_xy[m, k, :, 1], ls="--", color="tab:red", lw=1,
+                        alpha=max(1.0 - 0.15 * k, 0.2), label="predicted modes" if m == 0 and k == 0 else None)
+        _limits(ax, np.concatenate([driven, plan_xy]))
+        ax.set_title(f"{label}: t = {t_snap:.1f} s, {result.outcome} at {result.time:.1f} s")
+        ax.legend(fontsize=7, loc="upper left")
+    ax_v = fig.add_subplot(grid[1, :])
+    for (label, _, result), style in zip(runs, ("-", "--", ":", "-.")):
+        t = np.array([r["time"] for r in result.log])
+        ax_v.plot(t, [r["ego_v"] for r in result.log], ls=style, color="0.3", lw=1, label=f"{label}: v")
+        for decision, color in DECISION_COLORS.items():
+            sel = np.array([r["decision"] == decision for r in result.log])
+            if sel.any():
+                ax_v.scatter(t[sel], np.array([r["ego_v"] for r in result.log])[sel], s=8, color=color)
+    ax_v.axvline(at, color="0.6", lw=0.8)
+    ax_v.set_xlabel("t [s]")
+    ax_v.set_ylabel("v [m/s] (dots: decision colours)")
+    ax_v.grid(alpha=0.3)
+    ax_v.legend(fontsize=8)
+    episode = runs[0][1]
+    fig.suptitle(f"{episode.setup.name} ({episode.setup.map_kind} map), seed {episode.seed}")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path

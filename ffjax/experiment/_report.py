@@ -38,6 +38,7 @@ __all__ = ["PAPER_OPM", "load_rows", "comparison_tables", "run_paper_report"]
 PAPER_OPM = {"ffstreams": {"left_turn": "normal", "straight": "normal", "overtake": "normal/aggressive"},
              "baseline": {"left_turn": "aggressive", "straight": "aggressive", "overtake": "aggressive"}}
 PLANNER_LABEL = {"ffstreams": "FFStreams++", "baseline": "search baseline"}
+PREDICTOR_LABEL = {"cv": "CV", "ca": "CA", "gt": "ground truth", "qcnet": "QCNet"}
 SCENARIO_LABEL = {"left_turn": "left turn", "straight": "straight", "overtake": "overtaking"}
 _VARIANT_KEY = ("planner", "predictor", "map", "point")
 
@@ -63,7 +64,7 @@ def load_rows(results: Path | str) -> list[dict]:
 
 
 def _variant_label(planner: str, predictor: str, map_kind: str, point: str) -> str:
-    label = f"{PLANNER_LABEL.get(planner, planner)}, {predictor.upper()}"
+    label = f"{PLANNER_LABEL.get(planner, planner)}, {PREDICTOR_LABEL.get(predictor, predictor)}"
     return label + ("" if point == "default" else f", {point}") + ("" if map_kind == "real" else f" ({map_kind})")
 
 

@@ -7,7 +7,10 @@ table with the same discipline: typed ``STRICT`` columns, a ``CHECK`` on the out
 (a second row for one run is refused), one transaction per row in a write-ahead log, ``done()`` per
 configuration so a resumed run skips what is stored.
 
-The dataset family comes from the file name (``scenario_family``), never from a manifest.
+The dataset family comes from the file name (``scenario_family``), never from a manifest. A collision or
+rear-end that no escape from the initial state avoids (``ScenarioEpisode.unavoidable_at_start``) is a
+property of the recorded scenario: the tables count it in its own "unavoidable" column, apart from the
+planner's collisions and rear-ends. A store written before that column existed gets it added (NULL).
 """
 from __future__ import annotations
 
@@ -38,7 +41,8 @@ _COLUMNS = (("planner", "TEXT"), ("predictor", "TEXT"), ("scenario", "TEXT"), ("
             ("solution_valid", "INTEGER"), ("solution_check", "TEXT"), ("min_distance", "REAL"),
             ("collided_with", "INTEGER"), ("cycles", "INTEGER"), ("latency_median_ms", "REAL"),
             ("latency_max_ms", "REAL"), ("prediction_ms", "REAL"), ("v_desired", "REAL"), ("v_source", "TEXT"),
-            ("lane_changes", "INTEGER"), ("dropped_obstacles", "TEXT"), ("wall_s", "REAL"))
+            ("lane_changes", "INTEGER"), ("dropped_obstacles", "TEXT"), ("wall_s", "REAL"),
+            ("unavoidable_at_start", "INTEGER"))
 BENCHMARK_FIELDS = tuple(name for name, _ in _COLUMNS)
 
 
@@ -67,7 +71,9 @@ def benchmark_row(episode: ScenarioEpisode, *, planner: str, predictor: str, con
                 latency_median_ms=_number(episode.latency_median_ms), latency_max_ms=_number(episode.latency_max_ms),
                 prediction_ms=_number(episode.prediction_ms), v_desired=_number(episode.v_desired),
                 v_source=episode.v_source, lane_changes=episode.lane_changes,
-                dropped_obstacles=",".join(str(i) for i in episode.dropped_obstacles), wall_s=float(wall_s))
+                dropped_obstacles=",".join(str(i) for i in episode.dropped_obstacles), wall_s=float(wall_s),
+                unavoidable_at_start=None if episode.unavoidable_at_start is None
+                else int(episode.unavoidable_at_start))
 
 
 class BenchmarkStore:
@@ -82,6 +88,10 @@ class BenchmarkStore:
         columns = ", ".join(f"{name} {kind}" for name, kind in _COLUMNS)
         self._db.execute(f"CREATE TABLE IF NOT EXISTS scenario_runs ({columns}, CHECK (outcome IN ({outcomes})), "
                          f"CHECK (success IN (0, 1)), UNIQUE ({', '.join(_KEY)})) STRICT")
+        present = {r[1] for r in self._db.execute("PRAGMA table_info(scenario_runs)")}
+        for name, kind in _COLUMNS:      # columns added since the store was created
+            if name not in present:
+                self._db.execute(f"ALTER TABLE scenario_runs ADD COLUMN {name} {kind}")
 
     def done(self, *, planner: str, predictor: str, config_hash: str, code_version: str) -> set[str]:
         """Scenario file names stored for this configuration and code."""
@@ -143,36 +153,47 @@ def _median(values) -> float:
     return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])
 
 
+def _unavoidable(row: dict) -> bool:
+    return row["outcome"] in ("collision", "rear_ended") and bool(row.get("unavoidable_at_start"))
+
+
 def family_table(rows: list[dict]) -> str:
     """Markdown table per family: runs (skipped apart), goal / success (valid solution) / collision /
-    rear-ended / off-road / timeout / error shares, latency median and max (ms)."""
+    rear-ended / unavoidable at start / off-road / timeout / error shares, latency median and max (ms).
+    The collision and rear-ended columns count only those some escape from the initial state avoided; the
+    unavoidable column the others (of both kinds)."""
     groups = defaultdict(list)
     for row in rows:
         groups[row["family"]].append(row)
-    head = ("| family | runs | skipped | goal | success | collision | rear-ended | off-road | timeout | error "
-            "| latency median ms | latency max ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    head = ("| family | runs | skipped | goal | success | collision | rear-ended | unavoidable at start | off-road "
+            "| timeout | error | latency median ms | latency max ms |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     lines = [head]
     for family in sorted(groups) + ["all"]:
         group = rows if family == "all" else groups[family]
         run = [r for r in group if r["outcome"] != "skipped"]
-        count = Counter(r["outcome"] for r in run)
+        count = Counter("unavoidable" if _unavoidable(r) else r["outcome"] for r in run)
         share = lambda n: f"{100.0 * n / len(run):.0f}%" if run else "-"  # noqa: E731
         lat = [r["latency_median_ms"] for r in run]
         lat_max = [r["latency_max_ms"] for r in run if r["latency_max_ms"] is not None]
         lines.append(f"| {family} | {len(run)} | {len(group) - len(run)} | {share(count['goal'])} "
                      f"| {share(sum(r['success'] for r in run))} | {share(count['collision'])} "
-                     f"| {share(count['rear_ended'])} | {share(count['offroad'])} | {share(count['timeout'])} "
+                     f"| {share(count['rear_ended'])} | {share(count['unavoidable'])} | {share(count['offroad'])} "
+                     f"| {share(count['timeout'])} "
                      f"| {share(count['error'])} | {_median(lat):.1f} | {max(lat_max, default=math.nan):.1f} |")
     return "\n".join(lines)
 
 
 def failures_table(rows: list[dict]) -> str:
-    """Markdown table of every run that is not a success: scenario, outcome, reason, failing solution check."""
+    """Markdown table of every run that is not a success: scenario, outcome ("… (unavoidable at start)" where
+    no escape existed), reason, failing solution check."""
     lines = ["| scenario | outcome | reason | solution check |", "|---|---|---|---|"]
     for row in rows:
         if row["success"]:
             continue
         check = (row["solution_check"] or "").split(":")[0]
-        lines.append(f"| {row['scenario']} | {row['outcome']} | {(row['reason'] or '').replace('|', '/')} "
+        outcome = row["outcome"] + (" (unavoidable at start)" if _unavoidable(row) else "")
+        reason = (row["reason"] or "").replace("|", "/")
+        lines.append(f"| {row['scenario']} | {outcome} | {reason} "
                      f"| {check} |")
     return "\n".join(lines)

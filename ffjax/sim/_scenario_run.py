@@ -42,7 +42,14 @@ from ffjax.world import (
 )
 
 from ._ks_follow import follow_plan
-from ._scenario_world import desired_speed, goal_time_window, scenario_obstacles
+from ._scenario_world import (
+    UNAVOIDABLE_HORIZON,
+    desired_speed,
+    goal_time_window,
+    scenario_obstacles,
+    true_poses,
+    unavoidable_at_start,
+)
 from ._scenarios import HISTORY, HISTORY_DT
 from ._solution import check_solution, make_solution, write_solution
 
@@ -62,7 +69,10 @@ class ScenarioEpisode:
     the smallest footprint-to-footprint distance to any present obstacle over the run; latencies are
     per planning cycle (ms); ``states`` the driven states, one dict (t, x, y, yaw, v, a, kappa) per
     scenario step from the initial state; ``solution_valid`` the solution checker's verdict (None when
-    not checked) and ``solution_check`` the failing check.
+    not checked) and ``solution_check`` the failing check. ``unavoidable_at_start`` (collision and
+    rear_ended only, None otherwise): no escape from the initial state stays collision free for
+    ``UNAVOIDABLE_HORIZON`` s (``_scenario_world.unavoidable_at_start``) — a property of the recorded
+    scenario, not a planner failure.
     """
 
     scenario: str
@@ -83,6 +93,7 @@ class ScenarioEpisode:
     v_source: str = ""
     lane_changes: int = 0
     dropped_obstacles: list = field(default_factory=list)
+    unavoidable_at_start: bool | None = None
     solution_valid: bool | None = None
     solution_check: str = ""
     solution_path: str | None = None
@@ -101,16 +112,6 @@ def _state_at(traj, t: float) -> dict:
     out = {k: float(np.interp(t, traj.t, getattr(traj, k))) for k in ("x", "y", "v", "a", "kappa")}
     out["yaw"] = float(np.interp(t, traj.t, np.unwrap(traj.yaw)))
     out["v"] = max(out["v"], 0.0)
-    return out
-
-
-def _poses(tracks, times: np.ndarray) -> np.ndarray:
-    """True poses ``[M,len(times),3]``, NaN where an obstacle is not present."""
-    out = np.full((len(tracks), len(times), 3), np.nan)
-    for m, tr in enumerate(tracks):
-        ok = (times >= tr.t[0] - 1e-9) & (times <= tr.t[-1] + 1e-9)
-        if ok.any():
-            out[m, ok] = np.stack([np.interp(times[ok], tr.t, f) for f in (tr.x, tr.y, tr.yaw)], -1)
     return out
 
 
@@ -261,7 +262,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
         states = follow_plan(ego, plan.trajectory, dt, n) if tracking == "ks" else \
             [_state_at(plan.trajectory, float(o)) for o in offsets]
         ego_pose = np.array([[st["x"], st["y"], st["yaw"]] for st in states])
-        true = _poses(tracks, now + offsets)
+        true = true_poses(tracks, now + offsets)
         hit = boxes_collide_dc(ego_pose, true, lengths, widths, ego_length=EGO_VEHICLE.length,
                                ego_width=EGO_VEHICLE.width) if len(tracks) else None
         last = n if hit is None else hit.step + 1
@@ -279,6 +280,11 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
             episode.outcome = "rear_ended" if rear else "collision"
             episode.reason = (f"{'rear-ended by' if rear else 'hit'} obstacle {tr.obstacle_id} at "
                               f"t = {episode.time:.2f} s" + (" (at start)" if step == step0 else ""))
+            # The driven trajectory itself is an escape when it outlived the horizon.
+            episode.unavoidable_at_start = bool(episode.time <= UNAVOIDABLE_HORIZON + 1e-9 and unavoidable_at_start(
+                route, episode.states[0], tracks, t_start, dt, min(UNAVOIDABLE_HORIZON, (end_step - step0) * dt)))
+            if episode.unavoidable_at_start:
+                episode.reason += f"; unavoidable at start (every escape collides within {UNAVOIDABLE_HORIZON:g} s)"
             break
         off = np.asarray(boundary.collides(ego_pose[:, 0], ego_pose[:, 1], ego_pose[:, 2], EGO_VEHICLE.length,
                                            EGO_VEHICLE.width), bool)

@@ -10,6 +10,13 @@ and the desired speed.
   route; else the recorded traffic's median speed near the route; else ``URBAN_SPEED`` — never the initial
   speed (0-2 m/s in some urban files). Raised to what reaching the goal region before the goal's time
   window closes needs, up to the goal interval's upper end (or ``1.3`` times the value).
+* Unavoidable at start: whether any collision-free trajectory existed from the initial state. A brute-force
+  set of escapes — every constant longitudinal acceleration of ``ESCAPE_ACCELERATIONS`` (braking at the BMW
+  320i's limit and softer, keeping the speed, accelerating at the KS model's speed-dependent limit), each
+  kept at the ego's lateral offset from the route lane or moved over to the route lane's centre or a
+  neighbour lane's — drives along the route lane for ``UNAVOIDABLE_HORIZON`` s against the true recorded
+  obstacles; when all of them collide, no trajectory of the set survives and the collision is a property of
+  the scenario (recorded traffic does not react), not a planner failure.
 """
 from __future__ import annotations
 
@@ -18,15 +25,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ffjax.collision import boxes_collide_dc
+from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import ObstacleTrack, ScenarioRoute, obstacle_tracks, project, route_speed_limit
 
-__all__ = ["COINCIDENT_DISTANCE", "ScenarioObstacles", "desired_speed", "goal_time_window", "scenario_obstacles"]
+from ._ks_follow import ACC_MAX, V_SWITCH
+
+__all__ = ["COINCIDENT_DISTANCE", "UNAVOIDABLE_HORIZON", "ScenarioObstacles", "desired_speed", "goal_time_window",
+           "true_poses", "scenario_obstacles", "unavoidable_at_start"]
 
 COINCIDENT_DISTANCE = 1.0              # m
 COINCIDENT_HEADING = math.radians(20.0)
 URBAN_SPEED = 13.9                     # m/s (50 km/h) when neither the goal, the map nor the traffic says more
 MIN_TRAFFIC_SPEED = 3.0                # m/s: recorded traffic slower than this (a queue) says nothing
 TRAFFIC_RADIUS = 60.0                  # m around the route lane where the traffic's speed is read
+UNAVOIDABLE_HORIZON = 4.0              # s an escape from the initial state must stay collision free
+ESCAPE_ACCELERATIONS = (-ACC_MAX, -8.0, -6.0, -4.0, -2.0, 0.0, ACC_MAX)   # m/s² (the last: the model's limit)
+ESCAPE_V_MAX = 50.8                    # m/s, the BMW 320i's top speed (parameters_vehicle2)
+ESCAPE_LATERAL_TIME = 3.0              # s over which an escape moves to another lateral offset (at v0, >= 10 m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,3 +156,59 @@ def desired_speed(network, route: ScenarioRoute, problem, obstacles: ScenarioObs
     if math.isfinite(t_last) and math.isfinite(distance) and t_last - t0 > 1.0 and distance > 0:
         v = max(v, min(1.1 * distance / (t_last - t0), cap))
     return float(v), source
+
+
+def true_poses(tracks: list[ObstacleTrack], times: np.ndarray) -> np.ndarray:
+    """True poses ``[M,len(times),3]`` (x, y, yaw) of ``tracks`` at absolute ``times``, NaN where an obstacle
+    is not present."""
+    out = np.full((len(tracks), len(times), 3), np.nan)
+    for m, tr in enumerate(tracks):
+        ok = (times >= tr.t[0] - 1e-9) & (times <= tr.t[-1] + 1e-9)
+        if ok.any():
+            out[m, ok] = np.stack([np.interp(times[ok], tr.t, f) for f in (tr.x, tr.y, tr.yaw)], -1)
+    return out
+
+
+def _escape_speeds(v0: float, accel: float, dt: float, steps: int) -> np.ndarray:
+    """Arclength advanced ``[steps+1]`` (m) from 0 s under a constant acceleration command, speed kept in
+    [0, ESCAPE_V_MAX] and full throttle bounded as the KS model bounds it (``ACC_MAX * V_SWITCH / v``)."""
+    s, v, out = 0.0, v0, [0.0]
+    for _ in range(steps):
+        a = min(accel, ACC_MAX * V_SWITCH / v) if accel > 0 and v > V_SWITCH else accel
+        v_next = min(max(v + a * dt, 0.0), ESCAPE_V_MAX)
+        s += 0.5 * (v + v_next) * dt
+        v = v_next
+        out.append(s)
+    return np.array(out)
+
+
+def unavoidable_at_start(route: ScenarioRoute, start: dict, tracks: list[ObstacleTrack], t0: float, dt: float,
+                         horizon: float = UNAVOIDABLE_HORIZON) -> bool:
+    """True when every escape of the module docstring's set, from ``start`` (dict x, y, v in m, m/s) at
+    absolute time ``t0`` (s), collides with a true box of ``tracks`` within ``horizon`` s (``dt`` grid)."""
+    if not tracks:
+        return False
+    path, lanes = route.lanes.path, route.lanes
+    s0, l0 = (float(c) for c in project(path, start["x"], start["y"]))
+    offsets = [l0, 0.0] + ([lanes.width] if lanes.left is not None else []) + \
+        ([-lanes.width] if lanes.right is not None else [])
+    targets = [l for k, l in enumerate(offsets) if all(abs(l - m) > 0.5 for m in offsets[:k])]
+    steps = max(int(round(horizon / dt)), 1)
+    times = t0 + dt * np.arange(steps + 1)
+    true = true_poses(tracks, times)
+    lengths = np.array([tr.length for tr in tracks])
+    widths = np.array([tr.width for tr in tracks])
+    v0 = max(float(start["v"]), 0.0)
+    shift = max(v0 * ESCAPE_LATERAL_TIME, 10.0)       # m of progress over which the offset changes
+    for accel in ESCAPE_ACCELERATIONS:
+        ds = _escape_speeds(v0, accel, dt, steps)
+        for target in targets:
+            u = np.clip(ds / shift, 0.0, 1.0)
+            lat = l0 + (target - l0) * u * u * (3.0 - 2.0 * u)                 # smoothstep in progress
+            dlat = (target - l0) * 6.0 * u * (1.0 - u) / shift * (ds < shift)
+            rx, ry, theta, _, _ = path.interpolate(s0 + ds)
+            pose = np.stack([rx - lat * np.sin(theta), ry + lat * np.cos(theta), theta + np.arctan(dlat)], -1)
+            if boxes_collide_dc(pose, true, lengths, widths, ego_length=EGO_VEHICLE.length,
+                                ego_width=EGO_VEHICLE.width) is None:
+                return False
+    return True

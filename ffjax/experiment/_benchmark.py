@@ -93,11 +93,12 @@ class BenchmarkStore:
             if name not in present:
                 self._db.execute(f"ALTER TABLE scenario_runs ADD COLUMN {name} {kind}")
 
-    def done(self, *, planner: str, predictor: str, config_hash: str, code_version: str) -> set[str]:
-        """Scenario file names stored for this configuration and code."""
-        cur = self._db.execute("SELECT scenario FROM scenario_runs WHERE planner=? AND predictor=? AND "
+    def done(self, *, planner: str, predictor: str, config_hash: str, code_version: str) -> set[tuple[str, int]]:
+        """(scenario file name, problem id) pairs stored for this configuration and code (problem id -1: a
+        row for the whole file, skipped or unreadable)."""
+        cur = self._db.execute("SELECT scenario, problem_id FROM scenario_runs WHERE planner=? AND predictor=? AND "
                                "config_hash=? AND code_version=?", (planner, predictor, config_hash, code_version))
-        return {r[0] for r in cur}
+        return {(r[0], int(r[1])) for r in cur}
 
     def append(self, row: dict) -> bool:
         """Store ``row`` in one transaction; False (nothing written) when its key is stored already."""
@@ -185,15 +186,15 @@ def family_table(rows: list[dict]) -> str:
 
 
 def failures_table(rows: list[dict]) -> str:
-    """Markdown table of every run that is not a success: scenario, outcome ("… (unavoidable at start)" where
-    no escape existed), reason, failing solution check."""
-    lines = ["| scenario | outcome | reason | solution check |", "|---|---|---|---|"]
+    """Markdown table of every run that is not a success: scenario, problem, outcome ("… (unavoidable at
+    start)" where no escape existed), reason, failing solution check."""
+    lines = ["| scenario | problem | outcome | reason | solution check |", "|---|---:|---|---|---|"]
     for row in rows:
         if row["success"]:
             continue
         check = (row["solution_check"] or "").split(":")[0]
         outcome = row["outcome"] + (" (unavoidable at start)" if _unavoidable(row) else "")
         reason = (row["reason"] or "").replace("|", "/")
-        lines.append(f"| {row['scenario']} | {outcome} | {reason} "
+        lines.append(f"| {row['scenario']} | {row['problem_id']} | {outcome} | {reason} "
                      f"| {check} |")
     return "\n".join(lines)

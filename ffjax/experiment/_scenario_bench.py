@@ -1,9 +1,13 @@
-"""``experiments/benchmark.py``: every CommonRoad scenario of a folder, closed loop, one stored row per file.
+"""``experiments/benchmark.py``: every CommonRoad scenario of a folder, closed loop, one stored row per planning
+problem.
 
 ``run_benchmark(argv)`` runs ``ffjax.sim.run_scenario`` on the folder's ``*.xml`` files in name order (the
-first ``--limit``), one planner and predictor in this process, appending each row to
-``OUT/scenario_runs.sqlite`` as it ends (``BenchmarkStore``); files stored for the same configuration hash
-and code version are skipped, so an interrupted run resumes where it stopped. Solutions go to
+first ``--limit``), one planner and predictor in this process: every planning problem of a file (its own row,
+keyed by the problem id, its solution checked against that problem), or with ``--problem ID`` only that one
+(a file without it is an error row naming the ids it has). A file without a planning problem, or one that
+cannot be read, is one row with problem id -1. Each row goes to ``OUT/scenario_runs.sqlite`` as it ends
+(``BenchmarkStore``); (file, problem) pairs stored for the same configuration hash and code version are
+skipped, so an interrupted run resumes where it stopped. Solutions go to
 ``OUT/solutions/<planner>-<predictor>/``. At the end: the per-family table, the failures with their reasons
 (and, with ``--json``, both as JSON on stdout).
 """
@@ -53,11 +57,32 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--predictor", choices=BENCH_PREDICTORS, default="cv")
     p.add_argument("--limit", type=int, default=None, help="only the first K files (name order)")
     p.add_argument("--only", nargs="*", default=None, help="only these file names")
+    p.add_argument("--problem", type=int, default=None, help="only the planning problem with this id "
+                   "(default: every planning problem of each file)")
     p.add_argument("--out", type=Path, default=None, help="results folder (default: the results dir)")
     p.add_argument("--no-check", action="store_true", help="skip the solution checker")
     p.add_argument("--jax-cache", default=None, help="persistent JAX compilation cache folder")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
+
+
+def _problems_to_run(path: Path, problem: int | None, done: set[tuple[str, int]]):
+    """(the loaded scenario or the path when it cannot be read or has no problem, the problem ids to run
+    (None: the file's one row)) for one file, leaving out what ``done`` holds."""
+    from ffjax.world import ScenarioError, load_scenario  # noqa: PLC0415
+
+    if problem is not None:
+        return path, ([problem] if (path.name, problem) not in done else [])
+    if (path.name, -1) in done:
+        return path, []
+    try:
+        loaded = load_scenario(path)
+    except ScenarioError:
+        return path, [None]          # run_scenario turns it into the error row
+    ids = sorted(int(i) for i in loaded.planning_problems.planning_problem_dict)
+    if not ids:
+        return loaded, [None]        # the skipped row
+    return loaded, [i for i in ids if (path.name, i) not in done]
 
 
 def run_benchmark(argv: list[str] | None = None) -> int:
@@ -76,27 +101,34 @@ def run_benchmark(argv: list[str] | None = None) -> int:
                config_hash=config_hash(config, predictor=args.predictor, map_kind="scenarios"),
                code_version=code_version())
     done = store.done(**key)
-    todo = [f for f in files if f.name not in done]
-    print(f"{len(files)} files, {len(files) - len(todo)} stored already, {len(todo)} to run "
-          f"-> {store.path}", file=sys.stderr)
-    if todo:
-        from ffjax.sim import run_scenario  # noqa: PLC0415  (imports JAX)
+    print(f"{len(files)} files, {len({n for n, _ in done} & {f.name for f in files})} with stored rows "
+          f"-> {store.path}",
+          file=sys.stderr)
+    planner = predictor = None
+    runs = 0
+    for k, path in enumerate(files, 1):
+        scenario, problems = _problems_to_run(path, args.problem, done)
+        for problem in problems:
+            if planner is None:
+                from ._rows import make_planner  # noqa: PLC0415  (imports JAX)
 
-        from ._rows import make_planner  # noqa: PLC0415
+                planner, predictor = make_planner(name), _predictor(args.predictor)
+            from ffjax.sim import run_scenario  # noqa: PLC0415
 
-        planner, predictor = make_planner(name), _predictor(args.predictor)
-        solutions = out / "solutions" / f"{name}-{args.predictor}"
-        for k, path in enumerate(todo, 1):
             t0 = time.perf_counter()
-            episode = run_scenario(path, planner, predictor, solution_dir=solutions, check=not args.no_check)
+            episode = run_scenario(scenario, planner, predictor, problem_id=problem,
+                                   solution_dir=out / "solutions" / f"{name}-{args.predictor}",
+                                   check=not args.no_check)
             wall = time.perf_counter() - t0
             store.append(benchmark_row(episode, wall_s=wall, **key))
-            print(f"[{k}/{len(todo)}] {path.name}: {episode.outcome}"
+            runs += 1
+            print(f"[{k}/{len(files)}] {path.name} problem {episode.problem_id}: {episode.outcome}"
                   + (f" ({episode.reason})" if episode.reason else "")
                   + f", solution {episode.solution_valid} {episode.solution_check[:80]}, {wall:.1f} s",
                   file=sys.stderr, flush=True)
     names = {f.name for f in files}
-    rows = [r for r in store.rows(**key) if r["scenario"] in names]
+    rows = [r for r in store.rows(**key) if r["scenario"] in names
+            and (args.problem is None or r["problem_id"] in (args.problem, -1))]
     if args.json:
         print(json.dumps({"families": family_table(rows), "rows": rows}, indent=1, default=str))
     else:

@@ -149,12 +149,15 @@ def check_solution(scenario, problem, solution, *, dropped: tuple[int, ...] | li
 
 
 def write_solution(solution, folder: str | Path) -> Path:
-    """Write ``solution`` as CommonRoad solution XML into ``folder`` (overwrites); returns the file."""
+    """Write ``solution`` as CommonRoad solution XML into ``folder`` (overwrites); returns the file,
+    ``solution_<benchmark id>_<planning problem ids>.xml`` (a file with several planning problems gets one
+    solution file per problem run)."""
     from commonroad.common.solution import CommonRoadSolutionWriter  # noqa: PLC0415
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     writer = CommonRoadSolutionWriter(solution)
-    name = f"solution_{solution.benchmark_id}.xml"
+    problems = "_".join(str(p.planning_problem_id) for p in solution.planning_problem_solutions)
+    name = f"solution_{solution.benchmark_id}_{problems}.xml"
     writer.write_to_file(output_path=str(folder), filename=name, overwrite=True)
     return folder / name

@@ -1,0 +1,68 @@
+"""experiments/benchmark.py on a file with two planning problems: one row per problem keyed by its id, each
+solution checked against the problem it solves, ``--problem ID`` plans only that one, resumption per
+(file, problem)."""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from ffjax.experiment import BenchmarkStore, run_benchmark
+from ffjax.world import load_scenario
+
+BASE_FILE = "USA_US101-9_3_T-1.xml"      # goal: be on the map at step 80 (8 s), free lane ahead
+
+
+@pytest.fixture(scope="module")
+def two_problem_folder(scenarios_dir, tmp_path_factory):
+    """A copy of a real file (its traffic removed, so that the two runs stay short) with a second planning
+    problem: the same goal and start position, 4 m/s slower (a solution checked against the other problem
+    fails its initial state)."""
+    from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
+    from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
+    from commonroad.scenario.state import InitialState
+
+    path = scenarios_dir / BASE_FILE
+    if not path.is_file():
+        pytest.skip(f"{BASE_FILE} not in the shared scenarios folder {scenarios_dir}")
+    loaded = copy.deepcopy(load_scenario(path))
+    scenario = loaded.scenario
+    scenario.remove_obstacle(list(scenario.dynamic_obstacles) + list(scenario.static_obstacles))
+    first = loaded.planning_problem()
+    init = first.initial_state
+    start = InitialState(time_step=init.time_step, position=np.array(init.position, float),
+                         orientation=float(init.orientation), velocity=float(init.velocity) - 4.0, acceleration=0.0,
+                         yaw_rate=0.0, slip_angle=0.0)
+    second = PlanningProblem(first.planning_problem_id + 1, start, copy.deepcopy(first.goal))
+    folder = tmp_path_factory.mktemp("two_problems")
+    CommonRoadFileWriter(scenario, PlanningProblemSet([first, second]), author="ffjax tests", affiliation="ffjax",
+                         source=f"{BASE_FILE} with a second planning problem", tags=set()).write_to_file(
+        str(folder / "two_problems.xml"), OverwriteExistingFile.ALWAYS)
+    return folder, first.planning_problem_id, second.planning_problem_id
+
+
+def test_each_planning_problem_is_its_own_row_and_problem_plans_only_the_named_one(two_problem_folder, tmp_path):
+    folder, first, second = two_problem_folder
+    out = tmp_path / "out"
+    base = ["--scenarios", str(folder), "--out", str(out)]
+    assert run_benchmark([*base, "--problem", str(second)]) == 0
+    store = BenchmarkStore(out / "scenario_runs.sqlite")
+    rows = store.rows()
+    assert [(r["scenario"], r["problem_id"]) for r in rows] == [("two_problems.xml", second)]
+
+    assert run_benchmark(base) == 0                 # resumes: only the first problem is left
+    assert run_benchmark(base) == 0                 # nothing left
+    rows = store.rows()
+    assert sorted(r["problem_id"] for r in rows) == sorted([first, second])
+    for row in rows:      # each solution was checked against the problem it solves (their speeds differ)
+        assert row["outcome"] == "goal" and row["solution_valid"] == 1, (row["problem_id"], row["reason"],
+                                                                         row["solution_check"])
+    written = sorted(p.name for p in (out / "solutions").rglob("*.xml"))
+    assert len(written) == 2 and all(str(first) in n or str(second) in n for n in written)
+
+    missing = second + 100                          # a named problem the file lacks is an error row naming the ids
+    assert run_benchmark([*base, "--problem", str(missing)]) == 0
+    row = store.rows(problem_id=missing)[0]
+    assert row["outcome"] == "error" and str(first) in row["reason"] and str(second) in row["reason"]
+    store.close()

@@ -8,19 +8,22 @@ keyed by the problem id, its solution checked against that problem), or with ``-
 cannot be read, is one row with problem id -1. Each row goes to ``OUT/scenario_runs.sqlite`` as it ends
 (``BenchmarkStore``); (file, problem) pairs stored for the same configuration hash and code version are
 skipped, so an interrupted run resumes where it stopped. Solutions go to
-``OUT/solutions/<planner>-<predictor>/``. At the end: the per-family table, the failures with their reasons
-(and, with ``--json``, both as JSON on stdout).
+``OUT/solutions/<planner>-<predictor>/``. At the end: the per-family table, the failures with their reasons,
+the wall time and the load average at the start and the end (a shared machine slows every number), and with
+``--json PATH`` all of it written as JSON (keys ``families``, ``failures``, ``rows``, ``runs``, ``wall_s``,
+``loadavg_1min``, ``loadavg_1min_end``, ``cpu_count``).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import logging
+import os
 import sys
 import time
 from pathlib import Path
 
 from ._benchmark import BenchmarkStore, benchmark_row, failures_table, family_table
+from ._outputs import write_json
 from ._provenance import code_version, config_hash
 from ._rows import default_results_dir, default_scenarios_dir, resolve_config
 from ._workerenv import use_jax_cache
@@ -62,7 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="results folder (default: the results dir)")
     p.add_argument("--no-check", action="store_true", help="skip the solution checker")
     p.add_argument("--jax-cache", default=None, help="persistent JAX compilation cache folder")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--json", type=Path, default=None, help="write the tables, rows, wall time and load "
+                   "average as JSON to this file")
     return p
 
 
@@ -88,6 +92,7 @@ def _problems_to_run(path: Path, problem: int | None, done: set[tuple[str, int]]
 def run_benchmark(argv: list[str] | None = None) -> int:
     """The CLI (see the module docstring); returns the exit status (0, also when runs failed)."""
     args = _parser().parse_args(argv)
+    wall0, load = time.perf_counter(), {"loadavg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     use_jax_cache(args.jax_cache)
     logging.getLogger("ffjax").setLevel(logging.WARNING)
     folder = args.scenarios or default_scenarios_dir()
@@ -102,7 +107,7 @@ def run_benchmark(argv: list[str] | None = None) -> int:
                code_version=code_version())
     done = store.done(**key)
     print(f"{len(files)} files, {len({n for n, _ in done} & {f.name for f in files})} with stored rows "
-          f"-> {store.path}",
+          f"-> {store.path}; load average {load['loadavg_1min']:.1f} on {load['cpu_count']} cores",
           file=sys.stderr)
     planner = predictor = None
     runs = 0
@@ -129,11 +134,16 @@ def run_benchmark(argv: list[str] | None = None) -> int:
     names = {f.name for f in files}
     rows = [r for r in store.rows(**key) if r["scenario"] in names
             and (args.problem is None or r["problem_id"] in (args.problem, -1))]
+    load["loadavg_1min_end"] = os.getloadavg()[0]
+    wall_s = time.perf_counter() - wall0
+    families, failures = family_table(rows), failures_table(rows)
+    print(families)
+    print()
+    print(failures)
+    print(f"\n{runs} runs in {wall_s:.1f} s wall; load average {load['loadavg_1min']:.1f} -> "
+          f"{load['loadavg_1min_end']:.1f} on {load['cpu_count']} cores")
     if args.json:
-        print(json.dumps({"families": family_table(rows), "rows": rows}, indent=1, default=str))
-    else:
-        print(family_table(rows))
-        print()
-        print(failures_table(rows))
+        write_json(args.json, {"families": families, "failures": failures, "rows": rows, "runs": runs,
+                               "wall_s": wall_s, **load})
     store.close()
     return 0

@@ -1,9 +1,10 @@
 """experiments/benchmark.py on a file with two planning problems: one row per problem keyed by its id, each
 solution checked against the problem it solves, ``--problem ID`` plans only that one, resumption per
-(file, problem)."""
+(file, problem), and ``--json PATH`` with the wall time and the load average."""
 from __future__ import annotations
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -44,15 +45,20 @@ def two_problem_folder(scenarios_dir, tmp_path_factory):
 
 def test_each_planning_problem_is_its_own_row_and_problem_plans_only_the_named_one(two_problem_folder, tmp_path):
     folder, first, second = two_problem_folder
-    out = tmp_path / "out"
+    out, summary = tmp_path / "out", tmp_path / "summary.json"
     base = ["--scenarios", str(folder), "--out", str(out)]
-    assert run_benchmark([*base, "--problem", str(second)]) == 0
+    assert run_benchmark([*base, "--problem", str(second), "--json", str(summary)]) == 0
     store = BenchmarkStore(out / "scenario_runs.sqlite")
     rows = store.rows()
     assert [(r["scenario"], r["problem_id"]) for r in rows] == [("two_problems.xml", second)]
+    data = json.loads(summary.read_text())
+    assert data["runs"] == 1 and [r["problem_id"] for r in data["rows"]] == [second]
+    assert data["wall_s"] > 0 and {"loadavg_1min", "loadavg_1min_end", "cpu_count"} <= set(data)
+    assert "| all | 1 |" in data["families"]
 
     assert run_benchmark(base) == 0                 # resumes: only the first problem is left
-    assert run_benchmark(base) == 0                 # nothing left
+    assert run_benchmark([*base, "--json", str(summary)]) == 0
+    assert json.loads(summary.read_text())["runs"] == 0
     rows = store.rows()
     assert sorted(r["problem_id"] for r in rows) == sorted([first, second])
     for row in rows:      # each solution was checked against the problem it solves (their speeds differ)

@@ -4,16 +4,10 @@ Primitives (generated with the KS model or loaded from commonroad-search XML), a
 search (GBFS / A* / weighted A* / UCS) with time-variant collision, road-boundary and goal-region
 checks, and ``MotionPrimitivePlanner.plan(view, prediction) -> Plan`` for closed-loop use.
 """
+from ffjax.vehicle import KSParameters, bmw320i  # re-exported: the generator's vehicle
+
 from ._checks import GoalTest, ObstacleChecker, boundary_free, resample_prediction, road_boundary
-from ._generate import (
-    KSParameters,
-    PrimitiveCounts,
-    PrimitiveGrid,
-    bmw320i,
-    count_primitives,
-    generate_primitives,
-    simulate_ks,
-)
+from ._generate import PrimitiveCounts, PrimitiveGrid, count_primitives, generate_primitives, simulate_ks
 from ._planner import BaselineConfig, MotionPrimitivePlanner
 from ._primitives import (
     STATES_PER_PRIMITIVE,

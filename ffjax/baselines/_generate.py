@@ -48,36 +48,12 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
+
+from ffjax.vehicle import KSParameters, bmw320i
 
 from ._primitives import STATES_PER_PRIMITIVE, SUCCESSOR_TOLERANCE, MotionPrimitives, build_automaton
 
-__all__ = ["PrimitiveGrid", "PrimitiveCounts", "generate_primitives", "count_primitives", "simulate_ks",
-           "KSParameters", "bmw320i"]
-
-
-@dataclass(frozen=True)
-class KSParameters:
-    """The kinematic single-track parameters the generator and planner need (SI units)."""
-
-    wheelbase: float       # l = a + b, m
-    rear_to_center: float  # b, rear axle to the footprint centre, m
-    steer_max: float       # rad
-    steer_rate_max: float  # rad/s
-    a_max: float           # m/s²
-    v_switch: float        # m/s
-    v_min: float
-    v_max: float
-    length: float
-    width: float
-
-
-@functools.lru_cache(maxsize=1)
-def bmw320i() -> KSParameters:
-    """BMW 320i (commonroad-vehicle-models ``parameters_vehicle2``; read on first use, not at import)."""
-    p = parameters_vehicle2()
-    return KSParameters(p.a + p.b, p.b, p.steering.max, p.steering.v_max, p.longitudinal.a_max,
-                        p.longitudinal.v_switch, p.longitudinal.v_min, p.longitudinal.v_max, p.l, p.w)
+__all__ = ["PrimitiveGrid", "PrimitiveCounts", "generate_primitives", "count_primitives", "simulate_ks"]
 
 
 @dataclass(frozen=True)

@@ -62,13 +62,14 @@ import numpy as np
 
 from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, PlannerTiming, WorldView
 from ffjax.predict import Prediction
+from ffjax.vehicle import bmw320i
 from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
 from ._commit import PlanMemory, commitment
 from ._commit import kept_goal_plan as _kept_goal_plan
 from ._commit import stitch as _stitch
-from ._generate import PrimitiveGrid, bmw320i, generate_primitives
+from ._generate import PrimitiveGrid, generate_primitives
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
 

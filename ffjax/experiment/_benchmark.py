@@ -14,7 +14,6 @@ planner's collisions and rear-ends. A store written before that column existed g
 """
 from __future__ import annotations
 
-import contextlib
 import csv
 import math
 import re
@@ -23,6 +22,8 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from ffjax.sim import SCENARIO_OUTCOMES, ScenarioEpisode
+
+from ._results import write_transaction
 
 __all__ = ["BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
            "scenario_family"]
@@ -135,15 +136,8 @@ class BenchmarkStore:
     def close(self) -> None:
         self._db.close()
 
-    @contextlib.contextmanager
     def _transaction(self):
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
-            yield
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
+        return write_transaction(self._db)
 
 
 def _median(values) -> float:

@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.patches import Polygon
 
 from ffjax.sim import OPM_CLASSES
+from ffjax.vehicle import EGO_VEHICLE
 
 DECISION_COLORS = {"FOLLOW": "tab:green", "YIELD": "tab:orange", "LEFT_CHANGE": "tab:blue", "RIGHT_CHANGE": "tab:cyan",
                    "OVERTAKE": "tab:purple", "STOP": "tab:red", "FALLBACK": "black"}
@@ -60,7 +61,7 @@ def scene_figure(episode, result, path: Path) -> Path:
         ax.plot(driven[:, 0], driven[:, 1], color="tab:blue", lw=1, label="driven")
         ax.plot(plan_xy[:, 0], plan_xy[:, 1], color=DECISION_COLORS.get(decision, "k"), lw=2, label=f"plan: {decision}")
         row = min(log, key=lambda r: abs(r["time"] - t))
-        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], 4.508, 1.61, fc="tab:blue")
+        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], EGO_VEHICLE.length, EGO_VEHICLE.width, fc="tab:blue")
         for m, name in enumerate(episode.names):
             tr = episode.tracks[m]
             _box(ax, np.interp(t, tr.t, tr.x), np.interp(t, tr.t, tr.y), np.interp(t, tr.t, tr.yaw), tr.length,
@@ -110,7 +111,7 @@ def episode_gif(episode, result, path: Path, *, every: int = 2) -> Path:
         fig, ax = plt.subplots(figsize=(5, 5))
         _road(ax, episode)
         ax.plot(driven[:, 0], driven[:, 1], color="tab:blue", lw=0.8, alpha=0.5)
-        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], 4.508, 1.61,
+        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], EGO_VEHICLE.length, EGO_VEHICLE.width,
              fc=DECISION_COLORS.get(row["decision"], "tab:blue"))
         for tr in episode.tracks:
             t = row["time"]
@@ -231,7 +232,7 @@ def predictor_comparison_figure(runs: list, path: Path, *, at: float | None = No
         driven = np.array([[r["ego_x"], r["ego_y"]] for r in result.log])
         _road(ax, episode)
         row = min(result.log, key=lambda r: abs(r["time"] - t_snap))
-        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], 4.508, 1.61, fc="tab:blue")
+        _box(ax, row["ego_x"], row["ego_y"], row["ego_yaw"], EGO_VEHICLE.length, EGO_VEHICLE.width, fc="tab:blue")
         ax.plot(plan_xy[:, 0], plan_xy[:, 1], color=DECISION_COLORS.get(decision, "k"), lw=2, label=f"plan: {decision}")
         for m in range(len(episode.tracks)):
             tr = episode.tracks[m]

@@ -82,6 +82,19 @@ RESULT_KEY_FIELDS = RESULT_FIELDS[:8]
 _BY_NAME = {c.name: c for c in COLUMNS}
 
 
+@contextlib.contextmanager
+def write_transaction(db: sqlite3.Connection):
+    """One write transaction on an autocommit connection: the write lock is taken at once (``BEGIN
+    IMMEDIATE``: no lost update between processes), rolled back on any exception, committed whole."""
+    db.execute("BEGIN IMMEDIATE")
+    try:
+        yield
+    except BaseException:
+        db.execute("ROLLBACK")
+        raise
+    db.execute("COMMIT")
+
+
 # ---------------------------------------------------------------------------------------------- validation
 
 def _parse(col: Column, value):
@@ -375,15 +388,8 @@ class ResultsStore:
         self.close()
 
     # -- internals
-    @contextlib.contextmanager
     def _transaction(self):
-        self._db.execute("BEGIN IMMEDIATE")      # take the write lock now: no lost update between processes
-        try:
-            yield
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
+        return write_transaction(self._db)
 
     def _insert(self, clean: dict) -> None:
         names = ", ".join(f'"{k}"' for k in RESULT_FIELDS)

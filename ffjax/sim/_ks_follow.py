@@ -5,9 +5,9 @@ Perfect tracking (the paper episodes' ``run_episode``) copies the plan's states;
 curvature jump (a start pointing off the lane, a heading jump near standstill) then gives a first transition
 whose steering rate no KS vehicle has, and the solution checker rejects the whole trajectory. Here each
 scenario step applies the plan's next curvature and speed as KS inputs — steering rate within
-``STEERING_RATE``, steering angle within ``STEERING_MAX``, acceleration within the model's (speed-dependent)
-bound — and integrates the KS equations (RK4, ``SUBSTEPS`` per step). The ego re-plans from the state it
-actually reached. Parameters: ``vehiclemodels.parameters_vehicle2`` (BMW 320i), as the checker uses.
+``bmw320i().steer_rate_max``, steering angle within ``steer_max``, acceleration within the model's
+(speed-dependent) bound — and integrates the KS equations (RK4, ``SUBSTEPS`` per step). The ego re-plans
+from the state it actually reached. Parameters: ``vehiclemodels.parameters_vehicle2`` (BMW 320i), as the checker uses.
 """
 from __future__ import annotations
 
@@ -15,33 +15,32 @@ import math
 
 import numpy as np
 
-__all__ = ["KS_WHEELBASE", "follow_plan"]
+from ffjax.vehicle import KSParameters, bmw320i
 
-KS_WHEELBASE = 2.5789128          # m, a + b of parameters_vehicle2
-STEERING_MAX = 1.066              # rad
-STEERING_RATE = 0.4               # rad/s
-ACC_MAX = 11.5                    # m/s²
-V_SWITCH = 7.319                  # m/s: above it the acceleration bound falls as ACC_MAX * V_SWITCH / v
+__all__ = ["acceleration_bound", "follow_plan"]
+
 SUBSTEPS = 10
 RATE_MARGIN = 0.98                # stay a little inside the limits: the checker reconstructs the inputs
 
 
-def _derivative(x: np.ndarray, steer_rate: float, acc: float) -> np.ndarray:
+def _derivative(x: np.ndarray, steer_rate: float, acc: float, wheelbase: float) -> np.ndarray:
     _, _, delta, v, psi = x
-    return np.array([v * math.cos(psi), v * math.sin(psi), steer_rate, acc, v / KS_WHEELBASE * math.tan(delta)])
+    return np.array([v * math.cos(psi), v * math.sin(psi), steer_rate, acc, v / wheelbase * math.tan(delta)])
 
 
-def _acc_bound(v: float) -> float:
-    return ACC_MAX * V_SWITCH / v if v > V_SWITCH else ACC_MAX
+def acceleration_bound(v: float, p: KSParameters) -> float:
+    """The KS model's largest acceleration at speed ``v`` (m/s²): a_max, falling as a_max * v_switch / v above
+    v_switch."""
+    return p.a_max * p.v_switch / v if v > p.v_switch else p.a_max
 
 
-def _step(x: np.ndarray, steer_rate: float, acc: float, dt: float) -> np.ndarray:
+def _step(x: np.ndarray, steer_rate: float, acc: float, dt: float, wheelbase: float) -> np.ndarray:
     h = dt / SUBSTEPS
     for _ in range(SUBSTEPS):
-        k1 = _derivative(x, steer_rate, acc)
-        k2 = _derivative(x + 0.5 * h * k1, steer_rate, acc)
-        k3 = _derivative(x + 0.5 * h * k2, steer_rate, acc)
-        k4 = _derivative(x + h * k3, steer_rate, acc)
+        k1 = _derivative(x, steer_rate, acc, wheelbase)
+        k2 = _derivative(x + 0.5 * h * k1, steer_rate, acc, wheelbase)
+        k3 = _derivative(x + 0.5 * h * k2, steer_rate, acc, wheelbase)
+        k4 = _derivative(x + h * k3, steer_rate, acc, wheelbase)
         x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
 
@@ -50,7 +49,8 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
     """The ``n`` KS states (dicts x, y, yaw, v, a, kappa at the footprint centre) reached from ``ego`` in
     steps of ``dt`` s while following ``trajectory`` (a ``PlannedTrajectory``, t from the cycle start); each
     also holds the inputs that led to it (``steering_rate`` rad/s and ``a`` m/s², constant over the step)."""
-    x = np.array([ego["x"], ego["y"], math.atan(ego["kappa"] * KS_WHEELBASE), ego["v"], ego["yaw"]], float)
+    p = bmw320i()
+    x = np.array([ego["x"], ego["y"], math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)
     out = []
     yaw_plan = np.unwrap(trajectory.yaw)
     for j in range(1, n + 1):
@@ -65,14 +65,15 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
         heading = (yaw_t - x[4] + math.pi) % (2 * math.pi) - math.pi
         lookahead = max(0.5 * x[3], 2.0)
         kappa += heading / lookahead + lateral / lookahead ** 2
-        delta_target = float(np.clip(math.atan(kappa * KS_WHEELBASE), -STEERING_MAX, STEERING_MAX))
-        rate = float(np.clip((delta_target - x[2]) / dt, -RATE_MARGIN * STEERING_RATE, RATE_MARGIN * STEERING_RATE))
+        delta_target = float(np.clip(math.atan(kappa * p.wheelbase), -p.steer_max, p.steer_max))
+        max_rate = RATE_MARGIN * p.steer_rate_max
+        rate = float(np.clip((delta_target - x[2]) / dt, -max_rate, max_rate))
         acc = (v_target - x[3]) / dt
-        acc = float(np.clip(acc, -RATE_MARGIN * ACC_MAX, RATE_MARGIN * _acc_bound(x[3])))
+        acc = float(np.clip(acc, -RATE_MARGIN * p.a_max, RATE_MARGIN * acceleration_bound(x[3], p)))
         if x[3] + acc * dt < 0.0:           # stop at zero, never reverse
             acc = -x[3] / dt
-        x = _step(x, rate, acc, dt)
+        x = _step(x, rate, acc, dt, p.wheelbase)
         x[3] = max(x[3], 0.0)
         out.append(dict(x=float(x[0]), y=float(x[1]), yaw=float(x[4]), v=float(x[3]), a=acc,
-                        kappa=math.tan(x[2]) / KS_WHEELBASE, steering_rate=rate))
+                        kappa=math.tan(x[2]) / p.wheelbase, steering_rate=rate))
     return out

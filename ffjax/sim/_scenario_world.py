@@ -26,10 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ffjax.collision import boxes_collide_dc
-from ffjax.vehicle import EGO_VEHICLE
+from ffjax.vehicle import EGO_VEHICLE, bmw320i
 from ffjax.world import ObstacleTrack, ScenarioRoute, obstacle_tracks, project, route_speed_limit
 
-from ._ks_follow import ACC_MAX, V_SWITCH
+from ._ks_follow import acceleration_bound
 
 __all__ = ["COINCIDENT_DISTANCE", "UNAVOIDABLE_HORIZON", "ScenarioObstacles", "desired_speed", "goal_time_window",
            "true_poses", "scenario_obstacles", "unavoidable_at_start"]
@@ -40,8 +40,8 @@ URBAN_SPEED = 13.9                     # m/s (50 km/h) when neither the goal, th
 MIN_TRAFFIC_SPEED = 3.0                # m/s: recorded traffic slower than this (a queue) says nothing
 TRAFFIC_RADIUS = 60.0                  # m around the route lane where the traffic's speed is read
 UNAVOIDABLE_HORIZON = 4.0              # s an escape from the initial state must stay collision free
-ESCAPE_ACCELERATIONS = (-ACC_MAX, -8.0, -6.0, -4.0, -2.0, 0.0, ACC_MAX)   # m/s² (the last: the model's limit)
-ESCAPE_V_MAX = 50.8                    # m/s, the BMW 320i's top speed (parameters_vehicle2)
+#: m/s² commands; ±inf = the KS model's own limits (braking at a_max, full throttle at its speed-dependent bound)
+ESCAPE_ACCELERATIONS = (-math.inf, -8.0, -6.0, -4.0, -2.0, 0.0, math.inf)
 ESCAPE_LATERAL_TIME = 3.0              # s over which an escape moves to another lateral offset (at v0, >= 10 m)
 
 
@@ -170,12 +170,13 @@ def true_poses(tracks: list[ObstacleTrack], times: np.ndarray) -> np.ndarray:
 
 
 def _escape_speeds(v0: float, accel: float, dt: float, steps: int) -> np.ndarray:
-    """Arclength advanced ``[steps+1]`` (m) from 0 s under a constant acceleration command, speed kept in
-    [0, ESCAPE_V_MAX] and full throttle bounded as the KS model bounds it (``ACC_MAX * V_SWITCH / v``)."""
+    """Arclength advanced ``[steps+1]`` (m) from 0 s under a constant acceleration command, bounded as the KS
+    model bounds it (``bmw320i()``: braking at a_max, throttle at its speed-dependent bound, top speed)."""
+    p = bmw320i()
     s, v, out = 0.0, v0, [0.0]
     for _ in range(steps):
-        a = min(accel, ACC_MAX * V_SWITCH / v) if accel > 0 and v > V_SWITCH else accel
-        v_next = min(max(v + a * dt, 0.0), ESCAPE_V_MAX)
+        a = min(max(accel, -p.a_max), acceleration_bound(v, p))
+        v_next = min(max(v + a * dt, 0.0), p.v_max)
         s += 0.5 * (v + v_next) * dt
         v = v_next
         out.append(s)

@@ -23,11 +23,9 @@ from typing import Any, cast
 
 import numpy as np
 
-from ._ks_follow import KS_WHEELBASE
+from ffjax.vehicle import bmw320i
 
-__all__ = ["SolutionVerdict", "WHEELBASE", "check_solution", "ks_trajectory", "make_solution", "write_solution"]
-
-WHEELBASE = KS_WHEELBASE   # m, BMW 320i (vehiclemodels parameters_vehicle2: a + b)
+__all__ = ["SolutionVerdict", "check_solution", "ks_trajectory", "make_solution", "write_solution"]
 
 
 @dataclass(frozen=True)
@@ -45,8 +43,9 @@ def ks_trajectory(states: list[dict], first_step: int):
     from commonroad.scenario.state import KSState  # noqa: PLC0415
     from commonroad.scenario.trajectory import Trajectory  # noqa: PLC0415
 
+    wheelbase = bmw320i().wheelbase
     ks = [KSState(time_step=first_step + k, position=np.array([st["x"], st["y"]]),
-                  steering_angle=float(math.atan(st["kappa"] * WHEELBASE)), velocity=float(st["v"]),
+                  steering_angle=float(math.atan(st["kappa"] * wheelbase)), velocity=float(st["v"]),
                   orientation=float(st["yaw"])) for k, st in enumerate(states)]
     return Trajectory(first_step, cast(Any, ks))      # list invariance: a KSState list is a TraceState list
 

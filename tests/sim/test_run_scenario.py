@@ -156,7 +156,10 @@ def test_families_come_from_the_file_names():
 
 def test_the_ks_follower_keeps_the_steering_rate_and_speed_within_the_model_limits():
     from ffjax.interface import PlannedTrajectory
-    from ffjax.sim._ks_follow import KS_WHEELBASE, STEERING_RATE, follow_plan
+    from ffjax.sim._ks_follow import follow_plan
+    from ffjax.vehicle import bmw320i
+
+    KS_WHEELBASE, STEERING_RATE = bmw320i().wheelbase, bmw320i().steer_rate_max
 
     t = np.arange(0.0, 3.01, 0.1)
     kappa = np.full_like(t, 0.08)          # a curvature jump at t = 0 no KS vehicle can follow at once

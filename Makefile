@@ -19,5 +19,5 @@ demo: $(STAMP)
 # Lint (pycodestyle, pyflakes, import order) and types (pyright, basic mode) first: both are seconds.
 test: $(STAMP)
 	$(VENV)/bin/ruff check ffjax experiments tests
-	$(VENV)/bin/pyright
+	$(VENV)/bin/pyright -p pyproject.toml
 	JAX_PLATFORMS=cpu $(VENV)/bin/python -m pytest -q -p no:cacheprovider tests

@@ -11,7 +11,42 @@ from ffjax.search import Domain
 
 from ._streams import DEFAULT_STREAMS, STREAMS, Stream, check_streams
 
-__all__ = ["LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
+__all__ = ["ComfortLimits", "LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
+
+
+@dataclass(frozen=True)
+class ComfortLimits:
+    """What the planner treats as comfortable: the OPM "normal driver" bounds (``ffjax.sim.OPM_THRESHOLDS``:
+    1.47, 2.0, 4.0 m/s² and 0.9, 0.9 m/s³) with a margin, since the judge compares strictly and on the
+    driven 0.2 s states. Not in the paper, whose only limit is a_max.
+
+    A certified candidate that exceeds a bound by the ratio r (``LevelResult.discomfort`` = r − 1 > 0)
+    still certifies, at the extra cost ``penalty·(1 + discomfort)``: a comfortable plan wins whenever one
+    exists, and otherwise the least uncomfortable safe one. A level whose best plan is uncomfortable does
+    not end the cycle while a denser level remains.
+
+    Attributes:
+        acc, dec, lat_acc: bounds on the tangential acceleration, the deceleration and |v²κ|, m/s².
+        lon_jerk, lat_jerk: bounds on the step-to-step change of a and of v²κ over dt, m/s³.
+        lane_change_jerk: the sampler's ``lat_jerk_target``: a lateral move of d m takes at least
+            cbrt(60·d / lane_change_jerk) s (a 3.6 m lane change ≈ 6.5 s), m/s³.
+        penalty: cost added to an uncomfortable candidate (the plan costs are O(10)).
+        curve_lookahead: how far ahead (m, at least; 4 s at the start speed if more) the cruise target
+            slows for curvature: v ≤ sqrt(lat_acc/κ) and v ≤ cbrt(lat_jerk/|dκ/ds|).
+    """
+
+    acc: float = 1.35
+    dec: float = 1.9
+    lat_acc: float = 3.6
+    lon_jerk: float = 0.8
+    lat_jerk: float = 0.8
+    lane_change_jerk: float = 0.7
+    penalty: float = 100.0
+    curve_lookahead: float = 30.0
+
+    def bounds(self) -> tuple[float, float, float, float, float]:
+        """(acc, dec, lat_acc, lon_jerk, lat_jerk), the order of ``LevelParams.comfort``."""
+        return (self.acc, self.dec, self.lat_acc, self.lon_jerk, self.lat_jerk)
 
 
 @dataclass(frozen=True)
@@ -83,6 +118,8 @@ class PlannerConfig:
             paper's six). A new maneuver is one more record here and one action in ``domain``.
         domain: the PDDL domain the search plans in (None = the packaged ``driving.pddl``); every
             registered stream's action must be one of its maneuvers, with the record's type fact and cost.
+        comfort: the comfort bounds candidates are scored against (``ComfortLimits``); None = the paper's
+            planner, which knows only a_max and the hard a_lat_max.
     """
 
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
@@ -109,6 +146,7 @@ class PlannerConfig:
     streams: tuple[str, ...] = STREAMS
     registry: tuple[Stream, ...] = DEFAULT_STREAMS
     domain: Domain | None = None
+    comfort: ComfortLimits | None = field(default_factory=ComfortLimits)
 
     def __post_init__(self):
         check_streams(self.registry, self.domain)
@@ -133,6 +171,11 @@ class PlannerConfig:
                                  f"configurations at the grid horizon {horizon} s, which that level must sample")
         if self.levels[0].chain_starts:
             raise ValueError("PlannerConfig.levels[0].chain_starts must be 0 (there is no previous level)")
+
+    @property
+    def comfort_bounds(self) -> tuple[float, ...]:
+        """``LevelParams.comfort``: ``comfort.bounds()``, or inf (all comfortable) without comfort limits."""
+        return self.comfort.bounds() if self.comfort is not None else (float("inf"),) * 5
 
     @property
     def max_level(self) -> int:

@@ -46,7 +46,8 @@ class Edge:
     """A certified trajectory ``q_from -> q_to`` of ``stream``.
 
     ``samples`` maps trajectory fields to ``[S]`` arrays on the planner grid (t from the edge's start);
-    ``cleared`` are the obstacle rows the trajectory is collision-free against.
+    ``cleared`` are the obstacle rows the trajectory is collision-free against; ``discomfort`` how far it
+    exceeds the comfort bounds (``LevelResult.discomfort``; 0 = comfortable), its penalty is in ``cost``.
     """
 
     q_from: str
@@ -57,6 +58,7 @@ class Edge:
     cleared: tuple
     samples: dict
     level: int
+    discomfort: float = 0.0
 
 
 @dataclass

@@ -31,7 +31,7 @@ __all__ = ["LevelParams", "LevelResult", "evaluate_level", "level_stages", "resa
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
 #: The ``Candidates`` fields the level kernel reads after sampling.
-_CONSUMED = ("x", "y", "yaw", "s", "ds", "l", "dl", "v", "kappa", "cost", "T", "feasible") + MASK_NAMES
+_CONSUMED = ("x", "y", "yaw", "s", "ds", "l", "dl", "v", "a", "kappa", "cost", "T", "feasible") + MASK_NAMES
 END_FIELDS = ("T", "cost", "end_s", "end_ds", "end_dds", "end_l", "end_dl", "end_ddl", "end_x", "end_y", "end_yaw")
 
 
@@ -45,6 +45,9 @@ class LevelParams:
         a_lat_max: bound on |v²κ|, m/s².
         zone: ``[2]`` arclength range (start, end) of the conflict zone, m ((inf, inf) where none).
         ego_half: half the ego length, m.
+        comfort: ``[5]`` the comfort bounds (acceleration, deceleration, |lateral acceleration| m/s²,
+            |longitudinal jerk|, |lateral jerk| m/s³) a candidate's ``discomfort`` is measured against
+            (inf: every candidate is comfortable).
     """
 
     dt: ArrayLike
@@ -52,6 +55,7 @@ class LevelParams:
     a_lat_max: ArrayLike
     zone: HostOrDevice
     ego_half: ArrayLike
+    comfort: HostOrDevice
 
 
 @struct.dataclass
@@ -63,6 +67,8 @@ class LevelResult:
         cost, T: the cost J and the horizon, s.
         feasible: sampler masks, |v²κ| ≤ a_lat_max and no sideways motion (|l̇| ≤ tan 15°·ṡ + 0.01).
         zone_ok: the braking tail does not come to rest inside the conflict zone.
+        discomfort: how far the candidate's grid exceeds the comfort bounds: the largest ratio of an OPM
+            quantity to its bound, minus 1, clipped at 0 (0 = comfortable; see ``_comfort_stage``).
         first: ``[B·N, M]`` int32 first colliding step of grid + tail (S+E where none).
         rejected: ``[len(MASK_NAMES)]`` int32, how many candidates each sampler mask rejects.
     """
@@ -71,6 +77,7 @@ class LevelResult:
     T: jax.Array
     feasible: jax.Array
     zone_ok: jax.Array
+    discomfort: jax.Array
     first: jax.Array
     rejected: jax.Array
 
@@ -109,6 +116,23 @@ def _mask_stage(cand: Candidates | types.SimpleNamespace, s_rest, params: LevelP
     return lat_ok, zone_ok
 
 
+def _comfort_stage(cand: Candidates | types.SimpleNamespace, params: LevelParams):
+    """Stage 2b: ``discomfort`` ``[B,N]`` of each candidate's grid (the braking tail is not driven).
+
+    The quantities are the judge's (``ffjax.sim._opm``) on the planner grid: tangential acceleration a,
+    lateral acceleration v²κ, and their step-to-step differences over dt as jerks. The step from t = 0
+    counts, so a re-plan that steps the acceleration at the seam is uncomfortable. Forward differences
+    bound the judge's central ones, so a comfortable plan followed for one cycle stays comfortable."""
+    lat = cand.v ** 2 * cand.kappa
+    lon_jerk = jnp.abs(jnp.diff(cand.a, axis=-1)) / params.dt
+    lat_jerk = jnp.abs(jnp.diff(lat, axis=-1)) / params.dt
+    bound = params.comfort
+    ratio = jnp.stack([jnp.max(cand.a, axis=-1) / bound[0], jnp.max(-cand.a, axis=-1) / bound[1],
+                       jnp.max(jnp.abs(lat), axis=-1) / bound[2], jnp.max(lon_jerk, axis=-1) / bound[3],
+                       jnp.max(lat_jerk, axis=-1) / bound[4]])
+    return jnp.maximum(jnp.max(ratio, axis=0) - 1.0, 0.0)
+
+
 def _collision_stage(collision, x, y, yaw, root_window: ObstacleWindow, chain_window: ObstacleWindow, n: int):
     """Stage 4: first colliding steps ``[B·N, M]``; the first ``n`` footprints (the root start's) against the
     root window, the rest against the chained one."""
@@ -141,11 +165,12 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
                                     params.dt == params.dt, sampling, path, starts, contexts))
     x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
     lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
+    discomfort = _comfort_stage(cand, params)
     first = _collision_stage(collision, _flat(x), _flat(y), _flat(yaw), root_window, chain_window,
                              cand.T.shape[1])
     rejected = jnp.stack([jnp.sum(~getattr(cand, m)) for m in MASK_NAMES])
     return LevelResult(cost=_flat(cand.cost), T=_flat(cand.T), feasible=_flat(cand.feasible & lat_ok),
-                       zone_ok=_flat(zone_ok), first=first, rejected=rejected)
+                       zone_ok=_flat(zone_ok), discomfort=_flat(discomfort), first=first, rejected=rejected)
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams"))
@@ -178,7 +203,8 @@ def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_
     sample = jax.jit(functools.partial(_consumed_samples, level=level, streams=streams))
     tail = jax.jit(lambda c, p, prm: _footprint_with_brake_tail(_as_candidates(c), p, prm.dt, prm.decel,
                                                                 brake_steps))
-    masks = jax.jit(lambda c, s_rest, prm: _mask_stage(_as_candidates(c), s_rest, prm))
+    masks = jax.jit(lambda c, s_rest, prm: (_mask_stage(_as_candidates(c), s_rest, prm),
+                                            _comfort_stage(_as_candidates(c), prm)))
     collide = jax.jit(lambda col, x, y, yaw, rw, cw, n_root: _collision_stage(
         col, _flat(x), _flat(y), _flat(yaw), rw, cw, n_root), static_argnums=6)
     fused = jax.jit(lambda *a: evaluate_level(*a, level=level, streams=streams, brake_steps=brake_steps))

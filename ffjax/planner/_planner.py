@@ -47,6 +47,7 @@ __all__ = ["FFStreamsPlanner", "prediction_window"]
 PATH_BUCKET = 512          # path points (256 m at ds = 0.5 m)
 OBSTACLE_BUCKET = 4        # obstacles: the collision kernel compiles once per multiple of this
 _FAR = 1e5                 # where padding obstacles stand, m
+STOPPED_SPEED = 0.5        # m/s: a plan ending slower than this brings the ego to rest
 
 
 def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -145,7 +146,8 @@ class FFStreamsPlanner:
         zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
         params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
                              a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
-                             ego_half=np.float32(scene.ego_half_length))
+                             ego_half=np.float32(scene.ego_half_length),
+                             comfort=np.asarray(cfg.comfort_bounds, np.float32))
         out = evaluate_level(sampling or cfg.sampling, cfg.collision, path, batch_start, batch_ctx, root, chained,
                              params, level=level, streams=streams, brake_steps=cfg.brake_steps)
         out = jax.tree.map(np.asarray, out)
@@ -163,7 +165,10 @@ class FFStreamsPlanner:
         streams = cfg.registry
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
         chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
-        cost, T, feasible, first = out.cost, out.T, out.feasible, out.first
+        feasible, first, T = out.feasible, out.first, out.T
+        # An uncomfortable candidate certifies at a penalty: comfortable plans win where they exist.
+        penalty = cfg.comfort.penalty if cfg.comfort is not None else 0.0
+        cost = out.cost + np.where(out.discomfort > 0, penalty * (1.0 + out.discomfort), 0.0)
         clear = (first >= steps).all(axis=1)
         safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size
@@ -206,8 +211,10 @@ class FFStreamsPlanner:
                         x=float(samples["end_x"][p]), y=float(samples["end_y"][p]), yaw=float(samples["end_yaw"][p]),
                         safe_end=bool(safe[i]))
             cleared = tuple(int(m) for m in np.flatnonzero(first[i] >= steps))
-            edge = Edge(q_from.name, conf.name, name, float(samples["T"][p]), float(samples["cost"][p]), cleared,
-                        {"t": t_grid, **{k: samples[k][p] for k in TRAJECTORY_FIELDS}}, index + 1)
+            extra = float(cost[i] - out.cost[i])
+            edge = Edge(q_from.name, conf.name, name, float(samples["T"][p]), float(samples["cost"][p]) + extra,
+                        cleared, {"t": t_grid, **{k: samples[k][p] for k in TRAJECTORY_FIELDS}}, index + 1,
+                        discomfort=float(out.discomfort[i]))
             graph.add(conf, edge)
             if is_chain:
                 chain_confs.append((edge.cost, conf))
@@ -295,7 +302,7 @@ class FFStreamsPlanner:
             if not search:
                 continue
             result = self._search(graph, scene, pred, view, level, stats)
-            if result.solved:
+            if result.solved and (self._settled(graph, result) or level == self.config.max_level):
                 break
         emergency = False
         if search and result is not None and not result.solved and \
@@ -312,6 +319,16 @@ class FFStreamsPlanner:
             return self._fallback(view, scene, level, stats)
         return self._to_plan(graph, result, level, stats)
 
+    def _settled(self, graph: ConfGraph, result) -> bool:
+        """Whether a solved plan ends the cycle before the last level: with comfort limits, only a plan whose
+        trajectories are all comfortable and that does not bring the ego to rest (a denser level may find a
+        comfortable way on, e.g. two chained segments across a conflict zone that one segment cannot clear
+        comfortably from a standstill). Without comfort limits, any plan (the paper's rule)."""
+        if self.config.comfort is None:
+            return True
+        edges = [graph.edge(*args) for name, args in result.plan if name in self._stream_of_action]
+        return all(e.discomfort <= 0.0 for e in edges) and float(edges[-1].samples["v"][-1]) > STOPPED_SPEED
+
     def _to_plan(self, graph: ConfGraph, result, level: int, stats: CycleStats) -> Plan:
         moves = [(name, args) for name, args in result.plan if name in self._stream_of_action]
         actions = [Action(name, *args) for name, args in moves]
@@ -325,6 +342,7 @@ class FFStreamsPlanner:
             t_offset += e.T
         stitched = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         diagnostics = stats.diagnostics(level, fallback=False, cost=result.cost, maneuvers=[e.stream for e in edges])
+        diagnostics["discomfort"] = max(e.discomfort for e in edges)
         return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
     def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats) -> Plan:

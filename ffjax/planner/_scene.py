@@ -58,10 +58,20 @@ def _lane_of(l_value: float, lanes: dict) -> str:
     return min(options, key=lambda k: abs(options[k] - l_value))
 
 
-def _curve_speed(route: ReferencePath, s0: float, v0: float, a_lat_max: float) -> float:
-    ahead = (route.s >= s0) & (route.s <= s0 + max(30.0, 4.0 * v0))
-    kappa = np.abs(route.kappa[ahead]).max() if ahead.any() else 0.0
-    return float(np.sqrt(a_lat_max / max(kappa, 1e-6)))
+def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConfig) -> float:
+    """The cruise target's curvature limit over the route ahead of s0: v ≤ sqrt(a_lat/κ), and with comfort
+    limits v ≤ sqrt(lat_acc/κ) and v ≤ cbrt(lat_jerk/|dκ/ds|) (the lateral jerk of a curve entered at
+    constant speed is v³·dκ/ds)."""
+    comfort = config.comfort
+    lookahead = max(30.0 if comfort is None else comfort.curve_lookahead, 4.0 * v0)
+    ahead = (route.s >= s0) & (route.s <= s0 + lookahead)
+    if not ahead.any():
+        return np.inf
+    kappa = max(float(np.abs(route.kappa[ahead]).max()), 1e-6)
+    if comfort is None:
+        return float(np.sqrt(config.a_lat_max / kappa))
+    dkappa = max(float(np.abs(np.gradient(route.kappa, route.s)[ahead]).max()), 1e-9)
+    return float(min(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa), np.cbrt(comfort.lat_jerk / dkappa)))
 
 
 def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
@@ -84,7 +94,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
     ego_half = 0.5 * view.ego_length
-    v_des = min(view.v_desired, _curve_speed(route, s0, float(start.ds), config.a_lat_max))
+    v_des = min(view.v_desired, _curve_speed(route, s0, float(start.ds), config))
     # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
     ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
              and obstacle_lane[i] == "init" and speed[i] < v_des - 1.0 for i in range(m)]

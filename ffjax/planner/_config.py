@@ -108,7 +108,9 @@ class PlannerConfig:
         conflict_reservation, reservation_radius, reservation_margin: the conflict-zone reservation at
             intersections (see ``_reservation.py``): a mode within half the zone length + its half length +
             ``reservation_radius`` m of the zone centre reserves the zone, ``reservation_margin`` s earlier and
-            later (not in the paper).
+            later (not in the paper). While the zone is reserved, every candidate keeps the ego able to stop
+            its front the collision margin ``margin_lon`` before the zone at ``reservation_stop_decel`` m/s² (a
+            gentle stop stays possible when the reservation grows).
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
         streams: the names of the registry's streams whose candidates may be certified (the paper's six by
@@ -138,6 +140,7 @@ class PlannerConfig:
     conflict_reservation: bool = True
     reservation_radius: float = 3.0
     reservation_margin: float = 1.0
+    reservation_stop_decel: float = 1.5
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
     search_weight: float = 1.0

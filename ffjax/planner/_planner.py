@@ -83,6 +83,16 @@ def _obstacle_window(pred: Prediction, start: int, steps: int) -> ObstacleWindow
                           np.concatenate([width, np.zeros(pad, np.float32)]))
 
 
+def _reserved_until(pred: Prediction, dt: float) -> float:
+    """The last time (s) at which a conflict-zone reservation row (``ids`` < 0) of ``pred`` is active
+    (-inf where none is)."""
+    rows = pred.ids < 0
+    if not rows.any():
+        return -np.inf
+    active = (np.abs(pred.xy[rows, 0, :, 0]) < 0.5 * _FAR).any(axis=0)
+    return float(np.flatnonzero(active)[-1] * dt) if active.any() else -np.inf
+
+
 class FFStreamsPlanner:
     """FFStreams++ with JAX streams and the compact FF search. ``plan(view, prediction) -> Plan``."""
 
@@ -144,9 +154,14 @@ class FFStreamsPlanner:
         chained = root if not level.chain_starts else _obstacle_window(   # unused without chained starts
             pred, round(cfg.sampling.grid_horizon / dt), n_window)
         zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
+        until = _reserved_until(pred, dt)
+        reserved_until = np.array([until - q.t for q in starts], np.float32)
+        # The invariant's line: the zone's entry less the collision margin (the stop targets keep stop_margin).
+        stop_line = zone[0] - float(cfg.collision.margin_lon) if np.isfinite(zone[0]) else np.inf
         params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
                              a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
-                             ego_half=np.float32(scene.ego_half_length),
+                             ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
+                             stop_decel=np.float32(cfg.reservation_stop_decel), reserved_until=reserved_until,
                              comfort=np.asarray(cfg.comfort_bounds, np.float32))
         out = evaluate_level(sampling or cfg.sampling, cfg.collision, path, batch_start, batch_ctx, root, chained,
                              params, level=level, streams=streams, brake_steps=cfg.brake_steps)
@@ -265,8 +280,8 @@ class FFStreamsPlanner:
 
         Runs all levels on ``prediction`` (no search), then every level, the emergency level and the
         certification re-sampling once per obstacle bucket (``OBSTACLE_BUCKET``) from the smallest up to
-        the one holding ``max_obstacles`` (default: the prediction's obstacle count, doubled where the
-        view has a conflict zone, since the reservation adds one virtual row per obstacle), with the
+        the one holding ``max_obstacles`` (default: the prediction's obstacle count, plus the reservation's
+        ``RESERVATION_PIECES`` virtual rows where the view has a conflict zone), with the
         prediction's modes K and, for the bucket an empty prediction falls into, K = 1 as well. The
         path bucket is this view's route; a prediction with more obstacles or modes compiles again.
         """

@@ -3,7 +3,7 @@
 Where the ego's route crosses another lane (``WorldView.conflict_s``), every
 predicted mode that comes near the conflict zone *reserves* the whole zone for
 the time it is near, widened by a margin. The reservation is a virtual obstacle
-row (a box covering the zone on the ego path) present only while reserved. It
+rows (boxes covering the zone along the ego path) present only while reserved. It
 makes the planner wait for a gap even when the predicted path only grazes the
 zone: a constant-velocity prediction of a turning vehicle goes straight on, past
 the point where it really crosses. Once the ego is inside the zone it is
@@ -15,38 +15,56 @@ import numpy as np
 
 from ffjax.predict import Prediction
 
-__all__ = ["with_conflict_reservation"]
+__all__ = ["RESERVATION_PIECES", "with_conflict_reservation"]
 
 _FAR = 1e5
+RESERVATION_PIECES = 4          # boxes covering a conflict zone
+_OVERLAP = 0.5                  # m each box reaches past the next one's start (no gaps inside a curve)
 
 
 def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, ego_half: float, *,
-                              lane_width: float, extra_radius: float, margin_steps: int) -> Prediction:
-    """``prediction`` plus one virtual row per obstacle (``ids`` = -1 - obstacle row) reserving ``zone``.
+                              lane_width: float, extra_radius: float, margin_steps: int,
+                              pieces: int = RESERVATION_PIECES) -> Prediction:
+    """``prediction`` plus ``pieces`` virtual rows (``ids`` = -1 - piece) that together reserve ``zone``
+    while any mode of any obstacle is near it.
+
+    The zone is covered by ``pieces`` boxes along the ego path, each square to the path where it starts:
+    one box tangent at the zone's middle sticks out of a curved zone (a left turn's zone has R ≈ 5 m)
+    towards the approaching ego and blocks the stop position before it. Every row's K modes are the same reservation.
 
     Args:
         path: the ego's route (``ReferencePath``); zone: (s_start, s_end) on it, m.
         ego_s, ego_half: the ego's arclength and half length, m.
-        lane_width: width of the reserved box, m.
+        lane_width: width of the reserved boxes, m.
         extra_radius: a mode reserves the zone while its centre is within half the zone length + its half
             length + this distance of the zone centre, m.
         margin_steps: the reservation starts and ends this many grid steps earlier / later.
+        pieces: boxes covering the zone (static: the row count).
     """
     m = prediction.num_obstacles
     if zone is None or m == 0 or ego_s + ego_half > zone[0]:
         return prediction
     s_mid, half_len = 0.5 * (zone[0] + zone[1]), 0.5 * (zone[1] - zone[0])
-    x, y, theta, _, _ = path.interpolate(s_mid)
+    x, y, _, _, _ = path.interpolate(s_mid)
     d = np.hypot(prediction.xy[..., 0] - x, prediction.xy[..., 1] - y)              # [M,K,S]
-    near = d < (half_len + 0.5 * prediction.length[:, None, None] + extra_radius)
+    near = (d < (half_len + 0.5 * prediction.length[:, None, None] + extra_radius)).any(axis=(0, 1))   # [S]
     if margin_steps:
-        padded = np.pad(near, ((0, 0), (0, 0), (margin_steps, margin_steps)))
-        windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * margin_steps + 1, axis=2)
-        near = np.asarray(windows.any(axis=-1))
-    xy = np.where(near[..., None], np.array([x, y], np.float32), np.float32(_FAR))
-    yaw = np.full(near.shape, theta, np.float32)
+        padded = np.pad(near, (margin_steps, margin_steps))
+        near = np.asarray(np.lib.stride_tricks.sliding_window_view(padded, 2 * margin_steps + 1).any(axis=-1))
+    piece_len = (zone[1] - zone[0]) / pieces
+    # Each box starts on the path at its piece's first point, square to the path there, and reaches a bit
+    # beyond the next one: the first box's rear edge is the zone's entry line, which a stop before the
+    # zone must not cross, with no corner sticking out towards the approaching ego.
+    rx, ry, ptheta, _, _ = path.interpolate(zone[0] + piece_len * np.arange(pieces))
+    length = np.full(pieces, piece_len + _OVERLAP, np.float32)
+    k, steps = prediction.xy.shape[1], prediction.xy.shape[2]
+    centres = np.stack([rx + 0.5 * length * np.cos(ptheta), ry + 0.5 * length * np.sin(ptheta)], -1)
+    centres = centres.astype(np.float32)                                               # [P,2]
+    xy = np.where(near[None, None, :, None], centres[:, None, None, :], np.float32(_FAR))
+    xy = np.broadcast_to(xy, (pieces, k, steps, 2))
+    yaw = np.broadcast_to(np.asarray(ptheta, np.float32)[:, None, None], (pieces, k, steps))
     return Prediction(prediction.t, np.concatenate([prediction.xy, xy]), np.concatenate([prediction.yaw, yaw]),
-                      np.concatenate([prediction.prob, prediction.prob]),
-                      np.concatenate([prediction.length, np.full(m, 2 * half_len, np.float32)]),
-                      np.concatenate([prediction.width, np.full(m, lane_width, np.float32)]),
-                      np.concatenate([prediction.ids, -1 - np.arange(m)]))
+                      np.concatenate([prediction.prob, np.full((pieces, k), 1.0 / k, np.float32)]),
+                      np.concatenate([prediction.length, length]),
+                      np.concatenate([prediction.width, np.full(pieces, lane_width, np.float32)]),
+                      np.concatenate([prediction.ids, -1 - np.arange(pieces)]))

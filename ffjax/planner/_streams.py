@@ -124,6 +124,8 @@ class StreamMargins:
         yield_slow_fraction: before a conflict zone, yield also slows to at most this fraction of v0.
         yield_brake_fraction: with nothing to yield to ahead, yield brakes to at most this fraction of v0.
         stop_spread: stop targets lie up to this far before the stop point, m.
+        stop_nearest: the nearest stop target lies at least this fraction of the way from the start to the stop
+            point.
         min_speed_span: a speed grid spans at least this, so linspace never collapses.
     """
 
@@ -139,6 +141,7 @@ class StreamMargins:
     yield_slow_fraction: float = 0.8
     yield_brake_fraction: float = 0.5
     stop_spread: float = 8.0
+    stop_nearest: float = 0.3
     min_speed_span: float = 0.1
 
 
@@ -160,8 +163,12 @@ def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: i
 
 
 def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
-    """Stopping (quintic, v = 0) at ``n`` points up to ``stop_spread`` m before ``s_stop``, in the current lane."""
-    return position_grid(s_stop - jnp.linspace(0.0, MARGINS.stop_spread, n), 0.0, lateral_targets(ctx.lane_l, level),
+    """Stopping (quintic, v = 0) at ``n`` points up to ``stop_spread`` m before ``s_stop``, in the current lane;
+    never behind the start: close to ``s_stop`` the points shrink towards the start (down to
+    ``stop_nearest`` of the remaining distance), so a slow ego still has stops to choose from."""
+    room = jnp.maximum(s_stop - ctx.s0, 0.0)
+    spread = jnp.minimum(MARGINS.stop_spread, (1.0 - MARGINS.stop_nearest) * room)
+    return position_grid(s_stop - jnp.linspace(0.0, 1.0, n) * spread, 0.0, lateral_targets(ctx.lane_l, level),
                          level.horizons, v_desired=ctx.v_desired, l_desired=ctx.lane_l)
 
 

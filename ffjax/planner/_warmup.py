@@ -9,6 +9,7 @@ from ffjax.predict import Prediction
 
 from ._config import PlannerConfig
 from ._graph import Conf, ConfGraph
+from ._reservation import RESERVATION_PIECES
 from ._scene import analyse_scene
 from ._stats import CycleStats
 
@@ -18,12 +19,12 @@ __all__ = ["placeholder_prediction", "warm_levels", "warm_shapes"]
 def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_obstacles: int | None,
                 bucket: int) -> list[tuple[int, int]]:
     """(obstacle count, modes K) pairs, one per obstacle bucket an episode starting at ``view`` can meet:
-    every bucket up to the one holding ``max_obstacles`` (default: ``pred``'s count, doubled by the conflict
-    reservation where ``view`` has a conflict zone), at ``pred``'s K; the first bucket (where an empty
+    every bucket up to the one holding ``max_obstacles`` (default: ``pred``'s count, plus the conflict
+    reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict zone), at ``pred``'s K; the first bucket (where an empty
     prediction, K = 1, lands too) also at K = 1."""
     if max_obstacles is None:
         reserves = config.conflict_reservation and view.conflict_s is not None
-        max_obstacles = pred.num_obstacles * (2 if reserves else 1)
+        max_obstacles = pred.num_obstacles + (RESERVATION_PIECES if reserves and pred.num_obstacles else 0)
     if max_obstacles < 0:
         raise ValueError(f"warmup: max_obstacles must be >= 0, got {max_obstacles}")
     modes = pred.num_modes if pred.num_obstacles else config.collision.num_modes     # K yet unseen

@@ -1,6 +1,7 @@
 """Sampling configuration: the paper's weights and limits as a jit-friendly pytree."""
 from __future__ import annotations
 
+import jax.core
 import numpy as np
 from flax import struct
 
@@ -31,6 +32,17 @@ class SamplingConfig:
       v_stopped: below this Cartesian speed the vehicle counts as stopped:
         yaw is the reference heading and curvature that of the offset curve
         κ_ref/(1 − κ_ref·l) (see `frenet_to_cartesian`), m/s.
+      lat_jerk_target: peak lateral jerk a lane change aims for, m/s³ (> 0). Each
+        candidate's lateral quintic reaches (l_end, 0, 0) at its own duration
+        ``T_lat = max(T, min(cbrt(60·|l_end − l0| / lat_jerk_target), lat_duration_max))``
+        (l0 = the start's l), which may exceed T and the grid horizon: 60·d/T³ is
+        the peak jerk of a rest-to-rest quintic over d, so from lateral rest the
+        peak |l‴| is exactly the target unless clamped (a start with l̇, l̈ ≠ 0
+        may exceed it). The default inf gives T_lat = T (every lane change ends
+        with the longitudinal horizon).
+      lat_duration_max: upper bound of T_lat from the jerk target, s (> 0), so a
+        tiny target or a far l_end never stretches a change absurdly (T_lat
+        still ≥ T); a clamped change exceeds the jerk target.
     """
 
     num_steps: int = struct.field(pytree_node=False, default=26)
@@ -45,6 +57,8 @@ class SamplingConfig:
     l_max: float = 1e3
     reverse_tol: float = 1e-3
     v_stopped: float = 1e-2
+    lat_jerk_target: float = float("inf")
+    lat_duration_max: float = 8.0
 
     def __post_init__(self) -> None:
         # Only static fields are checked: traced fields may be tracers here.
@@ -52,6 +66,16 @@ class SamplingConfig:
             raise ValueError(f"num_steps must be an int >= 2, got {self.num_steps!r}")
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be positive and finite, got {self.dt!r}")
+
+    def check_lateral_duration(self) -> None:
+        """Raises ValueError naming the field unless ``lat_jerk_target`` and
+        ``lat_duration_max`` are > 0 (inf allowed); skipped for traced values."""
+        for name in ("lat_jerk_target", "lat_duration_max"):
+            value = getattr(self, name)
+            if isinstance(value, jax.core.Tracer):
+                continue
+            if not np.asarray(value, np.float64) > 0:  # NaN fails too
+                raise ValueError(f"SamplingConfig: {name} must be > 0 (inf allowed), got {value!r}")
 
     @property
     def grid_horizon(self) -> float:

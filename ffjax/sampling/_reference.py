@@ -70,17 +70,25 @@ def _werling(ref: dict, fr: dict, v_stopped: float) -> dict:
                 yaw=np.where(undefined, np.nan, yaw), v=v, a=a, kappa=kx, one_m=one_m)
 
 
-def _samples(c_lon, c_lat, T, t) -> dict:
-    past = t > T
+def _samples(c_lon, c_lat, T, T_lat, t) -> dict:
     out = {}
-    for prefix, c in (("s", c_lon), ("l", c_lat)):
+    for prefix, c, end in (("s", c_lon, T), ("l", c_lat, T_lat)):
         for m in range(4):
-            out["d" * m + prefix] = np.where(past, 0.0, npoly.polyval(t, npoly.polyder(c, m)))
+            out["d" * m + prefix] = np.where(t > end, 0.0, npoly.polyval(t, npoly.polyder(c, m)))
+    past = t > T
     v_T = npoly.polyval(T, npoly.polyder(c_lon))
     out["s"] = np.where(past, npoly.polyval(T, c_lon) + v_T * (t - T), out["s"])
     out["ds"] = np.where(past, v_T, out["ds"])
-    out["l"] = np.where(past, npoly.polyval(T, c_lat), out["l"])
+    out["l"] = np.where(t > T_lat, npoly.polyval(T_lat, c_lat), out["l"])
     return out
+
+
+def _lateral_duration(cfg: SamplingConfig, T: float, dist: float) -> float:
+    """The lateral quintic's duration: T, or longer so its rest-to-rest peak jerk
+    60·dist/T_lat³ is cfg.lat_jerk_target, capped at cfg.lat_duration_max."""
+    target = float(cfg.lat_jerk_target)
+    stretch = 0.0 if np.isinf(target) else (60.0 * dist / target) ** (1.0 / 3.0)
+    return max(T, min(stretch, float(cfg.lat_duration_max)))
 
 
 def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> dict:
@@ -88,19 +96,20 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
     ends = [end["s_end"], end["v_end"], end["a_end"]] if end["quintic_lon"] else [end["v_end"],
                                                                                   end["a_end"]]
     c_lon = _solve_tail((st["s"], st["ds"], st["dds"]), T, ends, bool(end["quintic_lon"]))
-    c_lat = _solve_tail((st["l"], st["dl"], st["ddl"]), T, [end["l_end"], 0.0, 0.0], True)
-    fr = _samples(c_lon, c_lat, T, t)
+    T_lat = _lateral_duration(cfg, T, abs(end["l_end"] - st["l"]))
+    c_lat = _solve_tail((st["l"], st["dl"], st["ddl"]), T_lat, [end["l_end"], 0.0, 0.0], True)
+    fr = _samples(c_lon, c_lat, T, T_lat, t)
     cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
     nodes, weights = np.polynomial.legendre.leggauss(_GAUSS_POINTS)
-    tq = 0.5 * T * (nodes + 1)
-    jerk = sum(0.5 * T * np.sum(weights * npoly.polyval(tq, npoly.polyder(c, 3)) ** 2)
-               for c in (c_lon, c_lat))
+    jerk = sum(0.5 * D * np.sum(weights * npoly.polyval(0.5 * D * (nodes + 1),
+                                                         npoly.polyder(c, 3)) ** 2)
+               for c, D in ((c_lon, T), (c_lat, T_lat)))
     e_fr = {k: npoly.polyval(T, npoly.polyder(c, m))
             for k, c, m in (("s", c_lon, 0), ("ds", c_lon, 1), ("dds", c_lon, 2),
                             ("l", c_lat, 0), ("dl", c_lat, 1), ("ddl", c_lat, 2))}
     e_cart = _werling(_path_lookup(path, np.array([e_fr["s"]])),
                       {k: np.array([v]) for k, v in e_fr.items()}, cfg.v_stopped)
-    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=T, cost_jerk=cfg.w_jerk * jerk,
+    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=T, T_lat=T_lat, cost_jerk=cfg.w_jerk * jerk,
                cost_time=cfg.w_time * T,
                cost_err=cfg.w_err * ((e_fr["l"] - end["l_desired"]) ** 2
                                      + (e_fr["ds"] - end["v_desired"]) ** 2))
@@ -129,6 +138,7 @@ def sample_candidates_numpy(config: SamplingConfig, path: PathTable, start: Fren
     Where Werling's arclength form is undefined (moving with ṡ ≤ 0) yaw, a and
     kappa are NaN, and masks on them count NaN as a violation.
     """
+    config.check_lateral_duration()
     t = config.times().astype(np.float64)
     p = {k: np.asarray(getattr(path, k), np.float64)
          for k in ("x", "y", "theta", "kappa", "dkappa")}

@@ -19,7 +19,7 @@ from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, 
 _FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
 _CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
 _TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
-                  "reverse_tol", "v_stopped")
+                  "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max")
 #: The constraint masks of `Candidates`, in the order reports list them; ``feasible`` is their AND.
 MASK_NAMES = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
@@ -29,14 +29,18 @@ class Candidates:
     """Every sampled candidate of one call. Float32 unless noted; SI units.
 
     Frenet samples are time derivatives; past T the motion continues at ṡ(T)
-    with s̈ = s‴ = 0 and l = l(T), l̇ = l̈ = l‴ = 0. Cartesian ``yaw`` is the
+    with s̈ = s‴ = 0; the lateral quintic runs to its own duration T_lat ≥ T
+    (``SamplingConfig.lat_jerk_target``), past it l = l_end, l̇ = l̈ = l‴ = 0.
+    End states ``end_*`` are at the longitudinal T, so with T_lat > T a lane
+    change ends mid-way (``end_dl`` ≠ 0). Cartesian ``yaw`` is the
     direction of motion (continuous, not wrapped). Masks are ``[N]`` bool and
     are evaluated on the S grid points; ``feasible`` is their AND.
     """
 
     coeff_lon: jax.Array  # [N,6] s(t) = Σ c_k t^k, m/s^k
-    coeff_lat: jax.Array  # [N,6] l(t)
-    T: jax.Array  # [N] s
+    coeff_lat: jax.Array  # [N,6] l(t), 0 ≤ t ≤ T_lat
+    T: jax.Array  # [N] s, longitudinal horizon (the candidate's duration)
+    T_lat: jax.Array  # [N] s, lateral duration ≥ T (== T with the default lat_jerk_target)
     t: jax.Array  # [S] s
     s: jax.Array  # [N,S] m
     ds: jax.Array  # [N,S] m/s
@@ -52,7 +56,7 @@ class Candidates:
     v: jax.Array  # [N,S] m/s
     a: jax.Array  # [N,S] m/s², tangential (dv/dt)
     kappa: jax.Array  # [N,S] 1/m
-    cost_jerk: jax.Array  # [N] w_jerk·∫₀ᵀ(s‴² + l‴²)dt
+    cost_jerk: jax.Array  # [N] w_jerk·(∫₀ᵀ s‴² dt + ∫₀^T_lat l‴² dt)
     cost_time: jax.Array  # [N] w_time·T
     cost_err: jax.Array  # [N] w_err·((l(T) − l_des)² + (ṡ(T) − v_des)²)
     cost: jax.Array  # [N] sum of the three terms
@@ -125,9 +129,10 @@ def _derivative_basis(t: np.ndarray) -> np.ndarray:
     return np.concatenate(blocks, axis=1).astype(np.float32)
 
 
-def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, t: np.ndarray) -> dict:
+def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, T_lat,
+                    t: np.ndarray) -> dict:
     """Frenet samples ``[S]`` of one candidate at the grid times ``t`` (numpy ``[S]``, s),
-    with the constant-speed tail past T.
+    with the constant-speed tail past T and the constant-offset tail past T_lat.
 
     Both polynomials are evaluated in one ``[2, 6] × [6, 4S]`` coefficient ×
     derivative-basis product (a dot under vmap): XLA:CPU materializes a dot once,
@@ -142,14 +147,35 @@ def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, t: np.ndarra
     T = end.T
     quartic_travel = T * (0.5 * (start.ds + end.v_end) + T * (start.dds - end.a_end) / 12.0)
     s_T = jnp.where(end.quintic_lon, end.s_end, start.s + quartic_travel)
-    past = t > T
+    past, past_lat = t > T, t > T_lat
     zero = jnp.zeros_like(t)
     part = lambda x, m: x[m * num:(m + 1) * num]  # noqa: E731
     return dict(s=jnp.where(past, s_T + end.v_end * (t - T), part(lon, 0)),
                 ds=jnp.where(past, end.v_end, part(lon, 1)),
                 dds=jnp.where(past, zero, part(lon, 2)), ddds=jnp.where(past, zero, part(lon, 3)),
-                l=jnp.where(past, end.l_end, part(lat, 0)), dl=jnp.where(past, zero, part(lat, 1)),
-                ddl=jnp.where(past, zero, part(lat, 2)), dddl=jnp.where(past, zero, part(lat, 3)))
+                l=jnp.where(past_lat, end.l_end, part(lat, 0)),
+                dl=jnp.where(past_lat, zero, part(lat, 1)),
+                ddl=jnp.where(past_lat, zero, part(lat, 2)),
+                dddl=jnp.where(past_lat, zero, part(lat, 3)))
+
+
+def _lateral_duration(config: SamplingConfig, T, l0, l_end):
+    """T_lat = max(T, min(cbrt(60·|l_end − l0| / lat_jerk_target), lat_duration_max)), s.
+
+    60·d/T³ is the peak jerk of a rest-to-rest quintic over d; with the default
+    target inf the cube root is 0 and T_lat is exactly T. Broadcasts elementwise.
+    """
+    stretch = jnp.cbrt(60.0 * jnp.abs(l_end - l0) / config.lat_jerk_target)
+    return jnp.maximum(T, jnp.minimum(stretch, config.lat_duration_max))
+
+
+def _costs(config: SamplingConfig, end: EndGrid, e_fr: dict, c_lon, c_lat, T_lat) -> dict:
+    """The cost terms and their sum J of one candidate (``e_fr``: its Frenet state at T)."""
+    cost_jerk = config.w_jerk * (jerk_integral(c_lon, end.T) + jerk_integral(c_lat, T_lat))
+    cost_time = config.w_time * end.T
+    cost_err = config.w_err * ((e_fr["l"] - end.l_desired) ** 2 + (e_fr["ds"] - end.v_desired) ** 2)
+    return dict(cost_jerk=cost_jerk, cost_time=cost_time, cost_err=cost_err,
+                cost=cost_jerk + cost_time + cost_err)
 
 
 def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStart,
@@ -159,8 +185,9 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     c_lon = jnp.where(end.quintic_lon,
                       quintic_coefficients(lon0, (end.s_end, end.v_end, end.a_end), end.T),
                       quartic_coefficients(lon0, (end.v_end, end.a_end), end.T))
-    c_lat = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), end.T)
-    fr = _frenet_samples(c_lon, c_lat, start, end, t)
+    T_lat = _lateral_duration(config, end.T, start.l, end.l_end)
+    c_lat = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), T_lat)
+    fr = _frenet_samples(c_lon, c_lat, start, end, T_lat, t)
     cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
     e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])
@@ -172,11 +199,14 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
         ok_forward=jnp.all(fr["ds"] >= -config.reverse_tol),
         ok_corridor=jnp.all((fr["l"] >= config.l_min) & (fr["l"] <= config.l_max)),
         ok_frame=jnp.all(cart["one_m"] > 0))
-    cost_jerk = config.w_jerk * (jerk_integral(c_lon, end.T) + jerk_integral(c_lat, end.T))
-    cost_time = config.w_time * end.T
-    cost_err = config.w_err * ((e_fr["l"] - end.l_desired) ** 2 + (e_fr["ds"] - end.v_desired) ** 2)
-    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=end.T, cost_jerk=cost_jerk,
-               cost_time=cost_time, cost_err=cost_err, cost=cost_jerk + cost_time + cost_err,
+    # Scored twice, once with today's expressions (lateral quintic and jerk over
+    # T): XLA:CPU contracts mul+add into FMAs per fusion, so only the verbatim
+    # expressions keep the default (T_lat == T) costs bit-for-bit (scalar work).
+    c_lat_T = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), end.T)
+    costs = jax.tree.map(functools.partial(jnp.where, T_lat == end.T),
+                         _costs(config, end, e_fr, c_lon, c_lat_T, end.T),
+                         _costs(config, end, e_fr, c_lon, c_lat, T_lat))
+    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=end.T, T_lat=T_lat, **costs,
                feasible=functools.reduce(jnp.logical_and, (masks[k] for k in MASK_NAMES)), **masks)
     out.update({k: fr[k] for k in _FRENET})
     out.update({k: cart[k] for k in _CARTESIAN})
@@ -225,8 +255,9 @@ def sample_candidates(config: SamplingConfig, path: PathTable, start: FrenetStar
       start: initial Frenet state (scalar fields; ``jax.vmap`` over a stacked
         start for a batch, e.g. ``jax.vmap(sample_candidates, (None, None, 0, None))``).
       grid: end conditions ``[N]``.
-      check: with concrete inputs, reject NaN/inf starts and T ≤ 0 with a
-        ValueError (skipped automatically under an outer jit/vmap).
+      check: with concrete inputs, reject NaN/inf starts, T ≤ 0 and a
+        ``lat_jerk_target`` or ``lat_duration_max`` ≤ 0 with a ValueError
+        (skipped automatically under an outer jit/vmap).
 
     Returns:
       `Candidates` with ``[N, S]`` samples and ``[N]`` costs and masks. One
@@ -234,6 +265,8 @@ def sample_candidates(config: SamplingConfig, path: PathTable, start: FrenetStar
     """
     if check and _is_concrete((start, grid)):
         _check_inputs(start, grid)
+    if check:
+        config.check_lateral_duration()
     if _is_concrete(config):
         # One dtype for every traced field, so a Python float and a jnp scalar
         # (weak vs strong type) never cause a second compilation.

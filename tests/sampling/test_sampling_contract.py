@@ -27,7 +27,7 @@ from ffjax.sampling._sampler import _sample_jit
 START = dict(s=10.0, ds=10.0, dds=0.0, l=0.0, dl=0.0, ddl=0.0)
 
 # The documented letters of every Candidates field (N candidates, S steps).
-SHAPES = {"coeff_lon": "N6", "coeff_lat": "N6", "T": "N", "t": "S"}
+SHAPES = {"coeff_lon": "N6", "coeff_lat": "N6", "T": "N", "T_lat": "N", "t": "S"}
 SHAPES.update({k: "NS" for k in ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl",
                                  "x", "y", "yaw", "v", "a", "kappa")})
 SHAPES.update({k: "N" for k in ("cost_jerk", "cost_time", "cost_err", "cost", "ok_acc",
@@ -73,7 +73,8 @@ def test_changing_weights_and_limits_does_not_recompile(straight_path):
     sample_candidates(SamplingConfig(), straight_path, start, grid)
     before = _sample_jit._cache_size()
     variants = [dict(w_jerk=0.5), dict(w_time=2.0, w_err=0.1), dict(a_max=4.0, v_max=30.0),
-                dict(kappa_max=0.2, l_min=-2.0, l_max=2.0), dict(w_jerk=jnp.float32(0.3))]
+                dict(kappa_max=0.2, l_min=-2.0, l_max=2.0), dict(lat_jerk_target=0.9),
+                dict(lat_jerk_target=0.5, lat_duration_max=7.0), dict(w_jerk=jnp.float32(0.3))]
     for change in variants:
         out = sample_candidates(SamplingConfig(**change), straight_path, start, grid)
     assert _sample_jit._cache_size() == before

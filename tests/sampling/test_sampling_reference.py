@@ -1,4 +1,9 @@
-"""JAX sampler vs the plain-numpy per-candidate reference on a curved path."""
+"""JAX sampler vs the plain-numpy per-candidate reference on a curved path.
+
+Cross-checked for lat_jerk_target ∈ {inf (T_lat = T), 0.9, 0.5}: random starts with
+non-zero l̇, l̈, and lateral durations past the grid horizon and clamped at
+lat_duration_max.
+"""
 from __future__ import annotations
 
 import jax
@@ -30,18 +35,26 @@ def _random_case(rng: np.random.Generator):
     return start, grid
 
 
-@pytest.fixture(scope="module")
-def matched(curved_path):
+@pytest.fixture(scope="module", params=[np.inf, 0.9, 0.5], ids=lambda j: f"lat_jerk_{j}")
+def matched(curved_path, request):
     """(JAX outputs, numpy outputs) as dicts of stacked numpy arrays over all starts."""
     rng = np.random.default_rng(1234)
-    config = SamplingConfig(a_max=3.0, kappa_max=0.2, l_min=-3.5, l_max=3.5)
+    config = SamplingConfig(a_max=3.0, kappa_max=0.2, l_min=-3.5, l_max=3.5,
+                            lat_jerk_target=request.param, lat_duration_max=7.0)
     ours, ref = [], []
     for _ in range(NUM_STARTS):
         start, grid = _random_case(rng)
         out = sample_candidates(config, curved_path, start, grid)
         ours.append({k: np.asarray(v) for k, v in vars(out).items()})
         ref.append(sample_candidates_numpy(config, curved_path, start, grid))
-    return _concat(ours), _concat(ref), config
+    ours, ref = _concat(ours), _concat(ref)
+    if np.isinf(config.lat_jerk_target):
+        assert np.array_equal(ours["T_lat"], ours["T"]) and np.array_equal(ref["T_lat"], ref["T"])
+    else:  # the case exercises long changes, cut at T and clamped ones
+        assert (ref["T_lat"] > config.grid_horizon).mean() > 0.2
+        assert np.any(ref["T_lat"] == config.lat_duration_max)
+        assert (np.abs(ref["end_dl"]) > 0.1).mean() > 0.2
+    return ours, ref, config
 
 
 def _concat(rows):

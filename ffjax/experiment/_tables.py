@@ -1,6 +1,6 @@
 """The paper's experiments: N randomized episodes per scenario type, success rates and OPM comfort.
 
-    ffjax paper-tables [--n 100] [--scenarios left_turn straight overtake]
+    ffjax paper-tables [--n 100] [--first-seed 0] [--scenarios left_turn straight overtake [overtake_wait]]
         [--map auto|builtin|real] [--planner ffstreams|baseline] [--predictor cv|ca|gt|qcnet]
         [--out results/paper] [--figures] [--json PATH]
         [--set KEY=VALUE ...] [--point NAME]
@@ -10,7 +10,11 @@ baseline's nested search config, ``sampling.w_jerk=0.2`` for FFStreams++'s); suc
 under ``--point`` (required with ``--set``). An unknown key is an error listing the valid keys, a bad value
 the config's own error (exit 2), before any episode runs.
 
-One row per episode goes into the results store ``<out>/results.sqlite`` as it finishes (seeds 0..N-1),
+``--scenarios`` (or ``--setups``) defaults to the paper's three set-ups; ``overtake_wait`` (the overtake with a
+faster neighbour close behind, see ``ffjax.world.WAIT_NEIGHBOUR``) is chosen by name.
+
+One row per episode goes into the results store ``<out>/results.sqlite`` as it finishes (seeds
+F..F+N-1 with F = ``--first-seed``, default 0; seeds 0..99 are the evaluation seeds),
 keyed with the hash of the resolved config (so one ``--point`` under two ``--set`` configurations gives
 two sets of rows) and the code version; a rerun resumes where an interrupted one stopped, and
 ``<out>/episodes.csv`` is exported from the store. The tables are computed from the stored rows of exactly
@@ -25,13 +29,13 @@ import logging
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class
-from ffjax.world import SETUP_NAMES
+from ffjax.world import ALL_SETUP_NAMES, SETUP_NAMES, WAITING_SETUP_NAMES
 
 from ._args import check_points, int_at_least
+from ._driving import driving_metrics, fmt
 from ._outputs import export_results, open_results, write_json
 from ._provenance import provenance
 from ._results import RowError
@@ -50,73 +54,75 @@ PAPER = {"ffstreams": {"straight": 0.89, "left_turn": 0.84, "overtake": 0.92, "w
 
 
 def paper_summary(rows: list[dict], planner: str) -> tuple[str, dict]:
-    """The paper's two tables as text, and flat summary keys."""
+    """The paper's two tables (and the driving table) as text for every set-up of ``ALL_SETUP_NAMES`` with
+    rows, and flat summary keys."""
     lines, summary = [], {}
-    lines.append(f"{'scenario':10s} {'n':>4s} {'success':>8s} {'paper':>6s} {'collision':>9s} {'offroad':>7s} "
+    present = [s for s in ALL_SETUP_NAMES if any(r["scenario"] == s for r in rows)]
+    w = max([10] + [len(s) for s in present])          # the scenario column fits every name
+    lines.append(f"{'scenario':{w}s} {'n':>4s} {'success':>8s} {'paper':>6s} {'collision':>9s} {'offroad':>7s} "
                  f"{'timeout':>7s} {'waited':>7s}")
-    for scenario in SETUP_NAMES:
+    for scenario in present:
         sel = [r for r in rows if r["scenario"] == scenario]
-        if not sel:
-            continue
         n = len(sel)
         outcome = Counter(r["outcome"] for r in sel)
         rate = outcome["success"] / n
         waited = [r for r in sel if r["waited_for_obstacle2"] in ("1", 1) and r["success"] in ("1", 1)]
-        waited_share = len(waited) / n if scenario == "overtake" else None
+        waited_share = len(waited) / n if scenario in WAITING_SETUP_NAMES else None
         paper = PAPER.get(planner, {}).get(scenario)
-        lines.append(f"{scenario:10s} {n:4d} {rate:8.2%} {paper if paper is None else f'{paper:.0%}':>6} "
+        lines.append(f"{scenario:{w}s} {n:4d} {rate:8.2%} {paper if paper is None else f'{paper:.0%}':>6} "
                      f"{outcome['collision'] / n:9.2%} {outcome['offroad'] / n:7.2%} {outcome['timeout'] / n:7.2%} "
                      f"{'' if waited_share is None else f'{waited_share:.0%}':>7s}")
         summary[f"success_rate_{scenario}"] = rate
         summary[f"collision_rate_{scenario}"] = outcome["collision"] / n
         if waited_share is not None:
-            summary["overtake_after_waiting_share"] = waited_share
+            summary["overtake_after_waiting_share" if scenario == "overtake"
+                    else f"{scenario}_after_waiting_share"] = waited_share
     lines.append("")
     lines.append("OPM comfort class (share of episodes)")
-    lines.append(f"{'scenario':10s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
-    for scenario in SETUP_NAMES:
+    lines.append(f"{'scenario':{w}s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
+    for scenario in present:
         sel = [r for r in rows if r["scenario"] == scenario]
-        if sel:
-            counts = Counter(r["opm_class"] for r in sel)
-            lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
-            for c in OPM_CLASSES:
-                summary[f"opm_{c}_{scenario}"] = counts[c] / len(sel)
+        counts = Counter(r["opm_class"] for r in sel)
+        lines.append(f"{scenario:{w}s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
+        for c in OPM_CLASSES:
+            summary[f"opm_{c}_{scenario}"] = counts[c] / len(sel)
     lines.append("")
     lines.append("OPM class from the accelerations alone (both jerk maxima set to 0; not the paper's metric, it")
     lines.append("shows how much of the class above is the finite-difference jerk of the 0.2 s driven states)")
-    lines.append(f"{'scenario':10s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
-    for scenario in SETUP_NAMES:
+    lines.append(f"{'scenario':{w}s} " + " ".join(f"{c[:12]:>12s}" for c in OPM_CLASSES))
+    for scenario in present:
         sel = [r for r in rows if r["scenario"] == scenario and r.get("max_acc") not in (None, "")]
         if sel:
             counts = Counter(opm_class(ComfortMaxima(float(r["max_acc"]), float(r["max_dec"]),
                                                      float(r["max_lat_acc"]), 0.0, 0.0)) for r in sel)
-            lines.append(f"{scenario:10s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
+            lines.append(f"{scenario:{w}s} " + " ".join(f"{counts[c] / len(sel):12.0%}" for c in OPM_CLASSES))
             for c in OPM_CLASSES:
                 summary[f"opm_no_jerk_{c}_{scenario}"] = counts[c] / len(sel)
     lines.append("")
-    lines.extend(_driving_table(rows, summary))
+    lines.extend(_driving_table(rows, present, w, summary))
     return "\n".join(lines), summary
 
 
-def _driving_table(rows: list[dict], summary: dict) -> list[str]:
+def _driving_table(rows: list[dict], scenarios: list[str], w: int, summary: dict) -> list[str]:
     """How the episodes were driven: share with a fallback or emergency braking, median decision switches,
-    median maxima of deceleration and jerks, and the worst cycle latency (after warm-up)."""
-    lines = ["Driving (medians over episodes; hard braking = a fallback or emergency cycle; latency: worst cycle)",
-             f"{'scenario':10s} {'hard brake':>10s} {'switches':>8s} {'max dec':>8s} {'lon jerk':>8s} "
-             f"{'lat jerk':>8s} {'latency max ms':>14s}"]
-    for scenario in SETUP_NAMES:
-        sel = [r for r in rows if r["scenario"] == scenario and r.get("hard_braking") not in (None, "")]
-        if not sel:
-            continue
-        hard = sum(int(r["hard_braking"]) for r in sel) / len(sel)
-        median = {k: float(np.median([float(r[k]) for r in sel]))
-                  for k in ("decision_switches", "max_dec", "max_lon_jerk", "max_lat_jerk")}
-        latency = max(float(r["latency_max_ms"]) for r in sel)
-        lines.append(f"{scenario:10s} {hard:10.0%} {median['decision_switches']:8.1f} {median['max_dec']:8.2f} "
-                     f"{median['max_lon_jerk']:8.2f} {median['max_lat_jerk']:8.2f} {latency:14.0f}")
-        summary[f"hard_braking_share_{scenario}"] = hard
-        summary[f"median_decision_switches_{scenario}"] = median["decision_switches"]
-        summary[f"latency_max_ms_{scenario}"] = latency
+    median maxima of deceleration and jerks, the worst cycle latency (after warm-up) and the median of the
+    episodes' 95th-percentile latency (``driving_metrics``). Rows without these columns (older runs) are left
+    out of each summary; a summary no row carries shows "—"."""
+    lines = ["Driving (medians over episodes; hard braking = a fallback or emergency cycle; latency: worst cycle,",
+             "median of the episodes' p95)",
+             f"{'scenario':{w}s} {'n':>4s} {'hard brake':>10s} {'switches':>8s} {'max dec':>8s} {'lon jerk':>8s} "
+             f"{'lat jerk':>8s} {'latency max ms':>14s} {'p95 ms':>7s}"]
+    for scenario in scenarios:
+        m = driving_metrics([r for r in rows if r["scenario"] == scenario])
+        lines.append(f"{scenario:{w}s} {m.n:4d} {fmt(m.hard_braking_share, '.0%'):>10s} "
+                     f"{fmt(m.median_switches, '.1f'):>8s} {fmt(m.median_max_dec, '.2f'):>8s} "
+                     f"{fmt(m.median_max_lon_jerk, '.2f'):>8s} {fmt(m.median_max_lat_jerk, '.2f'):>8s} "
+                     f"{fmt(m.latency_max_ms, '.0f'):>14s} {fmt(m.median_latency_p95_ms, '.0f'):>7s}")
+        for key, value in (("hard_braking_share", m.hard_braking_share),
+                           ("median_decision_switches", m.median_switches), ("latency_max_ms", m.latency_max_ms),
+                           ("median_latency_p95_ms", m.median_latency_p95_ms)):
+            if value is not None:
+                summary[f"{key}_{scenario}"] = value
     return lines
 
 
@@ -138,8 +144,11 @@ def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
     """The ``paper-tables`` command with command-line arguments ``argv``; returns the flat summary."""
     parser = argparse.ArgumentParser(prog=prog, description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--n", type=int_at_least(1), default=100, help="episodes per scenario (seeds 0..n-1)")
-    parser.add_argument("--scenarios", nargs="+", default=list(SETUP_NAMES), choices=SETUP_NAMES)
+    parser.add_argument("--n", type=int_at_least(1), default=100, help="episodes per scenario (seeds F..F+n-1)")
+    parser.add_argument("--first-seed", type=int_at_least(0), default=0, metavar="F",
+                        help="first seed (default 0; seeds 0..99 are the evaluation seeds)")
+    parser.add_argument("--scenarios", "--setups", nargs="+", default=list(SETUP_NAMES), choices=ALL_SETUP_NAMES,
+                        help=f"set-ups (default: the paper's {' '.join(SETUP_NAMES)})")
     parser.add_argument("--map", default="auto", choices=("auto", "builtin", "real"))
     parser.add_argument("--planner", default="ffstreams", choices=PLANNERS)
     parser.add_argument("--predictor", default="cv", choices=PREDICTORS)
@@ -163,7 +172,8 @@ def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
     workspace = Workspace()
     done = table.done()
     hash_, version, config_json = row_provenance(args.planner, args.predictor, map_kind, params)
-    todo = [(s, seed) for s in args.scenarios for seed in range(args.n)
+    seeds = range(args.first_seed, args.first_seed + args.n)
+    todo = [(s, seed) for s in args.scenarios for seed in seeds
             if (args.planner, args.predictor, map_kind, s, args.point, str(seed), hash_, version) not in done]
     bad = []
     try:
@@ -180,11 +190,11 @@ def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:
     finally:
         export_results(table, args.out)
     rows = table.select(planner=args.planner, predictor=args.predictor, map=map_kind, scenario=args.scenarios,
-                        seed=range(args.n), point=args.point, config_hash=hash_, code_version=version)
+                        seed=seeds, point=args.point, config_hash=hash_, code_version=version)
     text, summary = paper_summary(rows, args.planner)
     label = "" if args.point == "default" else f" ({args.point}: {params})"
     print(f"\n{args.planner}{label} with {args.predictor} prediction on the {map_kind} maps, "
-          f"{args.n} episodes per scenario\n")
+          f"{args.n} episodes per scenario (seeds {seeds.start}..{seeds.stop - 1})\n")
     print(text)
     print("\n" + provenance(rows).describe(expected=args.n))
     print(f"\nrows: {table.path} (CSV export: {args.out / 'episodes.csv'})")

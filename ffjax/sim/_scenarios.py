@@ -1,7 +1,7 @@
 """Randomized episodes of the paper's set-ups, drawn with an explicit seed.
 
 ``make_episode(setup, seed)`` draws the ego's initial speed and every obstacle's
-random start (position on its lane, speed) and turns the speed profiles into
+random start (position on its lane, speed; either may be relative to the ego's) and turns the speed profiles into
 true obstacle tracks along the obstacles' lanelet routes, on a 0.1 s grid from
 ``HISTORY`` seconds before the start (so predictors have a past) to well past
 the time limit (so a ground-truth predictor has a future).
@@ -21,7 +21,8 @@ __all__ = ["Episode", "make_episode", "HISTORY", "HISTORY_DT", "V_DESIRED"]
 HISTORY = 2.0          # s
 HISTORY_DT = 0.1       # s
 TRACK_DT = 0.1
-V_DESIRED = {"left_turn": 10.0, "straight": 11.0, "overtake": 15.0}   # m/s cruise targets (choice, see README)
+V_DESIRED = {"left_turn": 10.0, "straight": 11.0, "overtake": 15.0,   # m/s cruise targets (choice, see README)
+             "overtake_wait": 15.0}                                   # as overtake, whose variant it is
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,6 +89,8 @@ def make_episode(setup: PaperSetup, seed: int) -> Episode:
         else:
             s_start = offset
         v0 = float(rng.uniform(*spec.speed_range)) if spec.speed_range else None
+        if v0 is not None and spec.speed_relative_to_ego:
+            v0 += ego_speed
         drawn[f"{spec.name}_start"] = offset
         if v0 is not None:
             drawn[f"{spec.name}_speed"] = v0

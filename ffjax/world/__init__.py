@@ -36,7 +36,19 @@ from ._maps import (
 from ._obstacles import ObstacleHistory, ObstacleTrack, histories, obstacle_tracks
 from ._reference import ReferencePath, reference_path_from_polyline
 from ._routes import ScenarioRoute, goal_positions, route_speed_limit, scenario_route
-from ._setups import SETUP_NAMES, ObstacleSpec, PaperSetup, SpeedProfile, load_profile_csv, paper_setup
+from ._setups import (
+    ALL_SETUP_NAMES,
+    SETUP_NAMES,
+    VARIANT_SETUP_NAMES,
+    WAIT_NEIGHBOUR,
+    WAITING_SETUP_NAMES,
+    NeighbourDraw,
+    ObstacleSpec,
+    PaperSetup,
+    SpeedProfile,
+    load_profile_csv,
+    paper_setup,
+)
 
 __all__ = [
     "ScenarioError", "InputError", "WorldViewError", "PredictionError", "HistoryError", "HistoryWarning",
@@ -50,5 +62,6 @@ __all__ = [
     "LANE_WIDTH_INTERSECTION", "INTERSECTION_START", "HIGHWAY_START",
     "MapFeatures", "map_features", "EDGE_TYPES", "LINE_MARKINGS",
     "ScenarioRoute", "scenario_route", "route_speed_limit", "goal_positions",
-    "SETUP_NAMES", "PaperSetup", "ObstacleSpec", "SpeedProfile", "paper_setup", "load_profile_csv",
+    "SETUP_NAMES", "VARIANT_SETUP_NAMES", "ALL_SETUP_NAMES", "WAITING_SETUP_NAMES", "WAIT_NEIGHBOUR", "NeighbourDraw",
+    "PaperSetup", "ObstacleSpec", "SpeedProfile", "paper_setup", "load_profile_csv",
 ]

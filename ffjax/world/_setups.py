@@ -15,6 +15,11 @@ Choices the paper leaves open (documented in the README too):
   the paper's; the front highway obstacle is a slowed copy of recorded 656),
   otherwise from the recorded obstacles; the built-in maps carry parametric
   profiles shaped like those CSVs.
+
+Beyond the paper, ``overtake_wait`` is the overtake set-up with the left-lane car replaced by a faster
+neighbour close behind the ego (``WAIT_NEIGHBOUR``): an immediate lane change is unsafe, so the ego has to
+follow the slow front car, let the neighbour pass and then overtake; ``waited_for_obstacle2`` measures that.
+It is not one of the paper's tables (``SETUP_NAMES``), only of ``ALL_SETUP_NAMES``.
 """
 from __future__ import annotations
 
@@ -33,10 +38,15 @@ from ._lanes import reference_path
 from ._maps import HIGHWAY_START, INTERSECTION_START, _goal, builtin_highway, builtin_intersection
 from ._obstacles import obstacle_tracks
 
-__all__ = ["SpeedProfile", "ObstacleSpec", "PaperSetup", "paper_setup", "SETUP_NAMES",
-           "load_profile_csv"]
+__all__ = ["SpeedProfile", "ObstacleSpec", "PaperSetup", "paper_setup", "SETUP_NAMES", "VARIANT_SETUP_NAMES",
+           "ALL_SETUP_NAMES", "WAITING_SETUP_NAMES", "WAIT_NEIGHBOUR", "NeighbourDraw", "load_profile_csv"]
 
-SETUP_NAMES = ("left_turn", "straight", "overtake")
+SETUP_NAMES = ("left_turn", "straight", "overtake")          # the paper's set-ups (its tables, the defaults)
+VARIANT_SETUP_NAMES = ("overtake_wait",)                     # our variants of them
+ALL_SETUP_NAMES = SETUP_NAMES + VARIANT_SETUP_NAMES
+#: The set-ups with a ``waiting_reference`` (their rows carry ``waited_for_obstacle2``; a test checks this).
+WAITING_SETUP_NAMES = ("overtake", "overtake_wait")
+_HIGHWAY_SETUPS = ("overtake", "overtake_wait")
 REAL_FILES = {"intersection": "DEU_Nuremberg-39_5_T-1.xml", "highway": "USA_US101-22_3_T-1.xml"}
 
 
@@ -71,6 +81,22 @@ class ObstacleSpec:
     speed_range: tuple[float, float] | None = None  # if set, the initial speed is drawn and the profile's
     #                                                  speed changes (integrated acceleration) are added to it
     relative_to_ego: bool = False            # start_s_range is relative to the ego's arclength on the route
+    speed_relative_to_ego: bool = False      # speed_range is added to the ego's drawn initial speed
+
+
+@dataclass(frozen=True)
+class NeighbourDraw:
+    """How the wait-then-overtake set-up draws its left-lane neighbour: its start relative to the ego
+    (m along the ego's route, negative = behind; uniform) and how much faster than the ego it starts
+    (m/s, uniform), keeping that speed."""
+
+    start_s_range: tuple[float, float]
+    faster_by: tuple[float, float]
+
+
+#: The wait-then-overtake neighbour: 8-15 m behind the ego (its front ~3.6-10.6 m behind the ego's rear), 3-5 m/s
+#: faster, so that it reaches the ego within ~1.6-5 s: changing lanes at once is unsafe, waiting ~2-5 s is not.
+WAIT_NEIGHBOUR = NeighbourDraw(start_s_range=(-15.0, -8.0), faster_by=(3.0, 5.0))
 
 
 @dataclass(frozen=True)
@@ -149,16 +175,17 @@ def _goal_on_lanelet(loaded: LoadedScenario, lanelet_id: int, s_mid: float, leng
 
 def paper_setup(name: str, *, map_kind: Literal["builtin", "real"] = "builtin",
                 scenarios_dir: str | Path | None = None) -> PaperSetup:
-    """The paper's set-up ``name`` ("left_turn", "straight", "overtake") on the built-in or real map.
+    """The set-up ``name`` (``ALL_SETUP_NAMES``: the paper's "left_turn", "straight", "overtake", and
+    "overtake_wait") on the built-in or real map.
 
     ``scenarios_dir`` is the folder holding the real CommonRoad files (and
     ``obstacle_profiles/``); it is required for ``map_kind="real"``.
     """
-    if name not in SETUP_NAMES:
-        raise ValueError(f"unknown set-up {name!r}; choose one of {SETUP_NAMES}")
+    if name not in ALL_SETUP_NAMES:
+        raise ValueError(f"unknown set-up {name!r}; choose one of {ALL_SETUP_NAMES}")
     if map_kind not in ("builtin", "real"):
         raise ValueError(f"map_kind must be 'builtin' or 'real', got {map_kind!r}")
-    kind = "highway" if name == "overtake" else "intersection"
+    kind = "highway" if name in _HIGHWAY_SETUPS else "intersection"
     if map_kind == "real":
         if scenarios_dir is None:
             raise ScenarioError("scenarios_dir", "the real maps need the folder with the CommonRoad scenarios "
@@ -169,7 +196,7 @@ def paper_setup(name: str, *, map_kind: Literal["builtin", "real"] = "builtin",
         loaded = builtin_highway() if kind == "highway" else builtin_intersection()
         profiles = None
     return _intersection(name, map_kind, loaded, profiles) if kind == "intersection" \
-        else _highway(map_kind, loaded, profiles)
+        else _highway(name, map_kind, loaded, profiles)
 
 
 def _intersection(name, map_kind, loaded, profiles) -> PaperSetup:
@@ -193,7 +220,7 @@ def _intersection(name, map_kind, loaded, profiles) -> PaperSetup:
                       time_limit=25.0)
 
 
-def _highway(map_kind, loaded, profiles) -> PaperSetup:
+def _highway(name, map_kind, loaded, profiles) -> PaperSetup:
     if map_kind == "real":
         route, left_route = [20, 19], [52, 22]
         far_routes = [left_route, left_route]
@@ -212,17 +239,23 @@ def _highway(map_kind, loaded, profiles) -> PaperSetup:
         left_profile = _parametric(40.0, [0, 4, 7, 11, 14, 16, 40], [12.2, 11.3, 10.7, 12.2, 14.7, 16.6, 17.0])
         goal = loaded.planning_problem(1).goal
     x0 = _start_s(loaded, route, HIGHWAY_START)
+    if name == "overtake_wait":      # a faster neighbour close behind, at a constant speed (WAIT_NEIGHBOUR)
+        left = ObstacleSpec("left_behind", left_route, _parametric(40.0, [0, 40], [0.0, 0.0]), 4.7244, 1.9507,
+                            WAIT_NEIGHBOUR.start_s_range, speed_range=WAIT_NEIGHBOUR.faster_by,
+                            relative_to_ego=True, speed_relative_to_ego=True)
+    else:
+        left = ObstacleSpec("left_behind", left_route, left_profile, 4.7244, 1.9507, (-50.0, -25.0),
+                            speed_range=(10.0, 14.0), relative_to_ego=True)
     obstacles = [
         ObstacleSpec("front", route, front_profile, 4.1148, 2.5603, (x0 + 35.0, x0 + 35.0)),
-        ObstacleSpec("left_behind", left_route, left_profile, 4.7244, 1.9507, (-50.0, -25.0),
-                     speed_range=(10.0, 14.0), relative_to_ego=True),
+        left,
         ObstacleSpec("left_far_1", far_routes[0], _parametric(40.0, [0, 40], [14.0, 14.0]), 4.8, 1.9,
                      (x0 + 150.0, x0 + 150.0)),
         ObstacleSpec("left_far_2", far_routes[1], _parametric(40.0, [0, 40], [15.0, 15.0]), 4.8, 1.9,
                      (x0 + 190.0, x0 + 190.0)),
     ]
     # Success needs the slow front car overtaken; the "waited" metric looks at the car coming from behind.
-    return PaperSetup("overtake", map_kind, loaded, route, HIGHWAY_START, (12.0, 14.0), goal, obstacles,
+    return PaperSetup(name, map_kind, loaded, route, HIGHWAY_START, (12.0, 14.0), goal, obstacles,
                       time_limit=40.0, requires_passing="front", waiting_reference="left_behind")
 
 

@@ -12,7 +12,11 @@ of its other pairs are named under the tables as ignored. A cell with fewer than
 Table 1 is the paper's success table (success per set-up next to the paper's number, collisions, the
 "overtaking after waiting" share, mean cycle time weighted by cycles); table 2 the OPM comfort classes per
 set-up (share normal or better / aggressive / extremely aggressive / abnormal) next to the class the paper
-reports.
+reports; table 3 how each variant drove each set-up: the OPM shares again, the share of episodes with a
+fallback or emergency braking, the median decision switches, the medians of the episodes' maximum
+deceleration and longitudinal / lateral jerk, the worst cycle latency of all episodes and the median of the
+episodes' 95th-percentile latency (``driving_metrics``). Rows of older runs that lack a column show "—" there.
+Set-ups beyond the paper's (``overtake_wait``) get their own columns when rows of them are stored.
 """
 from __future__ import annotations
 
@@ -23,9 +27,10 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from ffjax.sim import OPM_CLASSES
-from ffjax.world import SETUP_NAMES
+from ffjax.world import ALL_SETUP_NAMES, WAITING_SETUP_NAMES
 
 from ._args import int_at_least
+from ._driving import driving_metrics, fmt
 from ._outputs import EXPORT_NAME, STORE_NAME, write_json
 from ._results import ResultsStore
 from ._rows import default_results_dir
@@ -39,7 +44,8 @@ PAPER_OPM = {"ffstreams": {"left_turn": "normal", "straight": "normal", "overtak
              "baseline": {"left_turn": "aggressive", "straight": "aggressive", "overtake": "aggressive"}}
 PLANNER_LABEL = {"ffstreams": "FFStreams++", "baseline": "search baseline"}
 PREDICTOR_LABEL = {"cv": "CV", "ca": "CA", "gt": "ground truth", "qcnet": "QCNet"}
-SCENARIO_LABEL = {"left_turn": "left turn", "straight": "straight", "overtake": "overtaking"}
+SCENARIO_LABEL = {"left_turn": "left turn", "straight": "straight", "overtake": "overtaking",
+                  "overtake_wait": "overtaking, neighbour behind"}
 _VARIANT_KEY = ("planner", "predictor", "map", "point")
 
 
@@ -110,11 +116,13 @@ def _mean_cycle_ms(sel: list[dict]) -> float:
 
 
 def comparison_tables(variants: dict, n: int | None = None) -> tuple[str, dict]:
-    """The two tables as Markdown for ``variants`` (``select_variants``), and a flat summary."""
-    scenarios = [s for s in SETUP_NAMES if any(r["scenario"] == s for rows in variants.values() for r in rows)]
+    """The three tables as Markdown for ``variants`` (``select_variants``), and a flat summary."""
+    scenarios = [s for s in ALL_SETUP_NAMES if any(r["scenario"] == s for rows in variants.values() for r in rows)]
+    # the paper's "overtaking after waiting" column always, one for each other waiting set-up with rows
+    waiting = [s for s in WAITING_SETUP_NAMES if s == "overtake" or s in scenarios]
     summary: dict = {}
     head = ["planner / prediction"] + [SCENARIO_LABEL.get(s, s) for s in scenarios] + \
-        ["overtaking after waiting", "collisions", "mean cycle ms"]
+        [f"{SCENARIO_LABEL.get(s, s)} after waiting" for s in waiting] + ["collisions", "mean cycle ms"]
     lines = ["**Success rate** (goal reached without collision, off-road or time-out; paper in brackets)", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for variant, rows in variants.items():
@@ -128,11 +136,14 @@ def comparison_tables(variants: dict, n: int | None = None) -> tuple[str, dict]:
             cells.append(_cell(sel, n, text) if sel else "–")
             if sel:
                 summary[f"{label}|success_{scenario}"] = wins / len(sel)
-        over = [r for r in rows if r["scenario"] == "overtake"]
-        waited = sum(r["outcome"] == "success" and r.get("waited_for_obstacle2") in (1, "1") for r in over)
-        paper_waited = PAPER.get(planner, {}).get("waited")
-        cells.append((_share(waited, len(over)) + ("" if paper_waited is None else f" ({paper_waited:.0%})"))
-                     if over else "–")
+        for scenario in waiting:
+            over = [r for r in rows if r["scenario"] == scenario]
+            waited = sum(r["outcome"] == "success" and r.get("waited_for_obstacle2") in (1, "1") for r in over)
+            paper_waited = PAPER.get(planner, {}).get("waited") if scenario == "overtake" else None
+            cells.append((_share(waited, len(over)) + ("" if paper_waited is None else f" ({paper_waited:.0%})"))
+                         if over else "–")
+            if over:
+                summary[f"{label}|after_waiting_{scenario}"] = waited / len(over)
         collisions = sum(r["outcome"] == "collision" for r in rows)
         cells.append(f"{collisions} / {len(rows)}")
         mean_ms = _mean_cycle_ms(rows)
@@ -144,7 +155,6 @@ def comparison_tables(variants: dict, n: int | None = None) -> tuple[str, dict]:
               "abnormal; the paper's class in brackets)", "",
               "| planner / prediction | " + " | ".join(SCENARIO_LABEL.get(s, s) for s in scenarios) + " |",
               "|" + "---|" * (len(scenarios) + 1)]
-    normal_or_better = OPM_CLASSES[:OPM_CLASSES.index("normal") + 1]
     for variant, rows in variants.items():
         planner, label = variant[0], _variant_label(*variant)
         cells = []
@@ -153,16 +163,54 @@ def comparison_tables(variants: dict, n: int | None = None) -> tuple[str, dict]:
             if not sel:
                 cells.append("–")
                 continue
-            counts = Counter(r["opm_class"] for r in sel)
-            shares = [sum(counts[c] for c in normal_or_better), counts["aggressive"],
-                      counts["extremely_aggressive"], counts["abnormal"]]
+            shares = _opm_counts(sel)
             paper = PAPER_OPM.get(planner, {}).get(scenario)
             text = " / ".join(_share(k, len(sel)) for k in shares) + ("" if paper is None else f" ({paper})")
             cells.append(_cell(sel, n, text))
             summary[f"{label}|opm_normal_or_better_{scenario}"] = shares[0] / len(sel)
             summary[f"{label}|opm_abnormal_{scenario}"] = shares[3] / len(sel)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", *_driving_table(variants, scenarios, n, summary)]
     return "\n".join(lines), summary
+
+
+def _opm_counts(sel: list[dict]) -> list[int]:
+    """Episodes normal or better / aggressive / extremely aggressive / abnormal."""
+    counts = Counter(r["opm_class"] for r in sel)
+    return [sum(counts[c] for c in OPM_CLASSES[:OPM_CLASSES.index("normal") + 1]), counts["aggressive"],
+            counts["extremely_aggressive"], counts["abnormal"]]
+
+
+def _driving_table(variants: dict, scenarios: list[str], n: int | None, summary: dict) -> list[str]:
+    """Table 3: one line per variant and set-up (see the module doc)."""
+    head = ["planner / prediction", "set-up", "OPM", "hard braking", "switches", "max dec m/s²",
+            "max lon jerk m/s³", "max lat jerk m/s³", "latency max ms", "latency p95 ms"]
+    lines = ["**Comfort and driving** (per episode, over the episodes: OPM shares normal or better / aggressive / "
+             "extremely aggressive / abnormal; hard braking = share with a fallback or emergency cycle; switches, "
+             "max dec, max jerks, latency p95: medians of the episodes' values; latency max: worst cycle of all "
+             f"episodes; {fmt(None, '')}: not stored in these rows)", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for variant, rows in variants.items():
+        label = _variant_label(*variant)
+        for scenario in scenarios:
+            sel = [r for r in rows if r["scenario"] == scenario]
+            if not sel:
+                continue
+            m = driving_metrics(sel)
+            opm = " / ".join(_share(k, len(sel)) for k in _opm_counts(sel))
+            cells = [_cell(sel, n, opm), fmt(m.hard_braking_share, ".0%"), fmt(m.median_switches, ".1f"),
+                     fmt(m.median_max_dec, ".2f"), fmt(m.median_max_lon_jerk, ".2f"),
+                     fmt(m.median_max_lat_jerk, ".2f"), fmt(m.latency_max_ms, ".0f"),
+                     fmt(m.median_latency_p95_ms, ".0f")]
+            lines.append(f"| {label} | {SCENARIO_LABEL.get(scenario, scenario)} | " + " | ".join(cells) + " |")
+            for key, value in (("hard_braking_share", m.hard_braking_share),
+                               ("median_decision_switches", m.median_switches),
+                               ("median_max_dec", m.median_max_dec), ("median_max_lon_jerk", m.median_max_lon_jerk),
+                               ("median_max_lat_jerk", m.median_max_lat_jerk), ("latency_max_ms", m.latency_max_ms),
+                               ("median_latency_p95_ms", m.median_latency_p95_ms)):
+                if value is not None:
+                    summary[f"{label}|{key}_{scenario}"] = value
+    return lines
 
 
 def run_paper_report(argv=None, *, prog: str | None = None) -> dict:

@@ -69,7 +69,7 @@ def paper_summary(rows: list[dict], planner: str) -> tuple[str, dict]:
         waited = [r for r in sel if r["waited_for_obstacle2"] in ("1", 1) and r["success"] in ("1", 1)]
         waited_share = len(waited) / n if scenario in WAITING_SETUP_NAMES else None
         paper = PAPER.get(planner, {}).get(scenario)
-        lines.append(f"{scenario:{w}s} {n:4d} {rate:8.2%} {paper if paper is None else f'{paper:.0%}':>6} "
+        lines.append(f"{scenario:{w}s} {n:4d} {rate:8.2%} {'' if paper is None else f'{paper:.0%}':>6} "
                      f"{outcome['collision'] / n:9.2%} {outcome['offroad'] / n:7.2%} {outcome['timeout'] / n:7.2%} "
                      f"{'' if waited_share is None else f'{waited_share:.0%}':>7s}")
         summary[f"success_rate_{scenario}"] = rate

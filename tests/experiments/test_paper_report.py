@@ -81,3 +81,66 @@ def test_a_folder_without_rows_is_a_clear_error(tmp_path, capsys):
     with pytest.raises(SystemExit):
         run_paper_report(["--results", str(tmp_path)])
     assert "no results.sqlite and no episodes.csv" in capsys.readouterr().err
+
+
+def _driving_rows() -> list[dict]:
+    """FFStreams++ rows with the driving columns (left turns; wait-then-overtake), baseline rows of an older run
+    without them."""
+    rows = []
+    for seed, (hard, switches, worst, p95, dec) in enumerate([(1, 1, 50.0, 20.0, 5.0), (0, 2, 80.0, 30.0, 1.0),
+                                                             (0, 3, 200.0, 40.0, 2.0), (0, 10, 30.0, 90.0, 3.0)]):
+        common = dict(map="real", hard_braking=hard, decision_switches=switches, latency_max_ms=worst,
+                      latency_p95_ms=p95, max_dec=dec, emergency_cycles=0)
+        rows.append(_row(seed, scenario="left_turn", **common))
+        rows.append(_row(seed, scenario="overtake_wait", waited_for_obstacle2=int(seed != 0), overtook=1, **common))
+        rows.append(_row(seed, planner="baseline", map="real", scenario="left_turn"))     # no driving columns
+    return rows
+
+
+def test_the_driving_table_lists_braking_switches_maxima_and_latency_per_variant_and_set_up():
+    variants, _ = select_variants(_driving_rows(), n=4)
+    text, summary = comparison_tables(variants, n=4)
+    label = "FFStreams++, CV"
+    assert summary[f"{label}|hard_braking_share_left_turn"] == 0.25
+    assert summary[f"{label}|median_decision_switches_left_turn"] == 2.5          # of 1, 2, 3, 10
+    assert summary[f"{label}|latency_max_ms_left_turn"] == 200.0                   # the worst cycle of all
+    assert summary[f"{label}|median_latency_p95_ms_left_turn"] == 35.0             # median of 20, 30, 40, 90
+    assert summary[f"{label}|median_max_dec_left_turn"] == 2.5
+    # OPM shares (all "normal" in _row), hard braking, switches, dec, lon / lat jerk, latency max, p95
+    assert "| FFStreams++, CV | left turn | 100% / 0% / 0% / 0% | 25% | 2.5 | 2.50 | 0.40 | 0.30 | 200 | 35 |" in text
+    # the older baseline rows lack the columns: "—", never a made-up 0
+    assert "| search baseline, CV | left turn | 100% / 0% / 0% / 0% | — | — | 0.80 | 0.40 | 0.30 | — | 60 |" in text
+    assert "search baseline, CV|hard_braking_share_left_turn" not in summary
+    # the wait-then-overtake set-up has its own success and after-waiting columns
+    assert "overtaking, neighbour behind after waiting" in text.splitlines()[2]
+    assert summary[f"{label}|after_waiting_overtake_wait"] == 0.75
+    assert summary[f"{label}|success_overtake_wait"] == 1.0
+
+
+def test_rows_of_an_older_csv_without_the_driving_columns_load_and_render(tmp_path):
+    import csv
+
+    from ffjax.experiment import RESULT_FIELDS
+    driving = ("latency_max_ms", "hard_braking", "emergency_cycles", "decision_switches")
+    old_fields = [f for f in RESULT_FIELDS if f not in driving]
+    folder = tmp_path / "old"
+    folder.mkdir()
+    with open(folder / "episodes.csv", "w", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(old_fields)
+        writer.writerows([[_row(seed, map="real", scenario="left_turn")[k] for k in old_fields] for seed in range(3)])
+    summary = run_paper_report(["--results", str(folder), "--n", "3", "--markdown", str(tmp_path / "T.md")])
+    assert summary["FFStreams++, CV|success_left_turn"] == 1.0
+    assert "FFStreams++, CV|hard_braking_share_left_turn" not in summary
+    assert "| FFStreams++, CV | left turn | 100% / 0% / 0% / 0% | — | — | 0.80 | 0.40 | 0.30 | — | 60 |" \
+        in (tmp_path / "T.md").read_text()
+
+
+def test_the_text_tables_cover_the_variant_set_up_and_the_median_p95():
+    from ffjax.experiment import paper_summary
+    rows = [r for r in _driving_rows() if r["planner"] == "ffstreams"]
+    text, summary = paper_summary(rows, "ffstreams")
+    assert summary["success_rate_overtake_wait"] == 1.0 and summary["overtake_wait_after_waiting_share"] == 0.75
+    assert summary["median_latency_p95_ms_left_turn"] == 35.0 and summary["latency_max_ms_overtake_wait"] == 200.0
+    assert summary["hard_braking_share_overtake_wait"] == 0.25
+    assert any(line.startswith("overtake_wait") and line.split()[-2:] == ["200", "35"] for line in text.splitlines())

@@ -14,6 +14,12 @@ from ._streams import DEFAULT_STREAMS, STREAMS, Stream, check_streams
 __all__ = ["ComfortLimits", "LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
 
 
+#: m/s: the planner checks the curvature bound only above this speed (``SamplingConfig.kappa_min_speed``): a
+#: stop whose lateral correction is still settling has κ → ∞ as v → 0, and the stop streams lost every
+#: candidate near a stop line to the curvature mask.
+KAPPA_MIN_SPEED = 1.0
+
+
 @dataclass(frozen=True)
 class ComfortLimits:
     """What the planner treats as comfortable: the OPM "normal driver" bounds (``ffjax.sim.OPM_THRESHOLDS``:
@@ -89,7 +95,8 @@ class PlannerConfig:
     """Everything the FFStreams++ cycle needs (override with ``dataclasses.replace``).
 
     Attributes:
-        sampling: the paper's weights and limits and the 0.2 s / 5 s grid.
+        sampling: the paper's weights and limits and the 0.2 s / 5 s grid (the curvature bound checked above
+            ``KAPPA_MIN_SPEED``); the levels sample with ``nominal_sampling``.
         collision: ego footprint, safety margins (per side) and prediction modes counted
             (default: the two most probable, as in the paper).
         levels: one ``LevelGrid`` per planning level.
@@ -124,7 +131,7 @@ class PlannerConfig:
             planner, which knows only a_max and the hard a_lat_max.
     """
 
-    sampling: SamplingConfig = field(default_factory=SamplingConfig)
+    sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig(kappa_min_speed=KAPPA_MIN_SPEED))
     collision: CollisionConfig = field(default_factory=lambda: CollisionConfig(
         margin_lon=0.5, margin_lat=0.25, num_modes=2))
     levels: tuple[LevelGrid, ...] = DEFAULT_LEVELS
@@ -174,6 +181,14 @@ class PlannerConfig:
                                  f"configurations at the grid horizon {horizon} s, which that level must sample")
         if self.levels[0].chain_starts:
             raise ValueError("PlannerConfig.levels[0].chain_starts must be 0 (there is no previous level)")
+
+    @property
+    def nominal_sampling(self) -> SamplingConfig:
+        """The sampling config the levels use: ``sampling`` with, under comfort limits, lane changes stretched
+        to ``comfort.lane_change_jerk`` (``SamplingConfig.lat_jerk_target``)."""
+        if self.comfort is None:
+            return self.sampling
+        return replace(self.sampling, lat_jerk_target=self.comfort.lane_change_jerk)
 
     @property
     def comfort_bounds(self) -> tuple[float, ...]:

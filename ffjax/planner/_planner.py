@@ -163,8 +163,8 @@ class FFStreamsPlanner:
                              ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
                              stop_decel=np.float32(cfg.reservation_stop_decel), reserved_until=reserved_until,
                              comfort=np.asarray(cfg.comfort_bounds, np.float32))
-        out = evaluate_level(sampling or cfg.sampling, cfg.collision, path, batch_start, batch_ctx, root, chained,
-                             params, level=level, streams=streams, brake_steps=cfg.brake_steps)
+        out = evaluate_level(sampling or cfg.nominal_sampling, cfg.collision, path, batch_start, batch_ctx, root,
+                             chained, params, level=level, streams=streams, brake_steps=cfg.brake_steps)
         out = jax.tree.map(np.asarray, out)
         out = out.replace(first=out.first[:, : pred.num_obstacles])
         stats.t_sampling_collision += time.perf_counter() - t0
@@ -214,7 +214,7 @@ class FFStreamsPlanner:
         padded = np.zeros(cap, np.int32)
         padded[: len(flat)] = flat
         t0 = time.perf_counter()
-        samples = resample_picks(sampling or cfg.sampling, *batch, padded, level=level, streams=streams)
+        samples = resample_picks(sampling or cfg.nominal_sampling, *batch, padded, level=level, streams=streams)
         samples = {k: np.asarray(v)[: len(flat)] for k, v in samples.items()}
         stats.t_certify += time.perf_counter() - t0
         chain_confs = []
@@ -324,7 +324,7 @@ class FFStreamsPlanner:
                 self.config.emergency_decel > self.config.sampling.a_max:
             # Emergency level: brake harder than comfortable (yield / stop only) rather than collide.
             emergency = True
-            hard = dataclasses.replace(self.config.sampling, a_max=self.config.emergency_decel)
+            hard = dataclasses.replace(self.config.nominal_sampling, a_max=self.config.emergency_decel)
             self._level(0, self.config.levels[0], graph, scene, pred, path, [], stats, sampling=hard,
                         only=("yield", "stop"))
             result = self._search(graph, scene, pred, view, level + 1, stats)

@@ -20,8 +20,8 @@ def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_ob
                 bucket: int) -> list[tuple[int, int]]:
     """(obstacle count, modes K) pairs, one per obstacle bucket an episode starting at ``view`` can meet:
     every bucket up to the one holding ``max_obstacles`` (default: ``pred``'s count, plus the conflict
-    reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict zone), at ``pred``'s K; the first bucket (where an empty
-    prediction, K = 1, lands too) also at K = 1."""
+    reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict zone), at ``pred``'s K; the first
+    bucket (where an empty prediction, K = 1, lands too) also at K = 1."""
     if max_obstacles is None:
         reserves = config.conflict_reservation and view.conflict_s is not None
         max_obstacles = pred.num_obstacles + (RESERVATION_PIECES if reserves and pred.num_obstacles else 0)

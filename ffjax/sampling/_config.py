@@ -26,6 +26,10 @@ class SamplingConfig:
       a_max: bound on |s̈| and on the Cartesian tangential acceleration |a|, m/s².
       v_max: bound on the Cartesian speed v, m/s.
       kappa_max: bound on the Cartesian curvature |κ|, 1/m.
+      kappa_min_speed: the curvature bound is checked only where the Cartesian speed
+        v ≥ this, m/s (0 = everywhere, the paper). Near a standstill κ of a Frenet
+        trajectory is the ratio of two vanishing terms (a stop with a lateral
+        correction still settling has κ → ∞ as v → 0) while v²κ stays small.
       l_min: lower edge of the drivable corridor in the Frenet offset l, m.
       l_max: upper edge of the drivable corridor in l, m.
       reverse_tol: ṡ ≥ -reverse_tol everywhere, else the candidate reverses, m/s.
@@ -53,6 +57,7 @@ class SamplingConfig:
     a_max: float = 2.0
     v_max: float = 57.6
     kappa_max: float = 1.0
+    kappa_min_speed: float = 0.0
     l_min: float = -1e3
     l_max: float = 1e3
     reverse_tol: float = 1e-3

@@ -117,7 +117,8 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
     out.update(ok_acc=bool(np.all(np.abs(fr["dds"]) <= cfg.a_max)
                            and np.all(np.abs(cart["a"]) <= cfg.a_max)),
                ok_speed=bool(np.all(cart["v"] <= cfg.v_max)),
-               ok_curvature=bool(np.all(np.abs(cart["kappa"]) <= cfg.kappa_max)),
+               ok_curvature=bool(np.all((np.abs(cart["kappa"]) <= cfg.kappa_max)
+                                        | (cart["v"] < cfg.kappa_min_speed))),
                ok_forward=bool(np.all(fr["ds"] >= -cfg.reverse_tol)),
                ok_corridor=bool(np.all((fr["l"] >= cfg.l_min) & (fr["l"] <= cfg.l_max))),
                ok_frame=bool(np.all(cart["one_m"] > 0)))

@@ -19,7 +19,7 @@ from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, 
 _FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
 _CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
 _TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
-                  "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max")
+                  "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max", "kappa_min_speed")
 #: The constraint masks of `Candidates`, in the order reports list them; ``feasible`` is their AND.
 MASK_NAMES = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
@@ -195,7 +195,7 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     masks = dict(
         ok_acc=jnp.all((jnp.abs(fr["dds"]) <= config.a_max) & (jnp.abs(cart["a"]) <= config.a_max)),
         ok_speed=jnp.all(cart["v"] <= config.v_max),
-        ok_curvature=jnp.all(jnp.abs(cart["kappa"]) <= config.kappa_max),
+        ok_curvature=jnp.all((jnp.abs(cart["kappa"]) <= config.kappa_max) | (cart["v"] < config.kappa_min_speed)),
         ok_forward=jnp.all(fr["ds"] >= -config.reverse_tol),
         ok_corridor=jnp.all((fr["l"] >= config.l_min) & (fr["l"] <= config.l_max)),
         ok_frame=jnp.all(cart["one_m"] > 0))

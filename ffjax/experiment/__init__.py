@@ -34,6 +34,18 @@ from ._figures import (
     sweep_figures,
 )
 from ._maps import show_maps
+from ._oracle import (
+    AGGRESSIVE_BOUNDS,
+    COMFORT_BOUNDS,
+    OracleBounds,
+    OracleGrid,
+    OracleProfile,
+    OracleResult,
+    blocked_mask,
+    box_gap,
+    oracle_row,
+    solve_oracle,
+)
 from ._outputs import export_results, open_results, write_csv, write_json
 from ._provenance import Provenance, canonical_config, code_version, config_hash, provenance
 from ._report import PAPER_OPM, comparison_tables, load_rows, run_paper_report, select_variants
@@ -75,7 +87,9 @@ from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_s
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
 from ._workerenv import thread_settings, use_jax_cache
 
-__all__ = ["BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
+__all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OracleBounds", "OracleGrid", "OracleProfile", "OracleResult",
+           "blocked_mask", "box_gap", "oracle_row", "solve_oracle",
+           "BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
            "scenario_family", "run_benchmark", "scenario_files",
            "DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",

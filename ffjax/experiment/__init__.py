@@ -37,12 +37,14 @@ from ._maps import show_maps
 from ._oracle import (
     AGGRESSIVE_BOUNDS,
     COMFORT_BOUNDS,
+    OVERTAKE_GRID,
     OracleBounds,
     OracleGrid,
     OracleProfile,
     OracleResult,
     blocked_mask,
     box_gap,
+    default_grid,
     oracle_row,
     solve_oracle,
 )
@@ -87,7 +89,8 @@ from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_s
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
 from ._workerenv import thread_settings, use_jax_cache
 
-__all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OracleBounds", "OracleGrid", "OracleProfile", "OracleResult",
+__all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid", "OracleBounds", "OracleGrid",
+           "OracleProfile", "OracleResult",
            "blocked_mask", "box_gap", "oracle_row", "solve_oracle",
            "BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
            "scenario_family", "run_benchmark", "scenario_files",

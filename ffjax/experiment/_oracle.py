@@ -27,9 +27,11 @@ goal shape (the episode's test, pre-computed on the s grid; a state counts only 
 grid points are inside), and where the set-up ``requires_passing``, the ego's rear ahead of that
 obstacle's front at the goal step.
 
-Default discretisation (``OracleGrid``): s bins 0.25 m, speed bins 0.1 m/s, 5 jerk choices per bound
-(±j, ±j/2, 0 with j = bound − margin, so a lattice step of 0.2·j/2 m/s²). A finer grid changes no
-answer on the seeds we tried (``tests/experiments/test_oracle.py``).
+Default discretisation (``OracleGrid``): s bins 0.25 m, speed bins 0.1 m/s, 9 jerk choices evenly in
+[−j, j] with j = bound − margin (so d²s/dt² lies on a lattice of 0.2·j/4 m/s²); 5 jerk choices missed the
+comfortable left turn of seed 2 that 9 find (the turn's lateral-jerk bound is tight), finer s/v bins
+did not. The overtake (more lateral phases, 200 steps) uses ``OVERTAKE_GRID``: s 1 m, speed 0.5 m/s,
+3 jerk choices, lane-change starts every 2 s — coarser, so more conservative.
 """
 from __future__ import annotations
 
@@ -43,7 +45,7 @@ from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import FrenetState, project, to_cartesian
 
 __all__ = ["OracleBounds", "OracleGrid", "OracleProfile", "OracleResult", "COMFORT_BOUNDS", "AGGRESSIVE_BOUNDS",
-           "solve_oracle", "blocked_mask", "box_gap", "oracle_row"]
+           "OVERTAKE_GRID", "default_grid", "solve_oracle", "blocked_mask", "box_gap", "oracle_row"]
 
 DT, JUDGE_DT = 0.2, 0.1           # s: the cycle (OPM sample) grid and the collision grid
 INFLATE = 0.05                    # m added to the ego's half length and width in the collision tests
@@ -77,7 +79,7 @@ class OracleGrid:
 
     s_bin: float = 0.25
     v_bin: float = 0.1
-    jerk_levels: int = 5
+    jerk_levels: int = 9
     lane_change_durations: tuple[float, ...] = (6.0, 7.0, 8.0)
     lane_change_every: float = 1.0
 
@@ -110,6 +112,9 @@ class OracleResult:
     goal_time: float
     profile: OracleProfile | None
     max_states: int
+
+
+OVERTAKE_GRID = OracleGrid(s_bin=1.0, v_bin=0.5, jerk_levels=3, lane_change_every=2.0)
 
 
 def box_gap(ex, ey, eyaw, ehl, ehw, ox, oy, oyaw, ohl, ohw) -> np.ndarray:
@@ -169,7 +174,7 @@ def _lateral_table(width: float | None, grid: OracleGrid):
     """Lateral phases and transitions. Returns ``lat [Z,3]`` (l, dl/dt, d²l/dt² at a phase's sample),
     ``trans [Z,O]`` (next phase per option, −1 = not allowed), ``half [Z,O,3]`` (lateral state half a step
     after leaving), ``starts [Z]`` (whether the options > 0 need a start step) and ``right [Z]`` (l = 0)."""
-    lat, names = [[0.0, 0.0, 0.0]], ["idle_right"]
+    lat = [[0.0, 0.0, 0.0]]
     if width is None:
         return (np.array(lat), np.zeros((1, 1), np.int64), np.zeros((1, 1, 3)), np.zeros(1, bool), np.ones(1, bool))
     ns = [round(T / DT) for T in grid.lane_change_durations]
@@ -224,12 +229,13 @@ def _min_speed(sd, sdd, j):
     return np.minimum(np.minimum(sd, end), np.where(inside, sd + sdd * t_star + j * t_star**2 / 2, np.inf))
 
 
-def solve_oracle(episode: Episode, bounds: OracleBounds = COMFORT_BOUNDS, grid: OracleGrid = OracleGrid(), *,
+def solve_oracle(episode: Episode, bounds: OracleBounds = COMFORT_BOUNDS, grid: OracleGrid | None = None, *,
                  lane_change: bool | None = None) -> OracleResult:
     """Search a profile within ``bounds`` reaching the goal of ``episode`` without collision (module doc).
 
     ``lane_change`` (default: where the set-up ``requires_passing``) allows the lateral manoeuvre."""
     path = episode.lanes.path
+    grid = grid or default_grid(episode)
     if lane_change is None:
         lane_change = episode.setup.requires_passing is not None
     width = None
@@ -342,8 +348,14 @@ def _replay(episode, history, last, jerks, trans, lat_tab, half, s0, v0) -> Orac
                          judge_pose=np.stack([jx, jy, jyaw], 1))
 
 
-def oracle_row(episode: Episode, grid: OracleGrid = OracleGrid()) -> dict:
-    """One JSON row: the comfortable and the aggressive search of ``episode``."""
+def default_grid(episode: Episode) -> OracleGrid:
+    """``OVERTAKE_GRID`` where the set-up needs a lane change, else ``OracleGrid()``."""
+    return OVERTAKE_GRID if episode.setup.requires_passing is not None else OracleGrid()
+
+
+def oracle_row(episode: Episode, grid: OracleGrid | None = None) -> dict:
+    """One JSON row: the comfortable and the aggressive search of ``episode`` (``grid``: ``default_grid``)."""
+    grid = grid or default_grid(episode)
     comfort = solve_oracle(episode, COMFORT_BOUNDS, grid)
     aggressive = solve_oracle(episode, AGGRESSIVE_BOUNDS, grid)
     return dict(setup=episode.setup.name, seed=episode.seed, ego_speed=episode.ego_speed,

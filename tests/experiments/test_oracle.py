@@ -1,0 +1,110 @@
+"""The comfort oracle: its profiles pass the episode's own judges, a blocked route is unsolvable, the blocked
+mask agrees with the drivability checker, a finer grid changes no answer."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ffjax.collision import boxes_collide_dc
+from ffjax.experiment import COMFORT_BOUNDS, OracleGrid, blocked_mask, box_gap, solve_oracle
+from ffjax.sim import comfort_maxima, make_episode, opm_class
+from ffjax.sim._episode import _in_goal, _obstacle_poses
+from ffjax.vehicle import EGO_VEHICLE
+from ffjax.world import ObstacleTrack, paper_setup
+
+SCENARIOS = Path(__file__).resolve().parents[2].parent / "shared" / "scenarios"
+needs_real = pytest.mark.skipif(not (SCENARIOS / "DEU_Nuremberg-39_5_T-1.xml").is_file(),
+                                reason="real maps not available")
+
+
+@pytest.fixture(scope="module")
+def straight():
+    return paper_setup("straight", map_kind="real", scenarios_dir=SCENARIOS)
+
+
+def _judge(episode, profile):
+    """The episode's OPM class of the logged samples (all but the goal state) and its collision check."""
+    n = len(profile.t) - 1
+    maxima = comfort_maxima(profile.t[:n], profile.v[:n], profile.a[:n], profile.kappa[:n])
+    lengths = np.array([tr.length for tr in episode.tracks])
+    widths = np.array([tr.width for tr in episode.tracks])
+    hit = boxes_collide_dc(profile.judge_pose, _obstacle_poses(episode, profile.judge_t), lengths, widths,
+                           ego_length=EGO_VEHICLE.length, ego_width=EGO_VEHICLE.width)
+    return opm_class(maxima), hit
+
+
+@needs_real
+@pytest.mark.parametrize("seed", [0, 2])
+def test_profile_passes_the_episode_judges(straight, seed):
+    episode = make_episode(straight, seed)
+    result = solve_oracle(episode)
+    assert result.solvable and result.profile is not None
+    cls, hit = _judge(episode, result.profile)
+    assert cls in ("public_transport", "normal")
+    assert hit is None
+    end = result.profile.judge_pose[-1]
+    assert _in_goal(episode, end[0], end[1])
+    assert np.isclose(result.profile.t[-1], result.goal_time)
+
+
+@needs_real
+def test_obstacle_parked_on_the_route_makes_it_unsolvable(straight):
+    episode = make_episode(straight, 0)
+    path = episode.lanes.path
+    s_goal = float(path.s[np.argmax([_in_goal(episode, x, y) for x, y in zip(path.x, path.y)])])
+    x, y, yaw, _, _ = path.interpolate(np.array([s_goal - 10.0]))
+    t = np.arange(-2.0, 40.0, 0.1)
+    ones = np.ones_like(t)
+    parked = ObstacleTrack(99, t, x[0] * ones, y[0] * ones, yaw[0] * ones, 0 * ones, 0 * ones, 4.5, 2.0)
+    blocked = dataclasses.replace(episode, tracks=[parked], names=["parked"])
+    assert not solve_oracle(blocked).solvable
+    assert solve_oracle(dataclasses.replace(episode, tracks=[], names=[])).solvable   # the block is the reason
+
+
+@needs_real
+def test_blocked_mask_agrees_with_the_drivability_checker(straight):
+    episode = make_episode(straight, 1)
+    rng = np.random.default_rng(0)
+    path = episode.lanes.path
+    times = np.round(np.arange(0, 80) * 0.1, 6)
+    s_grid = np.arange(20.0, 90.0, 0.05)
+    exact = blocked_mask(episode, s_grid, times, inflate=0.0)
+    inflated = blocked_mask(episode, s_grid, times)
+    assert exact.any() and (~exact).any()          # the sample sees both answers
+    assert not (exact & ~inflated).any()           # inflating only adds blocked cells
+    # sample around the blocked cells (where the answer changes) and elsewhere
+    hits = np.argwhere(exact)
+    near = hits[rng.integers(0, len(hits), 150)] + rng.integers(-40, 41, (150, 2)) * [0, 1]
+    far = np.stack([rng.integers(0, len(times), 150), rng.integers(0, len(s_grid), 150)], 1)
+    samples = np.clip(np.concatenate([near, far]), 0, [len(times) - 1, len(s_grid) - 1])
+    lengths = np.array([tr.length for tr in episode.tracks])
+    widths = np.array([tr.width for tr in episode.tracks])
+    agree = 0
+    for ti, si in samples:
+        x, y, yaw, _, _ = path.interpolate(np.array([s_grid[si]]))
+        pose = np.stack([x, y, yaw], 1)
+        dc = boxes_collide_dc(pose, _obstacle_poses(episode, [times[ti]]), lengths, widths,
+                              ego_length=EGO_VEHICLE.length, ego_width=EGO_VEHICLE.width) is not None
+        obs = _obstacle_poses(episode, [times[ti]])[0, 0]
+        gap = box_gap(x[0], y[0], yaw[0], EGO_VEHICLE.length / 2, EGO_VEHICLE.width / 2, obs[0], obs[1], obs[2],
+                      lengths[0] / 2, widths[0] / 2)
+        if abs(gap) > 1e-3:                         # away from touching, the answers must be equal
+            assert dc == bool(exact[ti, si]), (times[ti], s_grid[si], gap)
+            agree += 1
+        if dc:
+            assert inflated[ti, si]
+    assert agree > 250
+
+
+@needs_real
+def test_finer_grid_same_answer():
+    for name, seed in (("straight", 3), ("left_turn", 2)):
+        episode = make_episode(paper_setup(name, map_kind="real", scenarios_dir=SCENARIOS), seed)
+        coarse = solve_oracle(episode, COMFORT_BOUNDS)
+        fine = solve_oracle(episode, COMFORT_BOUNDS, OracleGrid(s_bin=0.1, v_bin=0.05, jerk_levels=9))
+        assert coarse.solvable == fine.solvable, (name, seed)
+        if coarse.solvable:
+            assert fine.goal_time <= coarse.goal_time + 1e-9       # finer finds no later goal

@@ -42,6 +42,7 @@ from ._oracle import (
     OracleGrid,
     OracleProfile,
     OracleResult,
+    aggressive_grid,
     blocked_mask,
     box_gap,
     default_grid,
@@ -90,7 +91,7 @@ from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
 from ._workerenv import thread_settings, use_jax_cache
 
 __all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid", "OracleBounds", "OracleGrid",
-           "OracleProfile", "OracleResult",
+           "OracleProfile", "OracleResult", "aggressive_grid",
            "blocked_mask", "box_gap", "oracle_row", "solve_oracle",
            "BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
            "scenario_family", "run_benchmark", "scenario_files",

@@ -31,10 +31,14 @@ Default discretisation (``OracleGrid``): s bins 0.25 m, speed bins 0.1 m/s, 9 je
 [−j, j] with j = bound − margin (so d²s/dt² lies on a lattice of 0.2·j/4 m/s²); 5 jerk choices missed the
 comfortable left turn of seed 2 that 9 find (the turn's lateral-jerk bound is tight), finer s/v bins
 did not. The overtake (more lateral phases, 200 steps) uses ``OVERTAKE_GRID``: s 1 m, speed 0.5 m/s,
-3 jerk choices, lane-change starts every 2 s — coarser, so more conservative.
+3 jerk choices, lane-change starts every 2 s — coarser, so more conservative. The aggressive search
+(for the record) runs on ``aggressive_grid`` (≤ 5 jerk choices, s ≥ 0.5 m, speed ≥ 0.2 m/s bins).
+The overtake's passing rule is checked at the goal step only (the episode accepts a pass at any
+earlier step; conservative).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -45,7 +49,7 @@ from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import FrenetState, project, to_cartesian
 
 __all__ = ["OracleBounds", "OracleGrid", "OracleProfile", "OracleResult", "COMFORT_BOUNDS", "AGGRESSIVE_BOUNDS",
-           "OVERTAKE_GRID", "default_grid", "solve_oracle", "blocked_mask", "box_gap", "oracle_row"]
+           "OVERTAKE_GRID", "aggressive_grid", "default_grid", "solve_oracle", "blocked_mask", "box_gap", "oracle_row"]
 
 DT, JUDGE_DT = 0.2, 0.1           # s: the cycle (OPM sample) grid and the collision grid
 INFLATE = 0.05                    # m added to the ego's half length and width in the collision tests
@@ -353,16 +357,27 @@ def default_grid(episode: Episode) -> OracleGrid:
     return OVERTAKE_GRID if episode.setup.requires_passing is not None else OracleGrid()
 
 
+def aggressive_grid(grid: OracleGrid) -> OracleGrid:
+    """The record-only aggressive search's grid: at most 5 jerk choices, s bins ≥ 0.5 m, speed bins ≥ 0.2 m/s
+    (its wider bounds reach many more states; coarser = more conservative)."""
+    return dataclasses.replace(grid, s_bin=max(grid.s_bin, 0.5), v_bin=max(grid.v_bin, 0.2),
+                               jerk_levels=min(grid.jerk_levels, 5))
+
+
+def _grid_record(grid: OracleGrid) -> dict:
+    return dict(s_bin=grid.s_bin, v_bin=grid.v_bin, jerk_levels=grid.jerk_levels,
+                lane_change_durations=list(grid.lane_change_durations), lane_change_every=grid.lane_change_every)
+
+
 def oracle_row(episode: Episode, grid: OracleGrid | None = None) -> dict:
-    """One JSON row: the comfortable and the aggressive search of ``episode`` (``grid``: ``default_grid``)."""
+    """One JSON row: the comfortable search of ``episode`` on ``grid`` (default: ``default_grid``) and the
+    aggressive one on ``aggressive_grid(grid)``."""
     grid = grid or default_grid(episode)
     comfort = solve_oracle(episode, COMFORT_BOUNDS, grid)
-    aggressive = solve_oracle(episode, AGGRESSIVE_BOUNDS, grid)
+    aggressive = solve_oracle(episode, AGGRESSIVE_BOUNDS, aggressive_grid(grid))
     return dict(setup=episode.setup.name, seed=episode.seed, ego_speed=episode.ego_speed,
                 comfortably_solvable=comfort.solvable, comfort_goal_time=comfort.goal_time,
                 aggressive_solvable=aggressive.solvable, aggressive_goal_time=aggressive.goal_time,
                 max_states=max(comfort.max_states, aggressive.max_states),
-                grid=dict(s_bin=grid.s_bin, v_bin=grid.v_bin, jerk_levels=grid.jerk_levels,
-                          lane_change_durations=list(grid.lane_change_durations),
-                          lane_change_every=grid.lane_change_every, margin=COMFORT_BOUNDS.margin,
-                          inflate=INFLATE))
+                grid=_grid_record(grid), aggressive_grid=_grid_record(aggressive_grid(grid)),
+                margin=COMFORT_BOUNDS.margin, inflate=INFLATE)

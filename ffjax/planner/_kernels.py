@@ -46,7 +46,8 @@ class LevelParams:
         zone: ``[2]`` arclength range (start, end) of the conflict zone, m ((inf, inf) where none).
         ego_half: half the ego length, m.
         stop_line, stop_decel: while the conflict zone is reserved, the ego must be able to stop with its front
-            before ``stop_line`` (m along the route) at ``stop_decel`` m/s² (inf, inf where there is no zone).
+            before ``stop_line`` (m along the route) at ``stop_decel`` (``[B]``, per start) m/s² (inf where
+            there is no zone).
         reserved_until: ``[B]`` the last time (s from each start) at which the zone is reserved (-inf: never).
         comfort: ``[5]`` the comfort bounds (acceleration, deceleration, |lateral acceleration| m/s²,
             |longitudinal jerk|, |lateral jerk| m/s³) a candidate's ``discomfort`` is measured against
@@ -59,7 +60,7 @@ class LevelParams:
     zone: HostOrDevice
     ego_half: ArrayLike
     stop_line: ArrayLike
-    stop_decel: ArrayLike
+    stop_decel: HostOrDevice
     reserved_until: HostOrDevice
     comfort: HostOrDevice
 
@@ -123,7 +124,7 @@ def _mask_stage(cand: Candidates | types.SimpleNamespace, s_rest, params: LevelP
     steps = cand.s.shape[-1]
     t = params.dt * jnp.arange(steps, dtype=jnp.float32)
     gap = params.stop_line - (cand.s + half)
-    stoppable = (gap >= 0.0) & (jnp.maximum(cand.ds, 0.0) ** 2 <= 2.0 * params.stop_decel * gap)
+    stoppable = (gap >= 0.0) & (jnp.maximum(cand.ds, 0.0) ** 2 <= 2.0 * params.stop_decel[:, None, None] * gap)
     reserved = t[None, None, :] <= params.reserved_until[:, None, None]
     lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
                      & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01)

@@ -48,6 +48,7 @@ PATH_BUCKET = 512          # path points (256 m at ds = 0.5 m)
 OBSTACLE_BUCKET = 4        # obstacles: the collision kernel compiles once per multiple of this
 _FAR = 1e5                 # where padding obstacles stand, m
 STOPPED_SPEED = 0.5        # m/s: a plan ending slower than this brings the ego to rest
+RAMP_ROOM = 1.5            # a start too fast for the gentle stop may brake this much harder than it now must
 
 
 def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -154,14 +155,20 @@ class FFStreamsPlanner:
         chained = root if not level.chain_starts else _obstacle_window(   # unused without chained starts
             pred, round(cfg.sampling.grid_horizon / dt), n_window)
         zone = np.asarray(scene.conflict if scene.conflict is not None else (np.inf, np.inf), np.float32)
+        # The stopping invariant before a reserved zone, per start: its line is the zone's entry less the
+        # collision margin (the stop targets keep stop_margin); a start already past it is committed, and one
+        # too fast for the gentle deceleration may brake as hard as it now must, with room to ramp up to it.
         until = _reserved_until(pred, dt)
-        reserved_until = np.array([until - q.t for q in starts], np.float32)
-        # The invariant's line: the zone's entry less the collision margin (the stop targets keep stop_margin).
         stop_line = zone[0] - float(cfg.collision.margin_lon) if np.isfinite(zone[0]) else np.inf
+        gaps = np.array([stop_line - (q.frenet[0] + scene.ego_half_length) for q in starts])
+        speeds = np.array([max(q.frenet[1], 0.0) for q in starts])
+        reserved_until = np.where(gaps > 0, until - np.array([q.t for q in starts]), -np.inf).astype(np.float32)
+        needed = RAMP_ROOM * speeds ** 2 / (2.0 * np.maximum(gaps, 1e-3))
+        stop_decel = np.maximum(cfg.reservation_stop_decel, needed).astype(np.float32)
         params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
                              a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
                              ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
-                             stop_decel=np.float32(cfg.reservation_stop_decel), reserved_until=reserved_until,
+                             stop_decel=stop_decel, reserved_until=reserved_until,
                              comfort=np.asarray(cfg.comfort_bounds, np.float32))
         out = evaluate_level(sampling or cfg.nominal_sampling, cfg.collision, path, batch_start, batch_ctx, root,
                              chained, params, level=level, streams=streams, brake_steps=cfg.brake_steps)

@@ -1,0 +1,119 @@
+"""Comfort limits: the seam of a re-plan, the scoring against the judge, the reservation boxes and the
+stopping invariant before a reserved conflict zone."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scenes import straight_prediction, view_of
+
+from ffjax.collision import boxes_collide_dc
+from ffjax.interface import WorldView
+from ffjax.planner import FFStreamsPlanner, PlannerConfig
+from ffjax.sim import OPM_THRESHOLDS
+from ffjax.vehicle import EGO_VEHICLE
+from ffjax.world import CartesianState, project
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return FFStreamsPlanner()
+
+
+def _at(traj, t: float) -> CartesianState:
+    """The plan's Cartesian state at time ``t`` (a grid point), as the closed loop hands it over."""
+    k = int(round(t / float(traj.t[1] - traj.t[0])))
+    return CartesianState(float(traj.x[k]), float(traj.y[k]), float(traj.yaw[k]), float(traj.v[k]),
+                          float(traj.a[k]), float(traj.kappa[k]))
+
+
+def test_comfort_bounds_sit_inside_the_judges_normal_class():
+    limits = PlannerConfig().comfort
+    normal = OPM_THRESHOLDS["normal"]
+    assert all(b < n for b, n in zip(limits.bounds(), normal))
+    assert limits.lane_change_jerk < normal[4]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_replan_from_the_previous_plans_state_keeps_acceleration_and_seam_jerk(planner, seed):
+    """Property over random straight-road states: a comfortable plan, followed for one cycle and planned
+    again from where it leaves the ego, continues its acceleration and changes it at the seam by no more
+    than the comfort jerk allows (what the judge's finite difference sees)."""
+    rng = np.random.default_rng(seed)
+    view, episode = view_of("straight", float(rng.uniform(4.0, 10.0)), s_offset=float(rng.uniform(-40.0, -25.0)))
+    view = dataclasses.replace(view, conflict_s=None, distance_to_intersection=np.inf)
+    empty = straight_prediction(np.zeros((0, 3)), np.zeros(0))
+    limits = planner.config.comfort
+    dt = planner.config.sampling.dt
+    first = planner.plan(view, empty)
+    assert first.diagnostics["discomfort"] == 0.0
+    a_prev = float(first.trajectory.a[1])
+    state = _at(first.trajectory, dt)
+    second = planner.plan(dataclasses.replace(view, ego=state, time=dt), empty)
+    assert second.diagnostics["discomfort"] == 0.0
+    assert second.trajectory.a[0] == pytest.approx(a_prev, abs=0.02)          # continuous acceleration
+    seam_jerk = abs(float(second.trajectory.a[1]) - a_prev) / dt
+    assert seam_jerk <= limits.lon_jerk + 0.1
+
+
+def test_uncomfortable_candidates_only_where_nothing_comfortable_is_safe(planner):
+    """A car standing 35 m ahead of an ego at 10 m/s with no lane to change to leaves only braking harder than
+    comfortable (a jerk-limited stop at 1.9 m/s² needs ~38 m): the plan is uncomfortable but no fallback; with
+    the car 120 m ahead and moving the same start plans comfortably."""
+    view, episode = view_of("overtake", 10.0)
+    view = dataclasses.replace(view, lanes=dataclasses.replace(view.lanes, left=None, right=None))
+    s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
+    x, y, theta, _, _ = episode.lanes.path.interpolate(np.array([s0 + 35.0, s0 + 120.0]))
+    close = planner.plan(view, straight_prediction([(x[0], y[0], theta[0])], [0.0]))
+    assert not close.is_fallback and close.diagnostics["discomfort"] > 0.0
+    far = planner.plan(view, straight_prediction([(x[1], y[1], theta[1])], [10.0]))
+    assert far.diagnostics["discomfort"] == 0.0
+
+
+def _zone_view(name: str, speed: float, s_offset: float) -> tuple[WorldView, object]:
+    return view_of(name, speed, s_offset=s_offset)
+
+
+@pytest.mark.parametrize("name", ["left_turn", "straight"])
+def test_reservation_boxes_leave_the_stop_position_free(planner, name):
+    """The reservation's boxes start at the zone entry: an ego standing with its front ``stop_margin`` before
+    the zone (where the stop streams stop it) collides with none of them (drivability checker), and one
+    standing 1 m into the zone does."""
+    from ffjax.planner._reservation import with_conflict_reservation
+    view, episode = view_of(name, 0.0)
+    path, zone = episode.lanes.path, episode.conflict_s
+    cfg = planner.config
+    mid = path.interpolate(0.5 * (zone[0] + zone[1]))
+    pred = straight_prediction([(mid[0], mid[1], mid[2] + 1.5)], [0.0])      # an obstacle standing in the zone
+    half = 0.5 * EGO_VEHICLE.length
+    reserved = with_conflict_reservation(pred, path, zone, zone[0] - 20.0, half, lane_width=episode.lanes.width,
+                                         extra_radius=cfg.reservation_radius, margin_steps=5)
+    rows = reserved.ids < 0
+    assert rows.sum() >= 2
+    boxes = np.concatenate([reserved.xy[rows, 0, 0], reserved.yaw[rows, 0, :1]], -1)[:, None, :]
+    for s_front, hits in ((zone[0] - cfg.stop_margin, False), (zone[0] + 1.0, True)):
+        x, y, theta, _, _ = path.interpolate(s_front - half)
+        hit = boxes_collide_dc(np.array([[x, y, theta]]), boxes, reserved.length[rows], reserved.width[rows],
+                               ego_length=EGO_VEHICLE.length, ego_width=EGO_VEHICLE.width)
+        assert (hit is not None) == hits, (name, s_front)
+
+
+@pytest.mark.parametrize("speed", [4.0, 7.0])
+def test_reserved_zone_keeps_a_stop_possible(planner, speed):
+    """Approaching a conflict zone that a standing car reserves for the whole horizon, every planned state
+    keeps the ego able to stop before it: at ``reservation_stop_decel`` from a slow start (4 m/s, 14 m before
+    the zone's stop line); from a start too fast for that (7 m/s) at most 1.5 times as hard as it must brake
+    now — and neither falls back."""
+    view, episode = view_of("left_turn", speed)
+    path, zone = episode.lanes.path, episode.conflict_s
+    mid = path.interpolate(0.5 * (zone[0] + zone[1]))
+    plan = planner.plan(view, straight_prediction([(mid[0], mid[1], mid[2] + 1.5)], [0.0]))
+    assert not plan.is_fallback
+    cfg = planner.config
+    front = np.asarray(plan.trajectory.s) + 0.5 * EGO_VEHICLE.length
+    gap = zone[0] - float(cfg.collision.margin_lon) - front
+    decel = max(cfg.reservation_stop_decel, 1.5 * speed ** 2 / (2 * gap[0]))
+    assert np.all(gap >= -1e-3)
+    assert np.all(np.maximum(plan.trajectory.ds, 0.0) ** 2 <= 2 * decel * np.maximum(gap, 0) + 1e-2)
+    assert plan.trajectory.v[-1] < 0.5                       # it stops: the zone stays reserved

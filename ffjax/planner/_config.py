@@ -83,6 +83,15 @@ class PlannerConfig:
             paper's six). A new maneuver is one more record here and one action in ``domain``.
         domain: the PDDL domain the search plans in (None = the packaged ``driving.pddl``); every
             registered stream's action must be one of its maneuvers, with the record's type fact and cost.
+        fallback_jerk: the fallback's deceleration ramps in (from the ego's acceleration) and out (to 0 at the
+            stop) at this jerk, m/s³, up to ``emergency_decel`` (see ``_fallback.py``). 6 m/s³ reaches the 5 m/s²
+            cap in 0.83 s and lengthens a stop by v0·decel/(2·jerk) m, as 0.42 s more reaction time would
+            (4.2 m from 10 m/s); lower values make the last-resort stop much longer (4: 6.3 m more), higher
+            ones approach the step again. Any value >= 2 is beyond the OPM's jerk classes anyway.
+        fallback_steer_time: the fallback steers back to the nearest lane centre over the distance driven in
+            this time (s), or up to the stop where that comes earlier.
+        fallback_lat_acc: bound on the fallback's lateral acceleration |l̈| while steering back, m/s² (where a
+            short stop cannot keep it, the fallback steers back only part of the way).
     """
 
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
@@ -109,6 +118,9 @@ class PlannerConfig:
     streams: tuple[str, ...] = STREAMS
     registry: tuple[Stream, ...] = DEFAULT_STREAMS
     domain: Domain | None = None
+    fallback_jerk: float = 6.0
+    fallback_steer_time: float = 3.0
+    fallback_lat_acc: float = 3.0
 
     def __post_init__(self):
         check_streams(self.registry, self.domain)

@@ -32,6 +32,7 @@ from ffjax.search import ground, solve, write_problem
 from ffjax.world import FrenetState, PredictionError, to_cartesian
 
 from ._config import LevelGrid, PlannerConfig
+from ._fallback import FallbackLimits, fallback_candidates, first_collision
 from ._graph import Conf, ConfGraph, Edge
 from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
 from ._reservation import with_conflict_reservation
@@ -309,7 +310,7 @@ class FFStreamsPlanner:
         stats.emergency = emergency
         stats.t_total = time.perf_counter() - t_start
         if result is None or not result.solved:
-            return self._fallback(view, scene, level, stats)
+            return self._fallback(view, scene, level, stats, pred)
         return self._to_plan(graph, result, level, stats)
 
     def _to_plan(self, graph: ConfGraph, result, level: int, stats: CycleStats) -> Plan:
@@ -327,27 +328,38 @@ class FFStreamsPlanner:
         diagnostics = stats.diagnostics(level, fallback=False, cost=result.cost, maneuvers=[e.stream for e in edges])
         return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
-    def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats) -> Plan:
-        """Strongest braking within the vehicle's limits (``emergency_decel``) in the current lane offset,
-        to a stop. Starts from the ego's speed along the route (``WorldView`` refuses non-finite states, a
-        reversing ego and a heading against the route, so ``ds`` is finite and, but for rounding, >= 0)."""
+    def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats,
+                  pred: Prediction | None = None) -> Plan:
+        """Jerk-limited braking to a stop (cap ``emergency_decel``, jerk ``fallback_jerk``) while steering back
+        to the nearest lane centre; at a conflict zone where braking would stop inside it, the candidate that
+        keeps going through the zone instead, if ``pred`` (the cycle's prediction; its reservation rows are
+        left out) sees its first collision later (see ``_fallback.py``). Starts from the ego's state along
+        the route (``WorldView`` refuses non-finite states, a reversing ego and a heading against the route,
+        so ``ds`` is finite and, but for rounding, >= 0)."""
         cfg = self.config
         st = scene.start
         t = cfg.sampling.times().astype(np.float64)
-        v0, decel = max(float(st.ds), 0.0), float(max(cfg.emergency_decel, cfg.sampling.a_max))
-        t_stop = v0 / decel if decel > 0 else np.inf
-        moving = t < t_stop
-        ds = np.where(moving, v0 - decel * t, 0.0)
-        s = float(st.s) + np.where(moving, v0 * t - 0.5 * decel * t ** 2, 0.5 * v0 * t_stop)
-        dds = np.where(moving, -decel, 0.0)
-        l = np.full_like(t, float(st.l))
-        fr = FrenetState(s=s, ds=ds, dds=dds, l=l, dl=np.zeros_like(t), ddl=np.zeros_like(t))
-        cart = to_cartesian(view.lanes.path, fr)
+        candidates = fallback_candidates(t, st, scene.lanes, FallbackLimits.of(cfg), scene.conflict,
+                                         scene.ego_half_length)
+        carts = [to_cartesian(view.lanes.path, c.frenet) for c in candidates]
+        choice = 0
+        if len(candidates) > 1 and pred is not None and pred.num_obstacles:
+            real = np.asarray(pred.ids) >= 0
+            xy, yaw = prediction_window(pred, 0, len(t))
+            half = (0.5 * cfg.collision.ego_length + cfg.collision.margin_lon,
+                    0.5 * cfg.collision.ego_width + cfg.collision.margin_lat)
+            first = [first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), half, xy[real], yaw[real],
+                                     np.asarray(pred.length)[real], np.asarray(pred.width)[real]) for c in carts]
+            choice = int(np.argmax(first))         # the latest first collision; ties: the first, braking
+        fr, cart = candidates[choice].frenet, carts[choice]
         arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}
-        traj = PlannedTrajectory(t=t, **arrays, s=s, ds=ds, dds=dds, l=l, dl=np.asarray(fr.dl), ddl=np.asarray(fr.ddl))
+        traj = PlannedTrajectory(t=t, **arrays, s=np.asarray(fr.s), ds=np.asarray(fr.ds), dds=np.asarray(fr.dds),
+                                 l=np.asarray(fr.l), dl=np.asarray(fr.dl), ddl=np.asarray(fr.ddl))
         _require_finite(traj, st)
-        log.info("no plan up to level %d at t=%.2f: fallback braking", level, view.time)
-        return Plan([], traj, Decision.FALLBACK, stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[]))
+        log.info("no plan up to level %d at t=%.2f: fallback (%s)", level, view.time, candidates[choice].name)
+        diagnostics = stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[])
+        diagnostics["fallback_motion"] = candidates[choice].name
+        return Plan([], traj, Decision.FALLBACK, diagnostics)
 
 
 def _require_finite(traj: PlannedTrajectory, start: FrenetState) -> None:

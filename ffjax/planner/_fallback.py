@@ -1,0 +1,238 @@
+"""The fallback when no level finds a plan: jerk-limited braking to a standstill, steering back to a lane centre.
+
+Longitudinally (``braking_segments``) the acceleration ramps from the start's ``dds`` to the braking cap
+``-decel`` with jerk ``jerk``, holds it, and ramps back to 0 with the same jerk exactly when the speed reaches
+0 (an "S-curve" stop: speed and acceleration continuous, no reversing, exact stop position); then it stays
+at rest. Where the speed is too low to brake to the cap and release in time, the peak deceleration is lower
+(a triangular profile). Only a start that already brakes harder than it can release within ``jerk`` before
+stopping (``jerk·v0 < dds²/2``) releases faster, at jerk dds²/(2·v0): otherwise it would reverse.
+From rest at a = 0 and 10 m/s the stop takes v0/decel + decel/jerk s over v0²/(2·decel) + v0·decel/(2·jerk) m
+(jerk 6, decel 5: 2.83 s, 14.2 m; the old stepped fallback: 2.0 s, 10.0 m, but a jump of 5 m/s² in 0.2 s).
+
+Laterally (``lane_return``) the offset follows a quintic in time from the start's (l, l̇, l̈) to the nearest
+lane centre with l̇ = l̈ = 0, over ``steer_time`` s or, where the stop comes earlier, ``STEER_SHARE_OF_STOP``
+of the time to the stop: the ego stops straight and never moves sideways at rest. Where that quintic would
+exceed ``lat_acc`` (|l̈|) or ``kappa_max`` (path curvature |d²l/ds²|) — a short stop, a fast lateral start —
+it corrects only the largest share (in tenths) of the way back that keeps both, and ends off the centre.
+
+At a conflict zone (``fallback_candidates``) braking may end at rest inside the zone, in the crossing traffic's
+way; then a second candidate keeps the speed (acceleration ramped to 0) until the ego's rear is past the
+zone and brakes from there. The planner keeps the candidate whose first predicted collision is latest
+(``first_collision``: oriented boxes against every mode of the prediction; ties: braking).
+
+All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
+Pure numpy: nothing here compiles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ffjax.world import FrenetState
+
+__all__ = ["FallbackLimits", "braking_segments", "fallback_candidates", "first_collision", "integrate_jerk",
+           "lane_return", "nearest_lane_centre"]
+
+_V_EPS = 1e-6           # m/s: below this the ego is at rest
+#: the lane return ends by this share of the time to the stop, so that the ego stops straight (l̇ = 0 while it
+#: still rolls: no sideways motion at rest, and a bounded path curvature l̇/ṡ as ṡ -> 0)
+STEER_SHARE_OF_STOP = 0.8
+
+
+@dataclass(frozen=True)
+class FallbackLimits:
+    """Bounds of the fallback (see the module docstring): ``jerk`` m/s³, braking cap ``decel`` m/s² (> 0),
+    ``steer_time`` s to return to the lane centre, ``lat_acc`` m/s² bound on |l̈|, ``kappa_max`` 1/m bound on
+    |d²l/ds²| of the return."""
+
+    jerk: float
+    decel: float
+    steer_time: float
+    lat_acc: float
+    kappa_max: float
+
+    def __post_init__(self):
+        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"FallbackLimits.{name} must be positive and finite, got {value!r}")
+
+    @classmethod
+    def of(cls, config) -> FallbackLimits:
+        """The limits a ``PlannerConfig`` sets: ``fallback_jerk``, the cap max(``emergency_decel``,
+        ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc`` and ``sampling.kappa_max``."""
+        fields = {"fallback_jerk": config.fallback_jerk, "fallback_steer_time": config.fallback_steer_time,
+                  "fallback_lat_acc": config.fallback_lat_acc, "emergency_decel": config.emergency_decel}
+        for name, value in fields.items():
+            if not (np.isfinite(float(value)) and float(value) > 0):
+                raise ValueError(f"PlannerConfig.{name} must be positive and finite, got {value!r}")
+        return cls(float(config.fallback_jerk), float(max(config.emergency_decel, config.sampling.a_max)),
+                   float(config.fallback_steer_time), float(config.fallback_lat_acc),
+                   float(config.sampling.kappa_max))
+
+
+def braking_segments(v0: float, a0: float, jerk: float, decel: float) -> list[tuple[float, float]]:
+    """Constant-jerk segments ``[(jerk m/s³, duration s)]`` that stop from speed ``v0`` and acceleration ``a0``
+    with a(stop) = 0, |jerk| <= ``jerk`` (but for the fast release, see the module docstring) and a >= -decel
+    (or >= a0 where a0 is below it). Empty at rest."""
+    if v0 <= _V_EPS:
+        return []
+    release = [(jerk, decel / jerk)]
+    if a0 < -decel:                                   # beyond the cap: ease to it, hold, release
+        if jerk * v0 >= 0.5 * a0 * a0:
+            return [(jerk, (-decel - a0) / jerk), (0.0, (v0 - a0 * a0 / (2.0 * jerk)) / decel)] + release
+    else:
+        peak = np.sqrt(jerk * v0 + 0.5 * a0 * a0)    # the peak deceleration of a stop with no hold phase
+        if peak >= decel:                             # ramp to the cap, hold, release
+            hold = (v0 + (a0 * a0 - 2.0 * decel * decel) / (2.0 * jerk)) / decel
+            return [(-jerk, (a0 + decel) / jerk), (0.0, max(hold, 0.0))] + release
+        if a0 >= -peak:                               # triangular: ramp to the peak, release at once
+            return [(-jerk, (a0 + peak) / jerk), (jerk, peak / jerk)]
+    return [(a0 * a0 / (2.0 * v0), 2.0 * v0 / -a0)]   # braking too hard already: release faster
+
+
+def integrate_jerk(t: np.ndarray, s0: float, v0: float, a0: float,
+                   segments: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, v, a) ``[S]`` at times ``t`` of the constant-jerk ``segments`` from (s0, v0, a0); after the last
+    segment the motion goes on at its final speed and zero acceleration (at rest after a stop)."""
+    t = np.asarray(t, np.float64)
+    starts, states = [0.0], [(s0, v0, a0)]
+    for j, dur in segments:
+        s, v, a = states[-1]
+        states.append((s + v * dur + a * dur ** 2 / 2 + j * dur ** 3 / 6, v + a * dur + j * dur ** 2 / 2, a + j * dur))
+        starts.append(starts[-1] + dur)
+    s_end, v_end, _ = states[-1]
+    jerks = np.array([j for j, _ in segments] + [0.0])
+    begin = np.array(starts)
+    start_state = np.array(states[:-1] + [(s_end, v_end, 0.0)])
+    k = np.clip(np.searchsorted(begin, t, side="right") - 1, 0, len(segments))
+    tau = t - begin[k]
+    s, v, a, j = start_state[k, 0], start_state[k, 1], start_state[k, 2], jerks[k]
+    return (s + v * tau + a * tau ** 2 / 2 + j * tau ** 3 / 6, v + a * tau + j * tau ** 2 / 2, a + j * tau)
+
+
+def nearest_lane_centre(l0: float, lanes: dict) -> float:
+    """The lane centre offset (``Scene.lanes``: name -> l or None) nearest to ``l0``, m."""
+    return min((v for v in lanes.values() if v is not None), key=lambda c: abs(c - l0))
+
+
+def _quintic(p0: float, p1: float, p2: float, target: np.ndarray, length: float) -> np.ndarray:
+    """Coefficients ``[R,6]`` of quintics on [0, length] from (p0, p1, p2) to (target [R], 0, 0)."""
+    L = length
+    h = target - p0 - p1 * L - p2 * L * L / 2          # what the start's Taylor polynomial leaves to cover
+    c3 = (10 * h + 4 * p1 * L + 3.5 * p2 * L * L) / L ** 3
+    c4 = (-15 * h - 7 * p1 * L - 6 * p2 * L * L) / L ** 4
+    c5 = (6 * h + 3 * p1 * L + 2.5 * p2 * L * L) / L ** 5
+    one = np.ones_like(target)
+    return np.stack([p0 * one, p1 * one, p2 / 2 * one, c3, c4, c5], -1)
+
+
+def _poly(c: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Value, first and second derivative ``[R,N]`` of quintics ``c [R,6]`` at ``u [N]``."""
+    pw = u[None, :] ** np.arange(6)[:, None]                                     # [6,N]
+    d1 = np.arange(1, 6)[:, None] * u[None, :] ** np.arange(5)[:, None]
+    d2 = (np.arange(2, 6) * np.arange(1, 5))[:, None] * u[None, :] ** np.arange(4)[:, None]
+    return c @ pw, c[:, 1:] @ d1, c[:, 2:] @ d2
+
+
+def lane_return(t: np.ndarray, start: FrenetState, target: float, duration: float, limits: FallbackLimits,
+                check: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(l, l̇, l̈) ``[S]`` at times ``t`` of the steer-back to ``target``: a quintic in time over ``duration`` s
+    from the start's (l, l̇, l̈) to (target, 0, 0), then constant.
+
+    ``check`` = (t, v, a) ``[N]`` on a fine grid over the return (time, speed and acceleration along the
+    route): where the bounds (``lat_acc`` on |l̈|, ``kappa_max`` on |d²l/ds²| = |l̈ − l'·s̈|/ṡ²) fail there,
+    the return covers only the largest share (in tenths) of the way that keeps them (or, where none does,
+    the share that exceeds them least)."""
+    l0, dl0, ddl0 = float(start.l), float(start.dl), float(start.ddl)
+    n = len(t)
+    if duration <= 1e-3:                            # at rest (or no time to steer): the offset stays
+        return np.full(n, l0), np.zeros(n), np.zeros(n)
+    shares = np.linspace(1.0, 0.0, 11)
+    coeffs = _quintic(l0, dl0, ddl0, l0 + shares * (target - l0), duration)      # [11,6]
+    ct, cv, ca = check
+    _, dl, ddl = _poly(coeffs, np.minimum(ct, duration))
+    moving = cv > _V_EPS
+    speed = np.where(moving, cv, 1.0)
+    curv = np.where(moving, (ddl - dl / speed * ca) / speed ** 2, 0.0)
+    excess = np.maximum(np.abs(ddl).max(1) / limits.lat_acc, np.abs(curv).max(1) / limits.kappa_max)
+    ok = excess <= 1.0 + 1e-9
+    best = coeffs[int(np.argmax(ok))] if ok.any() else coeffs[int(np.argmin(excess))]
+    inside = t < duration
+    val, dl, ddl = (x[0] for x in _poly(best[None], np.minimum(t, duration)))
+    end = float(best @ (duration ** np.arange(6)))
+    return np.where(inside, val, end), np.where(inside, dl, 0.0), np.where(inside, ddl, 0.0)
+
+
+@dataclass(frozen=True)
+class FallbackCandidate:
+    """One fallback motion on the grid: ``name`` ("brake" or "continue") and its Frenet states ``[S]``."""
+
+    name: str
+    frenet: FrenetState
+
+
+def _candidate(name: str, t: np.ndarray, start: FrenetState, segments, target: float,
+               limits: FallbackLimits) -> FallbackCandidate:
+    s0, v0, a0 = float(start.s), max(float(start.ds), 0.0), float(start.dds)
+    s, v, a = integrate_jerk(t, s0, v0, a0, segments)
+    v = np.maximum(v, 0.0)                          # rounding at the stop
+    t_end = sum(d for _, d in segments)
+    t_steer = min(limits.steer_time, STEER_SHARE_OF_STOP * t_end) if v0 > _V_EPS else 0.0
+    fine = np.linspace(0.0, t_steer, 151)
+    _, f_v, f_a = integrate_jerk(fine, s0, v0, a0, segments)
+    l, dl, ddl = lane_return(t, start, target, t_steer, limits, (fine, f_v, f_a))
+    return FallbackCandidate(name, FrenetState(s=s, ds=v, dds=a, l=l, dl=dl, ddl=ddl))
+
+
+def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: FallbackLimits,
+                        zone: tuple[float, float] | None, ego_half: float) -> list[FallbackCandidate]:
+    """The braking candidate, and where it would stop with the ego's footprint (``ego_half`` m either side of
+    its centre) inside the conflict ``zone`` (s_start, s_end, m along the route), the continue-through one."""
+    v0, a0 = max(float(start.ds), 0.0), float(start.dds)
+    target = nearest_lane_centre(float(start.l), lanes)
+    brake = braking_segments(v0, a0, limits.jerk, limits.decel)
+    out = [_candidate("brake", t, start, brake, target, limits)]
+    if zone is None or not brake:
+        return out
+    t_stop = sum(d for _, d in brake)
+    s_stop = float(integrate_jerk(np.array([t_stop]), float(start.s), v0, a0, brake)[0][0])
+    z0, z1 = zone
+    if not (s_stop + ego_half > z0 and s_stop - ego_half < z1):
+        return out
+    ramp = [(-np.sign(a0) * limits.jerk, abs(a0) / limits.jerk)] if a0 else []
+    t_ramp = sum(d for _, d in ramp)
+    s_r, v_c, _ = (float(x[0]) for x in integrate_jerk(np.array([t_ramp]), float(start.s), v0, a0, ramp))
+    if v_c <= 0.5:                                    # too slow to get out of the zone
+        return out
+    cruise = max(0.0, (z1 + ego_half - s_r) / v_c)
+    segments = ramp + [(0.0, cruise)] + braking_segments(v_c, 0.0, limits.jerk, limits.decel)
+    return out + [_candidate("continue", t, start, segments, target, limits)]
+
+
+def _box_axes(yaw):
+    return np.stack([np.cos(yaw), np.sin(yaw)], -1), np.stack([-np.sin(yaw), np.cos(yaw)], -1)
+
+
+def first_collision(xy: np.ndarray, yaw: np.ndarray, half: tuple[float, float], obs_xy: np.ndarray,
+                    obs_yaw: np.ndarray, obs_length: np.ndarray, obs_width: np.ndarray) -> int:
+    """The first grid step at which the ego's box (centre ``xy [S,2]``, ``yaw [S]``, half length and width
+    ``half``, m) overlaps any mode of any obstacle (``obs_xy [M,K,S,2]``, ``obs_yaw [M,K,S]``, ``obs_length,
+    obs_width [M]``); S if none (separating-axis test on the four box axes)."""
+    steps = len(yaw)
+    if obs_xy.shape[0] == 0:
+        return steps
+    e_axes = _box_axes(yaw)                                                  # 2 x [S,2]
+    o_axes = _box_axes(obs_yaw)                                              # 2 x [M,K,S,2]
+    o_half = (0.5 * obs_length[:, None, None], 0.5 * obs_width[:, None, None])
+    delta = obs_xy - xy                                                      # [M,K,S,2]
+    separated = np.zeros(delta.shape[:3], bool)
+    for axis in (*e_axes, *o_axes):
+        axis = np.broadcast_to(axis, delta.shape)
+        reach = sum(h * np.abs((e * axis).sum(-1)) for h, e in zip(half, e_axes)) + \
+            sum(h * np.abs((o * axis).sum(-1)) for h, o in zip(o_half, o_axes))
+        separated |= np.abs((delta * axis).sum(-1)) > reach
+    hit = ~separated
+    steps_hit = np.where(hit.any(axis=(0, 1)))[0]
+    return int(steps_hit[0]) if len(steps_hit) else steps

@@ -1,0 +1,223 @@
+"""The fallback (comfort issue 16): jerk-limited braking to a held stop, steering back into one lane, and the
+conflict-zone rule (continue through the zone instead of stopping in it, when that collides later)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scenes import lane_pose, straight_prediction, view_of
+
+from ffjax.planner import FFStreamsPlanner, PlannerConfig
+from ffjax.planner._fallback import (
+    FallbackLimits,
+    braking_segments,
+    fallback_candidates,
+    first_collision,
+    integrate_jerk,
+)
+from ffjax.planner._scene import analyse_scene
+from ffjax.planner._stats import CycleStats
+from ffjax.world import FrenetState, project
+
+LIMITS = FallbackLimits.of(PlannerConfig())
+J, D = LIMITS.jerk, LIMITS.decel
+T = PlannerConfig().sampling.times().astype(np.float64)
+DT = 0.2
+GRID_TOL = 1e-4     # the planner grid is float32
+LANES = {"init": 0.0, "left": 3.5, "right": None}
+LANE_WIDTH = 3.5
+EGO_HALF_WIDTH = 0.805
+
+
+def _start(v0=10.0, a0=0.0, l0=0.0, dl0=0.0, ddl0=0.0, s0=0.0):
+    return FrenetState(s=s0, ds=v0, dds=a0, l=l0, dl=dl0, ddl=ddl0)
+
+
+def _brake(start, zone=None):
+    return fallback_candidates(T, start, LANES, LIMITS, zone, 2.254)
+
+
+def test_defaults_are_the_documented_ones():
+    assert (J, D) == (6.0, 5.0)            # cap = emergency_decel; ramp at fallback_jerk
+
+
+# Starts that can release within the bound before stopping (jerk * v0 >= a0^2 / 2), from accelerating to
+# braking beyond the cap.
+STARTS = [(10.0, 0.0), (10.0, 1.5), (10.0, -2.0), (10.0, -5.0), (10.0, -6.0), (25.0, 0.0), (3.0, 0.0), (3.0, -2.0),
+          (1.0, -3.0), (0.2, 0.0)]
+
+
+@pytest.mark.parametrize("v0, a0", STARTS)
+def test_braking_is_jerk_limited_and_ends_held_at_rest(v0, a0):
+    fr = _brake(_start(v0, a0))[0].frenet
+    a, v, s = np.asarray(fr.dds), np.asarray(fr.ds), np.asarray(fr.s)
+    # The OPM's measure: the finite difference of a on the 0.2 s grid, the first step from the start's a.
+    jerk = np.diff(np.concatenate([[a0], a])) / DT
+    assert np.abs(jerk).max() <= J + GRID_TOL
+    assert a.min() >= min(-D, a0) - 1e-9 and (v >= 0).all()
+    # On a fine grid too: speed and acceleration continuous, no reversing, the stop held at a = 0.
+    segments = braking_segments(v0, a0, J, D)
+    t_stop = sum(d for _, d in segments)
+    fine = np.linspace(0.0, t_stop + 2.0, 4001)
+    s_f, v_f, a_f = integrate_jerk(fine, 0.0, v0, a0, segments)
+    assert np.abs(np.diff(a_f) / np.diff(fine)).max() <= J + 1e-6
+    assert np.abs(np.diff(v_f)).max() < 0.01 and v_f.min() > -1e-9
+    after = fine >= t_stop
+    assert np.abs(v_f[after]).max() < 1e-9 and np.abs(a_f[after]).max() < 1e-9
+    assert np.ptp(s_f[after]) < 1e-9
+    # Once braking (a <= 0), speed never increases; on the grid, the stop position is held exactly.
+    braking = np.flatnonzero(a_f <= 0)[0]
+    assert (np.diff(v_f[braking:]) <= 1e-12).all()
+    if t_stop < T[-1]:
+        held = T >= t_stop
+        assert np.allclose(s[held], s_f[-1], atol=1e-9) and np.abs(v[held]).max() < 1e-9 and (a[held] == 0).all()
+    # Exact stop position: the integral of the speed.
+    assert s_f[-1] == pytest.approx(np.trapezoid(v_f, fine), abs=1e-3)
+
+
+def test_stopping_distance_from_10_m_s_and_the_stepped_fallback():
+    # From a = 0: ramp 0.83 s, hold, release 0.83 s; v0/D + D/J s over v0²/(2D) + v0·D/(2J) m, i.e. the step's
+    # 10 m plus 4.17 m. The step (a = -5 from the first grid point on) shows a jerk of 25 m/s³ on the grid.
+    segments = braking_segments(10.0, 0.0, J, D)
+    t_stop = sum(d for _, d in segments)
+    s, _, _ = integrate_jerk(np.array([t_stop]), 0.0, 10.0, 0.0, segments)
+    assert t_stop == pytest.approx(10.0 / D + D / J)
+    assert s[0] == pytest.approx(100.0 / (2 * D) + 10.0 * D / (2 * J))
+    assert s[0] == pytest.approx(14.1667, abs=1e-3)
+    step_jerk = D / DT
+    assert step_jerk == pytest.approx(25.0)
+
+
+def test_a_start_braking_too_hard_to_release_in_time_releases_faster_without_reversing():
+    # jerk·v0 = 3 < a0²/2 = 8: at jerk 6 the ego would reverse before a reaches 0; it releases at a0²/(2·v0).
+    v0, a0 = 0.5, -4.0
+    fr = _brake(_start(v0, a0))[0].frenet
+    a, v = np.asarray(fr.dds), np.asarray(fr.ds)
+    assert (v >= 0).all() and v[-1] == 0 and a[-1] == 0
+    assert braking_segments(v0, a0, J, D) == [(a0 * a0 / (2 * v0), 2 * v0 / -a0)]
+
+
+def test_at_rest_it_stays_at_rest():
+    fr = _brake(_start(0.0, 0.0, l0=0.4))[0].frenet
+    assert (np.asarray(fr.ds) == 0).all() and (np.asarray(fr.s) == 0).all()
+    assert (np.asarray(fr.l) == 0.4).all()            # no sideways slide at rest
+
+
+def _lateral_ok(fr, tol=1e-6):
+    l, dl, ddl, v = (np.asarray(x) for x in (fr.l, fr.dl, fr.ddl, fr.ds))
+    assert np.abs(ddl).max() <= LIMITS.lat_acc + tol
+    assert abs(dl[-1]) < tol and abs(ddl[-1]) < tol
+    stopped = v == 0
+    assert np.ptp(l[stopped]) < tol if stopped.any() else True      # the offset only changes while moving
+    return l
+
+
+@pytest.mark.parametrize("l0, dl0, centre", [(1.5, 0.3, 0.0),    # half way into the left lane: back to the route
+                                             (2.1, 0.5, 3.5),    # past the line: on into the left lane
+                                             (2.1, -0.4, 3.5),   # past the line, heading back: the nearer one
+                                             (0.6, 0.0, 0.0)])   # off-centre in the route lane
+def test_a_start_mid_lane_change_ends_at_the_nearer_lane_centre(l0, dl0, centre):
+    l = _lateral_ok(_brake(_start(10.0, 0.0, l0, dl0))[0].frenet)
+    assert abs(l[-1] - centre) < 1e-6
+    assert abs(l[0] - l0) < 1e-12
+
+
+def test_the_old_fallback_held_the_offset_straddling_two_lanes():
+    # The case the issue is about: l = 1.75 is on the lane line; the fallback now ends inside one lane.
+    l = _lateral_ok(_brake(_start(10.0, 0.0, 1.74, 0.8))[0].frenet)
+    assert min(abs(l[-1] - c) for c in (0.0, 3.5)) <= LANE_WIDTH / 2 - EGO_HALF_WIDTH
+
+
+def test_a_fast_lateral_start_keeps_the_bound_and_ends_inside_one_lane():
+    # 1 m/s towards the left lane from l = 1.6 (nearer the route lane): all the way back within 14 m would
+    # need about 6 m/s²; the fallback returns as far as the bound allows and ends inside the route lane.
+    fr = _brake(_start(10.0, 0.0, 1.6, 1.0))[0].frenet
+    l = _lateral_ok(fr)
+    assert 0.0 < l[-1] <= LANE_WIDTH / 2 - EGO_HALF_WIDTH
+
+
+def test_planner_fallback_on_the_highway_brakes_jerk_limited_and_stays_finite():
+    # A wall 9 m ahead of an ego at 10 m/s: no level avoids it (not even the emergency level), so the cycle falls
+    # back. On the straight built-in highway the Cartesian a equals dds.
+    view, episode = view_of("overtake", 10.0)
+    s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
+    wall = straight_prediction([lane_pose(episode.lanes, s0 + 9.0), lane_pose(episode.lanes, s0 + 9.0, "left")],
+                               [0.0, 0.0])
+    planner = FFStreamsPlanner()
+    plan = planner.plan(view, wall)
+    assert plan.is_fallback and plan.diagnostics["fallback_motion"] == "brake"
+    a = np.asarray(plan.trajectory.a)
+    assert np.abs(np.diff(np.concatenate([[view.ego.a], a])) / DT).max() <= J + 1e-3
+    assert np.abs(np.asarray(plan.trajectory.v)[-1]) < 1e-6 and np.abs(a[-1]) < 1e-6
+
+
+def test_a_ramped_fallback_may_hit_what_the_stepped_one_stopped_short_of():
+    # Documented trade-off: the ramp lengthens the stop by v0·D/(2J) = 4.17 m from 10 m/s. An obstacle standing
+    # 17 m ahead (its rear 14.75 m, i.e. 12.5 m beyond the ego's front) is cleared by the step's 10 m stop but
+    # hit by the ramped 14.2 m one. The fallback only runs when no level, the emergency level included (which
+    # brakes at 5 m/s² with quintic profiles), found a collision-free plan; the ramp is for comfort when no
+    # collision is imminent.
+    half = (2.254, 0.805)
+    fr = _brake(_start(10.0, 0.0))[0].frenet
+    s_step = np.where(T < 2.0, 10.0 * T - 0.5 * D * T ** 2, 10.0)
+    obs_xy = np.zeros((1, 1, len(T), 2))
+    obs_xy[..., 0] = 17.0
+    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
+    ramped = first_collision(np.stack([np.asarray(fr.s), np.zeros(len(T))], -1), np.zeros(len(T)), half, obs_xy,
+                             *args)
+    stepped = first_collision(np.stack([s_step, np.zeros(len(T))], -1), np.zeros(len(T)), half, obs_xy, *args)
+    assert stepped == len(T) and ramped < len(T)
+
+
+def test_first_collision_matches_box_overlap_at_the_boundary():
+    half = (2.0, 1.0)
+    for gap, hit in ((0.01, False), (-0.01, True)):
+        obs = np.array([[[[4.0 + gap, 0.0]]]])     # obstacle half length 2: boxes touch at gap 0
+        got = first_collision(np.zeros((1, 2)), np.zeros(1), half, obs, np.zeros((1, 1, 1)), np.array([4.0]),
+                              np.array([2.0]))
+        assert (got == 0) == hit
+    # Rotated by 90 degrees, the obstacle's half width (1) faces the ego: overlap up to 3 m.
+    obs = np.array([[[[2.95, 0.0]]]])
+    assert first_collision(np.zeros((1, 2)), np.zeros(1), half, obs, np.full((1, 1, 1), np.pi / 2),
+                           np.array([4.0]), np.array([2.0])) == 0
+
+
+def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in_the_zone():
+    ego_half = 2.254
+    before = _brake(_start(10.0), zone=(30.0, 40.0))          # stops at 14.2 m: well before the zone
+    assert [c.name for c in before] == ["brake"]
+    inside = _brake(_start(10.0), zone=(10.0, 20.0))          # stops at 14.2 m: inside
+    assert [c.name for c in inside] == ["brake", "continue"]
+    go = inside[1].frenet
+    v, s, a = np.asarray(go.ds), np.asarray(go.s), np.asarray(go.dds)
+    braking_from = s[np.flatnonzero(v < 10.0 - 1e-9)[0] - 1]
+    assert braking_from <= 20.0 + ego_half + 2.0 and s[-1] - ego_half > 20.0     # at rest behind the zone
+    assert np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
+    passed = _brake(_start(10.0, s0=25.0), zone=(10.0, 20.0))  # already through
+    assert [c.name for c in passed] == ["brake"]
+
+
+def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflict_zone():
+    view, episode = view_of("left_turn", 10.0)
+    z0, z1 = episode.conflict_s
+    s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
+    view, _ = view_of("left_turn", 10.0, s_offset=(z0 + 4.0) - (s0 + 14.17))      # braking stops 4 m in
+    planner = FFStreamsPlanner()
+    scene = analyse_scene(view, straight_prediction([], []), planner.config)
+    stats = CycleStats(tuple(s.name for s in planner.config.registry))
+    s_rest = float(scene.start.s) + 14.17
+    # Crossing traffic that reaches the braking candidate's rest position at t = 3 s and stays: the braking
+    # candidate is hit there, the continue-through one is past the zone by then.
+    x, y, th, _, _ = episode.lanes.path.interpolate(s_rest)
+    poses = [(float(x) - 3.0 * 6.0 * np.cos(th + np.pi / 2), float(y) - 3.0 * 6.0 * np.sin(th + np.pi / 2),
+              float(th + np.pi / 2))]
+    crossing = straight_prediction(poses, [6.0])
+    crossing = dataclasses.replace(crossing, xy=crossing.xy.copy())
+    crossing.xy[:, :, 15:] = crossing.xy[:, :, 15:16]        # arrives at t = 3 s and stands
+    plan = planner._fallback(view, scene, 3, stats, crossing)
+    assert plan.diagnostics["fallback_motion"] == "continue"
+    assert plan.trajectory.s[-1] - scene.ego_half_length > z1
+    # Without traffic (a tie: neither collides) it brakes.
+    assert planner._fallback(view, scene, 3, stats, straight_prediction([], [])).diagnostics[
+        "fallback_motion"] == "brake"

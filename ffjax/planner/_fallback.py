@@ -15,10 +15,13 @@ of the time to the stop: the ego stops straight and never moves sideways at rest
 exceed ``lat_acc`` (|l̈|) or ``kappa_max`` (path curvature |d²l/ds²|) — a short stop, a fast lateral start —
 it corrects only the largest share (in tenths) of the way back that keeps both, and ends off the centre.
 
-At a conflict zone (``fallback_candidates``) braking may end at rest inside the zone, in the crossing traffic's
-way; then a second candidate keeps the speed (acceleration ramped to 0) until the ego's rear is past the
-zone and brakes from there. The planner keeps the candidate whose first predicted collision is latest
-(``first_collision``: oriented boxes against every mode of the prediction; ties: braking).
+The planner (``fallback_candidates`` + ``first_collision``) keeps the candidate whose first predicted
+collision is latest (oriented boxes against every mode of the prediction), preferring in ties, in this order:
+"brake" above; "hard", the same stop at the jerk that reaches the cap within one grid step (the old stepped
+fallback's, 25 m/s³), which stops v0·decel/2·(1/jerk − 1/25) m (3.2 m from 10 m/s) shorter — so the ramp
+costs no distance where the prediction sees it collide earlier ("braking only as hard as needed"); and,
+where "brake" would end at rest inside the conflict zone (in the crossing traffic's way), "continue": the
+speed kept (acceleration ramped to 0) until the ego's rear is past the zone, then "brake".
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -188,13 +191,19 @@ def _candidate(name: str, t: np.ndarray, start: FrenetState, segments, target: f
 
 def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: FallbackLimits,
                         zone: tuple[float, float] | None, ego_half: float) -> list[FallbackCandidate]:
-    """The braking candidate, and where it would stop with the ego's footprint (``ego_half`` m either side of
-    its centre) inside the conflict ``zone`` (s_start, s_end, m along the route), the continue-through one."""
+    """The candidates in order of preference: "brake" (jerk-limited), where the ego moves "hard" (the same at
+    the jerk ``decel / dt`` of the grid, i.e. the cap reached within one step, as the old stepped fallback did)
+    and, where "brake" would stop with the ego's footprint (``ego_half`` m either side of its centre) inside
+    the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone)."""
     v0, a0 = max(float(start.ds), 0.0), float(start.dds)
     target = nearest_lane_centre(float(start.l), lanes)
     brake = braking_segments(v0, a0, limits.jerk, limits.decel)
     out = [_candidate("brake", t, start, brake, target, limits)]
-    if zone is None or not brake:
+    if not brake:
+        return out
+    hard_jerk = max(limits.jerk, limits.decel / float(t[1] - t[0]))
+    out.append(_candidate("hard", t, start, braking_segments(v0, a0, hard_jerk, limits.decel), target, limits))
+    if zone is None:
         return out
     t_stop = sum(d for _, d in brake)
     s_stop = float(integrate_jerk(np.array([t_stop]), float(start.s), v0, a0, brake)[0][0])

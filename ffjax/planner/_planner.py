@@ -331,9 +331,9 @@ class FFStreamsPlanner:
     def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats,
                   pred: Prediction | None = None) -> Plan:
         """Jerk-limited braking to a stop (cap ``emergency_decel``, jerk ``fallback_jerk``) while steering back
-        to the nearest lane centre; at a conflict zone where braking would stop inside it, the candidate that
-        keeps going through the zone instead, if ``pred`` (the cycle's prediction; its reservation rows are
-        left out) sees its first collision later (see ``_fallback.py``). Starts from the ego's state along
+        to the nearest lane centre; the same stop at the grid's step jerk, or (where braking would stop inside
+        the conflict zone) going on through the zone, where ``pred`` (the cycle's prediction; its reservation
+        rows left out) sees their first collision later (see ``_fallback.py``). Starts from the ego's state along
         the route (``WorldView`` refuses non-finite states, a reversing ego and a heading against the route,
         so ``ds`` is finite and, but for rounding, >= 0)."""
         cfg = self.config
@@ -350,7 +350,7 @@ class FFStreamsPlanner:
                     0.5 * cfg.collision.ego_width + cfg.collision.margin_lat)
             first = [first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), half, xy[real], yaw[real],
                                      np.asarray(pred.length)[real], np.asarray(pred.width)[real]) for c in carts]
-            choice = int(np.argmax(first))         # the latest first collision; ties: the first, braking
+            choice = int(np.argmax(first))         # the latest first collision; ties: the earlier candidate
         fr, cart = candidates[choice].frenet, carts[choice]
         arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}
         traj = PlannedTrajectory(t=t, **arrays, s=np.asarray(fr.s), ds=np.asarray(fr.ds), dds=np.asarray(fr.dds),

@@ -137,27 +137,35 @@ def test_a_fast_lateral_start_keeps_the_bound_and_ends_inside_one_lane():
     assert 0.0 < l[-1] <= LANE_WIDTH / 2 - EGO_HALF_WIDTH
 
 
-def test_planner_fallback_on_the_highway_brakes_jerk_limited_and_stays_finite():
-    # A wall 9 m ahead of an ego at 10 m/s: no level avoids it (not even the emergency level), so the cycle falls
-    # back. On the straight built-in highway the Cartesian a equals dds.
+def _highway_fallback(obstacles_ahead, config=None):
+    """The planner's fallback for an ego at 10 m/s on the built-in highway, with standing cars
+    ``[(m ahead, lane)]``."""
     view, episode = view_of("overtake", 10.0)
     s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
-    wall = straight_prediction([lane_pose(episode.lanes, s0 + 9.0), lane_pose(episode.lanes, s0 + 9.0, "left")],
-                               [0.0, 0.0])
-    planner = FFStreamsPlanner()
-    plan = planner.plan(view, wall)
+    pred = straight_prediction([lane_pose(episode.lanes, s0 + d, lane) for d, lane in obstacles_ahead],
+                               [0.0] * len(obstacles_ahead))
+    planner = FFStreamsPlanner(config)
+    scene = analyse_scene(view, pred, planner.config)
+    return view, planner._fallback(view, scene, 3, CycleStats(tuple(s.name for s in planner.config.registry)), pred)
+
+
+def test_planner_falls_back_jerk_limited_when_no_collision_is_imminent():
+    # No stream may be certified on the open highway (only "stop", which has no target here), the emergency
+    # level neither: the cycle falls back with nothing around, and brakes at the comfortable ramp.
+    view, _ = view_of("overtake", 10.0)
+    plan = FFStreamsPlanner(dataclasses.replace(PlannerConfig(), streams=("stop",))).plan(
+        view, straight_prediction([], []))
     assert plan.is_fallback and plan.diagnostics["fallback_motion"] == "brake"
-    a = np.asarray(plan.trajectory.a)
+    a = np.asarray(plan.trajectory.a)             # on the straight highway the Cartesian a equals dds
     assert np.abs(np.diff(np.concatenate([[view.ego.a], a])) / DT).max() <= J + 1e-3
     assert np.abs(np.asarray(plan.trajectory.v)[-1]) < 1e-6 and np.abs(a[-1]) < 1e-6
+    assert np.isfinite(np.asarray(plan.trajectory.x)).all()
 
 
-def test_a_ramped_fallback_may_hit_what_the_stepped_one_stopped_short_of():
-    # Documented trade-off: the ramp lengthens the stop by v0·D/(2J) = 4.17 m from 10 m/s. An obstacle standing
-    # 17 m ahead (its rear 14.75 m, i.e. 12.5 m beyond the ego's front) is cleared by the step's 10 m stop but
-    # hit by the ramped 14.2 m one. The fallback only runs when no level, the emergency level included (which
-    # brakes at 5 m/s² with quintic profiles), found a collision-free plan; the ramp is for comfort when no
-    # collision is imminent.
+def test_a_car_the_ramp_would_hit_but_the_step_clears_makes_the_fallback_brake_hard():
+    # The ramp lengthens the stop by v0·D/(2J) = 4.17 m from 10 m/s (14.2 m, the step 10 m, "hard" at 25 m/s³
+    # 11.0 m). A car standing 17 m ahead (its rear 14.75 m, 12.5 m beyond the ego's front) is hit by the ramped
+    # stop but not by the hard one: the fallback brakes hard. 30 m ahead neither hits it: the ramp.
     half = (2.254, 0.805)
     fr = _brake(_start(10.0, 0.0))[0].frenet
     s_step = np.where(T < 2.0, 10.0 * T - 0.5 * D * T ** 2, 10.0)
@@ -168,6 +176,12 @@ def test_a_ramped_fallback_may_hit_what_the_stepped_one_stopped_short_of():
                              *args)
     stepped = first_collision(np.stack([s_step, np.zeros(len(T))], -1), np.zeros(len(T)), half, obs_xy, *args)
     assert stepped == len(T) and ramped < len(T)
+    view, plan = _highway_fallback([(17.0, "init")])
+    assert plan.diagnostics["fallback_motion"] == "hard"
+    assert plan.trajectory.s[-1] - plan.trajectory.s[0] == pytest.approx(10.0 + 10.0 * D / (2 * D / DT), abs=1e-3)
+    assert plan.trajectory.s[-1] - plan.trajectory.s[0] + 2.254 < 17.0 - 2.25
+    _, plan = _highway_fallback([(30.0, "init")])
+    assert plan.diagnostics["fallback_motion"] == "brake"
 
 
 def test_first_collision_matches_box_overlap_at_the_boundary():
@@ -186,16 +200,17 @@ def test_first_collision_matches_box_overlap_at_the_boundary():
 def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in_the_zone():
     ego_half = 2.254
     before = _brake(_start(10.0), zone=(30.0, 40.0))          # stops at 14.2 m: well before the zone
-    assert [c.name for c in before] == ["brake"]
+    assert [c.name for c in before] == ["brake", "hard"]
     inside = _brake(_start(10.0), zone=(10.0, 20.0))          # stops at 14.2 m: inside
-    assert [c.name for c in inside] == ["brake", "continue"]
-    go = inside[1].frenet
+    assert [c.name for c in inside] == ["brake", "hard", "continue"]
+    go = inside[2].frenet
     v, s, a = np.asarray(go.ds), np.asarray(go.s), np.asarray(go.dds)
     braking_from = s[np.flatnonzero(v < 10.0 - 1e-9)[0] - 1]
     assert braking_from <= 20.0 + ego_half + 2.0 and s[-1] - ego_half > 20.0     # at rest behind the zone
     assert np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
     passed = _brake(_start(10.0, s0=25.0), zone=(10.0, 20.0))  # already through
-    assert [c.name for c in passed] == ["brake"]
+    assert [c.name for c in passed] == ["brake", "hard"]
+    assert [c.name for c in _brake(_start(0.0), zone=(-5.0, 5.0))] == ["brake"]        # at rest: nothing to choose
 
 
 def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflict_zone():

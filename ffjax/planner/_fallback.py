@@ -16,12 +16,13 @@ exceed ``lat_acc`` (|l̈|) or ``kappa_max`` (path curvature |d²l/ds²|) — a s
 it corrects only the largest share (in tenths) of the way back that keeps both, and ends off the centre.
 
 The planner (``fallback_candidates`` + ``first_collision``) keeps the candidate whose first predicted
-collision is latest (oriented boxes against every mode of the prediction), preferring in ties, in this order:
-"brake" above; "hard", the same stop at the jerk that reaches the cap within one grid step (the old stepped
-fallback's, 25 m/s³), which stops v0·decel/2·(1/jerk − 1/25) m (3.2 m from 10 m/s) shorter — so the ramp
-costs no distance where the prediction sees it collide earlier ("braking only as hard as needed"); and,
-where "brake" would end at rest inside the conflict zone (in the crossing traffic's way), "continue": the
-speed kept (acceleration ramped to 0) until the ego's rear is past the zone, then "brake".
+collision is latest (oriented boxes against every mode of the prediction; ``choose_candidate``), preferring in
+ties, in this order (but "hard" first where every candidate collides: it hits slower): "brake" above; "hard",
+the same stop at the jerk that reaches the cap within one grid step (the old stepped fallback's, 25 m/s³),
+which stops v0·decel/2·(1/jerk − 1/25) m (3.2 m from 10 m/s) shorter — so the ramp costs no distance where the
+prediction sees it collide earlier ("braking only as hard as needed"); and, where "brake" would end at rest
+inside the conflict zone (in the crossing traffic's way), "continue": the speed kept (acceleration ramped to
+0) until the ego's rear is past the zone, then "brake".
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -34,8 +35,8 @@ import numpy as np
 
 from ffjax.world import FrenetState
 
-__all__ = ["FallbackLimits", "braking_segments", "fallback_candidates", "first_collision", "integrate_jerk",
-           "lane_return", "nearest_lane_centre"]
+__all__ = ["FallbackLimits", "braking_segments", "choose_candidate", "fallback_candidates", "first_collision",
+           "integrate_jerk", "lane_return", "nearest_lane_centre"]
 
 _V_EPS = 1e-6           # m/s: below this the ego is at rest
 #: the lane return ends by this share of the time to the stop, so that the ego stops straight (l̇ = 0 while it
@@ -245,3 +246,14 @@ def first_collision(xy: np.ndarray, yaw: np.ndarray, half: tuple[float, float], 
     hit = ~separated
     steps_hit = np.where(hit.any(axis=(0, 1)))[0]
     return int(steps_hit[0]) if len(steps_hit) else steps
+
+
+def choose_candidate(names: list[str], first: list[int], steps: int) -> int:
+    """Index of the candidate (``names`` in ``fallback_candidates``' order, ``first`` collision steps, ``steps``
+    = none) to drive: the latest first collision; ties go to the earlier candidate, except that where every
+    candidate collides, "hard" goes first (it hits slower)."""
+    latest = max(first)
+    tied = [i for i, f in enumerate(first) if f == latest]
+    if latest < steps and "hard" in names and names.index("hard") in tied:
+        return names.index("hard")
+    return tied[0]

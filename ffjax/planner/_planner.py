@@ -32,7 +32,7 @@ from ffjax.search import ground, solve, write_problem
 from ffjax.world import FrenetState, PredictionError, to_cartesian
 
 from ._config import LevelGrid, PlannerConfig
-from ._fallback import FallbackLimits, fallback_candidates, first_collision
+from ._fallback import FallbackLimits, choose_candidate, fallback_candidates, first_collision
 from ._graph import Conf, ConfGraph, Edge
 from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
 from ._reservation import with_conflict_reservation
@@ -350,7 +350,7 @@ class FFStreamsPlanner:
                     0.5 * cfg.collision.ego_width + cfg.collision.margin_lat)
             first = [first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), half, xy[real], yaw[real],
                                      np.asarray(pred.length)[real], np.asarray(pred.width)[real]) for c in carts]
-            choice = int(np.argmax(first))         # the latest first collision; ties: the earlier candidate
+            choice = choose_candidate([c.name for c in candidates], first, len(t))
         fr, cart = candidates[choice].frenet, carts[choice]
         arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}
         traj = PlannedTrajectory(t=t, **arrays, s=np.asarray(fr.s), ds=np.asarray(fr.ds), dds=np.asarray(fr.dds),

@@ -12,6 +12,7 @@ from ffjax.planner import FFStreamsPlanner, PlannerConfig
 from ffjax.planner._fallback import (
     FallbackLimits,
     braking_segments,
+    choose_candidate,
     fallback_candidates,
     first_collision,
     integrate_jerk,
@@ -236,3 +237,12 @@ def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflic
     # Without traffic (a tie: neither collides) it brakes.
     assert planner._fallback(view, scene, 3, stats, straight_prediction([], [])).diagnostics[
         "fallback_motion"] == "brake"
+
+
+def test_choice_latest_first_collision_ties_to_the_earlier_candidate_but_hard_when_all_collide():
+    names = ["brake", "hard", "continue"]
+    assert choose_candidate(names, [26, 26, 26], 26) == 0          # nothing collides: the ramp
+    assert choose_candidate(names, [12, 15, 26], 26) == 2          # only going through is clear
+    assert choose_candidate(names, [12, 15, 9], 26) == 1           # the hard stop collides latest
+    assert choose_candidate(names, [12, 12, 12], 26) == 1          # all collide at once: the slower impact
+    assert choose_candidate(["brake", "hard"], [20, 14], 26) == 0  # the ramp collides later

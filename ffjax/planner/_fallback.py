@@ -18,17 +18,18 @@ it corrects only the largest share (in tenths) of the way back that keeps both, 
 The planner (``fallback_candidates`` + ``first_collision``) keeps the candidate whose first predicted
 collision is latest (oriented boxes against every mode of the prediction; ``choose_candidate``), preferring in
 ties, in this order (but "hard" first where every candidate collides: it hits slower): "brake" above; "hard",
-the same stop at the jerk that reaches the cap within one grid step (the old stepped fallback's, 25 m/s³),
-which stops v0·decel/2·(1/jerk − 1/25) m (3.2 m from 10 m/s) shorter — so the ramp costs no distance where the
-prediction sees it collide earlier ("braking only as hard as needed"); and, where "brake" would end at rest
-inside the conflict zone (in the crossing traffic's way), "continue": the speed kept (acceleration ramped to
-0) until the ego's rear is past the zone, then "brake".
+the old stepped fallback (``-decel`` from t = 0 on, so 0.42·v0 m shorter than "brake"; released at the stop
+at the grid's step jerk), so that the ramp costs no distance where the prediction sees it collide earlier
+("braking only as hard as needed"); and, where "brake" would end at rest inside the conflict zone (in the
+crossing traffic's way), "continue": the speed kept (acceleration ramped to 0) until the ego's rear is past
+the zone, then "brake".
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -192,8 +193,8 @@ def _candidate(name: str, t: np.ndarray, start: FrenetState, segments, target: f
 
 def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: FallbackLimits,
                         zone: tuple[float, float] | None, ego_half: float) -> list[FallbackCandidate]:
-    """The candidates in order of preference: "brake" (jerk-limited), where the ego moves "hard" (the same at
-    the jerk ``decel / dt`` of the grid, i.e. the cap reached within one step, as the old stepped fallback did)
+    """The candidates in order of preference: "brake" (jerk-limited), where the ego moves "hard" (the old
+    stepped fallback: ``-decel`` from t = 0 on, released at the stop at the grid's step jerk ``decel / dt``)
     and, where "brake" would stop with the ego's footprint (``ego_half`` m either side of its centre) inside
     the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone)."""
     v0, a0 = max(float(start.ds), 0.0), float(start.dds)
@@ -203,7 +204,9 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
     if not brake:
         return out
     hard_jerk = max(limits.jerk, limits.decel / float(t[1] - t[0]))
-    out.append(_candidate("hard", t, start, braking_segments(v0, a0, hard_jerk, limits.decel), target, limits))
+    hard = dataclasses.replace(start, dds=-limits.decel)          # the step at t = 0, as the old fallback
+    out.append(_candidate("hard", t, hard, braking_segments(v0, -limits.decel, hard_jerk, limits.decel), target,
+                          limits))
     if zone is None:
         return out
     t_stop = sum(d for _, d in brake)

@@ -164,9 +164,9 @@ def test_planner_falls_back_jerk_limited_when_no_collision_is_imminent():
 
 
 def test_a_car_the_ramp_would_hit_but_the_step_clears_makes_the_fallback_brake_hard():
-    # The ramp lengthens the stop by v0·D/(2J) = 4.17 m from 10 m/s (14.2 m, the step 10 m, "hard" at 25 m/s³
-    # 11.0 m). A car standing 17 m ahead (its rear 14.75 m, 12.5 m beyond the ego's front) is hit by the ramped
-    # stop but not by the hard one: the fallback brakes hard. 30 m ahead neither hits it: the ramp.
+    # The ramp lengthens the stop by v0·D/(2J) = 4.17 m from 10 m/s (14.2 m; "hard", the old step, 10 m). A car
+    # standing 17 m ahead (its rear 14.75 m, 12.5 m beyond the ego's front) is hit by the ramped stop but not by
+    # the hard one: the fallback brakes hard. 30 m ahead neither hits it: the ramp.
     half = (2.254, 0.805)
     fr = _brake(_start(10.0, 0.0))[0].frenet
     s_step = np.where(T < 2.0, 10.0 * T - 0.5 * D * T ** 2, 10.0)
@@ -179,7 +179,8 @@ def test_a_car_the_ramp_would_hit_but_the_step_clears_makes_the_fallback_brake_h
     assert stepped == len(T) and ramped < len(T)
     view, plan = _highway_fallback([(17.0, "init")])
     assert plan.diagnostics["fallback_motion"] == "hard"
-    assert plan.trajectory.s[-1] - plan.trajectory.s[0] == pytest.approx(10.0 + 10.0 * D / (2 * D / DT), abs=1e-3)
+    assert plan.trajectory.s[-1] - plan.trajectory.s[0] == pytest.approx(100.0 / (2 * D), abs=0.05)   # the step
+    assert plan.trajectory.a[0] == -D
     assert plan.trajectory.s[-1] - plan.trajectory.s[0] + 2.254 < 17.0 - 2.25
     _, plan = _highway_fallback([(30.0, "init")])
     assert plan.diagnostics["fallback_motion"] == "brake"
@@ -222,9 +223,9 @@ def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflic
     planner = FFStreamsPlanner()
     scene = analyse_scene(view, straight_prediction([], []), planner.config)
     stats = CycleStats(tuple(s.name for s in planner.config.registry))
-    s_rest = float(scene.start.s) + 14.17
-    # Crossing traffic that reaches the braking candidate's rest position at t = 3 s and stays: the braking
-    # candidate is hit there, the continue-through one is past the zone by then.
+    s_rest = float(scene.start.s) + 12.0
+    # Crossing traffic that reaches s0 + 12 m (between the hard stop's 10 m and the ramp's 14.2 m, inside the
+    # zone) at t = 3 s and stays there: both stops are hit, the continue-through one is past the zone by then.
     x, y, th, _, _ = episode.lanes.path.interpolate(s_rest)
     poses = [(float(x) - 3.0 * 6.0 * np.cos(th + np.pi / 2), float(y) - 3.0 * 6.0 * np.sin(th + np.pi / 2),
               float(th + np.pi / 2))]

@@ -110,6 +110,25 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0)
 
 
+#: A neighbour lane is closed to lane changes while a vehicle in it is, or within this many seconds will be
+#: (both at their speeds), alongside the ego (bumpers closer than ``ALONGSIDE_GAP`` m): a careful driver lets
+#: it pass, or overtakes it, before moving over, even where a slow lateral drift would clear it.
+ALONGSIDE_TIME = 3.0
+ALONGSIDE_GAP = 2.0
+
+
+def _alongside(scene: Scene, lane: str, s0: float, v0: float, t0: float) -> bool:
+    """Whether an obstacle in ``lane`` is alongside the ego (at s0, v0 from time t0) within ``ALONGSIDE_TIME``."""
+    tau = np.linspace(0.0, ALONGSIDE_TIME, 7)
+    for i, lane_i in enumerate(scene.obstacle_lane):
+        if lane_i != lane:
+            continue
+        gap = np.abs(scene.obstacle_s[i] + scene.obstacle_v[i] * (t0 + tau) - (s0 + v0 * tau))
+        if np.any(gap < scene.obstacle_half_length[i] + scene.ego_half_length + ALONGSIDE_GAP):
+            return True
+    return False
+
+
 def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> StreamContext:
     """The streams' context at a configuration (s0, v0, l0) reached at time t0 (obstacles advanced at
     their speed)."""
@@ -121,8 +140,8 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> 
             best = s_i
             leader = (s_i - scene.obstacle_half_length[i] - scene.ego_half_length, max(scene.obstacle_v[i], 0.0))
     left, right = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
-    left_l = scene.lanes[left] if left else None
-    right_l = scene.lanes[right] if right else None
+    left_l = scene.lanes[left] if left and not _alongside(scene, left, s0, v0, t0) else None
+    right_l = scene.lanes[right] if right and not _alongside(scene, right, s0, v0, t0) else None
     return StreamContext.create(
         s0=s0, v0=v0, lane_l=scene.lanes[lane], v_desired=scene.v_desired,
         left_l=left_l or 0.0, has_left=left_l is not None, right_l=right_l or 0.0, has_right=right_l is not None,

@@ -154,12 +154,14 @@ def lateral_targets(centre, level: "LevelGrid") -> jax.Array:
     return centre + jnp.linspace(-level.lateral_spread, level.lateral_spread, level.n_lateral)
 
 
-def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: int | None = None) -> EndGrid:
-    """Velocity keeping in lane ``lane_l`` to ``n`` (default ``n_speeds``) end speeds in [v_lo, v_hi]."""
+def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: int | None = None, *,
+                lat_stretch: bool = False) -> EndGrid:
+    """Velocity keeping in lane ``lane_l`` to ``n`` (default ``n_speeds``) end speeds in [v_lo, v_hi]
+    (``lat_stretch``: the lateral move may take longer than T, see ``EndGrid.lat_stretch``)."""
     v_lo = jnp.maximum(v_lo, 0.0)
     v_hi = jnp.maximum(v_hi, v_lo + MARGINS.min_speed_span)
     return velocity_keeping_grid(jnp.linspace(v_lo, v_hi, n or level.n_speeds), lateral_targets(lane_l, level),
-                                 level.horizons, v_desired=ctx.v_desired, l_desired=lane_l)
+                                 level.horizons, v_desired=ctx.v_desired, l_desired=lane_l, lat_stretch=lat_stretch)
 
 
 def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
@@ -197,9 +199,14 @@ def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
 
 
 def _change_grid(ctx: StreamContext, level: "LevelGrid", target) -> EndGrid:
+    """Lane changes to ``target``: half the end speeds reach the lane at T (quick), half take the longer
+    comfortable lateral duration (``SamplingConfig.lat_jerk_target``; the same as the quick ones without it)."""
     m = MARGINS
-    return cruise_grid(ctx, level, target, jnp.minimum(ctx.v0, ctx.v_desired) - m.change_below,
-                       jnp.maximum(ctx.v0, ctx.v_desired) + m.change_above)
+    v_lo = jnp.minimum(ctx.v0, ctx.v_desired) - m.change_below
+    v_hi = jnp.maximum(ctx.v0, ctx.v_desired) + m.change_above
+    n_quick = level.n_speeds // 2
+    return concat_grids(cruise_grid(ctx, level, target, v_lo, v_hi, n_quick),
+                        cruise_grid(ctx, level, target, v_lo, v_hi, level.n_speeds - n_quick, lat_stretch=True))
 
 
 def left_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:

@@ -11,7 +11,9 @@ from flax import struct
 from jax.typing import ArrayLike
 
 _START_FIELDS = ("s", "ds", "dds", "l", "dl", "ddl")
-_GRID_FIELDS = ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired")
+_GRID_FIELDS = ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired", "lat_stretch")
+_BOOL_FIELDS = ("quintic_lon", "lat_stretch")
+_OPTIONAL = {"lat_stretch": False}
 
 
 @struct.dataclass
@@ -63,6 +65,9 @@ class EndGrid:
       v_end: target ṡ at T, m/s.   a_end: target s̈ at T, m/s².
       l_end: lateral target at T, m (reached with l̇ = l̈ = 0).
       v_desired, l_desired: cost targets of the end errors, m/s and m.
+      lat_stretch: True = the lateral duration may exceed T to keep the lateral jerk at
+        ``SamplingConfig.lat_jerk_target`` (a comfortable lane change); False = the
+        lateral target is reached at T (optional in ``create``, default False).
     """
 
     T: jax.Array
@@ -73,6 +78,7 @@ class EndGrid:
     l_end: jax.Array
     v_desired: jax.Array
     l_desired: jax.Array
+    lat_stretch: jax.Array
 
     @property
     def size(self) -> int:
@@ -87,6 +93,8 @@ class EndGrid:
           ValueError: naming the field, for a missing field, shapes that are not
             one common ``[N]``, NaN/inf values, or a non-positive horizon T.
         """
+        fields = {**{k: np.full(np.shape(fields.get("T", 0.0)), v) for k, v in _OPTIONAL.items()
+                     if k not in fields}, **fields}
         missing = set(_GRID_FIELDS) - set(fields)
         if missing or set(fields) - set(_GRID_FIELDS):
             raise ValueError(f"EndGrid: fields must be {_GRID_FIELDS}, got {sorted(fields)}")
@@ -95,12 +103,12 @@ class EndGrid:
         if len(set(shapes.values())) != 1 or len(shapes["T"]) != 1:
             raise ValueError(f"EndGrid: every field must have one common shape [N], got {shapes}")
         for name, arr in arrays.items():
-            if name != "quintic_lon" and not np.all(np.isfinite(arr.astype(np.float64))):
+            if name not in _BOOL_FIELDS and not np.all(np.isfinite(arr.astype(np.float64))):
                 raise ValueError(f"EndGrid: {name} contains NaN or inf")
         if not np.all(arrays["T"] > 0):
             raise ValueError(f"EndGrid: non-positive horizon T (min {arrays['T'].min()!r} s)")
         out = {name: jnp.asarray(arr, dtype=jnp.float32) for name, arr in arrays.items()}
-        out["quintic_lon"] = jnp.asarray(arrays["quintic_lon"], dtype=bool)
+        out.update({name: jnp.asarray(arrays[name], dtype=bool) for name in _BOOL_FIELDS})
         return cls(**out)
 
 
@@ -127,7 +135,7 @@ def _full(value, n: int) -> jax.Array:
     return jnp.broadcast_to(jnp.asarray(value, jnp.float32), (n,))
 
 
-def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -> EndGrid:
+def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0, lat_stretch: bool = False) -> EndGrid:
     """Quartic longitudinal candidates: product of end speeds × lateral targets × horizons.
 
     Pure ``jnp`` (float32): traceable inside jit/vmap (the streams build their grids with it),
@@ -139,6 +147,7 @@ def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -
       T: ``[Nt]`` horizons, s.
       v_desired, l_desired: scalar cost targets, m/s and m.
       a_end: scalar end acceleration s̈(T), m/s².
+      lat_stretch: whether the lateral durations may stretch (``EndGrid.lat_stretch``).
 
     Returns:
       EndGrid of N = Nv·Nl·Nt candidates, ordered with T slowest, then l, then v.
@@ -148,7 +157,8 @@ def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0) -
     n = tt.size
     return _end_grid(T=tt.ravel(), quintic_lon=jnp.full((n,), False), s_end=_full(0.0, n),
                      v_end=vv.ravel(), a_end=_full(a_end, n), l_end=ll.ravel(),
-                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n))
+                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n),
+                     lat_stretch=jnp.full((n,), lat_stretch))
 
 
 def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
@@ -177,7 +187,8 @@ def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
     return _end_grid(T=tt.ravel(), quintic_lon=jnp.full((n,), True),
                      s_end=(ss + s_rate * tt).ravel(), v_end=vv.ravel(),
                      a_end=_full(a_end, n), l_end=ll.ravel(),
-                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n))
+                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n),
+                     lat_stretch=jnp.full((n,), False))
 
 
 def concat_grids(*grids: EndGrid) -> EndGrid:

@@ -96,7 +96,7 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
     ends = [end["s_end"], end["v_end"], end["a_end"]] if end["quintic_lon"] else [end["v_end"],
                                                                                   end["a_end"]]
     c_lon = _solve_tail((st["s"], st["ds"], st["dds"]), T, ends, bool(end["quintic_lon"]))
-    T_lat = _lateral_duration(cfg, T, abs(end["l_end"] - st["l"]))
+    T_lat = _lateral_duration(cfg, T, abs(end["l_end"] - st["l"])) if end["lat_stretch"] else T
     c_lat = _solve_tail((st["l"], st["dl"], st["ddl"]), T_lat, [end["l_end"], 0.0, 0.0], True)
     fr = _samples(c_lon, c_lat, T, T_lat, t)
     cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
@@ -146,7 +146,7 @@ def sample_candidates_numpy(config: SamplingConfig, path: PathTable, start: Fren
     p["s"] = float(path.s0) + float(path.ds) * np.arange(p["x"].shape[0])
     st = {k: float(getattr(start, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")}
     cols = {k: np.asarray(getattr(grid, k)) for k in ("T", "quintic_lon", "s_end", "v_end", "a_end",
-                                                       "l_end", "v_desired", "l_desired")}
+                                                       "l_end", "v_desired", "l_desired", "lat_stretch")}
     rows = [_one_candidate(config, p, st, {k: v[i].item() for k, v in cols.items()}, t)
             for i in range(cols["T"].shape[0])]
     out = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}

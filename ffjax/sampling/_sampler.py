@@ -159,14 +159,15 @@ def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, T_lat,
                 dddl=jnp.where(past_lat, zero, part(lat, 3)))
 
 
-def _lateral_duration(config: SamplingConfig, T, l0, l_end):
-    """T_lat = max(T, min(cbrt(60·|l_end − l0| / lat_jerk_target), lat_duration_max)), s.
+def _lateral_duration(config: SamplingConfig, T, l0, l_end, stretch_allowed=True):
+    """T_lat = max(T, min(cbrt(60·|l_end − l0| / lat_jerk_target), lat_duration_max)) where
+    ``stretch_allowed`` (``EndGrid.lat_stretch``), else T, s.
 
     60·d/T³ is the peak jerk of a rest-to-rest quintic over d; with the default
     target inf the cube root is 0 and T_lat is exactly T. Broadcasts elementwise.
     """
     stretch = jnp.cbrt(60.0 * jnp.abs(l_end - l0) / config.lat_jerk_target)
-    return jnp.maximum(T, jnp.minimum(stretch, config.lat_duration_max))
+    return jnp.where(stretch_allowed, jnp.maximum(T, jnp.minimum(stretch, config.lat_duration_max)), T)
 
 
 def _costs(config: SamplingConfig, end: EndGrid, e_fr: dict, c_lon, c_lat, T_lat) -> dict:
@@ -185,7 +186,7 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     c_lon = jnp.where(end.quintic_lon,
                       quintic_coefficients(lon0, (end.s_end, end.v_end, end.a_end), end.T),
                       quartic_coefficients(lon0, (end.v_end, end.a_end), end.T))
-    T_lat = _lateral_duration(config, end.T, start.l, end.l_end)
+    T_lat = _lateral_duration(config, end.T, start.l, end.l_end, end.lat_stretch)
     c_lat = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), T_lat)
     fr = _frenet_samples(c_lon, c_lat, start, end, T_lat, t)
     cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)

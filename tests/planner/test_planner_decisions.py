@@ -62,7 +62,15 @@ def test_fast_neighbour_from_behind_blocks_the_lane_change(planner):
     behind = lane_pose(episode.lanes, s0 - 12.0, lane="left")
     prediction = straight_prediction([front, behind], [4.0, 16.0])
     plan = planner.plan(view, prediction)
-    assert plan.decision not in (Decision.LEFT_CHANGE, Decision.RIGHT_CHANGE, Decision.OVERTAKE)
+    # The ego keeps its whole body in its own lane until the neighbour is past it: either it does not change
+    # lanes, or it begins a slow (comfortable, > 5 s) change that crosses the lane line behind the neighbour.
+    traj = plan.trajectory
+    neighbour_rear = (s0 - 12.0 + 16.0 * np.asarray(traj.t)) - 2.25
+    alongside = neighbour_rear < np.asarray(traj.s) + 0.5 * view.ego_length
+    body_left = np.asarray(traj.l) + 0.5 * view.ego_width
+    assert np.all(body_left[alongside] <= 0.5 * episode.lanes.width), plan.decision
+    if plan.decision in (Decision.LEFT_CHANGE, Decision.RIGHT_CHANGE, Decision.OVERTAKE):
+        assert plan.diagnostics["discomfort"] == 0.0
     _check_plan(planner, view, prediction, plan)
     # Once the neighbour is far ahead, the same front obstacle is overtaken.
     passed = lane_pose(episode.lanes, s0 + 60.0, lane="left")

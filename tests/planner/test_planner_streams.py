@@ -68,7 +68,8 @@ def _toy_config(**kw) -> PlannerConfig:
 def test_a_registered_toy_stream_is_certified_and_chosen(tmp_path):
     view, _ = view_of("overtake", 13.0)
     empty = Prediction.empty(0.2 * np.arange(61))
-    only = FFStreamsPlanner(_toy_config(streams=("slow_down",)))
+    # Without comfort limits (the paper's planner) level 1's plan ends the cycle, so the count is one level's.
+    only = FFStreamsPlanner(_toy_config(streams=("slow_down",), comfort=None))
     plan = only.plan(view, empty)
     assert [a.name for a in plan.actions] == ["slow_down"]
     assert plan.decision is Decision.YIELD and plan.diagnostics["maneuvers"] == "slow_down"

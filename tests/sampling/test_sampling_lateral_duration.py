@@ -9,6 +9,7 @@ from ffjax.sampling import (
     EndGrid,
     FrenetStart,
     SamplingConfig,
+    position_grid,
     sample_candidates,
     sample_candidates_numpy,
     velocity_keeping_grid,
@@ -21,7 +22,8 @@ HORIZONS = [2.0, 3.0, 4.0, 5.0]
 
 def _lane_change_grid():
     """Changes of ±LANE and a lane keep at each horizon (2 to 5 s)."""
-    return velocity_keeping_grid([15.0], [-LANE, 0.0, LANE], HORIZONS, v_desired=15.0, l_desired=0.0)
+    return velocity_keeping_grid([15.0], [-LANE, 0.0, LANE], HORIZONS, v_desired=15.0, l_desired=0.0,
+                                 lat_stretch=True)
 
 
 def _third_difference(x: np.ndarray, dt: float) -> np.ndarray:
@@ -65,9 +67,10 @@ def _random_start(rng) -> FrenetStart:
 
 
 def _random_grid(rng, n: int = 120) -> EndGrid:
+    """Random candidates, a fifth of them not allowed to stretch their lateral duration."""
     return EndGrid.create(T=rng.uniform(1.0, 6.0, n), quintic_lon=np.zeros(n, bool), s_end=np.zeros(n),
                           v_end=rng.uniform(4.0, 20.0, n), a_end=np.zeros(n), l_end=rng.uniform(-5, 5, n),
-                          v_desired=np.full(n, 12.0), l_desired=np.zeros(n))
+                          v_desired=np.full(n, 12.0), l_desired=np.zeros(n), lat_stretch=rng.random(n) < 0.8)
 
 
 @pytest.mark.parametrize("target", [0.5, 0.9, np.inf])
@@ -80,6 +83,7 @@ def test_T_lat_formula_and_end_state_at_T_on_the_lateral_quintic(curved_path, ta
         T, T_lat = np.asarray(grid.T, np.float64), np.asarray(out.T_lat, np.float64)
         dist = np.abs(np.asarray(grid.l_end, np.float64) - float(start.l))
         expect = np.maximum(T, np.minimum(np.cbrt(60 * dist / target), config.lat_duration_max))
+        expect = np.where(np.asarray(grid.lat_stretch), expect, T)          # a quick candidate keeps T
         np.testing.assert_allclose(T_lat, expect, rtol=1e-6)
         assert np.all(out.T_lat >= out.T)
         if np.isinf(target):
@@ -105,7 +109,7 @@ def test_T_lat_formula_and_end_state_at_T_on_the_lateral_quintic(curved_path, ta
 
 
 def test_lateral_motion_continues_past_T_and_stops_at_T_lat(straight_path):
-    grid = velocity_keeping_grid([15.0], [LANE], [3.0], v_desired=15.0, l_desired=LANE)
+    grid = velocity_keeping_grid([15.0], [LANE], [3.0], v_desired=15.0, l_desired=LANE, lat_stretch=True)
     config = SamplingConfig(num_steps=46, lat_jerk_target=0.9)  # T_lat = cbrt(240) ≈ 6.21 s
     out = sample_candidates(config, straight_path, FrenetStart.create(**AT_REST), grid)
     t, T_lat = np.asarray(out.t), float(out.T_lat[0])
@@ -120,7 +124,8 @@ def test_lateral_motion_continues_past_T_and_stops_at_T_lat(straight_path):
 
 def test_duration_is_clamped_but_never_below_T(straight_path):
     grid = EndGrid.create(T=[3.0, 10.0, 3.0], quintic_lon=[False] * 3, s_end=[0.0] * 3, v_end=[15.0] * 3,
-                          a_end=[0.0] * 3, l_end=[LANE, LANE, 0.0], v_desired=[15.0] * 3, l_desired=[0.0] * 3)
+                          a_end=[0.0] * 3, l_end=[LANE, LANE, 0.0], v_desired=[15.0] * 3, l_desired=[0.0] * 3,
+                          lat_stretch=[True] * 3)
     start = FrenetStart.create(**AT_REST)
     out = sample_candidates(SamplingConfig(lat_jerk_target=0.01), straight_path, start, grid)
     np.testing.assert_array_equal(np.asarray(out.T_lat), [8.0, 10.0, 3.0])  # cbrt(21600) ≈ 27.8 s → 8 s
@@ -152,3 +157,19 @@ def test_bad_lateral_duration_fields_raise_naming_the_field(straight_path, chang
         sample_candidates(config, straight_path, start, _lane_change_grid())
     with pytest.raises(ValueError, match=f"SamplingConfig: {name} must be > 0"):
         sample_candidates_numpy(config, straight_path, start, _lane_change_grid())
+
+
+def test_curvature_bound_is_waived_only_below_kappa_min_speed(straight_path):
+    """A stop whose small lateral correction is still settling: κ of the Frenet trajectory grows without
+    bound as the speed vanishes (v²κ stays small). The curvature mask rejects it unless speeds below
+    ``kappa_min_speed`` are exempt; the numpy reference agrees."""
+    start = FrenetStart.create(s=10.0, ds=1.4, dds=-0.5, l=0.27, dl=0.03, ddl=0.0)
+    grid = position_grid([11.5], 0.0, [0.3], [4.0], v_desired=3.0, l_desired=0.3)
+    for min_speed, accepted in ((0.0, False), (1.0, True)):
+        config = SamplingConfig(kappa_min_speed=min_speed)
+        out = sample_candidates(config, straight_path, start, grid)
+        ref = sample_candidates_numpy(config, straight_path, start, grid)
+        assert bool(out.ok_curvature[0]) is accepted and bool(ref["ok_curvature"][0]) is accepted
+        if accepted:
+            fast = np.asarray(out.v[0]) >= min_speed
+            assert np.all(np.abs(np.asarray(out.kappa[0])[fast]) <= config.kappa_max)

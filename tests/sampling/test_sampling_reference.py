@@ -31,7 +31,7 @@ def _random_case(rng: np.random.Generator):
         T=T, quintic_lon=rng.random(n) < 0.4,
         s_end=float(start.s) + 0.5 * (float(start.ds) + v_end) * T * rng.uniform(0.8, 1.1, n),
         v_end=v_end, a_end=rng.uniform(-0.5, 0.5, n), l_end=rng.uniform(-4, 4, n),
-        v_desired=np.full(n, 12.0), l_desired=np.zeros(n))
+        v_desired=np.full(n, 12.0), l_desired=np.zeros(n), lat_stretch=rng.random(n) < 0.8)
     return start, grid
 
 

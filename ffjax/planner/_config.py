@@ -14,10 +14,11 @@ from ._streams import DEFAULT_STREAMS, STREAMS, Stream, check_streams
 __all__ = ["ComfortLimits", "LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
 
 
-#: m/s: the planner checks the curvature bound only above this speed (``SamplingConfig.kappa_min_speed``): a
-#: stop whose lateral correction is still settling has κ → ∞ as v → 0, and the stop streams lost every
-#: candidate near a stop line to the curvature mask.
-KAPPA_MIN_SPEED = 1.0
+#: m/s: the planner checks the curvature bound only above this speed (``SamplingConfig.kappa_min_speed``).
+#: 0: everywhere. Near a standstill the κ of a Frenet trajectory with a lateral correction still settling
+#: grows without bound; waiving the bound below 1 m/s let the stop streams plan stops that turn the ego on
+#: the spot (κ = 26 1/m at 0.04 m/s, yaw 0.2 rad per step: off the road in a left turn, seed 1011).
+KAPPA_MIN_SPEED = 0.0
 
 
 @dataclass(frozen=True)
@@ -27,16 +28,17 @@ class ComfortLimits:
     driven 0.2 s states. Not in the paper, whose only limit is a_max.
 
     A certified candidate that exceeds a bound by the ratio r (``LevelResult.discomfort`` = r − 1 > 0)
-    still certifies, at the extra cost ``penalty·(1 + discomfort)``: a comfortable plan wins whenever one
-    exists, and otherwise the least uncomfortable safe one. A level whose best plan is uncomfortable does
-    not end the cycle while a denser level remains.
+    still certifies, at the extra cost ``penalty + penalty_per_excess·discomfort``: of two plans that make
+    the same progress the comfortable one wins, and discomfort trades against progress (the cost's
+    speed-error term; staying behind a slow car at 5 m/s under a 15 m/s target costs ~100). A level whose
+    best plan is uncomfortable does not end the cycle while a denser level remains.
 
     Attributes:
         acc, dec, lat_acc: bounds on the tangential acceleration, the deceleration and |v²κ|, m/s².
         lon_jerk, lat_jerk: bounds on the step-to-step change of a and of v²κ over dt, m/s³.
         lane_change_jerk: the sampler's ``lat_jerk_target``: a lateral move of d m takes at least
             cbrt(60·d / lane_change_jerk) s (a 3.6 m lane change ≈ 6.5 s), m/s³.
-        penalty: cost added to an uncomfortable candidate (the plan costs are O(10)).
+        penalty, penalty_per_excess: cost of an uncomfortable candidate, and per unit of ``discomfort``.
         curve_lookahead: how far ahead (m, at least; 4 s at the start speed if more) the cruise target
             slows for curvature: v ≤ sqrt(lat_acc/κ) and v ≤ cbrt(lat_jerk/|dκ/ds|).
     """
@@ -47,7 +49,8 @@ class ComfortLimits:
     lon_jerk: float = 0.8
     lat_jerk: float = 0.8
     lane_change_jerk: float = 0.7
-    penalty: float = 100.0
+    penalty: float = 10.0
+    penalty_per_excess: float = 30.0
     curve_lookahead: float = 30.0
 
     def bounds(self) -> tuple[float, float, float, float, float]:
@@ -95,8 +98,8 @@ class PlannerConfig:
     """Everything the FFStreams++ cycle needs (override with ``dataclasses.replace``).
 
     Attributes:
-        sampling: the paper's weights and limits and the 0.2 s / 5 s grid (the curvature bound checked above
-            ``KAPPA_MIN_SPEED``); the levels sample with ``nominal_sampling``.
+        sampling: the paper's weights and limits and the 0.2 s / 5 s grid; the levels sample with
+            ``nominal_sampling``.
         collision: ego footprint, safety margins (per side) and prediction modes counted
             (default: the two most probable, as in the paper).
         levels: one ``LevelGrid`` per planning level.
@@ -117,7 +120,9 @@ class PlannerConfig:
             ``reservation_radius`` m of the zone centre reserves the zone, ``reservation_margin`` s earlier and
             later (not in the paper). While the zone is reserved, every candidate keeps the ego able to stop
             its front the collision margin ``margin_lon`` before the zone at ``reservation_stop_decel`` m/s² (a
-            gentle stop stays possible when the reservation grows).
+            gentle stop stays possible when the reservation grows). The ego may go first instead only if its
+            rear leaves the zone ``go_first_margin`` s before the reservation begins (a prediction that
+            changes by less than that cannot strand it in the zone).
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
         streams: the names of the registry's streams whose candidates may be certified (the paper's six by
@@ -138,6 +143,9 @@ class PlannerConfig:
             this time (s), or up to the stop where that comes earlier.
         fallback_lat_acc: bound on the fallback's lateral acceleration |l̈| while steering back, m/s² (where a
             short stop cannot keep it, the fallback steers back only part of the way).
+        switch_cost: added to the cost of a first trajectory whose maneuver differs from the first maneuver of
+            the previous cycle's plan (``FFStreamsPlanner`` remembers it until ``reset``): a maneuver is kept
+            unless another is clearly better (0 = memoryless, the paper's).
     """
 
     sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig(kappa_min_speed=KAPPA_MIN_SPEED))
@@ -157,6 +165,7 @@ class PlannerConfig:
     reservation_radius: float = 3.0
     reservation_margin: float = 1.0
     reservation_stop_decel: float = 1.5
+    go_first_margin: float = 1.5
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
     search_weight: float = 1.0
@@ -169,6 +178,7 @@ class PlannerConfig:
     fallback_jerk: float = 6.0
     fallback_steer_time: float = 3.0
     fallback_lat_acc: float = 3.0
+    switch_cost: float = 2.0
 
     def __post_init__(self):
         check_streams(self.registry, self.domain)

@@ -48,7 +48,8 @@ class LevelParams:
         stop_line, stop_decel: while the conflict zone is reserved, the ego must be able to stop with its front
             before ``stop_line`` (m along the route) at ``stop_decel`` (``[B]``, per start) m/s² (inf where
             there is no zone).
-        reserved_until: ``[B]`` the last time (s from each start) at which the zone is reserved (-inf: never).
+        reserved_from, reserved_until: ``[B]`` the first and last time (s from each start) at which the zone is
+            reserved (inf, -inf: never).
         comfort: ``[5]`` the comfort bounds (acceleration, deceleration, |lateral acceleration| m/s²,
             |longitudinal jerk|, |lateral jerk| m/s³) a candidate's ``discomfort`` is measured against
             (inf: every candidate is comfortable).
@@ -61,6 +62,7 @@ class LevelParams:
     ego_half: ArrayLike
     stop_line: ArrayLike
     stop_decel: HostOrDevice
+    reserved_from: HostOrDevice
     reserved_until: HostOrDevice
     comfort: HostOrDevice
 
@@ -117,15 +119,17 @@ def _consumed_samples(sampling, path, starts: FrenetStart, contexts, *, level, s
 def _mask_stage(cand: Candidates | types.SimpleNamespace, s_rest, params: LevelParams):
     """Stage 2: the planner's own masks, ``lat_ok`` and ``zone_ok`` ``[B,N]``.
 
-    ``lat_ok`` also holds the stopping invariant before a reserved conflict zone: at every step up to the
-    end of the reservation the ego's front is before ``stop_line`` with ṡ² ≤ 2·stop_decel·(gap to it), so
-    that a reservation that grows (a prediction that changes) never finds the ego too close to stop."""
+    ``lat_ok`` also holds the stopping invariant before a reserved conflict zone: at every step while the
+    zone is reserved, unless the ego's rear has left the zone (it went first, before the reservation), its
+    front is before ``stop_line`` with ṡ² ≤ 2·stop_decel·(gap to it), so that a reservation that grows (a
+    prediction that changes) never finds the ego too close to stop."""
     zone, half = params.zone, params.ego_half
     steps = cand.s.shape[-1]
     t = params.dt * jnp.arange(steps, dtype=jnp.float32)
     gap = params.stop_line - (cand.s + half)
     stoppable = (gap >= 0.0) & (jnp.maximum(cand.ds, 0.0) ** 2 <= 2.0 * params.stop_decel[:, None, None] * gap)
-    reserved = t[None, None, :] <= params.reserved_until[:, None, None]
+    reserved = (t[None, None, :] >= params.reserved_from[:, None, None]) \
+        & (t[None, None, :] <= params.reserved_until[:, None, None]) & (cand.s - half < zone[1])
     lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)
                      & (jnp.abs(cand.dl) <= MAX_HEADING_TAN * jnp.maximum(cand.ds, 0.0) + 0.01)
                      & (stoppable | ~reserved), axis=-1)

@@ -85,14 +85,15 @@ def _obstacle_window(pred: Prediction, start: int, steps: int) -> ObstacleWindow
                           np.concatenate([width, np.zeros(pad, np.float32)]))
 
 
-def _reserved_until(pred: Prediction, dt: float) -> float:
-    """The last time (s) at which a conflict-zone reservation row (``ids`` < 0) of ``pred`` is active
-    (-inf where none is)."""
+def _reserved_span(pred: Prediction, dt: float) -> tuple[float, float]:
+    """The first and last time (s) at which a conflict-zone reservation row (``ids`` < 0) of ``pred`` is
+    active ((inf, -inf) where none is)."""
     rows = pred.ids < 0
-    if not rows.any():
-        return -np.inf
-    active = (np.abs(pred.xy[rows, 0, :, 0]) < 0.5 * _FAR).any(axis=0)
-    return float(np.flatnonzero(active)[-1] * dt) if active.any() else -np.inf
+    active = (np.abs(pred.xy[rows, 0, :, 0]) < 0.5 * _FAR).any(axis=0) if rows.any() else np.zeros(1, bool)
+    if not active.any():
+        return np.inf, -np.inf
+    steps = np.flatnonzero(active)
+    return float(steps[0] * dt), float(steps[-1] * dt)
 
 
 class FFStreamsPlanner:
@@ -102,6 +103,7 @@ class FFStreamsPlanner:
         self.config = config or PlannerConfig()
         self._path_memo: tuple | None = None
         self._stream_of_action = {s.action: s for s in self.config.registry}
+        self._last_stream: str | None = None      # the first maneuver of the last cycle's plan (switch_cost)
 
     # -- helpers ---------------------------------------------------------------------------------
     def _path_table(self, path) -> PathTable:
@@ -159,17 +161,19 @@ class FFStreamsPlanner:
         # The stopping invariant before a reserved zone, per start: its line is the zone's entry less the
         # collision margin (the stop targets keep stop_margin); a start already past it is committed, and one
         # too fast for the gentle deceleration may brake as hard as it now must, with room to ramp up to it.
-        until = _reserved_until(pred, dt)
+        since, until = _reserved_span(pred, dt)
         stop_line = zone[0] - float(cfg.collision.margin_lon) if np.isfinite(zone[0]) else np.inf
         gaps = np.array([stop_line - (q.frenet[0] + scene.ego_half_length) for q in starts])
         speeds = np.array([max(q.frenet[1], 0.0) for q in starts])
-        reserved_until = np.where(gaps > 0, until - np.array([q.t for q in starts]), -np.inf).astype(np.float32)
+        t_start = np.array([q.t for q in starts])
+        reserved_until = np.where(gaps > 0, until - t_start, -np.inf).astype(np.float32)
+        reserved_from = (since - cfg.go_first_margin - t_start).astype(np.float32)
         needed = RAMP_ROOM * speeds ** 2 / (2.0 * np.maximum(gaps, 1e-3))
         stop_decel = np.maximum(cfg.reservation_stop_decel, needed).astype(np.float32)
         params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
                              a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
                              ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
-                             stop_decel=stop_decel, reserved_until=reserved_until,
+                             stop_decel=stop_decel, reserved_from=reserved_from, reserved_until=reserved_until,
                              comfort=np.asarray(cfg.comfort_bounds, np.float32))
         out = evaluate_level(sampling or cfg.nominal_sampling, cfg.collision, path, batch_start, batch_ctx, root,
                              chained, params, level=level, streams=streams, brake_steps=cfg.brake_steps)
@@ -189,12 +193,19 @@ class FFStreamsPlanner:
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
         chains_later = index + 1 < cfg.max_level and cfg.levels[index + 1].chain_starts > 0
         feasible, first, T = out.feasible, out.first, out.T
-        # An uncomfortable candidate certifies at a penalty: comfortable plans win where they exist.
-        penalty = cfg.comfort.penalty if cfg.comfort is not None else 0.0
-        cost = out.cost + np.where(out.discomfort > 0, penalty * (1.0 + out.discomfort), 0.0)
+        # An uncomfortable candidate certifies at a penalty: comfortable plans win where they exist. A first
+        # trajectory of another maneuver than the last cycle's pays switch_cost (no flicker between near ties).
+        comfort = cfg.comfort
+        extra = 0.0 if comfort is None else comfort.penalty + comfort.penalty_per_excess * out.discomfort
+        cost = out.cost + np.where(out.discomfort > 0, extra, 0.0)
         clear = (first >= steps).all(axis=1)
         safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size
+        if self._last_stream is not None and cfg.switch_cost:
+            stream_of = np.repeat(np.tile(np.arange(len(streams)), len(starts)), n_s)
+            from_root = np.repeat(np.array([q is graph.root for q in starts]), len(streams) * n_s)
+            last = [s.name for s in streams].index(self._last_stream)
+            cost = cost + np.where(from_root & (stream_of != last), cfg.switch_cost, 0.0)
         picks: list[tuple[int, int, str, bool]] = []       # (start b, flat index, stream, is chain candidate)
         seen_starts = set()
         for b, q in enumerate(starts):
@@ -299,7 +310,8 @@ class FFStreamsPlanner:
             warm_levels(self, view, placeholder_prediction(prediction.t, count, modes, _FAR))
 
     def reset(self) -> None:
-        """Nothing to forget between episodes: a cycle depends only on its view and prediction."""
+        """Forget the last cycle's maneuver (a new episode pays no switch cost on its first cycle)."""
+        self._last_stream = None
 
     @property
     def timing(self):
@@ -339,6 +351,7 @@ class FFStreamsPlanner:
         stats.emergency = emergency
         stats.t_total = time.perf_counter() - t_start
         if result is None or not result.solved:
+            self._last_stream = None
             return self._fallback(view, scene, level, stats, pred)
         return self._to_plan(graph, result, level, stats)
 
@@ -366,6 +379,7 @@ class FFStreamsPlanner:
         stitched = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         diagnostics = stats.diagnostics(level, fallback=False, cost=result.cost, maneuvers=[e.stream for e in edges])
         diagnostics["discomfort"] = max(e.discomfort for e in edges)
+        self._last_stream = edges[0].stream
         return Plan(actions, PlannedTrajectory(**stitched), self._stream_of_action[moves[0][0]].decision, diagnostics)
 
     def _fallback(self, view: WorldView, scene: Scene, level: int, stats: CycleStats,

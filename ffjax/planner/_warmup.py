@@ -58,7 +58,7 @@ def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
     for index, grid in enumerate(cfg.levels):
         chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats, warm=True)
     if cfg.emergency_decel > cfg.sampling.a_max:          # as in ``_cycle``'s emergency level
-        hard = cfg.sampling.replace(a_max=cfg.emergency_decel)
+        hard = cfg.nominal_sampling.replace(a_max=cfg.emergency_decel)
         planner._level(0, cfg.levels[0], graph, scene, pred, path, [], stats, sampling=hard, only=("yield", "stop"),
                        warm=True)
 

@@ -117,3 +117,21 @@ def test_reserved_zone_keeps_a_stop_possible(planner, speed):
     assert np.all(gap >= -1e-3)
     assert np.all(np.maximum(plan.trajectory.ds, 0.0) ** 2 <= 2 * decel * np.maximum(gap, 0) + 1e-2)
     assert plan.trajectory.v[-1] < 0.5                       # it stops: the zone stays reserved
+
+
+def test_switch_cost_keeps_the_last_maneuver_unless_another_is_clearly_better():
+    """The planner remembers its last first maneuver until ``reset``: on an empty road it follows, but right
+    after a cycle that yielded to a slow car it keeps yielding when switching costs more than the gain, and
+    follows again after ``reset`` or with ``switch_cost=0``."""
+    view, episode = view_of("overtake", 13.0)
+    view = dataclasses.replace(view, lanes=dataclasses.replace(view.lanes, left=None, right=None))
+    s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
+    x, y, theta, _, _ = episode.lanes.path.interpolate(s0 + 40.0)
+    slow = straight_prediction([(x, y, theta)], [6.0])
+    empty = straight_prediction(np.zeros((0, 3)), np.zeros(0))
+    for cost, expected in ((1e3, "YIELD"), (0.0, "FOLLOW")):
+        planner = FFStreamsPlanner(PlannerConfig(switch_cost=cost))
+        assert planner.plan(view, slow).decision.value == "YIELD"
+        assert planner.plan(view, empty).decision.value == expected
+        planner.reset()
+        assert planner.plan(view, empty).decision.value == "FOLLOW"

@@ -386,8 +386,8 @@ class FFStreamsPlanner:
                   pred: Prediction | None = None) -> Plan:
         """Jerk-limited braking to a stop (cap ``emergency_decel``, jerk ``fallback_jerk``) while steering back
         to the nearest lane centre; the same stop at the grid's step jerk, or (where braking would stop inside
-        the conflict zone) going on through the zone, where ``pred`` (the cycle's prediction; its reservation
-        rows left out) sees their first collision later (see ``_fallback.py``). Starts from the ego's state along
+        the conflict zone) going on through the zone, where ``pred`` (the cycle's prediction, its reservation
+        rows included) sees their first collision later (see ``_fallback.py``). Starts from the ego's state along
         the route (``WorldView`` refuses non-finite states, a reversing ego and a heading against the route,
         so ``ds`` is finite and, but for rounding, >= 0)."""
         cfg = self.config
@@ -398,12 +398,13 @@ class FFStreamsPlanner:
         carts = [to_cartesian(view.lanes.path, c.frenet) for c in candidates]
         choice = 0
         if len(candidates) > 1 and pred is not None and pred.num_obstacles:
-            real = np.asarray(pred.ids) >= 0
+            # The reservation rows count: a gentle stop that ends inside a reserved zone is the collision the
+            # reservation exists to prevent (fast left-turn starts ran into the turning oncoming car that way).
             xy, yaw = prediction_window(pred, 0, len(t))
             half = (0.5 * cfg.collision.ego_length + cfg.collision.margin_lon,
                     0.5 * cfg.collision.ego_width + cfg.collision.margin_lat)
-            first = [first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), half, xy[real], yaw[real],
-                                     np.asarray(pred.length)[real], np.asarray(pred.width)[real]) for c in carts]
+            first = [first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), half, xy, yaw,
+                                     np.asarray(pred.length), np.asarray(pred.width)) for c in carts]
             choice = choose_candidate([c.name for c in candidates], first, len(t))
         fr, cart = candidates[choice].frenet, carts[choice]
         arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}

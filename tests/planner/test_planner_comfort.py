@@ -135,3 +135,45 @@ def test_switch_cost_keeps_the_last_maneuver_unless_another_is_clearly_better():
         assert planner.plan(view, empty).decision.value == expected
         planner.reset()
         assert planner.plan(view, empty).decision.value == "FOLLOW"
+
+
+def _crossing(episode, distance_to_crossing: float, speed: float):
+    """The straight set-up's other vehicle predicted along its lane at constant speed (one mode)."""
+    from ffjax.predict import Prediction
+    from ffjax.world import path_crossing, reference_path
+    net = episode.setup.loaded.scenario.lanelet_network
+    path = reference_path(net, episode.setup.obstacles[0].route)
+    _, s_cross = path_crossing(episode.lanes.path, path)
+    s = s_cross - distance_to_crossing + speed * 0.2 * np.arange(61)
+    x, y, theta, _, _ = path.interpolate(s)
+    return Prediction(0.2 * np.arange(61), np.stack([x, y], -1)[None, None], theta[None, None], np.ones((1, 1)),
+                      np.array([5.0]), np.array([2.0]), np.array([1]))
+
+
+def test_goes_first_when_the_gap_is_large(planner):
+    """The other vehicle reaches the zone only after the ego, at its speed, has long cleared it (the
+    reservation starts more than ``go_first_margin`` s after the ego's rear leaves the zone): the ego goes
+    first without slowing down; with the vehicle close to the zone it does not."""
+    view, episode = view_of("straight", 9.0)
+    zone = episode.conflict_s
+    far = _crossing(episode, 60.0, 8.0)                  # near the zone from ~6 s on
+    plan = planner.plan(view, far)
+    assert plan.decision.value == "FOLLOW" and float(np.min(plan.trajectory.v)) > 8.0
+    assert float(plan.trajectory.s[-1]) - 0.5 * EGO_VEHICLE.length > zone[1]
+    near = planner.plan(view, _crossing(episode, 20.0, 8.0))
+    assert float(near.trajectory.s[-1]) + 0.5 * EGO_VEHICLE.length < zone[0]
+
+
+def test_slows_to_let_the_oncoming_car_pass_and_goes_on_without_stopping(scenarios_dir):
+    """Real map, left turn, a slow start (3.5 m/s) with the oncoming car about to cross: the ego slows well
+    below its start speed, never stops, never falls back, and turns comfortably (OPM normal)."""
+    from ffjax.predict import ConstantVelocityPredictor
+    from ffjax.sim import make_episode, run_episode
+    from ffjax.world import paper_setup
+    setup = paper_setup("left_turn", map_kind="real", scenarios_dir=scenarios_dir)
+    result = run_episode(make_episode(setup, 1004), FFStreamsPlanner(), ConstantVelocityPredictor())
+    speeds = np.array([r["ego_v"] for r in result.log])
+    assert result.outcome == "success" and result.metrics["opm_class"] in ("normal", "public_transport")
+    assert result.metrics["fallback_cycles"] == 0 and result.metrics["emergency_cycles"] == 0
+    assert speeds.min() < 0.5 * speeds[0] and speeds[speeds.argmin():].max() > speeds[0]
+    assert speeds.min() > 0.1

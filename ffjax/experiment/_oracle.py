@@ -164,7 +164,8 @@ def blocked_mask(episode: Episode, s_grid: np.ndarray, times: np.ndarray, inflat
 def _goal_mask(episode: Episode, s_grid: np.ndarray) -> np.ndarray:
     """Whether the route point at each s lies in a goal shape (the episode's ``_in_goal`` test)."""
     x, y, _, _, _ = episode.lanes.path.interpolate(s_grid)
-    shapes = [st.position for st in episode.setup.goal.state_list if getattr(st, "position", None) is not None]
+    positions = (getattr(st, "position", None) for st in episode.setup.goal.state_list)
+    shapes = [shape for shape in positions if shape is not None]
     return np.array([any(sh.contains_point(np.array([px, py])) for sh in shapes) for px, py in zip(x, y)])
 
 

@@ -159,7 +159,7 @@ def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, T_lat,
                 dddl=jnp.where(past_lat, zero, part(lat, 3)))
 
 
-def _lateral_duration(config: SamplingConfig, T, l0, l_end, stretch_allowed=True):
+def _lateral_duration(config: SamplingConfig, T, l0, l_end, stretch_allowed: jax.Array | bool = True):
     """T_lat = max(T, min(cbrt(60·|l_end − l0| / lat_jerk_target), lat_duration_max)) where
     ``stretch_allowed`` (``EndGrid.lat_stretch``), else T, s.
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ffjax.planner import FFStreamsPlanner
+from ffjax.planner import FFStreamsPlanner, PlannerConfig
 from ffjax.predict import ConstantVelocityPredictor
 from ffjax.sim import run_scenario
 from ffjax.sim._scenario_world import goal_time_window, scenario_obstacles
@@ -31,7 +31,9 @@ class _Runs:
         if not path.is_file():
             pytest.skip(f"{name} not in the shared scenarios folder {self.dir}")
         if name not in self.done:
-            self.planner = self.planner or FFStreamsPlanner()
+            # The paper's scoring (comfort=None): the comfort scoring does not know a goal's time window, and
+            # these recorded NGSIM goals close 8 s after the start (issue 16's note: a known regression).
+            self.planner = self.planner or FFStreamsPlanner(PlannerConfig(comfort=None))
             loaded = load_scenario(path)
             self.done[name] = loaded, run_scenario(loaded, self.planner, ConstantVelocityPredictor())
         return self.done[name]

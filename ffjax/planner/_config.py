@@ -143,6 +143,8 @@ class PlannerConfig:
             this time (s), or up to the stop where that comes earlier.
         fallback_lat_acc: bound on the fallback's lateral acceleration |l̈| while steering back, m/s² (where a
             short stop cannot keep it, the fallback steers back only part of the way).
+        fallback_escape_acc: where braking would stop the ego inside the conflict zone, the fallback may also
+            leave the zone accelerating at this rate (m/s², "escape"; a firm but ordinary pull-away).
         switch_cost: added to the cost of a first trajectory whose maneuver differs from the first maneuver of
             the previous cycle's plan (``FFStreamsPlanner`` remembers it until ``reset``): a maneuver is kept
             unless another is clearly better (0 = memoryless, the paper's).
@@ -178,6 +180,7 @@ class PlannerConfig:
     fallback_jerk: float = 6.0
     fallback_steer_time: float = 3.0
     fallback_lat_acc: float = 3.0
+    fallback_escape_acc: float = 3.0
     switch_cost: float = 2.0
 
     def __post_init__(self):

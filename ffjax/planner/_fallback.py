@@ -22,7 +22,9 @@ the old stepped fallback (``-decel`` from t = 0 on, so 0.42·v0 m shorter than "
 at the grid's step jerk), so that the ramp costs no distance where the prediction sees it collide earlier
 ("braking only as hard as needed"); and, where "brake" would end at rest inside the conflict zone (in the
 crossing traffic's way), "continue": the speed kept (acceleration ramped to 0) until the ego's rear is past
-the zone, then "brake".
+the zone, then "brake". A start between two lanes (mid lane change) also gets "brake_other", "hard_other"
+and "keep_other" (the speed kept): the same motions ending at the centre of the other lane it straddles, so
+that an aborted change need not brake into the car it was changing away from.
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -43,22 +45,25 @@ _V_EPS = 1e-6           # m/s: below this the ego is at rest
 #: the lane return ends by this share of the time to the stop, so that the ego stops straight (l̇ = 0 while it
 #: still rolls: no sideways motion at rest, and a bounded path curvature l̇/ṡ as ṡ -> 0)
 STEER_SHARE_OF_STOP = 0.8
+#: m off the nearest lane centre from which a start counts as mid lane change (the other lane's candidates)
+MID_CHANGE = 0.5
 
 
 @dataclass(frozen=True)
 class FallbackLimits:
     """Bounds of the fallback (see the module docstring): ``jerk`` m/s³, braking cap ``decel`` m/s² (> 0),
     ``steer_time`` s to return to the lane centre, ``lat_acc`` m/s² bound on |l̈|, ``kappa_max`` 1/m bound on
-    |d²l/ds²| of the return."""
+    |d²l/ds²| of the return, ``escape_acc`` m/s² the acceleration that leaves a conflict zone ("escape")."""
 
     jerk: float
     decel: float
     steer_time: float
     lat_acc: float
     kappa_max: float
+    escape_acc: float
 
     def __post_init__(self):
-        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max"):
+        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max", "escape_acc"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"FallbackLimits.{name} must be positive and finite, got {value!r}")
@@ -66,15 +71,17 @@ class FallbackLimits:
     @classmethod
     def of(cls, config) -> FallbackLimits:
         """The limits a ``PlannerConfig`` sets: ``fallback_jerk``, the cap max(``emergency_decel``,
-        ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc`` and ``sampling.kappa_max``."""
+        ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc``, ``sampling.kappa_max`` and
+        ``fallback_escape_acc``."""
         fields = {"fallback_jerk": config.fallback_jerk, "fallback_steer_time": config.fallback_steer_time,
-                  "fallback_lat_acc": config.fallback_lat_acc, "emergency_decel": config.emergency_decel}
+                  "fallback_lat_acc": config.fallback_lat_acc, "emergency_decel": config.emergency_decel,
+                  "fallback_escape_acc": config.fallback_escape_acc}
         for name, value in fields.items():
             if not (np.isfinite(float(value)) and float(value) > 0):
                 raise ValueError(f"PlannerConfig.{name} must be positive and finite, got {value!r}")
         return cls(float(config.fallback_jerk), float(max(config.emergency_decel, config.sampling.a_max)),
                    float(config.fallback_steer_time), float(config.fallback_lat_acc),
-                   float(config.sampling.kappa_max))
+                   float(config.sampling.kappa_max), float(config.fallback_escape_acc))
 
 
 def braking_segments(v0: float, a0: float, jerk: float, decel: float) -> list[tuple[float, float]]:
@@ -120,6 +127,16 @@ def integrate_jerk(t: np.ndarray, s0: float, v0: float, a0: float,
 def nearest_lane_centre(l0: float, lanes: dict) -> float:
     """The lane centre offset (``Scene.lanes``: name -> l or None) nearest to ``l0``, m."""
     return min((v for v in lanes.values() if v is not None), key=lambda c: abs(c - l0))
+
+
+def _other_lane_centre(l0: float, nearest: float, lanes: dict) -> float | None:
+    """The lane centre on the other side of ``l0`` from ``nearest``, where ``l0`` is more than ``MID_CHANGE`` m
+    off ``nearest`` (the ego straddles two lanes), else None."""
+    if abs(l0 - nearest) <= MID_CHANGE:
+        return None
+    side = np.sign(l0 - nearest)
+    beyond = [v for v in lanes.values() if v is not None and np.sign(v - nearest) == side]
+    return min(beyond, key=lambda c: abs(c - l0)) if beyond else None
 
 
 def _quintic(p0: float, p1: float, p2: float, target: np.ndarray, length: float) -> np.ndarray:
@@ -172,19 +189,24 @@ def lane_return(t: np.ndarray, start: FrenetState, target: float, duration: floa
 
 @dataclass(frozen=True)
 class FallbackCandidate:
-    """One fallback motion on the grid: ``name`` ("brake" or "continue") and its Frenet states ``[S]``."""
+    """One fallback motion on the grid: ``name`` (see ``fallback_candidates``) and its Frenet states ``[S]``."""
 
     name: str
     frenet: FrenetState
 
 
 def _candidate(name: str, t: np.ndarray, start: FrenetState, segments, target: float,
-               limits: FallbackLimits) -> FallbackCandidate:
+               limits: FallbackLimits, *, steer_time: float | None = None) -> FallbackCandidate:
+    """``segments`` along the route, the lane return to ``target`` over ``steer_time`` (default: the steer time
+    or, where the stop comes earlier, ``STEER_SHARE_OF_STOP`` of the time to it)."""
     s0, v0, a0 = float(start.s), max(float(start.ds), 0.0), float(start.dds)
     s, v, a = integrate_jerk(t, s0, v0, a0, segments)
     v = np.maximum(v, 0.0)                          # rounding at the stop
     t_end = sum(d for _, d in segments)
-    t_steer = min(limits.steer_time, STEER_SHARE_OF_STOP * t_end) if v0 > _V_EPS else 0.0
+    if steer_time is not None:
+        t_steer = steer_time if v0 > _V_EPS else 0.0
+    else:
+        t_steer = min(limits.steer_time, STEER_SHARE_OF_STOP * t_end) if v0 > _V_EPS else 0.0
     fine = np.linspace(0.0, t_steer, 151)
     _, f_v, f_a = integrate_jerk(fine, s0, v0, a0, segments)
     l, dl, ddl = lane_return(t, start, target, t_steer, limits, (fine, f_v, f_a))
@@ -192,36 +214,91 @@ def _candidate(name: str, t: np.ndarray, start: FrenetState, segments, target: f
 
 
 def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: FallbackLimits,
-                        zone: tuple[float, float] | None, ego_half: float) -> list[FallbackCandidate]:
+                        zone: tuple[float, float] | None, ego_half: float,
+                        zone_speed: float = np.inf) -> list[FallbackCandidate]:
     """The candidates in order of preference: "brake" (jerk-limited), where the ego moves "hard" (the old
     stepped fallback: ``-decel`` from t = 0 on, released at the stop at the grid's step jerk ``decel / dt``)
     and, where "brake" would stop with the ego's footprint (``ego_half`` m either side of its centre) inside
-    the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone)."""
+    the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone at the speed it has)
+    and "escape" (pulling away to ``zone_speed``, m/s, the curve speed of the zone). A start more
+    than ``MID_CHANGE`` m off its nearest lane centre (mid lane change) adds "brake_other", "hard_other" and
+    "keep_other": the same stops, and the speed kept, ending at the other lane centre it is between."""
     v0, a0 = max(float(start.ds), 0.0), float(start.dds)
     target = nearest_lane_centre(float(start.l), lanes)
     brake = braking_segments(v0, a0, limits.jerk, limits.decel)
     out = [_candidate("brake", t, start, brake, target, limits)]
-    if not brake:
-        return out
-    hard_jerk = max(limits.jerk, limits.decel / float(t[1] - t[0]))
-    hard = dataclasses.replace(start, dds=-limits.decel)          # the step at t = 0, as the old fallback
-    out.append(_candidate("hard", t, hard, braking_segments(v0, -limits.decel, hard_jerk, limits.decel), target,
-                          limits))
+    if brake:                                     # moving: a harder stop, and the other lane mid change
+        out += _moving_alternatives(t, start, brake, target, lanes, limits)
     if zone is None:
         return out
-    t_stop = sum(d for _, d in brake)
-    s_stop = float(integrate_jerk(np.array([t_stop]), float(start.s), v0, a0, brake)[0][0])
     z0, z1 = zone
+    t_stop = sum(d for _, d in brake)           # the jerk-limited stop, also where it ends past the horizon
+    s_stop = float(integrate_jerk(np.array([t_stop]), float(start.s), v0, a0, brake)[0][0])
     if not (s_stop + ego_half > z0 and s_stop - ego_half < z1):
         return out
     ramp = [(-np.sign(a0) * limits.jerk, abs(a0) / limits.jerk)] if a0 else []
     t_ramp = sum(d for _, d in ramp)
     s_r, v_c, _ = (float(x[0]) for x in integrate_jerk(np.array([t_ramp]), float(start.s), v0, a0, ramp))
-    if v_c <= 0.5:                                    # too slow to get out of the zone
-        return out
-    cruise = max(0.0, (z1 + ego_half - s_r) / v_c)
-    segments = ramp + [(0.0, cruise)] + braking_segments(v_c, 0.0, limits.jerk, limits.decel)
-    return out + [_candidate("continue", t, start, segments, target, limits)]
+    if v_c > 0.5:                                     # fast enough to keep its speed out of the zone
+        cruise = max(0.0, (z1 + ego_half - s_r) / v_c)
+        segments = ramp + [(0.0, cruise)] + braking_segments(v_c, 0.0, limits.jerk, limits.decel)
+        out.append(_candidate("continue", t, start, segments, target, limits))
+    escape = _escape_segments(start, z1 + ego_half, limits, zone_speed)
+    if escape is not None:
+        out.append(_candidate("escape", t, start, escape, target, limits))
+    # Ties go to the earlier candidate: a stop at rest inside the zone (in the crossing traffic's way, after the
+    # horizon if not before) comes after every motion that leaves it or stops before it.
+    return sorted(out, key=lambda c: _rests_in_zone(c.frenet, zone, ego_half))
+
+
+def _moving_alternatives(t: np.ndarray, start: FrenetState, brake, target: float, lanes: dict,
+                         limits: FallbackLimits) -> list[FallbackCandidate]:
+    """"hard" and, mid lane change, "brake_other", "hard_other" and "keep_other" (see ``fallback_candidates``)."""
+    v0, a0 = max(float(start.ds), 0.0), float(start.dds)
+    hard_jerk = max(limits.jerk, limits.decel / float(t[1] - t[0]))
+    hard = dataclasses.replace(start, dds=-limits.decel)          # the step at t = 0, as the old fallback
+    hard_segments = braking_segments(v0, -limits.decel, hard_jerk, limits.decel)
+    out = [_candidate("hard", t, hard, hard_segments, target, limits)]
+    other = _other_lane_centre(float(start.l), target, lanes)
+    if other is not None:
+        # Mid lane change: braking back into the lane it leaves can run into the car it was changing away from;
+        # the lane it enters may be clear (ties keep the candidates above: they are listed first).
+        keep = [(-np.sign(a0) * limits.jerk, abs(a0) / limits.jerk)] if a0 else []
+        out += [_candidate("brake_other", t, start, brake, other, limits),
+                _candidate("hard_other", t, hard, hard_segments, other, limits),
+                _candidate("keep_other", t, start, keep, other, limits, steer_time=limits.steer_time)]
+    return out
+
+
+def _rests_in_zone(frenet: FrenetState, zone: tuple[float, float], ego_half: float) -> bool:
+    """Whether the motion ends at rest with the ego's footprint (``ego_half`` m either side) inside ``zone``."""
+    s_end, v_end = float(np.asarray(frenet.s)[-1]), float(np.asarray(frenet.ds)[-1])
+    return v_end <= _V_EPS and s_end + ego_half > zone[0] and s_end - ego_half < zone[1]
+
+
+def _escape_segments(start: FrenetState, s_clear: float, limits: FallbackLimits,
+                     v_cap: float) -> list[tuple[float, float]] | None:
+    """Constant-jerk segments that pull away at up to ``limits.escape_acc`` (jerk ``limits.jerk``) to the speed
+    ``v_cap`` (m/s, the zone's curve speed; at most the speed that holding ``escape_acc`` reaches at
+    ``s_clear``), keep it until the ego's centre passes ``s_clear`` (m, the zone's end
+    plus half the ego length) and then stop (``braking_segments``): the quickest way out of the conflict zone
+    within the fallback's limits. None where the start is already at ``v_cap`` or faster ("continue" does that)."""
+    s0, v0, a0 = float(start.s), max(float(start.ds), 0.0), float(start.dds)
+    jerk = limits.jerk
+    # No faster than holding escape_acc all the way out would get it (then it has just left the zone).
+    v_cap = min(v_cap, float(np.sqrt(v0 * v0 + 2.0 * limits.escape_acc * max(s_clear - s0, 0.0))))
+    gain = v_cap - v0 - 0.5 * max(a0, 0.0) ** 2 / jerk     # what is left once a positive a0 is released
+    if gain <= 1e-6:
+        return None
+    # Peak acceleration: the cap, or lower where the speed gain is too small to hold it (triangular profile).
+    peak = min(limits.escape_acc, float(np.sqrt(jerk * (v_cap - v0) + 0.5 * a0 * a0)))
+    peak = max(peak, a0)
+    hold = max(0.0, (v_cap - v0 - (2 * peak * peak - a0 * a0) / (2 * jerk)) / peak)
+    pull = [(jerk, (peak - a0) / jerk), (0.0, hold), (-jerk, peak / jerk)]
+    t_pull = sum(d for _, d in pull)
+    s_p, v_p, _ = (float(x[0]) for x in integrate_jerk(np.array([t_pull]), s0, v0, a0, pull))
+    cruise = max(0.0, (s_clear - s_p) / max(v_p, 1e-3))
+    return pull + [(0.0, cruise)] + braking_segments(v_p, 0.0, jerk, limits.decel)
 
 
 def _box_axes(yaw):
@@ -251,12 +328,16 @@ def first_collision(xy: np.ndarray, yaw: np.ndarray, half: tuple[float, float], 
     return int(steps_hit[0]) if len(steps_hit) else steps
 
 
-def choose_candidate(names: list[str], first: list[int], steps: int) -> int:
+def choose_candidate(names: list[str], first: list[int], steps: int, first_bare: list[int] | None = None) -> int:
     """Index of the candidate (``names`` in ``fallback_candidates``' order, ``first`` collision steps, ``steps``
-    = none) to drive: the latest first collision; ties go to the earlier candidate, except that where every
-    candidate collides, "hard" goes first (it hits slower)."""
-    latest = max(first)
-    tied = [i for i, f in enumerate(first) if f == latest]
-    if latest < steps and "hard" in names and names.index("hard") in tied:
+    = none) to drive: the latest first collision; where several tie, the latest first collision of the bare
+    footprints (``first_bare``, without the safety margins: once the margins are spent, which motion really
+    touches the obstacle first); remaining ties go to the earlier candidate, except that where every candidate
+    collides, "hard" goes first (it hits slower)."""
+    bare = first_bare if first_bare is not None else first
+    key = list(zip(first, bare))
+    latest = max(key)
+    tied = [i for i, k in enumerate(key) if k == latest]
+    if latest[1] < steps and "hard" in names and names.index("hard") in tied:
         return names.index("hard")
     return tied[0]

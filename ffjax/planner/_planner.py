@@ -393,19 +393,21 @@ class FFStreamsPlanner:
         cfg = self.config
         st = scene.start
         t = cfg.sampling.times().astype(np.float64)
-        candidates = fallback_candidates(t, st, scene.lanes, FallbackLimits.of(cfg), scene.conflict,
-                                         scene.ego_half_length)
+        limits = FallbackLimits.of(cfg)
+        candidates = fallback_candidates(t, st, scene.lanes, limits, scene.conflict, scene.ego_half_length,
+                                         _curve_speed(view.lanes.path, scene.conflict, limits.lat_acc))
         carts = [to_cartesian(view.lanes.path, c.frenet) for c in candidates]
         choice = 0
         if len(candidates) > 1 and pred is not None and pred.num_obstacles:
             # The reservation rows count: a gentle stop that ends inside a reserved zone is the collision the
             # reservation exists to prevent (fast left-turn starts ran into the turning oncoming car that way).
             xy, yaw = prediction_window(pred, 0, len(t))
-            half = (0.5 * cfg.collision.ego_length + cfg.collision.margin_lon,
-                    0.5 * cfg.collision.ego_width + cfg.collision.margin_lat)
-            first = [first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), half, xy, yaw,
-                                     np.asarray(pred.length), np.asarray(pred.width)) for c in carts]
-            choice = choose_candidate([c.name for c in candidates], first, len(t))
+            bare = (0.5 * cfg.collision.ego_length, 0.5 * cfg.collision.ego_width)
+            half = (bare[0] + cfg.collision.margin_lon, bare[1] + cfg.collision.margin_lat)
+            firsts = [[first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), h, xy, yaw,
+                                       np.asarray(pred.length), np.asarray(pred.width)) for c in carts]
+                      for h in (half, bare)]
+            choice = choose_candidate([c.name for c in candidates], firsts[0], len(t), firsts[1])
         fr, cart = candidates[choice].frenet, carts[choice]
         arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}
         traj = PlannedTrajectory(t=t, **arrays, s=np.asarray(fr.s), ds=np.asarray(fr.ds), dds=np.asarray(fr.dds),
@@ -415,6 +417,16 @@ class FFStreamsPlanner:
         diagnostics = stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[])
         diagnostics["fallback_motion"] = candidates[choice].name
         return Plan([], traj, Decision.FALLBACK, diagnostics)
+
+
+def _curve_speed(route, zone: tuple[float, float] | None, lat_acc: float) -> float:
+    """The speed (m/s) at which the sharpest bend of ``route`` inside ``zone`` (s_start, s_end) reaches the
+    lateral acceleration ``lat_acc`` (m/s²); inf where there is no zone or it is straight."""
+    if zone is None:
+        return np.inf
+    inside = (np.asarray(route.s) >= zone[0]) & (np.asarray(route.s) <= zone[1])
+    kappa = float(np.abs(np.asarray(route.kappa)[inside]).max()) if inside.any() else 0.0
+    return float(np.sqrt(lat_acc / kappa)) if kappa > 1e-6 else np.inf
 
 
 def _require_finite(traj: PlannedTrajectory, start: FrenetState) -> None:

@@ -129,6 +129,10 @@ def _alongside(scene: Scene, lane: str, s0: float, v0: float, t0: float) -> bool
     return False
 
 
+#: m/s: below this start speed the streams keep the lateral offset the start has (``stream_context``)
+CREEP_SPEED = 1.0
+
+
 def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> StreamContext:
     """The streams' context at a configuration (s0, v0, l0) reached at time t0 (obstacles advanced at
     their speed)."""
@@ -142,8 +146,12 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> 
     left, right = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
     left_l = scene.lanes[left] if left and not _alongside(scene, left, s0, v0, t0) else None
     right_l = scene.lanes[right] if right and not _alongside(scene, right, s0, v0, t0) else None
+    # Creeping, the streams hold the start's lateral offset: a lateral move in time at a walking pace turns the
+    # ego on the spot (the path curvature l̈/ṡ² grows without bound as ṡ -> 0, and the move is rejected or,
+    # where it passes, swings the ego's corners off the road).
+    lane_l = scene.lanes[lane] if v0 >= CREEP_SPEED else l0
     return StreamContext.create(
-        s0=s0, v0=v0, lane_l=scene.lanes[lane], v_desired=scene.v_desired,
+        s0=s0, v0=v0, lane_l=lane_l, v_desired=scene.v_desired,
         left_l=left_l or 0.0, has_left=left_l is not None, right_l=right_l or 0.0, has_right=right_l is not None,
         leader_s=leader[0] if leader else 0.0, leader_v=leader[1] if leader else 0.0, has_leader=leader is not None,
         overtaking=scene.there_is_front_obs and lane != "init",

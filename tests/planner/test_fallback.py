@@ -138,6 +138,35 @@ def test_a_fast_lateral_start_keeps_the_bound_and_ends_inside_one_lane():
     assert 0.0 < l[-1] <= LANE_WIDTH / 2 - EGO_HALF_WIDTH
 
 
+def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_ends_in_the_other_lane():
+    # Half way into the left lane at 7 m/s with a car standing 9 m ahead in the route lane: braking back into
+    # the route lane hits it (the jerk-limited stop takes 7.8 m, the stepped one 4.9 m; the car's rear is 6.75 m
+    # past the ego's front), braking on into the left lane does not. Straight road: x = s, y = l.
+    start = _start(7.0, 0.0, 1.5, 0.6)
+    candidates = _brake(start)
+    names = [c.name for c in candidates]
+    assert names == ["brake", "hard", "brake_other", "hard_other", "keep_other"]
+    obs_xy = np.zeros((1, 1, len(T), 2))
+    obs_xy[..., 0] = 9.0
+    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
+    first = []
+    for c in candidates:
+        fr = c.frenet
+        yaw = np.arctan2(np.asarray(fr.dl), np.maximum(np.asarray(fr.ds), 1e-3))
+        first.append(first_collision(np.stack([np.asarray(fr.s), np.asarray(fr.l)], -1), yaw, (2.254, 0.805),
+                                     obs_xy, *args))
+    assert first[0] < len(T) and first[1] < len(T)
+    choice = choose_candidate(names, first, len(T))
+    assert names[choice] == "brake_other" and first[choice] == len(T)
+    l = _lateral_ok(candidates[choice].frenet)
+    assert 3.5 - (LANE_WIDTH / 2 - EGO_HALF_WIDTH) <= l[-1] <= 3.5 + 1e-6      # inside the left lane
+    kept = candidates[names.index("keep_other")].frenet
+    assert np.allclose(np.asarray(kept.ds), 7.0) and abs(np.asarray(kept.l)[-1] - 3.5) < 1e-6
+    # Near a lane centre (0.5 m or less off it) nothing is added; right of the route lane there is no lane here.
+    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["brake", "hard"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["brake", "hard"]
+
+
 def _highway_fallback(obstacles_ahead, config=None):
     """The planner's fallback for an ego at 10 m/s on the built-in highway, with standing cars
     ``[(m ahead, lane)]``."""
@@ -204,15 +233,28 @@ def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in
     before = _brake(_start(10.0), zone=(30.0, 40.0))          # stops at 14.2 m: well before the zone
     assert [c.name for c in before] == ["brake", "hard"]
     inside = _brake(_start(10.0), zone=(10.0, 20.0))          # stops at 14.2 m: inside
-    assert [c.name for c in inside] == ["brake", "hard", "continue"]
-    go = inside[2].frenet
+    # Both stops end at rest inside the zone: they come after the motions that leave it (ties: leave it).
+    assert [c.name for c in inside] == ["continue", "escape", "brake", "hard"]
+    go = inside[0].frenet
     v, s, a = np.asarray(go.ds), np.asarray(go.s), np.asarray(go.dds)
     braking_from = s[np.flatnonzero(v < 10.0 - 1e-9)[0] - 1]
     assert braking_from <= 20.0 + ego_half + 2.0 and s[-1] - ego_half > 20.0     # at rest behind the zone
     assert np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
     passed = _brake(_start(10.0, s0=25.0), zone=(10.0, 20.0))  # already through
     assert [c.name for c in passed] == ["brake", "hard"]
-    assert [c.name for c in _brake(_start(0.0), zone=(-5.0, 5.0))] == ["brake"]        # at rest: nothing to choose
+    # At rest inside the zone: pulling away out of it ("escape", jerk-limited up to fallback_escape_acc), or stay.
+    at_rest = _brake(_start(0.0), zone=(-5.0, 5.0))
+    assert [c.name for c in at_rest] == ["escape", "brake"]
+    out = at_rest[0].frenet
+    a = np.asarray(out.dds)
+    assert a.max() <= LIMITS.escape_acc + 1e-9 and np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
+    assert np.asarray(out.s)[-1] - ego_half > 5.0                                # out of the zone within the horizon
+    capped = fallback_candidates(T, _start(0.0), LANES, LIMITS, (-5.0, 5.0), ego_half, 4.0)[0].frenet
+    assert abs(np.asarray(capped.ds).max() - 4.0) < 1e-6                       # the zone's curve speed
+    assert np.asarray(capped.s)[-1] - ego_half > 5.0
+    escape = inside[1].frenet                                                   # from 10 m/s: leaves it sooner
+    left = lambda fr: T[np.flatnonzero(np.asarray(fr.s) - ego_half > 20.0)[0]]  # noqa: E731
+    assert left(escape) < left(go)
 
 
 def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflict_zone():
@@ -235,9 +277,10 @@ def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflic
     plan = planner._fallback(view, scene, 3, stats, crossing)
     assert plan.diagnostics["fallback_motion"] == "continue"
     assert plan.trajectory.s[-1] - scene.ego_half_length > z1
-    # Without traffic (a tie: neither collides) it brakes.
+    # Without traffic (a tie: nothing collides) it leaves the zone rather than stop inside it (both stops end
+    # with the ego's footprint in the zone here: the crossing traffic's way, after the horizon if not before).
     assert planner._fallback(view, scene, 3, stats, straight_prediction([], [])).diagnostics[
-        "fallback_motion"] == "brake"
+        "fallback_motion"] == "continue"
 
 
 def test_choice_latest_first_collision_ties_to_the_earlier_candidate_but_hard_when_all_collide():
@@ -247,3 +290,8 @@ def test_choice_latest_first_collision_ties_to_the_earlier_candidate_but_hard_wh
     assert choose_candidate(names, [12, 15, 9], 26) == 1           # the hard stop collides latest
     assert choose_candidate(names, [12, 12, 12], 26) == 1          # all collide at once: the slower impact
     assert choose_candidate(["brake", "hard"], [20, 14], 26) == 0  # the ramp collides later
+    # Margins spent (every candidate "collides" at once): the bare footprints decide which touches first.
+    other = ["brake", "hard", "brake_other", "keep_other"]
+    assert choose_candidate(other, [0, 0, 0, 0], 26, [3, 2, 9, 26]) == 3     # the bare keep clears
+    assert choose_candidate(other, [0, 0, 0, 0], 26, [3, 5, 5, 2]) == 1      # tie at 5: hard, it hits slower
+    assert choose_candidate(other, [4, 0, 0, 0], 26, [4, 26, 26, 26]) == 0   # the margins first

@@ -247,7 +247,8 @@ def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in
     assert [c.name for c in at_rest] == ["escape", "brake"]
     out = at_rest[0].frenet
     a = np.asarray(out.dds)
-    assert a.max() <= LIMITS.escape_acc + 1e-9 and np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
+    assert a.max() <= LIMITS.escape_acc + 1e-9
+    assert np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
     assert np.asarray(out.s)[-1] - ego_half > 5.0                                # out of the zone within the horizon
     capped = fallback_candidates(T, _start(0.0), LANES, LIMITS, (-5.0, 5.0), ego_half, 4.0)[0].frenet
     assert abs(np.asarray(capped.ds).max() - 4.0) < 1e-6                       # the zone's curve speed

@@ -329,7 +329,8 @@ class FFStreamsPlanner:
             pred = with_conflict_reservation(
                 pred, view.lanes.path, view.conflict_s, float(scene.start.s), scene.ego_half_length,
                 lane_width=view.lanes.width, extra_radius=self.config.reservation_radius,
-                margin_steps=int(round(self.config.reservation_margin / self.config.sampling.dt)))
+                margin_steps=int(round(self.config.reservation_margin / self.config.sampling.dt)),
+                all_modes=prediction)
         graph, chain, result, level = ConfGraph(Conf.root(scene.start, view.ego)), [], None, 0
         for level in range(1, self.config.max_level + 1):
             grid = self.config.levels[level - 1]

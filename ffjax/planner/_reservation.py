@@ -24,7 +24,7 @@ _OVERLAP = 0.5                  # m each box reaches past the next one's start (
 
 def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, ego_half: float, *,
                               lane_width: float, extra_radius: float, margin_steps: int,
-                              pieces: int = RESERVATION_PIECES) -> Prediction:
+                              pieces: int = RESERVATION_PIECES, all_modes: Prediction | None = None) -> Prediction:
     """``prediction`` plus ``pieces`` virtual rows (``ids`` = -1 - piece) that together reserve ``zone``
     while any mode of any obstacle is near it.
 
@@ -40,14 +40,22 @@ def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, 
             length + this distance of the zone centre, m.
         margin_steps: the reservation starts and ends this many grid steps earlier / later.
         pieces: boxes covering the zone (static: the row count).
+        all_modes: the same prediction with every mode (``prediction`` may hold only the modes the planner checks):
+            any of its modes near the zone reserves it. A reservation that only the two most probable modes set
+            is as wrong as they are: a learned predictor's top modes miss often enough (issue 17: top-1 FDE
+            above constant velocity) to send the ego into the zone when the oncoming car arrives.
     """
     m = prediction.num_obstacles
     if zone is None or m == 0 or ego_s + ego_half > zone[0]:
         return prediction
     s_mid, half_len = 0.5 * (zone[0] + zone[1]), 0.5 * (zone[1] - zone[0])
     x, y, _, _, _ = path.interpolate(s_mid)
-    d = np.hypot(prediction.xy[..., 0] - x, prediction.xy[..., 1] - y)              # [M,K,S]
-    near = (d < (half_len + 0.5 * prediction.length[:, None, None] + extra_radius)).any(axis=(0, 1))   # [S]
+    source = all_modes if all_modes is not None else prediction
+    if source.xy.shape[0] != m or source.xy.shape[2] != prediction.xy.shape[2]:
+        raise ValueError(f"with_conflict_reservation: all_modes has {source.xy.shape[0]} obstacles and "
+                         f"{source.xy.shape[2]} steps, the prediction {m} and {prediction.xy.shape[2]}")
+    d = np.hypot(source.xy[..., 0] - x, source.xy[..., 1] - y)                      # [M,K',S]
+    near = (d < (half_len + 0.5 * source.length[:, None, None] + extra_radius)).any(axis=(0, 1))   # [S]
     if margin_steps:
         padded = np.pad(near, (margin_steps, margin_steps))
         near = np.asarray(np.lib.stride_tricks.sliding_window_view(padded, 2 * margin_steps + 1).any(axis=-1))

@@ -177,3 +177,35 @@ def test_slows_to_let_the_oncoming_car_pass_and_goes_on_without_stopping(scenari
     assert result.metrics["fallback_cycles"] == 0 and result.metrics["emergency_cycles"] == 0
     assert speeds.min() < 0.5 * speeds[0] and speeds[speeds.argmin():].max() > speeds[0]
     assert speeds.min() > 0.1
+
+
+def test_a_less_probable_mode_through_the_zone_reserves_it():
+    """The reservation reads every predicted mode, not only the two the planner checks: a car whose two most
+    probable modes stay 40 m from the zone and whose third (10 %) drives through it reserves the zone (the
+    learned predictor's top modes miss: QCNet collisions at the left turn), with its time span; without the
+    third mode nothing is reserved."""
+    from ffjax.planner._reservation import with_conflict_reservation
+    from ffjax.predict import Prediction
+    _, episode = view_of("left_turn", 0.0)
+    path, zone = episode.lanes.path, episode.conflict_s
+    mx, my, mth, _, _ = path.interpolate(0.5 * (zone[0] + zone[1]))
+    t = 0.2 * np.arange(26)
+    far = np.stack([mx + 40.0 + 0.0 * t, my + 0.0 * t], -1)                        # standing 40 m away
+    # Crossing the zone square to the route at 8 m/s, at its middle at t = 3 s.
+    cross = np.stack([mx - np.sin(mth) * 8.0 * (t - 3.0), my + np.cos(mth) * 8.0 * (t - 3.0)], -1)
+    xy = np.stack([far, far, cross])[None]                                          # [1,3,S,2]
+    yaw = np.zeros((1, 3, len(t)))
+    full = Prediction(t, xy, yaw, np.array([[0.6, 0.3, 0.1]]), np.array([4.5]), np.array([1.9]), np.array([0]))
+    top = full.top_modes(2)
+    kwargs = dict(lane_width=episode.lanes.width, extra_radius=3.0, margin_steps=0)
+    half = 0.5 * EGO_VEHICLE.length
+    alone = with_conflict_reservation(top, path, zone, zone[0] - 20.0, half, **kwargs)
+    assert not (np.abs(alone.xy[alone.ids < 0]) < 1e4).any()                        # nothing reserved
+    reserved = with_conflict_reservation(top, path, zone, zone[0] - 20.0, half, all_modes=full, **kwargs)
+    rows = reserved.ids < 0
+    assert reserved.xy.shape[1] == 2                                                # the checked modes
+    active = (np.abs(reserved.xy[rows, 0, :, 0]) < 1e4).any(axis=0)
+    assert active[15] and not active[0] and not active[-1]                          # near at t = 3 s only
+    short = Prediction(t[:5], xy[:, :, :5], yaw[:, :, :5], full.prob, full.length, full.width, full.ids)
+    with pytest.raises(ValueError, match="all_modes"):
+        with_conflict_reservation(top, path, zone, zone[0] - 20.0, half, all_modes=short, **kwargs)

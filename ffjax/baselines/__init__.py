@@ -2,7 +2,8 @@
 
 Primitives (generated with the KS model or loaded from commonroad-search XML), a best-first tree
 search (GBFS / A* / weighted A* / UCS) with time-variant collision, road-boundary and goal-region
-checks, and ``MotionPrimitivePlanner.plan(view, prediction) -> Plan`` for closed-loop use.
+checks, and ``MotionPrimitivePlanner.plan(view, prediction) -> Plan`` for closed-loop use; and the peer:
+CommonRoad's reactive planner behind the same protocol (``ReactivePeer``, needs the ``peers`` extra).
 """
 from ffjax.vehicle import KSParameters, bmw320i  # re-exported: the generator's vehicle
 
@@ -18,6 +19,7 @@ from ._primitives import (
     load_primitives,
     read_primitive_file,
 )
+from ._reactive import REACTIVE_TIMING, ReactiveConfig, ReactivePeer, import_reactive_planner
 from ._search import SearchConfig, SearchProblem, SearchResult, search
 
 __all__ = [
@@ -28,4 +30,5 @@ __all__ = [
     "GoalTest", "ObstacleChecker", "road_boundary", "boundary_free", "resample_prediction",
     "SearchConfig", "SearchProblem", "SearchResult", "search",
     "BaselineConfig", "MotionPrimitivePlanner",
+    "REACTIVE_TIMING", "ReactiveConfig", "ReactivePeer", "import_reactive_planner",
 ]

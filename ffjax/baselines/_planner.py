@@ -63,13 +63,13 @@ import numpy as np
 from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, PlannerTiming, WorldView
 from ffjax.predict import Prediction
 from ffjax.vehicle import bmw320i
-from ffjax.world import project
 
 from ._checks import GoalTest, ObstacleChecker, boundary_free, road_boundary
 from ._commit import PlanMemory, commitment
 from ._commit import kept_goal_plan as _kept_goal_plan
 from ._commit import stitch as _stitch
 from ._generate import PrimitiveGrid, generate_primitives
+from ._plans import braking_trajectory, frenet_fields, label_decision
 from ._primitives import MotionPrimitives
 from ._search import SearchConfig, SearchProblem, SearchResult, search
 
@@ -159,17 +159,6 @@ def _network_scenario(scenario):
     return getattr(scenario, "scenario", scenario)
 
 
-def _frenet(view: WorldView, x, y, dt: float) -> dict:
-    nan = np.full(len(x), np.nan)
-    path = getattr(view.lanes, "path", None)
-    if path is None:
-        return dict(s=nan, ds=nan, dds=nan, l=nan, dl=nan, ddl=nan)
-    s, l = (np.asarray(a, dtype=np.float64) for a in project(path, x, y))
-    grad = (lambda a: np.gradient(a, dt)) if len(x) > 1 else (lambda a: np.zeros_like(a))
-    ds, dl = grad(s), grad(l)
-    return dict(s=s, ds=ds, dds=grad(ds), l=l, dl=dl, ddl=grad(dl))
-
-
 def _trajectory(view: WorldView, states: tuple, dt: float) -> PlannedTrajectory:
     """Centre states (x, y, yaw, v, steer ``[S']``) as a ``PlannedTrajectory`` whose t = 0 sample is the ego state."""
     x, y, yaw, v = (np.asarray(a, dtype=np.float64).copy() for a in states[:4])
@@ -182,7 +171,7 @@ def _trajectory(view: WorldView, states: tuple, dt: float) -> PlannedTrajectory:
     kappa = np.tan(np.asarray(steer, dtype=np.float64)) / bmw320i().wheelbase
     kappa[0] = getattr(ego, "kappa", kappa[0])
     return PlannedTrajectory(t=np.arange(len(x)) * dt, x=x, y=y, yaw=yaw, v=v, a=a, kappa=kappa,
-                             **_frenet(view, x, y, dt))
+                             **frenet_fields(view, x, y, dt))
 
 
 class MotionPrimitivePlanner:
@@ -367,37 +356,13 @@ class MotionPrimitivePlanner:
     def decision(self, view: WorldView, traj: PlannedTrajectory) -> Decision:
         """Label a trajectory: lateral offset change -> LEFT/RIGHT_CHANGE, speed drop -> YIELD/STOP, else FOLLOW."""
         cfg = self.config
-        n = max(int(np.searchsorted(traj.t, cfg.decision_horizon, side="right")), 1)
-        width = getattr(view.lanes, "width", None)
-        threshold = cfg.lane_change_offset if cfg.lane_change_offset is not None else \
-            0.5 * (width if width else 3.5)
-        dl = traj.l[n - 1] - traj.l[0]
-        if np.isfinite(dl) and abs(dl) > threshold:
-            return Decision.LEFT_CHANGE if dl > 0 else Decision.RIGHT_CHANGE
-        if traj.v[:n].min() < cfg.stop_speed and traj.v[0] >= cfg.stop_speed:
-            return Decision.STOP
-        if traj.v[n - 1] < traj.v[0] - cfg.speed_drop:
-            return Decision.YIELD
-        return Decision.FOLLOW
+        return label_decision(view, traj, horizon=cfg.decision_horizon, lane_change_offset=cfg.lane_change_offset,
+                              stop_speed=cfg.stop_speed, speed_drop=cfg.speed_drop)
 
     def fallback(self, view: WorldView, diagnostics: dict | None = None) -> Plan:
         """Brake at ``fallback_decel`` along the current curvature until standstill (``Decision.FALLBACK``)."""
-        cfg, ego, dt = self.config, view.ego, self.primitives.dt
-        t = np.arange(int(round(cfg.fallback_horizon / dt)) + 1) * dt
-        v0 = max(float(ego.v), 0.0)
-        v = np.maximum(v0 - cfg.fallback_decel * t, 0.0)
-        dist = np.where(t < v0 / cfg.fallback_decel, v0 * t - 0.5 * cfg.fallback_decel * t ** 2,
-                        0.5 * v0 ** 2 / cfg.fallback_decel)
-        kappa = float(getattr(ego, "kappa", 0.0))
-        yaw = ego.yaw + kappa * dist
-        if abs(kappa) > 1e-9:
-            x = ego.x + (np.sin(yaw) - np.sin(ego.yaw)) / kappa
-            y = ego.y - (np.cos(yaw) - np.cos(ego.yaw)) / kappa
-        else:
-            x, y = ego.x + dist * np.cos(ego.yaw), ego.y + dist * np.sin(ego.yaw)
-        a = np.where(v > 0, -cfg.fallback_decel, 0.0)
-        traj = PlannedTrajectory(t=t, x=x, y=y, yaw=yaw, v=v, a=a, kappa=np.full(len(t), kappa),
-                                 **_frenet(view, x, y, dt))
+        cfg = self.config
+        traj = braking_trajectory(view, cfg.fallback_decel, cfg.fallback_horizon, self.primitives.dt)
         diag = dict(diagnostics or {})
         diag.update(fallback=True, status=diag.get("status", "fallback"), decision_reason="no plan within budget")
         return Plan([Action("brake", "q0", "q1")], traj, Decision.FALLBACK, diag)

@@ -2,7 +2,9 @@
 problem.
 
 ``run_benchmark(argv)`` runs ``ffjax.sim.run_scenario`` on the folder's ``*.xml`` files in name order (the
-first ``--limit``), one planner and predictor in this process: every planning problem of a file (its own row,
+first ``--limit``), one planner (``--planner``: ffstreams, the motion-primitive baseline, or the reactive
+planner peer ``ffjax.baselines.ReactivePeer``, all through the same runner and judge) and predictor in this
+process: every planning problem of a file (its own row,
 keyed by the problem id, its solution checked against that problem), or with ``--problem ID`` only that one
 (a file without it is an error row naming the ids it has). A file without a planning problem, or one that
 cannot be read, is one row with problem id -1. Each row goes to ``OUT/scenario_runs.sqlite`` as it ends
@@ -31,6 +33,7 @@ from ._workerenv import use_jax_cache
 __all__ = ["run_benchmark", "scenario_files"]
 
 BENCH_PREDICTORS = ("cv", "ca", "qcnet")
+BENCH_PLANNERS = ("ffstreams", "baseline", "reactive")
 
 
 def scenario_files(folder: str | Path, limit: int | None = None) -> list[Path]:
@@ -52,11 +55,33 @@ def _predictor(name: str):
     return QCNetPredictor.from_checkpoint()
 
 
+def _resolve(planner: str):
+    """(name, resolved config) of a benchmark planner; the reactive peer's is ``ffjax.baselines.ReactiveConfig``."""
+    if planner == "reactive":
+        from ffjax.baselines import ReactiveConfig, import_reactive_planner  # noqa: PLC0415
+
+        import_reactive_planner()       # fail before the run with the extra's name
+        return planner, ReactiveConfig()
+    return resolve_config(planner)
+
+
+def _make_planner(name: str, config):
+    if name == "reactive":
+        from ffjax.baselines import ReactivePeer  # noqa: PLC0415
+
+        return ReactivePeer(config)
+    from ._rows import make_planner  # noqa: PLC0415  (imports JAX)
+
+    return make_planner(name)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Closed-loop benchmark on CommonRoad scenario files (issue 19).")
     p.add_argument("--scenarios", type=Path, default=None, help="folder of CommonRoad XML files "
                    "(default: the shared scenarios)")
-    p.add_argument("--planner", choices=("ffstreams", "baseline"), default="ffstreams")
+    p.add_argument("--planner", choices=BENCH_PLANNERS, default="ffstreams",
+                   help="ffstreams (ffjax), baseline (motion primitives) or reactive (CommonRoad's reactive "
+                   "planner, the peers extra)")
     p.add_argument("--predictor", choices=BENCH_PREDICTORS, default="cv")
     p.add_argument("--limit", type=int, default=None, help="only the first K files (name order)")
     p.add_argument("--only", nargs="*", default=None, help="only these file names")
@@ -101,7 +126,7 @@ def run_benchmark(argv: list[str] | None = None) -> int:
         files = [f for f in files if f.name in set(args.only)]
     out = args.out or (default_results_dir() / "benchmark")
     store = BenchmarkStore(out / "scenario_runs.sqlite")
-    name, config = resolve_config(args.planner)
+    name, config = _resolve(args.planner)
     key = dict(planner=name, predictor=args.predictor,
                config_hash=config_hash(config, predictor=args.predictor, map_kind="scenarios"),
                code_version=code_version())
@@ -115,9 +140,7 @@ def run_benchmark(argv: list[str] | None = None) -> int:
         scenario, problems = _problems_to_run(path, args.problem, done)
         for problem in problems:
             if planner is None:
-                from ._rows import make_planner  # noqa: PLC0415  (imports JAX)
-
-                planner, predictor = make_planner(name), _predictor(args.predictor)
+                planner, predictor = _make_planner(name, config), _predictor(args.predictor)
             from ffjax.sim import run_scenario  # noqa: PLC0415
 
             t0 = time.perf_counter()

@@ -189,11 +189,11 @@ class ReactivePeer:
                                   steering_angle=steer, yaw_rate=v * math.tan(steer) / vp.wheelbase)
         diag = dict(planner="reactive")
         try:
-            planner.set_collision_checker(collision_checker=self._collision_checker(prediction))
             # plan() sets the low-speed mode only after the curvilinear start is computed (in reset): set it first
             # so that the start's lateral derivatives are taken in the mode this cycle samples in.
             planner._low_vel_mode = v < planner.config.planning.low_vel_mode_threshold
-            planner.reset(initial_state_cart=x0)
+            # reset() without a checker would rebuild one from the configuration's scenario (road boundary only)
+            planner.reset(initial_state_cart=x0, collision_checker=self._collision_checker(prediction))
             planner.set_desired_velocity(desired_velocity=float(view.v_desired), current_speed=v)
             result = planner.plan()
         except Exception as err:  # noqa: BLE001 - the peer's own failures end in the fallback, reported

@@ -16,10 +16,10 @@ Per cycle: the prediction's most probable mode of each obstacle becomes a time-v
 time steps 1..N, as the planner builds them from a CommonRoad ``TrajectoryPrediction``) in a fresh
 collision checker with the road boundary; the ego's footprint-centre state goes in shifted to the rear axle
 (the planner's reference point), with the desired speed of the view (the runner's ``v_desired``: goal,
-speed limit or traffic, never the initial speed); ``plan()`` runs and its rear-axle trajectory comes back as
-the footprint centre's. When the planner finds no trajectory, or raises (a start outside the curvilinear
-domain, a negative curvilinear speed), the plan is the package's braking fallback (``Decision.FALLBACK``),
-with the reason in the diagnostics.
+speed limit or traffic, never the initial speed, also at rest); ``plan()`` runs and its rear-axle
+trajectory comes back as the footprint centre's. When the planner finds no trajectory, or raises (a start
+outside the curvilinear domain, a negative curvilinear speed), the plan is the package's braking fallback
+(``Decision.FALLBACK``), with the reason in the diagnostics.
 """
 from __future__ import annotations
 
@@ -41,6 +41,7 @@ __all__ = ["REACTIVE_TIMING", "ReactiveConfig", "ReactivePeer", "import_reactive
 REACTIVE_TIMING = PlannerTiming(cycle_dt=0.2, prediction_dt=0.1, prediction_steps=61)
 EXTEND_AHEAD = 200.0        # m of straight reference path past the route's end
 EXTEND_BEHIND = 30.0        # m before its start
+STANDSTILL = 0.01           # m/s handed to set_desired_velocity for a start at rest (see plan)
 PEERS_HINT = "pip install 'ffjax[peers]' (commonroad-reactive-planner==2025.1)"
 
 
@@ -194,7 +195,9 @@ class ReactivePeer:
             planner._low_vel_mode = v < planner.config.planning.low_vel_mode_threshold
             # reset() without a checker would rebuild one from the configuration's scenario (road boundary only)
             planner.reset(initial_state_cart=x0, collision_checker=self._collision_checker(prediction))
-            planner.set_desired_velocity(desired_velocity=float(view.v_desired), current_speed=v)
+            # At current_speed == 0 the planner would replace the desired speed by the planning problem's (the
+            # goal's velocity interval or the initial speed: 0 for a start at rest, it would never drive off).
+            planner.set_desired_velocity(desired_velocity=float(view.v_desired), current_speed=max(v, STANDSTILL))
             result = planner.plan()
         except Exception as err:  # noqa: BLE001 - the peer's own failures end in the fallback, reported
             result = None

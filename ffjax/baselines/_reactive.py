@@ -101,6 +101,7 @@ class ReactivePeer:
         self._rp = None
         self._route = None          # the view.lanes.path the current reactive planner was built for
         self._boundary = None       # its road-boundary collision object
+        self._low_speed = 0.0       # m/s: below it the reactive planner samples laterally over arclength
 
     @property
     def timing(self) -> PlannerTiming:
@@ -150,6 +151,7 @@ class ReactivePeer:
         planner.set_reference_path(coordinate_system=create_coordinate_system(_reference(view.lanes.path)))
         _, self._boundary = create_road_boundary_obstacle(scenario)
         self._rp, self._route = planner, view.lanes.path
+        self._low_speed = float(config.planning.low_vel_mode_threshold)
         return planner
 
     def _collision_checker(self, prediction: Prediction | None):
@@ -157,6 +159,8 @@ class ReactivePeer:
         planner step 1..N."""
         import commonroad_dc.pycrcc as pycrcc  # noqa: PLC0415
 
+        if self._boundary is None:
+            raise RuntimeError("ReactivePeer: no episode set up (plan or warmup builds it)")
         cc = pycrcc.CollisionChecker()
         cc.add_collision_object(self._boundary)
         if prediction is None:
@@ -171,7 +175,8 @@ class ReactivePeer:
             half_l, half_w = 0.5 * float(prediction.length[m]), 0.5 * float(prediction.width[m])
             tvo = pycrcc.TimeVariantCollisionObject(1)
             for i in range(len(steps)):
-                tvo.append_obstacle(pycrcc.RectOBB(half_l, half_w, float(yaw[i]), float(x[i]), float(y[i])))
+                tvo.append_obstacle(pycrcc.RectOBB(half_l, half_w, float(yaw[i]), float(x[i]),  # pyright: ignore
+                                                   float(y[i])))
             cc.add_collision_object(tvo)
         return cc
 
@@ -188,11 +193,11 @@ class ReactivePeer:
                                                                   ego.y - vp.wb_rear_axle * math.sin(ego.yaw)]),
                                   orientation=float(ego.yaw), velocity=v, acceleration=float(ego.a),
                                   steering_angle=steer, yaw_rate=v * math.tan(steer) / vp.wheelbase)
-        diag = dict(planner="reactive")
+        diag: dict = {"planner": "reactive"}
         try:
             # plan() sets the low-speed mode only after the curvilinear start is computed (in reset): set it first
             # so that the start's lateral derivatives are taken in the mode this cycle samples in.
-            planner._low_vel_mode = v < planner.config.planning.low_vel_mode_threshold
+            planner._low_vel_mode = v < self._low_speed
             # reset() without a checker would rebuild one from the configuration's scenario (road boundary only)
             planner.reset(initial_state_cart=x0, collision_checker=self._collision_checker(prediction))
             # At current_speed == 0 the planner would replace the desired speed by the planning problem's (the

@@ -9,8 +9,9 @@ and quiet logging; its configuration's scenario holds only the lanelet network (
 recorded future), from which it builds the road-boundary obstacle once. Its reference path is the route lane
 ``view.lanes.path`` the ffjax planner follows (the goal lane, starting beside the start lane where the route
 needs a lane change: the planner's lateral samples, d in [-3, 3] m, bring it over), extended straight by
-``EXTEND_BEHIND`` m before its start and ``EXTEND_AHEAD`` m past its end, because the planner raises when a
-sample leaves the curvilinear domain (the route's own end lies 150 m past the goal lanelet).
+``EXTEND_BEHIND`` m before its start (or before the ego, where the ego starts behind the lane: a route with
+two lane changes) and ``EXTEND_AHEAD`` m past its end, because the planner raises when a sample or the ego
+leaves the curvilinear domain (the route's own end lies 150 m past the goal lanelet).
 
 Per cycle: the prediction's most probable mode of each obstacle becomes a time-variant box (the planner's
 time steps 1..N, as the planner builds them from a CommonRoad ``TrajectoryPrediction``) in a fresh
@@ -31,6 +32,7 @@ import numpy as np
 
 from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, PlannerTiming, WorldView
 from ffjax.predict import Prediction
+from ffjax.world import project
 
 from ._plans import braking_trajectory, frenet_fields, label_decision
 
@@ -80,14 +82,15 @@ class ReactiveConfig:
             raise ValueError("ReactiveConfig: fallback_decel and fallback_horizon must be positive")
 
 
-def _reference(path) -> np.ndarray:
-    """``[P,2]`` points of the route lane path about 1 m apart, extended straight at both ends."""
+def _reference(path, behind: float = EXTEND_BEHIND) -> np.ndarray:
+    """``[P,2]`` points of the route lane path about 1 m apart, extended straight by ``behind`` m before its
+    start and ``EXTEND_AHEAD`` m past its end."""
     step = max(int(round(1.0 / max(float(path.s[1] - path.s[0]), 1e-3))), 1) if len(path.s) > 1 else 1
     xy = np.stack([path.x, path.y], 1)[::step]
     if len(path.s) > 1 and (len(path.s) - 1) % step:
         xy = np.concatenate([xy, [[path.x[-1], path.y[-1]]]])
     ahead = np.arange(1.0, EXTEND_AHEAD + 1.0)[:, None] * [math.cos(path.theta[-1]), math.sin(path.theta[-1])]
-    behind = np.arange(EXTEND_BEHIND, 0.0, -1.0)[:, None] * [math.cos(path.theta[0]), math.sin(path.theta[0])]
+    behind = np.arange(math.ceil(behind), 0.0, -1.0)[:, None] * [math.cos(path.theta[0]), math.sin(path.theta[0])]
     return np.concatenate([xy[0] - behind, xy, xy[-1] + ahead])
 
 
@@ -148,7 +151,10 @@ class ReactivePeer:
         config.update(scenario, PlanningProblem(1, init, goal))
         logging.getLogger("RP_LOGGER").setLevel(logging.ERROR)
         planner = rp.ReactivePlanner(config)
-        planner.set_reference_path(coordinate_system=create_coordinate_system(_reference(view.lanes.path)))
+        # A route that needs two lane changes can start well behind the route lane (the ego beside an earlier lane)
+        s_ego, _ = project(view.lanes.path, float(view.ego.x), float(view.ego.y))
+        behind = EXTEND_BEHIND + max(-float(s_ego), 0.0)
+        planner.set_reference_path(coordinate_system=create_coordinate_system(_reference(view.lanes.path, behind)))
         _, self._boundary = create_road_boundary_obstacle(scenario)
         self._rp, self._route = planner, view.lanes.path
         self._low_speed = float(config.planning.low_vel_mode_threshold)

@@ -279,6 +279,18 @@ def boundary_free(boundary: pycrcc.ShapeGroup | None, x, y, yaw, *, ego_length: 
     return out
 
 
+def _bounds(shape) -> tuple[float, float, float, float]:
+    """(xmin, ymin, xmax, ymax) of a CommonRoad shape; a ``ShapeGroup`` (a goal given as lanelets is read as
+    the group of their polygons) has no shapely object of its own: the union of its shapes' bounds."""
+    parts = getattr(shape, "shapes", None)
+    if parts is None:
+        return tuple(float(b) for b in shape.shapely_object.bounds)  # type: ignore[return-value]
+    if not parts:
+        raise ValueError("goal: a position ShapeGroup without shapes")
+    bounds = np.array([_bounds(part) for part in parts])
+    return (float(bounds[:, 0].min()), float(bounds[:, 1].min()), float(bounds[:, 2].max()), float(bounds[:, 3].max()))
+
+
 class GoalTest:
     """CommonRoad's ``GoalRegion.is_reached`` on centre-referenced states, with a vectorised pre-filter.
 
@@ -294,7 +306,7 @@ class GoalTest:
         boxes, times = [], []
         for state in goal.state_list:
             pos = getattr(state, "position", None)
-            boxes.append(pos.shapely_object.bounds if pos is not None else (-np.inf, -np.inf, np.inf, np.inf))
+            boxes.append(_bounds(pos) if pos is not None else (-np.inf, -np.inf, np.inf, np.inf))
             ts = getattr(state, "time_step", None)
             times.append((ts.start, ts.end) if ts is not None else (-np.inf, np.inf))
         self.boxes = np.asarray(boxes, dtype=np.float64)      # [G,4] xmin, ymin, xmax, ymax

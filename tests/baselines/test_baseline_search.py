@@ -274,3 +274,24 @@ def test_search_config_rejects_unknown_heuristic():
         SearchConfig(heuristic="euclid")
     with pytest.raises(ValueError, match="v_ref"):
         SearchConfig(v_ref=0.0)
+
+
+def test_goal_test_of_a_shape_group_goal_agrees_with_goal_region():
+    """A goal given as lanelets is read as a ShapeGroup of their polygons (no shapely object of its own)."""
+    from commonroad.common.util import Interval
+    from commonroad.geometry.shape import Polygon, ShapeGroup
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.scenario.state import CustomState
+
+    left = Polygon(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 3.0], [0.0, 3.0]]))
+    right = Polygon(np.array([[20.0, 5.0], [30.0, 5.0], [30.0, 8.0], [20.0, 8.0]]))
+    goal = GoalRegion([CustomState(time_step=Interval(0, 50), position=ShapeGroup([left, right]))])
+    test = GoalTest(goal)
+    assert test.boxes.tolist() == [[0.0, 0.0, 30.0, 8.0]]
+    x, y = np.array([[5.0, 25.0, 15.0, 40.0]]), np.array([[1.5, 6.0, 4.0, 1.0]])
+    zeros = np.zeros_like(x)
+    first = test.first_reached(x, y, zeros, zeros + 5.0, zeros, steps=np.arange(10, 14))
+    expect = [goal.is_reached(KSState(position=np.array([x[0, s], y[0, s]]), orientation=0.0, velocity=5.0,
+                                      steering_angle=0.0, time_step=10 + s)) for s in range(4)]
+    assert expect == [True, True, False, False]
+    assert first[0] == 0

@@ -90,8 +90,8 @@ def _reference(path, behind: float = EXTEND_BEHIND) -> np.ndarray:
     if len(path.s) > 1 and (len(path.s) - 1) % step:
         xy = np.concatenate([xy, [[path.x[-1], path.y[-1]]]])
     ahead = np.arange(1.0, EXTEND_AHEAD + 1.0)[:, None] * [math.cos(path.theta[-1]), math.sin(path.theta[-1])]
-    behind = np.arange(math.ceil(behind), 0.0, -1.0)[:, None] * [math.cos(path.theta[0]), math.sin(path.theta[0])]
-    return np.concatenate([xy[0] - behind, xy, xy[-1] + ahead])
+    back = np.arange(math.ceil(behind), 0.0, -1.0)[:, None] * [math.cos(path.theta[0]), math.sin(path.theta[0])]
+    return np.concatenate([xy[0] - back, xy, xy[-1] + ahead])
 
 
 class ReactivePeer:

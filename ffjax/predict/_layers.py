@@ -241,8 +241,7 @@ class AttentionLayer(nn.Module):
         nodes = x_dst.shape[0] // modes
         if qsg is None:
             qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
-        if kv.values.shape[1] == 0:  # no dst has an edge: agg = 0
-            return self._update(x_dst.new_zeros((nodes * modes, inner)), qsg, x_dst)
+        # no dst with an edge (zero slots): the products over zero slots give agg = 0
         q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2).reshape(nodes * h, modes, hd)
         attn = torch.softmax(torch.baddbmm(kv.bias, q, kv.keys_t, alpha=1 / math.sqrt(hd)), dim=-1)
         if self.training:

@@ -153,39 +153,50 @@ class QCNet(nn.Module):
         return [(x_a, self.r_t2m(g["t2m"][1]), g["t2m"][0]), (x_pl, self.r_pl2m(g["pl2m"][1]), g["pl2m"][0]),
                (x_a, self.r_a2m(g["a2m"][1]), g["a2m"][0])]
 
+    def mode_slots(self, g: dict, num_agents: int) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """``dense_slots`` of the t2m, pl2m, a2m edges (the decoder's inputs that hold a data-dependent
+        width; a traced decoder takes them as inputs)."""
+        return [dense_slots(g[name][0][1], num_agents) for name in ("t2m", "pl2m", "a2m")]
+
     def decode(self, g: dict, x_a: torch.Tensor, x_pl: torch.Tensor, num_agents: int,
-               speed: torch.Tensor | None = None) -> dict:
+               speed: torch.Tensor | None = None, *, slots: list | None = None, scales: bool = True) -> dict:
         """Proposal (recurrent, anchor-free) then refinement (anchor-based); all ``[A,K,F,2]`` + ``pi [A,K]``.
 
         With ``cfg.cv_prior`` the proposal is offset by the constant-velocity path (``speed [A]`` m/s
-        along the agent's heading), so the network only learns deviations from it.
+        along the agent's heading), so the network only learns deviations from it. ``slots``: the
+        ``mode_slots`` of ``g`` (None: computed here). ``scales=False`` leaves out the scale heads
+        (inference reads locations and ``pi`` only): then only ``loc_propose``, ``loc_refine``, ``pi``.
         """
         cfg, a = self.cfg, num_agents
         k, f = cfg.num_modes, cfg.future_steps
         ctx = self._mode_context(g, x_a, x_pl)
         m = self.modes.weight.repeat(a, 1)
-        locs, scales = [], []
-        slots = [dense_slots(edges[1], a) for _, _, edges in ctx]  # the same edges for both stacks
+        locs, scale_chunks = [], []
+        if slots is None:
+            slots = self.mode_slots(g, a)  # the same edges for both stacks
         kv = self.propose.context(ctx, slots)
         for _ in range(cfg.num_recurrent):
             m = self.propose(m, kv, k)
             locs.append(mlp(self.loc_prop, m))
-            scales.append(mlp(self.scale_prop, m))
+            if scales:
+                scale_chunks.append(mlp(self.scale_prop, m))
         loc_p = torch.cumsum(torch.cat(locs, -1).view(a, k, f, 2), dim=2)
         if cfg.cv_prior and speed is not None:
             t = cfg.step_dt * torch.arange(1, f + 1, device=speed.device, dtype=speed.dtype)
             along = speed[:, None, None] * t[None, None, :]
             loc_p = loc_p + torch.stack([along, torch.zeros_like(along)], dim=-1)
-        scale_p = torch.cumsum(F.elu(torch.cat(scales, -1).view(a, k, f, 2)) + 1.0, dim=2) + 0.1
         anchor = loc_p.detach()
         coarse = anchor[:, :, cfg.anchor_stride - 1::cfg.anchor_stride]
         y = self.y_emb(coarse.reshape(-1, 2)).view(a * k, coarse.shape[2], -1)
         _, hn = self.gru(y, self.h0.expand(1, a * k, -1).contiguous())
         m = self.refine(hn[-1], self.refine.context(ctx, slots), k)
-        loc_r = mlp(self.loc_ref, m).view(a, k, f, 2) + anchor
-        scale_r = F.elu(mlp(self.scale_ref, m).view(a, k, f, 2)) + 1.1
-        return {"loc_propose": loc_p, "scale_propose": scale_p, "loc_refine": loc_r, "scale_refine": scale_r,
-                "pi": mlp(self.pi, m).view(a, k)}
+        out = {"loc_propose": loc_p, "loc_refine": mlp(self.loc_ref, m).view(a, k, f, 2) + anchor,
+               "pi": mlp(self.pi, m).view(a, k)}
+        if scales:
+            out["scale_propose"] = torch.cumsum(F.elu(torch.cat(scale_chunks, -1).view(a, k, f, 2)) + 1.0,
+                                                dim=2) + 0.1
+            out["scale_refine"] = F.elu(mlp(self.scale_ref, m).view(a, k, f, 2)) + 1.1
+        return out
 
     def forward(self, b: dict, x_pl: torch.Tensor | None = None) -> dict:
         """Batch dict (see ``_features.collate``) → local-frame outputs of every agent.

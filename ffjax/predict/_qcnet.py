@@ -27,6 +27,7 @@ from ffjax.world import MapFeatures, ObstacleHistory
 from ._config import QCNetConfig
 from ._features import collate, model_history, scene_sample
 from ._grid import checked_history, current_state, resample_modes, time_grid, trajectory_yaw
+from ._inference import InferenceForward
 from ._model import QCNet
 from ._prediction import Prediction
 
@@ -63,21 +64,24 @@ class QCNetPredictor:
     """Predicts K modes per obstacle with a trained ``QCNet`` (see the module doc for the hand-off).
 
     Map pieces within ``map_radius`` m of an observed obstacle are used, nearest
-    first, at most ``max_polygons``.
+    first, at most ``max_polygons``. ``traced``: run the agent encoder and decoder as one traced
+    graph (``_inference.py``; the same numbers, less Python overhead) instead of eagerly.
     """
 
-    def __init__(self, model: QCNet, *, device: str = "cpu", map_radius: float = 100.0, max_polygons: int = 96):
+    def __init__(self, model: QCNet, *, device: str = "cpu", map_radius: float = 100.0, max_polygons: int = 96,
+                 traced: bool = True):
         self.model = model.to(device).eval()
         self.device, self.map_radius, self.max_polygons = device, map_radius, max_polygons
+        self._forward = InferenceForward(self.model, traced=traced)
         # MapFeatures → {pieces in range (bytes) → x_pl [L,D]}, least recently used first
         self._map_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     MAP_SETS_PER_MAP = 16
 
-    def _map_encoding(self, map_features: MapFeatures | None, batch: dict) -> torch.Tensor | None:
-        """Cached ``x_pl`` of the batch's polygons (None: nothing to cache, let the model encode)."""
+    def _map_encoding(self, map_features: MapFeatures | None, batch: dict) -> torch.Tensor:
+        """``x_pl`` of the batch's polygons, cached per map and set of pieces (no map: encoded here)."""
         if map_features is None or not len(batch["pl_piece"]):
-            return None
+            return self.model.map_encoding(batch)
         sets = self._map_cache.setdefault(map_features, OrderedDict())
         key = batch["pl_piece"].cpu().numpy().tobytes()
         if key in sets:
@@ -108,9 +112,9 @@ class QCNetPredictor:
                               hist.length[rows], hist.width[rows])
         sample = scene_sample(sub, map_features, cfg, map_radius=self.map_radius, max_polygons=self.max_polygons)
         batch = collate([sample], self.device)
-        out = self.model(batch, self._map_encoding(map_features, batch))
-        loc = out["loc_refine"].double().cpu().numpy()
-        prob = torch.softmax(out["pi"].double(), dim=-1).cpu().numpy()
+        loc_t, pi = self._forward(batch, self._map_encoding(map_features, batch))
+        loc = loc_t.double().cpu().numpy()
+        prob = torch.softmax(pi.double(), dim=-1).cpu().numpy()
         xy0 = np.asarray(sub.xy, np.float64)[:, -1]
         yaw0 = np.asarray(sub.yaw, np.float64)[:, -1]
         c, s = np.cos(yaw0)[:, None, None], np.sin(yaw0)[:, None, None]

@@ -15,12 +15,12 @@ from ._layers import relative_pose
 __all__ = ["build_graph", "build_map_graph"]
 
 
-def _pairs(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_self: bool) -> torch.Tensor:
-    """``[2,E]`` all (src, dst) pairs in the same scene."""
+def _same_scene(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_self: bool) -> torch.Tensor:
+    """``[Ns,Nd]`` whether src and dst lie in the same scene (and, with ``exclude_self``, differ)."""
     same = batch_src[:, None] == batch_dst[None, :]
     if exclude_self:
         same &= ~torch.eye(len(batch_src), dtype=torch.bool, device=same.device)
-    return same.nonzero().T
+    return same
 
 
 def _temporal(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -37,13 +37,6 @@ def _temporal(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> tuple[torch.Ten
     r = torch.cat([relative_pose(pos[src], head[src], pos[dst], head[dst]),
                    ((src % t) - (dst % t)).to(pos.dtype)[:, None]], dim=-1)
     return torch.stack([src, dst]), r
-
-
-def _per_step(pairs: torch.Tensor, pos_src: torch.Tensor, pos_dst: torch.Tensor, ok: torch.Tensor,
-              radius: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Expand static pairs ``[2,E0]`` to per-step pairs within ``radius``: returns (pair index, step)."""
-    d = torch.linalg.vector_norm(pos_src - pos_dst, dim=-1)  # [E0,T]
-    return ((d <= radius) & ok).nonzero().T
 
 
 def _map_graph(b: dict, cfg: QCNetConfig) -> dict:
@@ -65,17 +58,18 @@ def _map_graph(b: dict, cfg: QCNetConfig) -> dict:
 
 
 def _agent_graph(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> dict:
+    # dense masks over (src, dst[, step]), read in row-major order: edges sorted by src, dst, step
     pos, head = b["pos"], b["head"]
     a, t = valid.shape
     out = {"t": _temporal(b, cfg, valid)}
-    pairs = _pairs(b["pl_batch"], b["agent_batch"], exclude_self=False)
-    pi, step = _per_step(pairs, b["pl_pos"][pairs[0]][:, None], pos[pairs[1]], valid[pairs[1]], cfg.r_pl2a)
-    l, i = pairs[0, pi], pairs[1, pi]
+    same = _same_scene(b["pl_batch"], b["agent_batch"], exclude_self=False)
+    d = torch.linalg.vector_norm(b["pl_pos"][:, None, None] - pos[None], dim=-1)  # [L,A,T]
+    l, i, step = ((d <= cfg.r_pl2a) & valid[None] & same[:, :, None]).nonzero().T
     out["pl2a"] = (torch.stack([l, i * t + step]),
                    relative_pose(b["pl_pos"][l], b["pl_head"][l], pos[i, step], head[i, step]))
-    pairs = _pairs(b["agent_batch"], b["agent_batch"], exclude_self=True)
-    pi, step = _per_step(pairs, pos[pairs[0]], pos[pairs[1]], valid[pairs[0]] & valid[pairs[1]], cfg.r_a2a)
-    j, i = pairs[0, pi], pairs[1, pi]
+    same = _same_scene(b["agent_batch"], b["agent_batch"], exclude_self=True)
+    d = torch.linalg.vector_norm(pos[:, None] - pos[None], dim=-1)  # [A(src),A(dst),T]
+    j, i, step = ((d <= cfg.r_a2a) & valid[:, None] & valid[None] & same[:, :, None]).nonzero().T
     out["a2a"] = (torch.stack([j * t + step, i * t + step]),
                   relative_pose(pos[j, step], head[j, step], pos[i, step], head[i, step]))
     return out
@@ -92,13 +86,13 @@ def _decoder_graph(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> dict:
     s = steps[k]
     r_t2m = torch.cat([relative_pose(pos[i, s], head[i, s], p0[i], h0[i]), (s - (t - 1)).to(pos.dtype)[:, None]], -1)
     out = {"t2m": (torch.stack([i * t + s, i]), r_t2m)}
-    pairs = _pairs(b["pl_batch"], b["agent_batch"], exclude_self=False)
-    d = torch.linalg.vector_norm(b["pl_pos"][pairs[0]] - p0[pairs[1]], dim=-1)
-    l, i = pairs[:, (d <= cfg.r_pl2m) & now_ok[pairs[1]]]
+    same = _same_scene(b["pl_batch"], b["agent_batch"], exclude_self=False)
+    d = torch.linalg.vector_norm(b["pl_pos"][:, None] - p0[None], dim=-1)  # [L,A]
+    l, i = ((d <= cfg.r_pl2m) & now_ok[None] & same).nonzero().T
     out["pl2m"] = (torch.stack([l, i]), relative_pose(b["pl_pos"][l], b["pl_head"][l], p0[i], h0[i]))
-    pairs = _pairs(b["agent_batch"], b["agent_batch"], exclude_self=True)
-    d = torch.linalg.vector_norm(p0[pairs[0]] - p0[pairs[1]], dim=-1)
-    j, i = pairs[:, (d <= cfg.r_a2m) & valid[pairs[0], -1] & now_ok[pairs[1]]]
+    same = _same_scene(b["agent_batch"], b["agent_batch"], exclude_self=True)
+    d = torch.linalg.vector_norm(p0[:, None] - p0[None], dim=-1)  # [A(src),A(dst)]
+    j, i = ((d <= cfg.r_a2m) & valid[:, -1][:, None] & now_ok[None] & same).nonzero().T
     out["a2m"] = (torch.stack([j * t + t - 1, i]), relative_pose(p0[j], h0[j], p0[i], h0[i]))
     return out
 

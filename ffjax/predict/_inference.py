@@ -63,9 +63,16 @@ class InferenceForward:
         self.model, self.traced = model, traced
         self._graph: torch.jit.ScriptModule | None = None
         self._graph_key: tuple | None = None
+        self._params: list[torch.Tensor] = []
 
     def _weights_key(self) -> tuple:
-        return tuple((p.data_ptr(), p._version) for p in self.model.parameters())
+        """Storage and version of every parameter (``load_state_dict`` and optimiser steps bump the
+        versions; ``model.to`` swaps the storage). The parameter list is re-read on a miss only."""
+        key = tuple((p.data_ptr(), p._version) for p in self._params)
+        if key != self._graph_key:
+            self._params = list(self.model.parameters())
+            key = tuple((p.data_ptr(), p._version) for p in self._params)
+        return key
 
     def __call__(self, b: dict, x_pl: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``b``: a ``collate`` batch; ``x_pl [L,D]``: its polygons' encoding (``QCNet.map_encoding``)."""

@@ -88,7 +88,10 @@ class FourierEmbedding(nn.Module):
             # block whose layer norm applies its own affine (no broadcast multiply over [E,n,d])
             xt = x.T[..., None]
             ang = xt * _derived(self, "freqs", (self.freqs,), lambda: (self.freqs * (2 * math.pi))[:, None, :])
-            z = torch.baddbmm(self.b1[:, None], torch.cat([torch.cos(ang), torch.sin(ang), xt], dim=-1), self.w1)
+            # the first layer's bias as a weight row on a constant-1 feature: one bmm, no [n,E,d]
+            # broadcast copy of the bias (which cost more than the product on 10^4 edges)
+            w1 = _derived(self, "w1b", (self.w1, self.b1), lambda: torch.cat([self.w1, self.b1[:, None]], dim=1))
+            z = torch.bmm(torch.cat([torch.cos(ang), torch.sin(ang), xt, torch.ones_like(xt)], dim=-1), w1)
             # Σ_i z_i @ w2_i accumulated in place, the biases summed once
             h = _derived(self, "b2", (self.b2,), lambda: self.b2.sum(0))
             for i in range(n):

@@ -12,7 +12,7 @@ import torch
 from ._config import QCNetConfig
 from ._layers import relative_pose
 
-__all__ = ["build_graph", "build_map_graph"]
+__all__ = ["build_graph", "build_map_graph", "decoder_read_from"]
 
 
 def _same_scene(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_self: bool) -> torch.Tensor:
@@ -23,11 +23,11 @@ def _same_scene(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_sel
     return same
 
 
-def _temporal(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _temporal(b: dict, cfg: QCNetConfig, valid: torch.Tensor, from_step: int) -> tuple[torch.Tensor, torch.Tensor]:
     a, t = valid.shape
     s_idx, t_idx = torch.meshgrid(torch.arange(t, device=valid.device), torch.arange(t, device=valid.device),
                                   indexing="ij")
-    keep = (t_idx > s_idx) & (t_idx - s_idx <= cfg.time_span)
+    keep = (t_idx > s_idx) & (t_idx - s_idx <= cfg.time_span) & (t_idx >= from_step)
     s_idx, t_idx = s_idx[keep], t_idx[keep]
     agent = torch.arange(a, device=valid.device)[:, None].expand(-1, len(s_idx))
     ok = valid[:, s_idx] & valid[:, t_idx]
@@ -57,19 +57,20 @@ def _map_graph(b: dict, cfg: QCNetConfig) -> dict:
     return {"pt2pl": (e_pt2pl, r_pt2pl), "pl2pl": (e_pl2pl, r_pl2pl), "pl2pl_type": kind[e_pl2pl[0], e_pl2pl[1]]}
 
 
-def _agent_graph(b: dict, cfg: QCNetConfig, valid: torch.Tensor) -> dict:
+def _agent_graph(b: dict, cfg: QCNetConfig, valid: torch.Tensor, from_step: int) -> dict:
     # dense masks over (src, dst[, step]), read in row-major order: edges sorted by src, dst, step
     pos, head = b["pos"], b["head"]
     a, t = valid.shape
-    out = {"t": _temporal(b, cfg, valid)}
+    out = {"t": _temporal(b, cfg, valid, from_step)}
+    valid_dst = valid & (torch.arange(t, device=valid.device) >= from_step)
     same = _same_scene(b["pl_batch"], b["agent_batch"], exclude_self=False)
     d = torch.linalg.vector_norm(b["pl_pos"][:, None, None] - pos[None], dim=-1)  # [L,A,T]
-    l, i, step = ((d <= cfg.r_pl2a) & valid[None] & same[:, :, None]).nonzero().T
+    l, i, step = ((d <= cfg.r_pl2a) & valid_dst[None] & same[:, :, None]).nonzero().T
     out["pl2a"] = (torch.stack([l, i * t + step]),
                    relative_pose(b["pl_pos"][l], b["pl_head"][l], pos[i, step], head[i, step]))
     same = _same_scene(b["agent_batch"], b["agent_batch"], exclude_self=True)
     d = torch.linalg.vector_norm(pos[:, None] - pos[None], dim=-1)  # [A(src),A(dst),T]
-    j, i, step = ((d <= cfg.r_a2a) & valid[:, None] & valid[None] & same[:, :, None]).nonzero().T
+    j, i, step = ((d <= cfg.r_a2a) & valid[:, None] & valid_dst[None] & same[:, :, None]).nonzero().T
     out["a2a"] = (torch.stack([j * t + step, i * t + step]),
                   relative_pose(pos[j, step], head[j, step], pos[i, step], head[i, step]))
     return out
@@ -111,16 +112,29 @@ def build_map_graph(b: dict, cfg: QCNetConfig) -> dict:
     return _map_graph(b, cfg)
 
 
+def decoder_read_from(cfg: QCNetConfig, steps: int) -> int:
+    """The first of ``steps`` history steps whose agent-encoder state can reach the decoder's outputs.
+
+    The decoder reads the states of the last ``t2m_steps`` steps (t2m; a2m reads the last one); each
+    agent layer's temporal attention reaches back ``time_span`` steps and its map and agent attention
+    stay within one step. So the encoder's edges into earlier states change nothing the decoder reads.
+    """
+    return max(steps - cfg.t2m_steps - (cfg.agent_layers - 1) * cfg.time_span, 0)
+
+
 @torch.no_grad()
-def build_graph(b: dict, cfg: QCNetConfig, *, with_map: bool = True) -> dict:
+def build_graph(b: dict, cfg: QCNetConfig, *, with_map: bool = True, decoder_states_only: bool = False) -> dict:
     """All edge sets: name → (``edges [2,E]`` int64, raw ``r [E,3|4]``), plus ``state_valid [A,T]``.
 
     ``with_map=False`` leaves out the map's own edges (for a caller with a cached map encoding).
+    ``decoder_states_only``: the agent encoder's edges (t, pl2a, a2a) only into states from
+    ``decoder_read_from`` on: the decoder's outputs are the same (the edges left out lead to
+    states it never reads), the earlier encoder states are not (inference only).
     """
     valid = state_valid(b["valid"])
     g = {"state_valid": valid}
     if with_map:
         g.update(_map_graph(b, cfg))
-    g.update(_agent_graph(b, cfg, valid))
+    g.update(_agent_graph(b, cfg, valid, decoder_read_from(cfg, valid.shape[1]) if decoder_states_only else 0))
     g.update(_decoder_graph(b, cfg, valid))
     return g

@@ -78,7 +78,7 @@ class InferenceForward:
         """``b``: a ``collate`` batch; ``x_pl [L,D]``: its polygons' encoding (``QCNet.map_encoding``)."""
         if self.model.training:
             raise RuntimeError("InferenceForward needs the model in eval mode (dropout off)")
-        g = build_graph(b, self.model.cfg, with_map=False)
+        g = build_graph(b, self.model.cfg, with_map=False, decoder_states_only=True)
         args = _inputs(self.model, b, g, x_pl)
         if not self.traced:
             return _GraphForward(self.model)(*args)

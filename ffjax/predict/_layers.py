@@ -196,7 +196,7 @@ class AttentionLayer(nn.Module):
         k, v = self._edge_keys_values(kv, None)
         full = torch.ones((nodes, modes), dtype=torch.bool, device=x.device)
         return self.attend_dense(self.slot_kv(k.reshape(nodes, modes, -1), v.reshape(nodes, modes, -1), full), x,
-                                 modes=modes, qsg=qsg)
+                                 modes=modes, qsg=qsg, few_slots=True)
 
     def attend(self, k: torch.Tensor, v: torch.Tensor, x_dst: torch.Tensor, dst: torch.Tensor, *,
                modes: int = 1, qsg: torch.Tensor | None = None) -> torch.Tensor:
@@ -235,18 +235,19 @@ class AttentionLayer(nn.Module):
         return SlotKV(keys_t, values, bias[:, None, None].expand(-1, h, 1, -1).reshape(nodes * h, 1, slots))
 
     def attend_dense(self, kv: "SlotKV", x_dst: torch.Tensor, *, modes: int = 1,
-                     qsg: torch.Tensor | None = None) -> torch.Tensor:
+                     qsg: torch.Tensor | None = None, few_slots: bool = False) -> torch.Tensor:
         """``attend`` with every dst's edges padded into slots (``kv`` from ``slot_kv``). Batched
         products instead of per-edge gathers and scatters: the fast path for the K mode queries
-        of each agent."""
+        of each agent. ``few_slots``: the caller expects about 16 slots or fewer (a speed choice
+        fixed per call site, so a traced graph takes the same path on every scene)."""
         h, hd = self.heads, self.head_dim
         inner = h * hd
         nodes = x_dst.shape[0] // modes
         if qsg is None:
             qsg = F.linear(_ln(self.ln_dst, x_dst), *self._qsg_weights())
-        # no dst with an edge (zero slots): the products over zero slots give agg = 0
         q = qsg[:, :inner].reshape(nodes, modes, h, hd).transpose(1, 2).reshape(nodes * h, modes, hd)
-        attn = torch.softmax(torch.baddbmm(kv.bias, q, kv.keys_t, alpha=1 / math.sqrt(hd)), dim=-1)
+        logits = torch.baddbmm(kv.bias, q, kv.keys_t, alpha=1 / math.sqrt(hd))
+        attn = _softmax_few(logits) if few_slots else torch.softmax(logits, dim=-1)
         if self.training:
             attn = self.drop(attn)
         agg = torch.bmm(attn, kv.values).view(nodes, h, modes, hd)
@@ -288,13 +289,14 @@ class SlotKV:
 
 
 def dense_slots(dst: torch.Tensor, nodes: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Slot of every edge among its dst's edges: ``(slot [E], mask [nodes,M])``, M = the largest in-degree."""
+    """Slot of every edge among its dst's edges: ``(slot [E], mask [nodes,M])``, M = the largest in-degree,
+    at least 1 (no edges at all: one empty slot per dst, which gives agg = 0 like any dst without edges)."""
     count = torch.bincount(dst, minlength=nodes)
     order = torch.argsort(dst, stable=True)
     start = torch.cumsum(count, 0) - count
     slot = torch.empty_like(dst)
     slot[order] = torch.arange(len(dst), device=dst.device) - start[dst[order]]
-    width = int(count.max()) if nodes and len(dst) else 0
+    width = max(int(count.max()), 1) if nodes and len(dst) else 1
     mask = torch.arange(width, device=dst.device)[None] < count[:, None]
     return slot, mask
 
@@ -304,6 +306,13 @@ def to_slots(x: torch.Tensor, dst: torch.Tensor, slot: torch.Tensor, mask: torch
     out = x.new_zeros((*mask.shape, x.shape[-1]))
     out[dst, slot] = x
     return out
+
+
+def _softmax_few(logits: torch.Tensor) -> torch.Tensor:
+    """Softmax over the last axis (at least one entry, not all −inf), spelled out: torch.softmax's CPU
+    kernel is 2-4x slower than these four ops on rows of 6-16 (and faster on rows of 50 and more)."""
+    ex = (logits - logits.amax(dim=-1, keepdim=True)).exp_()
+    return ex / ex.sum(dim=-1, keepdim=True)
 
 
 def _ln(ln: nn.LayerNorm, x: torch.Tensor) -> torch.Tensor:

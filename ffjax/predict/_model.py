@@ -21,6 +21,9 @@ from ._layers import AttentionLayer, FourierEmbedding, SlotKV, angle_between, de
 __all__ = ["QCNet"]
 
 NUM_POINT_TYPES = len(LINE_MARKINGS) + 1  # boundary markings + centre line
+# per mode context (t2m, pl2m, a2m): a few slots per agent (t2m_steps states; the other agents in range)
+# or many (the map's polygons in range); picks the softmax kernel (``AttentionLayer.attend_dense``)
+FEW_SLOTS = (True, False, True)
 
 
 def _mlp(hidden: int, out: int) -> nn.Sequential:
@@ -77,8 +80,8 @@ class _Stack(nn.Module):
     def forward(self, m: torch.Tensor, kv: list[list[SlotKV]], modes: int) -> torch.Tensor:
         """``m [A·K,D]`` mode queries, ``kv`` from ``context`` → updated queries."""
         for layer, layer_kv in zip(_rows(self.ctx), kv):
-            for att, slot_kv in zip(layer, layer_kv):
-                m = att.attend_dense(slot_kv, m, modes=modes)
+            for att, slot_kv, few in zip(layer, layer_kv, FEW_SLOTS):
+                m = att.attend_dense(slot_kv, m, modes=modes, few_slots=few)
         # m2m: all K×K pairs of one agent's queries: one node per agent, K queries, its K modes as slots
         return self.m2m.self_attend_dense(m, modes=modes)
 

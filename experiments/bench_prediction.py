@@ -8,7 +8,9 @@ the 16 obstacles nearest to the scene centre (plus the whole map, cropped to
 51 steps). The machine's CPU is shared, so timings are noisy; the median is
 reported with the load average before and after. QCNet caches its map encoding per map
 (the map does not change between cycles), so after the warm-up call of each scene the
-timings are of the steady state of a closed loop on one map. JSON keys:
+timings are of the steady state of a closed loop on one map; the warm-up call also traces QCNet's
+inference graph (once per predictor; ``--qcnet-eager`` adds the same model run eagerly, as
+``qcnet_eager``). JSON keys:
 ``<predictor>_median_ms``, ``<predictor>_p90_ms``, ``<predictor>_p95_ms``, ``agents_median``,
 ``<predictor>_cpu_median_ms`` (the thread's CPU time per call, less sensitive to load), ``threads``,
 ``load_before``, ``load_after`` (1-minute load average).
@@ -55,6 +57,7 @@ def main(argv=None):
     p.add_argument("--repeats", type=int_at_least(1), default=10)
     p.add_argument("--max-agents", type=int_at_least(1), default=16)
     p.add_argument("--threads", type=int_at_least(1), default=1)
+    p.add_argument("--qcnet-eager", action="store_true", help="also time QCNet without the traced graph")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     if not args.scenarios.is_dir():
@@ -62,6 +65,8 @@ def main(argv=None):
     torch.set_num_threads(args.threads)
     predictors = {"qcnet": QCNetPredictor.from_checkpoint(args.checkpoint), "cv": ConstantVelocityPredictor(),
                   "ca": ConstantAccelerationPredictor()}
+    if args.qcnet_eager:
+        predictors["qcnet_eager"] = QCNetPredictor.from_checkpoint(args.checkpoint, traced=False)
     data = list(scenes(args.scenarios, args.max_agents))
     times = {k: [] for k in predictors}
     cpu = {k: [] for k in predictors}  # this thread's CPU time: less sensitive to a loaded machine
@@ -76,7 +81,7 @@ def main(argv=None):
                 cpu[name].append(1e3 * (time.thread_time() - c0))
     out = {"agents_median": float(np.median([len(h.ids) for h, _ in data])), "threads": args.threads,
            "scenes": len(data), "load_before": load_before, "load_after": os.getloadavg()[0]}
-    print(f"{'predictor':<10}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}{'cpu med':>10}   ({len(data)} scenes, "
+    print(f"{'predictor':<12}{'median ms':>10}{'p90 ms':>10}{'p95 ms':>10}{'cpu med':>10}   ({len(data)} scenes, "
           f"median "
           f"{out['agents_median']:.0f} agents, {args.threads} thread(s), load average {load_before:.1f} -> "
           f"{out['load_after']:.1f} on {os.cpu_count()} cores: shared CPU, noisy)")
@@ -84,7 +89,7 @@ def main(argv=None):
         out[f"{name}_median_ms"], out[f"{name}_p90_ms"] = float(np.median(ts)), float(np.percentile(ts, 90))
         out[f"{name}_p95_ms"] = float(np.percentile(ts, 95))
         out[f"{name}_cpu_median_ms"] = float(np.median(cpu[name]))
-        print(f"{name:<10}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}{out[f'{name}_p95_ms']:>10.2f}"
+        print(f"{name:<12}{out[f'{name}_median_ms']:>10.2f}{out[f'{name}_p90_ms']:>10.2f}{out[f'{name}_p95_ms']:>10.2f}"
               f"{out[f'{name}_cpu_median_ms']:>10.2f}")
     if args.json:
         write_json(args.json, out)

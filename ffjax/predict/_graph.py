@@ -19,7 +19,7 @@ def _same_scene(batch_src: torch.Tensor, batch_dst: torch.Tensor, *, exclude_sel
     """``[Ns,Nd]`` whether src and dst lie in the same scene (and, with ``exclude_self``, differ)."""
     same = batch_src[:, None] == batch_dst[None, :]
     if exclude_self:
-        same &= ~torch.eye(len(batch_src), dtype=torch.bool, device=same.device)
+        same &= ~torch.eye(batch_src.shape[0], dtype=torch.bool, device=same.device)
     return same
 
 
@@ -29,7 +29,7 @@ def _temporal(b: dict, cfg: QCNetConfig, valid: torch.Tensor, from_step: int) ->
                                   indexing="ij")
     keep = (t_idx > s_idx) & (t_idx - s_idx <= cfg.time_span) & (t_idx >= from_step)
     s_idx, t_idx = s_idx[keep], t_idx[keep]
-    agent = torch.arange(a, device=valid.device)[:, None].expand(-1, len(s_idx))
+    agent = torch.arange(a, device=valid.device)[:, None].expand(-1, s_idx.shape[0])
     ok = valid[:, s_idx] & valid[:, t_idx]
     src = (agent * t + s_idx)[ok]
     dst = (agent * t + t_idx)[ok]

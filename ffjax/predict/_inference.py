@@ -1,4 +1,5 @@
-"""The predictor's hot path: QCNet's agent encoder and decoder as one traced TorchScript graph.
+"""The predictor's hot path as traced TorchScript graphs: the edge sets, then QCNet's agent encoder
+and decoder.
 
 Eager PyTorch spends a good part of a 16-agent call on Python dispatch of a few
 thousand small ops; the traced graph runs the same ATen ops without it (same
@@ -23,6 +24,21 @@ __all__ = ["InferenceForward", "EDGE_SETS"]
 
 # the edge sets the traced graph takes, in order (each as edges [2,E] and raw encodings r [E,·])
 EDGE_SETS = ("t", "pl2a", "a2a", "t2m", "pl2m", "a2m")
+# the batch tensors the edge sets are built from
+GRAPH_INPUTS = ("pos", "head", "valid", "pl_pos", "pl_head", "agent_batch", "pl_batch")
+
+
+class _EdgeSets(nn.Module):
+    """``build_graph`` of the inference graph over flat tensor inputs (traceable: its only sizes that
+    do not follow the inputs' shapes come from the number of history steps, a part of the trace key)."""
+
+    def __init__(self, cfg):
+        super().__init__()
+        self.cfg = cfg
+
+    def forward(self, *tensors: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        g = build_graph(dict(zip(GRAPH_INPUTS, tensors)), self.cfg, with_map=False, decoder_states_only=True)
+        return (g["state_valid"], *[t for name in EDGE_SETS for t in g[name]])
 
 
 class _GraphForward(nn.Module):
@@ -63,6 +79,8 @@ class InferenceForward:
         self.model, self.traced = model, traced
         self._graph: torch.jit.ScriptModule | None = None
         self._graph_key: tuple | None = None
+        self._edges: torch.jit.ScriptModule | None = None
+        self._edges_steps = -1
         self._params: list[torch.Tensor] = []
 
     def _weights_key(self) -> tuple:
@@ -78,20 +96,30 @@ class InferenceForward:
         """``b``: a ``collate`` batch; ``x_pl [L,D]``: its polygons' encoding (``QCNet.map_encoding``)."""
         if self.model.training:
             raise RuntimeError("InferenceForward needs the model in eval mode (dropout off)")
-        g = build_graph(b, self.model.cfg, with_map=False, decoder_states_only=True)
-        args = _inputs(self.model, b, g, x_pl)
         if not self.traced:
-            return _GraphForward(self.model)(*args)
+            g = build_graph(b, self.model.cfg, with_map=False, decoder_states_only=True)
+            return _GraphForward(self.model)(*_inputs(self.model, b, g, x_pl))
+        inputs = tuple(b[k] for k in GRAPH_INPUTS)
+        if self._edges is None or self._edges_steps != b["valid"].shape[1]:
+            self._edges, self._edges_steps = _trace(_EdgeSets(self.model.cfg), inputs), b["valid"].shape[1]
+        with torch.jit.optimized_execution(False):
+            sets = self._edges(*inputs)
+        g = {"state_valid": sets[0], **{name: (sets[1 + 2 * i], sets[2 + 2 * i]) for i, name in enumerate(EDGE_SETS)}}
+        args = _inputs(self.model, b, g, x_pl)
         key = self._weights_key()
         if self._graph is None or self._graph_key != key:
-            with warnings.catch_warnings():
-                # the tracer warns about sizes read from shapes: here they are meant to stay dynamic;
-                # freeze (weights as constants: fewer attribute reads per op) warns of its deprecation
-                warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                warnings.simplefilter("ignore", DeprecationWarning)
-                traced = torch.jit.trace(_GraphForward(self.model).eval(), args, check_trace=False)
-                self._graph, self._graph_key = torch.jit.freeze(traced), key
+            self._graph, self._graph_key = _trace(_GraphForward(self.model), args), key
         # plain interpretation: the profiling executor would specialise on the first calls' shapes,
         # which change with every scene, and re-profile on each change (slower than no optimisation)
         with torch.jit.optimized_execution(False):
             return self._graph(*args)
+
+
+def _trace(module: nn.Module, args: tuple) -> torch.jit.ScriptModule:
+    """``module`` traced on ``args`` and frozen (constants in place of attribute reads)."""
+    with warnings.catch_warnings():
+        # the tracer warns about sizes read from shapes: here they are meant to stay dynamic;
+        # freeze warns of its deprecation
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return torch.jit.freeze(torch.jit.trace(module.eval(), args, check_trace=False))

@@ -11,7 +11,9 @@ is cached per map (the map does not change between cycles), keyed by the ``MapFe
 the set of its pieces in range; its attention over the polygons depends on that set, so a
 different set is encoded anew (and cached too, a few sets per map). An observed step
 whose state is NaN/inf counts as unobserved (``checked_history`` warns naming the agent): one bad
-agent never reaches the model's other agents.
+agent never reaches the model's other agents. The agent encoder and decoder run as one traced
+TorchScript graph (``_inference.py``: traced on the first call, under a second; the same numbers
+as the eager model up to float32 rounding).
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """The traced inference graph computes what the eager model computes, on every scene shape.
 
-One trace serves every scene only if no size got baked in while tracing, so the graph is traced on
-one scene (a small one, a map-less one, a large one) and run on all the others, and compared with
-the same computation run eagerly; and the inference graph (without the encoder edges the decoder
+One trace serves every scene only if no size got baked in while tracing, so the traced graphs (edge
+sets; encoder and decoder) are traced on one scene (a small one, a map-less one, a large one) and run
+on all the others, and compared with the same computation run eagerly; and the inference graph (without the encoder edges the decoder
 cannot see) is compared with the full ``QCNet.forward`` (the training path).
 """
 from __future__ import annotations
@@ -52,11 +52,12 @@ def test_one_trace_serves_every_scene_like_the_eager_path(scenarios_dir, predict
     first = next(b for b in batches if b[0] == trace_on)
     with torch.inference_mode():
         forward(first[1], first[2])
-        traced_graph = forward._graph
-        assert traced_graph is not None
+        traced_graph, traced_edges = forward._graph, forward._edges
+        assert traced_graph is not None and traced_edges is not None
         for key, batch, x_pl in batches:
             loc, pi = forward(batch, x_pl)
-            assert forward._graph is traced_graph, "the trace was redone for another scene shape"
+            assert forward._graph is traced_graph and forward._edges is traced_edges, \
+                "the trace was redone for another scene shape"
             ref_loc, ref_pi = eager(batch, x_pl)
             assert loc.shape == ref_loc.shape == (len(batch["pos"]), 6, 60, 2), key
             assert (loc - ref_loc).abs().max().item() <= EXACT, key

@@ -2,13 +2,16 @@
 and decoder.
 
 Eager PyTorch spends a good part of a 16-agent call on Python dispatch of a few
-thousand small ops; the traced graph runs the same ATen ops without it (same
-numbers: it records exactly the eager ops). What holds a data-dependent size is
-computed outside the trace and passed in as tensors: the edge sets, their raw
-encodings and the decoder's edge slots. Every size inside is read from an
-input's shape, so one trace serves every scene (tests trace on one scene and
-check it on others, with and without map, agents and edges). Only the outputs
-the predictor reads are computed: ``loc_refine [A,K,F,2]`` and ``pi [A,K]``.
+thousand small ops; the traced graphs run the same ATen ops without it (same
+numbers: they record exactly the eager ops). The one data-dependent size, the
+decoder's edge slots (as wide as the largest in-degree), is computed in Python
+between the two graphs and passed in as tensors. Every other size inside is read
+from an input's shape, so one trace serves every scene (tests trace on one scene
+and check it on others, with and without map, agents and edges); only the number
+of history steps is baked in (it keys the edge-set trace). The edge sets leave out
+the agent encoder's edges into states the decoder cannot reach
+(``build_graph(decoder_states_only=True)``), and only the outputs the predictor
+reads are computed: ``loc_refine [A,K,F,2]`` and ``pi [A,K]``.
 """
 from __future__ import annotations
 

@@ -19,6 +19,8 @@ import warnings
 
 import torch
 from torch import nn
+from torch.jit._fuser import optimized_execution  # torch.jit re-exports both without listing them
+from torch.jit._trace import TracerWarning
 
 from ._graph import build_graph
 from ._model import QCNet
@@ -105,7 +107,7 @@ class InferenceForward:
         inputs = tuple(b[k] for k in GRAPH_INPUTS)
         if self._edges is None or self._edges_steps != b["valid"].shape[1]:
             self._edges, self._edges_steps = _trace(_EdgeSets(self.model.cfg), inputs), b["valid"].shape[1]
-        with torch.jit.optimized_execution(False):
+        with optimized_execution(False):
             sets = self._edges(*inputs)
         g = {"state_valid": sets[0], **{name: (sets[1 + 2 * i], sets[2 + 2 * i]) for i, name in enumerate(EDGE_SETS)}}
         args = _inputs(self.model, b, g, x_pl)
@@ -114,7 +116,7 @@ class InferenceForward:
             self._graph, self._graph_key = _trace(_GraphForward(self.model), args), key
         # plain interpretation: the profiling executor would specialise on the first calls' shapes,
         # which change with every scene, and re-profile on each change (slower than no optimisation)
-        with torch.jit.optimized_execution(False):
+        with optimized_execution(False):
             return self._graph(*args)
 
 
@@ -123,6 +125,6 @@ def _trace(module: nn.Module, args: tuple) -> torch.jit.ScriptModule:
     with warnings.catch_warnings():
         # the tracer warns about sizes read from shapes: here they are meant to stay dynamic;
         # freeze warns of its deprecation
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        warnings.simplefilter("ignore", TracerWarning)
         warnings.simplefilter("ignore", DeprecationWarning)
         return torch.jit.freeze(torch.jit.trace(module.eval(), args, check_trace=False))

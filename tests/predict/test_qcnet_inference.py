@@ -2,8 +2,9 @@
 
 One trace serves every scene only if no size got baked in while tracing, so the traced graphs (edge
 sets; encoder and decoder) are traced on one scene (a small one, a map-less one, a large one) and run
-on all the others, and compared with the same computation run eagerly; and the inference graph (without the encoder edges the decoder
-cannot see) is compared with the full ``QCNet.forward`` (the training path).
+on all the others, and compared with the same computation run eagerly; and the inference graph
+(without the encoder edges the decoder cannot see) is compared with the full ``QCNet.forward`` (the
+training path).
 """
 from __future__ import annotations
 

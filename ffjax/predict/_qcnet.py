@@ -11,7 +11,9 @@ is cached per map (the map does not change between cycles), keyed by the ``MapFe
 the set of its pieces in range; its attention over the polygons depends on that set, so a
 different set is encoded anew (and cached too, a few sets per map). An observed step
 whose state is NaN/inf counts as unobserved (``checked_history`` warns naming the agent): one bad
-agent never reaches the model's other agents.
+agent never reaches the model's other agents. The agent encoder and decoder run as one traced
+TorchScript graph (``_inference.py``: traced on the first call, under a second; the same numbers
+as the eager model up to float32 rounding).
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ from ffjax.world import MapFeatures, ObstacleHistory
 from ._config import QCNetConfig
 from ._features import collate, model_history, scene_sample
 from ._grid import checked_history, current_state, resample_modes, time_grid, trajectory_yaw
+from ._inference import InferenceForward
 from ._model import QCNet
 from ._prediction import Prediction
 
@@ -63,21 +66,24 @@ class QCNetPredictor:
     """Predicts K modes per obstacle with a trained ``QCNet`` (see the module doc for the hand-off).
 
     Map pieces within ``map_radius`` m of an observed obstacle are used, nearest
-    first, at most ``max_polygons``.
+    first, at most ``max_polygons``. ``traced``: run the agent encoder and decoder as one traced
+    graph (``_inference.py``; the same numbers, less Python overhead) instead of eagerly.
     """
 
-    def __init__(self, model: QCNet, *, device: str = "cpu", map_radius: float = 100.0, max_polygons: int = 96):
+    def __init__(self, model: QCNet, *, device: str = "cpu", map_radius: float = 100.0, max_polygons: int = 96,
+                 traced: bool = True):
         self.model = model.to(device).eval()
         self.device, self.map_radius, self.max_polygons = device, map_radius, max_polygons
+        self._forward = InferenceForward(self.model, traced=traced)
         # MapFeatures → {pieces in range (bytes) → x_pl [L,D]}, least recently used first
         self._map_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     MAP_SETS_PER_MAP = 16
 
-    def _map_encoding(self, map_features: MapFeatures | None, batch: dict) -> torch.Tensor | None:
-        """Cached ``x_pl`` of the batch's polygons (None: nothing to cache, let the model encode)."""
+    def _map_encoding(self, map_features: MapFeatures | None, batch: dict) -> torch.Tensor:
+        """``x_pl`` of the batch's polygons, cached per map and set of pieces (no map: encoded here)."""
         if map_features is None or not len(batch["pl_piece"]):
-            return None
+            return self.model.map_encoding(batch)
         sets = self._map_cache.setdefault(map_features, OrderedDict())
         key = batch["pl_piece"].cpu().numpy().tobytes()
         if key in sets:
@@ -108,9 +114,9 @@ class QCNetPredictor:
                               hist.length[rows], hist.width[rows])
         sample = scene_sample(sub, map_features, cfg, map_radius=self.map_radius, max_polygons=self.max_polygons)
         batch = collate([sample], self.device)
-        out = self.model(batch, self._map_encoding(map_features, batch))
-        loc = out["loc_refine"].double().cpu().numpy()
-        prob = torch.softmax(out["pi"].double(), dim=-1).cpu().numpy()
+        loc_t, pi = self._forward(batch, self._map_encoding(map_features, batch))
+        loc = loc_t.double().cpu().numpy()
+        prob = torch.softmax(pi.double(), dim=-1).cpu().numpy()
         xy0 = np.asarray(sub.xy, np.float64)[:, -1]
         yaw0 = np.asarray(sub.yaw, np.float64)[:, -1]
         c, s = np.cos(yaw0)[:, None, None], np.sin(yaw0)[:, None, None]

@@ -19,12 +19,14 @@ JSON keys (flat; ``N`` = configurations, ``A`` in wastar1, wastar3, ehc, astar_m
   solved_fraction_cN           fraction of generated problems with a plan (only those are timed)
   enhsp_wall_ms_cN             median ENHSP wall time (absent when skipped)
   enhsp_cost_match_cN          fraction of ENHSP runs whose optimal cost equals our A*/h_max cost (1e-5)
+  loadavg_1min, loadavg_1min_end, cpu_count   the machine's load before and after the timed runs
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import math
+import os
 import statistics
 import time
 
@@ -123,11 +125,15 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         parser.error("--seeds must be >= 1")
     args.enhsp = args.enhsp and enhsp_available()
     layered_driving_problem(10, 1, seed=0)  # parse the packaged domain before timing
+    load_start = os.getloadavg()[0]
     summary = {n: bench_size(n, args) for n in args.sizes}
+    load_end = os.getloadavg()[0]
+    print(f"load average (1 min) {load_start:.2f} -> {load_end:.2f} on {os.cpu_count()} cores")
     print(_table(summary))
     if not args.enhsp:
         print("ENHSP skipped (no java / up-enhsp, or --no-enhsp)")
     flat = {_key(k, n): v for n, row in summary.items() for k, v in row.items()}
+    flat.update(loadavg_1min=load_start, loadavg_1min_end=load_end, cpu_count=os.cpu_count())
     if args.json:
         write_json(args.json, flat)
     if args.csv:

@@ -26,7 +26,8 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 
 from ._streams import stream_grids
 
-__all__ = ["LevelParams", "LevelResult", "evaluate_level", "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
+__all__ = ["BLOCK_CANDIDATES", "LevelParams", "LevelResult", "block_size", "evaluate_level", "level_stages",
+           "resample_picks", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
@@ -168,11 +169,45 @@ def _flat(a):
     return a.reshape((-1,) + a.shape[2:])
 
 
+#: Largest block of candidates (of one start) the level kernel evaluates at a time. A block's ``[C,S]``
+#: intermediates stay in the caches, and the kernel's scratch buffer stays well under glibc's 32 MiB cap on
+#: its mmap threshold: above it every call maps fresh pages and faults each one in (the 12 000-candidate
+#: dense level faulted ~9 000 pages per call, a third of its time).
+BLOCK_CANDIDATES = 2048
+
+
+def block_size(n: int, limit: int = BLOCK_CANDIDATES) -> int:
+    """C: the largest divisor of ``n`` (candidates per start) that is at most ``limit`` (``n`` if ``n`` ≤ limit)."""
+    return max(c for c in range(1, min(n, limit) + 1) if n % c == 0)
+
+
+def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window: ObstacleWindow,
+                    params: LevelParams, brake_steps: int):
+    """``evaluate_level`` on one block: ``C`` candidates of one start (``start`` scalars, ``grid`` ``[C]``,
+    ``params``' per-start fields ``[1]``); returns the ``LevelResult`` fields ``[C]`` (``first`` ``[C,M]``)
+    and the per-mask rejection counts of the block."""
+    sample = lambda sp, p, st, g: {k: getattr(c, k) for c in [sample_candidates(sp, p, st, g, check=False)]  # noqa: E731
+                                   for k in _CONSUMED}
+    # Materialize the sampler's [C,S] outputs once: fused, XLA:CPU recomputes them inside the braking tail,
+    # the masks and the collision test.
+    fields = fusion_barrier(sample, params.dt == params.dt, sampling, path, start, grid)
+    cand = _as_candidates({k: v[None] for k, v in fields.items()})           # [1,C,...]: the stages' [B,N,...]
+    x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
+    lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
+    discomfort = _comfort_stage(cand, params)
+    first = check_collisions(collision, x[0], y[0], yaw[0], window).first_collision_step
+    rejected = jnp.stack([jnp.sum(~fields[m], dtype=jnp.int32) for m in MASK_NAMES])
+    return (fields["cost"], fields["T"], (cand.feasible & lat_ok)[0], zone_ok[0], discomfort[0], first), rejected
+
+
 @functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps"))
 def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
                    chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
                    ) -> LevelResult:
     """Sample, filter and collision-test every candidate of one level.
+
+    The B·N candidates are evaluated in blocks of ``block_size(N)`` candidates of one start each, one after
+    the other (``lax.map``); every candidate's numbers are its own, so blocking changes no result.
 
     Args:
         root_window, chain_window: the prediction over the S+E steps from t = 0 (the root start is
@@ -180,18 +215,25 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         params: the level's traced scalars.
         level, streams: the ``LevelGrid`` and the stream registry (static: they fix the shapes).
     """
-    # Materialize the sampler's [B,N,S] outputs once: fused, XLA:CPU recomputes them inside the braking tail,
-    # the masks and both collision phases.
-    cand = _as_candidates(fusion_barrier(functools.partial(_consumed_samples, level=level, streams=streams),
-                                    params.dt == params.dt, sampling, path, starts, contexts))
-    x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
-    lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
-    discomfort = _comfort_stage(cand, params)
-    first = _collision_stage(collision, _flat(x), _flat(y), _flat(yaw), root_window, chain_window,
-                             cand.T.shape[1])
-    rejected = jnp.stack([jnp.sum(~getattr(cand, m)) for m in MASK_NAMES])
-    return LevelResult(cost=_flat(cand.cost), T=_flat(cand.T), feasible=_flat(cand.feasible & lat_ok),
-                       zone_ok=_flat(zone_ok), discomfort=_flat(discomfort), first=first, rejected=rejected)
+    grids = jax.vmap(lambda ctx: stream_grids(ctx, level, streams))(contexts)          # [B,N]
+    num_starts, n = grids.T.shape
+    c = block_size(n)
+    per_start = n // c
+    block_grids = jax.tree.map(lambda a: a.reshape((num_starts * per_start, c)), grids)
+    block_start = jnp.repeat(jnp.arange(num_starts, dtype=jnp.int32), per_start)
+
+    def block(xs):
+        b, grid = xs
+        start = jax.tree.map(lambda a: a[b], starts)
+        window = jax.tree.map(lambda r, ch: jnp.where(b == 0, r, ch), root_window, chain_window)
+        prm = params.replace(**{k: getattr(params, k)[b][None] for k in ("stop_decel", "reserved_from",
+                                                                          "reserved_until")})
+        return _evaluate_block(sampling, collision, path, start, grid, window, prm, brake_steps)
+
+    (cost, T, feasible, zone_ok, discomfort, first), rejected = jax.lax.map(block, (block_start, block_grids))
+    flat = lambda a: a.reshape((num_starts * n,) + a.shape[2:])  # noqa: E731
+    return LevelResult(cost=flat(cost), T=flat(T), feasible=flat(feasible), zone_ok=flat(zone_ok),
+                       discomfort=flat(discomfort), first=flat(first), rejected=jnp.sum(rejected, axis=0))
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams"))

@@ -14,7 +14,12 @@ printed and written (``loadavg_1min`` before, ``loadavg_1min_end`` after).
 (sampling, braking tail, masks, collision; each compiled alone on the previous stage's outputs) and fused:
 FLOPs and bytes per candidate from XLA's cost analysis of each compiled function, the median time, and the
 achieved FLOP/s and bytes/s as shares of this machine's peak measured in the same run (a 2048² float32
-matmul, a 64 MiB copy).
+matmul, a 64 MiB copy). XLA counts a loop's body once, so the fused kernel (a ``lax.map`` over blocks of
+candidates) is costed as one block times the number of blocks. Two counts from shapes alone sit next to
+XLA's: ``io B/cand``, the compulsory traffic (every array argument read once, every output written once: what
+a stage would move if its intermediates never left the caches; XLA's ``B/cand`` counts every fusion's operands
+and results), and, for the collision stage, the FLOPs of testing every (candidate, obstacle, mode, step)
+exactly, counted in the source (``SAT_FLOPS_PER_PAIR_STEP``).
 """
 from __future__ import annotations
 
@@ -193,6 +198,20 @@ def _cost(fn, args) -> tuple[float, float]:
     return float(analysis.get("flops", 0.0)), float(analysis.get("bytes accessed", 0.0))
 
 
+def _io_bytes(fn, args) -> float:
+    """Compulsory bytes of one call, from shapes: every array argument read once and every output written once
+    (what a stage moves if none of its intermediates leave the caches)."""
+    leaves = jax.tree.leaves(args) + jax.tree.leaves(jax.eval_shape(fn, *args))
+    return float(sum(np.dtype(a.dtype).itemsize * int(np.prod(a.shape)) for a in leaves if hasattr(a, "shape")))
+
+
+#: Floating-point operations per (candidate, obstacle, mode, step) of the collision stage, counted in
+#: ``ffjax.collision``'s source: the broad phase's centre distance (dx, dy, dx² + dy²: 5) and the exact SAT
+#: gap (offsets along A's axes 6, relative rotation 6 + 2 abs, four axis gaps 6 + 6 + 9 + 9, three max, the
+#: centre offsets 2: 49) plus the hit test and the first-step min (3).
+SAT_FLOPS_PER_PAIR_STEP = 5 + 49 + 3
+
+
 def roofline(config: PlannerConfig, name: str, seed: int, repeats: int) -> list[dict]:
     """Per stage of the fused level kernel: FLOPs and bytes per candidate, time, achieved FLOP/s and bytes/s
     as shares of the machine peak measured in the same run."""
@@ -204,10 +223,11 @@ def roofline(config: PlannerConfig, name: str, seed: int, repeats: int) -> list[
     print(f"machine peak (this run): {peak_flops / 1e9:.1f} GFLOP/s (2048² f32 matmul), "
           f"{peak_bytes / 1e9:.1f} GB/s (64 MiB copy)")
     rows = []
-    for stage, fn, stage_args in stages:
-        flops, nbytes = _cost(fn, stage_args)
-        seconds, cpu = _median_times(fn, stage_args, repeats)
-        rows.append({"stage": stage, "flops_per_cand": flops / num_cand, "bytes_per_cand": nbytes / num_cand,
+    for stage in stages:
+        flops, nbytes = (stage.cost_repeats * c for c in _cost(stage.cost_fn, stage.cost_args))
+        seconds, cpu = _median_times(stage.fn, stage.args, repeats)
+        rows.append({"stage": stage.name, "flops_per_cand": flops / num_cand, "bytes_per_cand": nbytes / num_cand,
+                     "io_bytes_per_cand": _io_bytes(stage.fn, stage.args) / num_cand,
                      "ms": 1e3 * seconds, "cpu_ms": 1e3 * cpu, "cand_per_s": num_cand / seconds,
                      "flops_share": flops / seconds / peak_flops, "bytes_share": nbytes / seconds / peak_bytes,
                      "intensity": flops / max(nbytes, 1.0)})
@@ -215,12 +235,20 @@ def roofline(config: PlannerConfig, name: str, seed: int, repeats: int) -> list[
     parts_cpu = sum(r["cpu_ms"] for r in rows[:-1])
     print(f"{name}, level 1 of {num_cand} candidates (B=1, S={config.sampling.num_steps}, E={config.brake_steps}, "
           f"M={args[5].xy.shape[0]}, K={args[5].xy.shape[1]}); median of {repeats}")
-    print(f"{'stage':14s} {'FLOP/cand':>10s} {'B/cand':>9s} {'FLOP/B':>7s} {'ms':>8s} {'cpu ms':>8s} {'M cand/s':>9s} "
-          f"{'% peak FLOP':>11s} {'% peak B/s':>10s}")
+    print(f"{'stage':14s} {'FLOP/cand':>10s} {'B/cand':>9s} {'io B/cand':>9s} {'FLOP/B':>7s} {'ms':>8s} {'cpu ms':>8s} "
+          f"{'M cand/s':>9s} {'% peak FLOP':>11s} {'% peak B/s':>10s}")
     for r in rows:
-        print(f"{r['stage']:14s} {r['flops_per_cand']:10.0f} {r['bytes_per_cand']:9.0f} {r['intensity']:7.2f} "
-              f"{r['ms']:8.2f} {r['cpu_ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} {100 * r['flops_share']:11.1f} "
+        print(f"{r['stage']:14s} {r['flops_per_cand']:10.0f} {r['bytes_per_cand']:9.0f} {r['io_bytes_per_cand']:9.0f} "
+              f"{r['intensity']:7.2f} {r['ms']:8.2f} {r['cpu_ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} {100 * r['flops_share']:11.1f} "
               f"{100 * r['bytes_share']:10.1f}")
+    m, k, steps = args[5].xy.shape[:3]
+    sat = SAT_FLOPS_PER_PAIR_STEP * m * k * steps
+    collision = next(r for r in rows if r["stage"] == "collision")
+    print(f"cross-check, collision FLOP/cand counted from the source: {sat} if every pair were tested exactly "
+          f"({SAT_FLOPS_PER_PAIR_STEP} per candidate, obstacle, mode and step), {5 * m * k * steps} broad phase alone; "
+          f"XLA's count {collision['flops_per_cand']:.0f}")
+    for r in rows:
+        r["collision_dense_flops_per_cand"] = float(sat)
     print(f"fused / sum of stages alone: {rows[-1]['ms'] / parts:.2f} wall ({rows[-1]['ms']:.2f} vs {parts:.2f} ms), "
           f"{rows[-1]['cpu_ms'] / parts_cpu:.2f} CPU ({rows[-1]['cpu_ms']:.2f} vs {parts_cpu:.2f} ms)")
     for r in rows:

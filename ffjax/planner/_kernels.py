@@ -12,8 +12,10 @@ M obstacles, P picks.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import types
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +28,7 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 
 from ._streams import stream_grids
 
-__all__ = ["BLOCK_CANDIDATES", "LevelParams", "LevelResult", "block_size", "evaluate_level", "level_stages",
+__all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level", "level_stages",
            "resample_picks", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
@@ -256,12 +258,33 @@ def _as_candidates(fields: dict) -> types.SimpleNamespace:
     return types.SimpleNamespace(**fields)
 
 
+@dataclasses.dataclass(frozen=True)
+class KernelStage:
+    """One stage of the level kernel, for timing and cost analysis.
+
+    Attributes:
+        name: the stage ("sampling", "braking tail", "masks", "collision", "fused level").
+        fn, args: the jitted function and the arguments it is timed on (``fn(*args)``).
+        cost_fn, cost_args, cost_repeats: what XLA's cost analysis is run on and how many times it runs
+            per call of ``fn``: the fused kernel loops over its blocks (``lax.map``), and XLA counts a loop's
+            body once, so its cost is one block's times the number of blocks.
+    """
+
+    name: str
+    fn: Callable
+    args: tuple
+    cost_fn: Callable
+    cost_args: tuple
+    cost_repeats: int = 1
+
+
 def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
-                 chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int):
+                 chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
+                 ) -> list[KernelStage]:
     """``evaluate_level``'s four stages as separate jit calls, each on the previous stage's (materialized)
-    outputs: ``[(name, jitted function, args), ...]`` for sampling, braking tail, masks and collision,
-    then the fused ``evaluate_level`` itself. Same arguments as ``evaluate_level``; runs each stage once
-    to produce the next one's inputs. For cost analysis and timing only (the planner calls the fused kernel).
+    outputs over the whole level (sampling, braking tail, masks and collision), then the fused
+    ``evaluate_level`` itself. Same arguments as ``evaluate_level``; runs each stage once to produce the next
+    one's inputs. For cost analysis and timing only (the planner calls the fused kernel).
     """
     sample = jax.jit(functools.partial(_consumed_samples, level=level, streams=streams))
     tail = jax.jit(lambda c, p, prm: _footprint_with_brake_tail(_as_candidates(c), p, prm.dt, prm.decel,
@@ -277,6 +300,18 @@ def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_
     x, y, yaw, s_rest = tail(*args_tail)
     args_masks = (cand, s_rest, params)
     args_collide = (collision, x, y, yaw, root_window, chain_window, cand["T"].shape[1])
-    return [("sampling", sample, args_sample), ("braking tail", tail, args_tail), ("masks", masks, args_masks),
-            ("collision", collide, args_collide),
-            ("fused level", fused, (sampling, collision, path, starts, contexts, root_window, chain_window, params))]
+    args_fused = (sampling, collision, path, starts, contexts, root_window, chain_window, params)
+    # One block of the fused kernel: the root start's first block_size(N) candidates.
+    grids = jax.vmap(lambda ctx: stream_grids(ctx, level, streams))(contexts)
+    num_starts, n = grids.T.shape
+    c = block_size(n)
+    first_start = jax.tree.map(lambda a: a[0], starts)
+    first_params = params.replace(**{k: getattr(params, k)[:1] for k in ("stop_decel", "reserved_from",
+                                                                         "reserved_until")})
+    block = jax.jit(functools.partial(_evaluate_block, brake_steps=brake_steps))
+    args_block = (sampling, collision, path, first_start, jax.tree.map(lambda a: a[0, :c], grids), root_window,
+                  first_params)
+    plain = lambda name, fn, args: KernelStage(name, fn, args, fn, args)  # noqa: E731
+    return [plain("sampling", sample, args_sample), plain("braking tail", tail, args_tail),
+            plain("masks", masks, args_masks), plain("collision", collide, args_collide),
+            KernelStage("fused level", fused, args_fused, block, args_block, num_starts * (n // c))]

@@ -239,8 +239,8 @@ def roofline(config: PlannerConfig, name: str, seed: int, repeats: int) -> list[
           f"{'M cand/s':>9s} {'% peak FLOP':>11s} {'% peak B/s':>10s}")
     for r in rows:
         print(f"{r['stage']:14s} {r['flops_per_cand']:10.0f} {r['bytes_per_cand']:9.0f} {r['io_bytes_per_cand']:9.0f} "
-              f"{r['intensity']:7.2f} {r['ms']:8.2f} {r['cpu_ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} {100 * r['flops_share']:11.1f} "
-              f"{100 * r['bytes_share']:10.1f}")
+              f"{r['intensity']:7.2f} {r['ms']:8.2f} {r['cpu_ms']:8.2f} {r['cand_per_s'] / 1e6:9.2f} "
+              f"{100 * r['flops_share']:11.1f} {100 * r['bytes_share']:10.1f}")
     m, k, steps = args[5].xy.shape[:3]
     sat = SAT_FLOPS_PER_PAIR_STEP * m * k * steps
     collision = next(r for r in rows if r["stage"] == "collision")

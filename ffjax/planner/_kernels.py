@@ -3,6 +3,8 @@
 ``evaluate_level`` is one call per planning level: build every start's stream grids, sample them,
 add the braking tail, and test all footprints against the prediction windows, returning only the
 per-candidate scalars the certification needs (a ``LevelResult``: cost, masks, first collision step).
+It runs over blocks of at most ``BLOCK_CANDIDATES`` candidates of one start, one block after the other, so
+that a block's ``[C,S]`` intermediates stay in the caches and the scratch memory stays small.
 The handful of certified candidates is then re-sampled by ``resample_picks`` for their full
 trajectories, so the ``[N,S]`` arrays of thousands of candidates are never written out.
 
@@ -28,8 +30,8 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 
 from ._streams import stream_grids
 
-__all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level", "level_stages",
-           "resample_picks", "TRAJECTORY_FIELDS"]
+__all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level",
+           "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
@@ -179,8 +181,11 @@ BLOCK_CANDIDATES = 2048
 
 
 def block_size(n: int, limit: int = BLOCK_CANDIDATES) -> int:
-    """C: the largest divisor of ``n`` (candidates per start) that is at most ``limit`` (``n`` if ``n`` ≤ limit)."""
-    return max(c for c in range(1, min(n, limit) + 1) if n % c == 0)
+    """C: the largest divisor of ``n`` (candidates per start) that is at most ``limit``; ``n`` itself if
+    ``n`` ≤ limit or if no divisor lies above limit / 8 (a start's candidates in one block, rather than
+    many tiny blocks)."""
+    c = max(c for c in range(1, min(n, limit) + 1) if n % c == 0)
+    return c if c == n or 8 * c > limit else n
 
 
 def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window: ObstacleWindow,
@@ -202,14 +207,16 @@ def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window:
     return (fields["cost"], fields["T"], (cand.feasible & lat_ok)[0], zone_ok[0], discomfort[0], first), rejected
 
 
-@functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps"))
+@functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps", "block_limit"))
 def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
-                   chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
-                   ) -> LevelResult:
+                   chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int,
+                   block_limit: int = BLOCK_CANDIDATES) -> LevelResult:
     """Sample, filter and collision-test every candidate of one level.
 
-    The B·N candidates are evaluated in blocks of ``block_size(N)`` candidates of one start each, one after
-    the other (``lax.map``); every candidate's numbers are its own, so blocking changes no result.
+    The B·N candidates are evaluated in blocks of ``block_size(N, block_limit)`` candidates of one start
+    each, one after the other (``lax.map``); every candidate's numbers are its own, so blocking changes no
+    decision (floats may differ in the last bit between block sizes: XLA:CPU's code for a loop over the
+    candidate axis depends on its length; levels of at most ``BLOCK_CANDIDATES`` per start are one block each).
 
     Args:
         root_window, chain_window: the prediction over the S+E steps from t = 0 (the root start is
@@ -219,7 +226,7 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
     """
     grids = jax.vmap(lambda ctx: stream_grids(ctx, level, streams))(contexts)          # [B,N]
     num_starts, n = grids.T.shape
-    c = block_size(n)
+    c = block_size(n, block_limit)
     per_start = n // c
     block_grids = jax.tree.map(lambda a: a.reshape((num_starts * per_start, c)), grids)
     block_start = jnp.repeat(jnp.arange(num_starts, dtype=jnp.int32), per_start)

@@ -14,8 +14,8 @@ printed and written (``loadavg_1min`` before, ``loadavg_1min_end`` after).
 (sampling, braking tail, masks, collision; each compiled alone on the previous stage's outputs) and fused:
 FLOPs and bytes per candidate from XLA's cost analysis of each compiled function, the median time, and the
 achieved FLOP/s and bytes/s as shares of this machine's peak measured in the same run (a 2048² float32
-matmul, a 64 MiB copy). XLA counts a loop's body once, so the fused kernel (a ``lax.map`` over blocks of
-candidates) is costed as one block times the number of blocks. Two counts from shapes alone sit next to
+matmul, a 64 MiB copy, the fastest of ``--repeats`` calls each). XLA counts a loop's body once, so the
+fused kernel (a ``lax.map`` over blocks of candidates) is costed as one block times the number of blocks. Two counts from shapes alone sit next to
 XLA's: ``io B/cand``, the compulsory traffic (every array argument read once, every output written once: what
 a stage would move if its intermediates never left the caches; XLA's ``B/cand`` counts every fusion's operands
 and results), and, for the collision stage, the FLOPs of testing every (candidate, obstacle, mode, step)
@@ -168,16 +168,20 @@ def _median_times(fn, args, repeats: int) -> tuple[float, float]:
     return float(np.median(wall)), float(np.median(cpu))
 
 
-def _median_time(fn, args, repeats: int) -> float:
-    return _median_times(fn, args, repeats)[0]
-
-
 def machine_peak(repeats: int) -> tuple[float, float]:
-    """(FLOP/s of a 2048² float32 matmul, bytes/s of copying a 64 MiB float32 array), measured now."""
+    """(FLOP/s of a 2048² float32 matmul, bytes/s of copying a 64 MiB float32 array), measured now: the
+    fastest of ``repeats`` calls each (a peak is what the machine can do; on a shared machine the median
+    measures the other load)."""
     n = 2048
     a = jnp.ones((n, n), jnp.float32)
     matmul = jax.jit(lambda u, v: u @ v)
-    flops = 2.0 * n ** 3 / _median_time(matmul, (a, a), repeats)
+    jax.block_until_ready(matmul(a, a))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(matmul(a, a))
+        times.append(time.perf_counter() - t0)
+    flops = 2.0 * n ** 3 / min(times)
     big = jnp.ones(16 * 2 ** 20, jnp.float32)
     copy = jax.jit(lambda u: u + 1.0, donate_argnums=0)   # one read and one write per element, in place (no
     big = jax.block_until_ready(copy(big))                # fresh pages to fault in on every call)
@@ -186,7 +190,7 @@ def machine_peak(repeats: int) -> tuple[float, float]:
         t0 = time.perf_counter()
         big = jax.block_until_ready(copy(big))
         times.append(time.perf_counter() - t0)
-    bandwidth = 2.0 * big.nbytes / float(np.median(times))
+    bandwidth = 2.0 * big.nbytes / min(times)
     return flops, bandwidth
 
 

@@ -15,11 +15,11 @@ printed and written (``loadavg_1min`` before, ``loadavg_1min_end`` after).
 FLOPs and bytes per candidate from XLA's cost analysis of each compiled function, the median time, and the
 achieved FLOP/s and bytes/s as shares of this machine's peak measured in the same run (a 2048² float32
 matmul, a 64 MiB copy, the fastest of ``--repeats`` calls each). XLA counts a loop's body once, so the
-fused kernel (a ``lax.map`` over blocks of candidates) is costed as one block times the number of blocks. Two counts from shapes alone sit next to
-XLA's: ``io B/cand``, the compulsory traffic (every array argument read once, every output written once: what
-a stage would move if its intermediates never left the caches; XLA's ``B/cand`` counts every fusion's operands
-and results), and, for the collision stage, the FLOPs of testing every (candidate, obstacle, mode, step)
-exactly, counted in the source (``SAT_FLOPS_PER_PAIR_STEP``).
+fused kernel (a ``lax.map`` over blocks of candidates) is costed as one block times the number of blocks.
+Two counts from shapes alone sit next to XLA's: ``io B/cand``, the compulsory traffic (every array argument
+read once, every output written once: what a stage would move if its intermediates never left the caches;
+XLA's ``B/cand`` counts every fusion's operands and results), and, for the collision stage, the FLOPs of
+testing every (candidate, obstacle, mode, step) exactly, counted in the source (``SAT_FLOPS_PER_PAIR_STEP``).
 """
 from __future__ import annotations
 

@@ -3,6 +3,8 @@
 ``evaluate_level`` is one call per planning level: build every start's stream grids, sample them,
 add the braking tail, and test all footprints against the prediction windows, returning only the
 per-candidate scalars the certification needs (a ``LevelResult``: cost, masks, first collision step).
+It runs over blocks of at most ``BLOCK_CANDIDATES`` candidates of one start, one block after the other, so
+that a block's ``[C,S]`` intermediates stay in the caches and the scratch memory stays small.
 The handful of certified candidates is then re-sampled by ``resample_picks`` for their full
 trajectories, so the ``[N,S]`` arrays of thousands of candidates are never written out.
 
@@ -12,8 +14,10 @@ M obstacles, P picks.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import types
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +30,8 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 
 from ._streams import stream_grids
 
-__all__ = ["LevelParams", "LevelResult", "evaluate_level", "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
+__all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level",
+           "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
@@ -168,11 +173,50 @@ def _flat(a):
     return a.reshape((-1,) + a.shape[2:])
 
 
-@functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps"))
+#: Largest block of candidates (of one start) the level kernel evaluates at a time. A block's ``[C,S]``
+#: intermediates stay in the caches, and the kernel's scratch buffer stays well under glibc's 32 MiB cap on
+#: its mmap threshold: above it every call maps fresh pages and faults each one in (the 12 000-candidate
+#: dense level faulted ~9 000 pages per call, a third of its time).
+BLOCK_CANDIDATES = 2048
+
+
+def block_size(n: int, limit: int = BLOCK_CANDIDATES) -> int:
+    """C: the largest divisor of ``n`` (candidates per start) that is at most ``limit``; ``n`` itself if
+    ``n`` ≤ limit or if no divisor lies above limit / 8 (a start's candidates in one block, rather than
+    many tiny blocks)."""
+    c = max(c for c in range(1, min(n, limit) + 1) if n % c == 0)
+    return c if c == n or 8 * c > limit else n
+
+
+def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window: ObstacleWindow,
+                    params: LevelParams, brake_steps: int):
+    """``evaluate_level`` on one block: ``C`` candidates of one start (``start`` scalars, ``grid`` ``[C]``,
+    ``params``' per-start fields ``[1]``); returns the ``LevelResult`` fields ``[C]`` (``first`` ``[C,M]``)
+    and the per-mask rejection counts of the block."""
+    sample = lambda sp, p, st, g: {k: getattr(c, k) for c in [sample_candidates(sp, p, st, g, check=False)]  # noqa: E731
+                                   for k in _CONSUMED}
+    # Materialize the sampler's [C,S] outputs once: fused, XLA:CPU recomputes them inside the braking tail,
+    # the masks and the collision test.
+    fields = fusion_barrier(sample, params.dt == params.dt, sampling, path, start, grid)
+    cand = _as_candidates({k: v[None] for k, v in fields.items()})           # [1,C,...]: the stages' [B,N,...]
+    x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
+    lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
+    discomfort = _comfort_stage(cand, params)
+    first = check_collisions(collision, x[0], y[0], yaw[0], window).first_collision_step
+    rejected = jnp.stack([jnp.sum(~fields[m], dtype=jnp.int32) for m in MASK_NAMES])
+    return (fields["cost"], fields["T"], (cand.feasible & lat_ok)[0], zone_ok[0], discomfort[0], first), rejected
+
+
+@functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps", "block_limit"))
 def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
-                   chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
-                   ) -> LevelResult:
+                   chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int,
+                   block_limit: int = BLOCK_CANDIDATES) -> LevelResult:
     """Sample, filter and collision-test every candidate of one level.
+
+    The B·N candidates are evaluated in blocks of ``block_size(N, block_limit)`` candidates of one start
+    each, one after the other (``lax.map``); every candidate's numbers are its own, so blocking changes no
+    decision (floats may differ in the last bit between block sizes: XLA:CPU's code for a loop over the
+    candidate axis depends on its length; levels of at most ``BLOCK_CANDIDATES`` per start are one block each).
 
     Args:
         root_window, chain_window: the prediction over the S+E steps from t = 0 (the root start is
@@ -180,18 +224,25 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         params: the level's traced scalars.
         level, streams: the ``LevelGrid`` and the stream registry (static: they fix the shapes).
     """
-    # Materialize the sampler's [B,N,S] outputs once: fused, XLA:CPU recomputes them inside the braking tail,
-    # the masks and both collision phases.
-    cand = _as_candidates(fusion_barrier(functools.partial(_consumed_samples, level=level, streams=streams),
-                                    params.dt == params.dt, sampling, path, starts, contexts))
-    x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
-    lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
-    discomfort = _comfort_stage(cand, params)
-    first = _collision_stage(collision, _flat(x), _flat(y), _flat(yaw), root_window, chain_window,
-                             cand.T.shape[1])
-    rejected = jnp.stack([jnp.sum(~getattr(cand, m)) for m in MASK_NAMES])
-    return LevelResult(cost=_flat(cand.cost), T=_flat(cand.T), feasible=_flat(cand.feasible & lat_ok),
-                       zone_ok=_flat(zone_ok), discomfort=_flat(discomfort), first=first, rejected=rejected)
+    grids = jax.vmap(lambda ctx: stream_grids(ctx, level, streams))(contexts)          # [B,N]
+    num_starts, n = grids.T.shape
+    c = block_size(n, block_limit)
+    per_start = n // c
+    block_grids = jax.tree.map(lambda a: a.reshape((num_starts * per_start, c)), grids)
+    block_start = jnp.repeat(jnp.arange(num_starts, dtype=jnp.int32), per_start)
+
+    def block(xs):
+        b, grid = xs
+        start = jax.tree.map(lambda a: a[b], starts)
+        window = jax.tree.map(lambda r, ch: jnp.where(b == 0, r, ch), root_window, chain_window)
+        prm = params.replace(**{k: getattr(params, k)[b][None] for k in ("stop_decel", "reserved_from",
+                                                                          "reserved_until")})
+        return _evaluate_block(sampling, collision, path, start, grid, window, prm, brake_steps)
+
+    (cost, T, feasible, zone_ok, discomfort, first), rejected = jax.lax.map(block, (block_start, block_grids))
+    flat = lambda a: a.reshape((num_starts * n,) + a.shape[2:])  # noqa: E731
+    return LevelResult(cost=flat(cost), T=flat(T), feasible=flat(feasible), zone_ok=flat(zone_ok),
+                       discomfort=flat(discomfort), first=flat(first), rejected=jnp.sum(rejected, axis=0))
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams"))
@@ -214,12 +265,33 @@ def _as_candidates(fields: dict) -> types.SimpleNamespace:
     return types.SimpleNamespace(**fields)
 
 
+@dataclasses.dataclass(frozen=True)
+class KernelStage:
+    """One stage of the level kernel, for timing and cost analysis.
+
+    Attributes:
+        name: the stage ("sampling", "braking tail", "masks", "collision", "fused level").
+        fn, args: the jitted function and the arguments it is timed on (``fn(*args)``).
+        cost_fn, cost_args, cost_repeats: what XLA's cost analysis is run on and how many times it runs
+            per call of ``fn``: the fused kernel loops over its blocks (``lax.map``), and XLA counts a loop's
+            body once, so its cost is one block's times the number of blocks.
+    """
+
+    name: str
+    fn: Callable
+    args: tuple
+    cost_fn: Callable
+    cost_args: tuple
+    cost_repeats: int = 1
+
+
 def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_window: ObstacleWindow,
-                 chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int):
+                 chain_window: ObstacleWindow, params: LevelParams, *, level, streams, brake_steps: int
+                 ) -> list[KernelStage]:
     """``evaluate_level``'s four stages as separate jit calls, each on the previous stage's (materialized)
-    outputs: ``[(name, jitted function, args), ...]`` for sampling, braking tail, masks and collision,
-    then the fused ``evaluate_level`` itself. Same arguments as ``evaluate_level``; runs each stage once
-    to produce the next one's inputs. For cost analysis and timing only (the planner calls the fused kernel).
+    outputs over the whole level (sampling, braking tail, masks and collision), then the fused
+    ``evaluate_level`` itself. Same arguments as ``evaluate_level``; runs each stage once to produce the next
+    one's inputs. For cost analysis and timing only (the planner calls the fused kernel).
     """
     sample = jax.jit(functools.partial(_consumed_samples, level=level, streams=streams))
     tail = jax.jit(lambda c, p, prm: _footprint_with_brake_tail(_as_candidates(c), p, prm.dt, prm.decel,
@@ -235,6 +307,18 @@ def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_
     x, y, yaw, s_rest = tail(*args_tail)
     args_masks = (cand, s_rest, params)
     args_collide = (collision, x, y, yaw, root_window, chain_window, cand["T"].shape[1])
-    return [("sampling", sample, args_sample), ("braking tail", tail, args_tail), ("masks", masks, args_masks),
-            ("collision", collide, args_collide),
-            ("fused level", fused, (sampling, collision, path, starts, contexts, root_window, chain_window, params))]
+    args_fused = (sampling, collision, path, starts, contexts, root_window, chain_window, params)
+    # One block of the fused kernel: the root start's first block_size(N) candidates.
+    grids = jax.vmap(lambda ctx: stream_grids(ctx, level, streams))(contexts)
+    num_starts, n = grids.T.shape
+    c = block_size(n)
+    first_start = jax.tree.map(lambda a: a[0], starts)
+    first_params = params.replace(**{k: getattr(params, k)[:1] for k in ("stop_decel", "reserved_from",
+                                                                         "reserved_until")})
+    block = jax.jit(functools.partial(_evaluate_block, brake_steps=brake_steps))
+    args_block = (sampling, collision, path, first_start, jax.tree.map(lambda a: a[0, :c], grids), root_window,
+                  first_params)
+    plain = lambda name, fn, args: KernelStage(name, fn, args, fn, args)  # noqa: E731
+    return [plain("sampling", sample, args_sample), plain("braking tail", tail, args_tail),
+            plain("masks", masks, args_masks), plain("collision", collide, args_collide),
+            KernelStage("fused level", fused, args_fused, block, args_block, num_starts * (n // c))]

@@ -235,7 +235,7 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         b, grid = xs
         start = jax.tree.map(lambda a: a[b], starts)
         window = jax.tree.map(lambda r, ch: jnp.where(b == 0, r, ch), root_window, chain_window)
-        prm = params.replace(**{k: getattr(params, k)[b][None] for k in ("stop_decel", "reserved_from",
+        prm = dataclasses.replace(params, **{k: getattr(params, k)[b][None] for k in ("stop_decel", "reserved_from",
                                                                           "reserved_until")})
         return _evaluate_block(sampling, collision, path, start, grid, window, prm, brake_steps)
 
@@ -313,7 +313,7 @@ def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_
     num_starts, n = grids.T.shape
     c = block_size(n)
     first_start = jax.tree.map(lambda a: a[0], starts)
-    first_params = params.replace(**{k: getattr(params, k)[:1] for k in ("stop_decel", "reserved_from",
+    first_params = dataclasses.replace(params, **{k: getattr(params, k)[:1] for k in ("stop_decel", "reserved_from",
                                                                          "reserved_until")})
     block = jax.jit(functools.partial(_evaluate_block, brake_steps=brake_steps))
     args_block = (sampling, collision, path, first_start, jax.tree.map(lambda a: a[0, :c], grids), root_window,

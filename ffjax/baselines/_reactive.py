@@ -50,7 +50,7 @@ PEERS_HINT = "pip install 'ffjax[peers]' (commonroad-reactive-planner==2025.1)"
 def import_reactive_planner():
     """The ``commonroad_rp`` module, or an ``ImportError`` naming the ``peers`` extra."""
     try:
-        import commonroad_rp.reactive_planner as module  # noqa: PLC0415
+        import commonroad_rp.reactive_planner as module  # noqa: PLC0415  # pyright: ignore[reportMissingImports]
     except ImportError as exc:
         raise ImportError(f"the reactive-planner peer needs the peers extra: {PEERS_HINT}") from exc
     return module
@@ -128,8 +128,8 @@ class ReactivePeer:
         from commonroad.scenario.scenario import Scenario  # noqa: PLC0415
         from commonroad.scenario.state import CustomState, InitialState  # noqa: PLC0415
         from commonroad_dc.boundary.boundary import create_road_boundary_obstacle  # noqa: PLC0415
-        from commonroad_rp.utility.config import ReactivePlannerConfiguration  # noqa: PLC0415
-        from commonroad_rp.utility.utils_coordinate_system import create_coordinate_system  # noqa: PLC0415
+        from commonroad_rp.utility.config import ReactivePlannerConfiguration  # noqa: PLC0415  # pyright: ignore[reportMissingImports]
+        from commonroad_rp.utility.utils_coordinate_system import create_coordinate_system  # noqa: PLC0415  # pyright: ignore[reportMissingImports]
 
         if view.scenario is None:
             raise ValueError("ReactivePeer: the WorldView has no scenario (the reactive planner needs its lanelet "
@@ -188,7 +188,7 @@ class ReactivePeer:
 
     def plan(self, view: WorldView, prediction: Prediction | None) -> Plan:
         """One cycle of the reactive planner from ``view.ego`` against ``prediction`` (module docstring)."""
-        from commonroad_rp.state import ReactivePlannerState  # noqa: PLC0415
+        from commonroad_rp.state import ReactivePlannerState  # noqa: PLC0415  # pyright: ignore[reportMissingImports]
 
         planner = self._setup(view)
         vp = planner.vehicle_params

@@ -37,6 +37,7 @@ from ffjax.collision import ObstacleWindow
 from ffjax.experiment import write_csv, write_json
 from ffjax.interface import WorldView
 from ffjax.planner import (
+    HEADWAY,
     FFStreamsPlanner,
     LevelGrid,
     LevelParams,
@@ -151,7 +152,7 @@ def level_inputs(config: PlannerConfig, name: str, seed: int):
                          stop_decel=np.full(start.s.shape[0], np.inf, np.float32),
                          reserved_from=np.full(start.s.shape[0], np.inf, np.float32),
                          reserved_until=np.full(start.s.shape[0], -np.inf, np.float32),
-                         comfort=np.asarray(config.comfort_bounds, np.float32))
+                         comfort=np.asarray(config.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))
     return (config.sampling, config.collision, path, start, ctx, window, window, params)
 
 

@@ -8,7 +8,7 @@ here for compatibility. Maneuvers are ``Stream`` records in ``PlannerConfig.regi
 from ffjax.interface import Action, Decision, FrontObstacle, Plan, PlannedTrajectory, Planner, PlannerTiming, WorldView
 
 from ._config import DEFAULT_LEVELS, LevelGrid, PlannerConfig
-from ._kernels import LevelParams, LevelResult, level_stages
+from ._kernels import HEADWAY, LevelParams, LevelResult, level_stages
 from ._planner import FFStreamsPlanner, prediction_window
 from ._stats import CycleStats
 from ._streams import (
@@ -24,6 +24,7 @@ from ._streams import (
 )
 
 __all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner",
-           "FrontObstacle", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan", "PlannedTrajectory",
-           "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "Stream", "StreamContext", "StreamMargins",
-           "WorldView", "applicable", "check_streams", "level_stages", "prediction_window", "stream_grids"]
+           "FrontObstacle", "HEADWAY", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan",
+           "PlannedTrajectory", "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "Stream", "StreamContext",
+           "StreamMargins", "WorldView", "applicable", "check_streams", "level_stages", "prediction_window",
+           "stream_grids"]

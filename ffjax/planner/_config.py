@@ -110,7 +110,10 @@ class PlannerConfig:
             continuation is collision-free too (no inevitable collision right after the horizon).
         roi: region of interest ahead for front obstacles, m.
         passed_margin: the ego has passed an obstacle when its rear is this far ahead of it, m.
-        follow_gap, follow_time_gap: following distance behind a leader: gap + time_gap·v, m and s.
+        headway_penalty: added to a candidate's cost per unit of headway shortfall (``LevelResult.headway``,
+            the mean relative shortfall of the following distance ``MARGINS.yield_gap`` +
+            ``MARGINS.follow_time_gap``·v behind the leader; 0 = the paper's, bounded only by the collision
+            margin).
         stop_margin: distance kept before a conflict zone / stop line when stopping, m.
         emergency_decel: when no level finds a plan, one more level lets the yield and stop streams brake up
             to this deceleration (m/s², above the comfort a_max; flagged ``emergency``); the fallback brakes at
@@ -159,8 +162,7 @@ class PlannerConfig:
     brake_decel: float = 4.0
     roi: float = 80.0
     passed_margin: float = 4.0
-    follow_gap: float = 6.0
-    follow_time_gap: float = 1.0
+    headway_penalty: float = 20.0
     stop_margin: float = 1.0
     emergency_decel: float = 5.0
     conflict_reservation: bool = True

@@ -28,7 +28,7 @@ from ffjax._typing import HostOrDevice
 from ffjax.collision import ObstacleWindow, check_collisions, fusion_barrier
 from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_candidates
 
-from ._streams import stream_grids
+from ._streams import MARGINS, stream_grids
 
 __all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level",
            "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
@@ -58,6 +58,8 @@ class LevelParams:
         comfort: ``[5]`` the comfort bounds (acceleration, deceleration, |lateral acceleration| m/s²,
             |longitudinal jerk|, |lateral jerk| m/s³) a candidate's ``discomfort`` is measured against
             (inf: every candidate is comfortable).
+        headway: ``[2]`` the following distance behind the start's leader: standstill gap m, time gap s
+            (``_headway_stage``).
     """
 
     dt: ArrayLike
@@ -70,6 +72,7 @@ class LevelParams:
     reserved_from: HostOrDevice
     reserved_until: HostOrDevice
     comfort: HostOrDevice
+    headway: HostOrDevice
 
 
 @struct.dataclass
@@ -83,6 +86,8 @@ class LevelResult:
         zone_ok: the braking tail does not come to rest inside the conflict zone.
         discomfort: how far the candidate's grid exceeds the comfort bounds: the largest ratio of an OPM
             quantity to its bound, minus 1, clipped at 0 (0 = comfortable; see ``_comfort_stage``).
+        headway: how far the candidate falls short of the following distance behind its start's leader, the
+            mean over the grid of the relative shortfall (0 = keeps it; see ``_headway_stage``).
         first: ``[B·N, M]`` int32 first colliding step of grid + tail (S+E where none).
         rejected: ``[len(MASK_NAMES)]`` int32, how many candidates each sampler mask rejects.
     """
@@ -92,6 +97,7 @@ class LevelResult:
     feasible: jax.Array
     zone_ok: jax.Array
     discomfort: jax.Array
+    headway: jax.Array
     first: jax.Array
     rejected: jax.Array
 
@@ -159,6 +165,27 @@ def _comfort_stage(cand: Candidates | types.SimpleNamespace, params: LevelParams
     return jnp.maximum(jnp.max(ratio, axis=0) - 1.0, 0.0)
 
 
+#: m: a candidate whose offset is within this of its start's lane centre is still behind that lane's leader
+HEADWAY_LANE_HALF = 1.0
+#: ``LevelParams.headway``: the following distance the streams' margins set (standstill gap m, time gap s)
+HEADWAY = (MARGINS.yield_gap, MARGINS.follow_time_gap)
+
+
+def _headway_stage(cand: Candidates | types.SimpleNamespace, ctx, params: LevelParams):
+    """Stage 2c: ``headway`` ``[B,N]``, the mean over the grid of max(0, 1 − gap/need) while the candidate is
+    in its start's lane behind the leader: gap = the bumper gap to the leader (at its speed: ``ctx.leader_s``
+    is where the ego's centre would touch it), need = ``headway[0]`` + ``headway[1]``·ṡ. The collision test
+    keeps only the 0.5 m margin: a cost for following closer makes the ego hang back like a driver, which
+    also leaves room to pull out and pass."""
+    steps = cand.s.shape[-1]
+    t = params.dt * jnp.arange(steps, dtype=jnp.float32)
+    gap = ctx.leader_s[:, None, None] + ctx.leader_v[:, None, None] * t - cand.s
+    need = params.headway[0] + params.headway[1] * jnp.maximum(cand.ds, 0.0)
+    behind = ctx.has_leader[:, None, None] & (jnp.abs(cand.l - ctx.lane_l[:, None, None]) < HEADWAY_LANE_HALF)
+    short = jnp.where(behind, jnp.clip(1.0 - gap / need, 0.0, 1.0), 0.0)
+    return jnp.mean(short, axis=-1)
+
+
 def _collision_stage(collision, x, y, yaw, root_window: ObstacleWindow, chain_window: ObstacleWindow, n: int):
     """Stage 4: first colliding steps ``[B·N, M]``; the first ``n`` footprints (the root start's) against the
     root window, the rest against the chained one."""
@@ -172,6 +199,9 @@ def _flat(a):
     """``[B,N,...]`` -> ``[B·N,...]``."""
     return a.reshape((-1,) + a.shape[2:])
 
+
+#: LevelParams fields with one value per start (``[B]``)
+PER_START_PARAMS = ("stop_decel", "reserved_from", "reserved_until")
 
 #: Largest block of candidates (of one start) the level kernel evaluates at a time. A block's ``[C,S]``
 #: intermediates stay in the caches, and the kernel's scratch buffer stays well under glibc's 32 MiB cap on
@@ -189,10 +219,10 @@ def block_size(n: int, limit: int = BLOCK_CANDIDATES) -> int:
 
 
 def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window: ObstacleWindow,
-                    params: LevelParams, brake_steps: int):
+                    params: LevelParams, ctx, brake_steps: int):
     """``evaluate_level`` on one block: ``C`` candidates of one start (``start`` scalars, ``grid`` ``[C]``,
-    ``params``' per-start fields ``[1]``); returns the ``LevelResult`` fields ``[C]`` (``first`` ``[C,M]``)
-    and the per-mask rejection counts of the block."""
+    ``params``' per-start fields and the start's stream context ``ctx`` ``[1]``); returns the ``LevelResult``
+    fields ``[C]`` (``first`` ``[C,M]``) and the per-mask rejection counts of the block."""
     sample = lambda sp, p, st, g: {k: getattr(c, k) for c in [sample_candidates(sp, p, st, g, check=False)]  # noqa: E731
                                    for k in _CONSUMED}
     # Materialize the sampler's [C,S] outputs once: fused, XLA:CPU recomputes them inside the braking tail,
@@ -202,9 +232,11 @@ def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window:
     x, y, yaw, s_rest = _footprint_with_brake_tail(cand, path, params.dt, params.decel, brake_steps)
     lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
     discomfort = _comfort_stage(cand, params)
+    headway = _headway_stage(cand, ctx, params)
     first = check_collisions(collision, x[0], y[0], yaw[0], window).first_collision_step
     rejected = jnp.stack([jnp.sum(~fields[m], dtype=jnp.int32) for m in MASK_NAMES])
-    return (fields["cost"], fields["T"], (cand.feasible & lat_ok)[0], zone_ok[0], discomfort[0], first), rejected
+    return (fields["cost"], fields["T"], (cand.feasible & lat_ok)[0], zone_ok[0], discomfort[0], headway[0],
+            first), rejected
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps", "block_limit"))
@@ -235,14 +267,16 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         b, grid = xs
         start = jax.tree.map(lambda a: a[b], starts)
         window = jax.tree.map(lambda r, ch: jnp.where(b == 0, r, ch), root_window, chain_window)
-        prm = dataclasses.replace(params, **{k: getattr(params, k)[b][None] for k in ("stop_decel", "reserved_from",
-                                                                          "reserved_until")})
-        return _evaluate_block(sampling, collision, path, start, grid, window, prm, brake_steps)
+        prm = dataclasses.replace(params, **{k: getattr(params, k)[b][None] for k in PER_START_PARAMS})
+        ctx = jax.tree.map(lambda a: a[b][None], contexts)
+        return _evaluate_block(sampling, collision, path, start, grid, window, prm, ctx, brake_steps)
 
-    (cost, T, feasible, zone_ok, discomfort, first), rejected = jax.lax.map(block, (block_start, block_grids))
+    (cost, T, feasible, zone_ok, discomfort, headway, first), rejected = jax.lax.map(block,
+                                                                                     (block_start, block_grids))
     flat = lambda a: a.reshape((num_starts * n,) + a.shape[2:])  # noqa: E731
     return LevelResult(cost=flat(cost), T=flat(T), feasible=flat(feasible), zone_ok=flat(zone_ok),
-                       discomfort=flat(discomfort), first=flat(first), rejected=jnp.sum(rejected, axis=0))
+                       discomfort=flat(discomfort), headway=flat(headway), first=flat(first),
+                       rejected=jnp.sum(rejected, axis=0))
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams"))
@@ -313,11 +347,10 @@ def level_stages(sampling, collision, path, starts: FrenetStart, contexts, root_
     num_starts, n = grids.T.shape
     c = block_size(n)
     first_start = jax.tree.map(lambda a: a[0], starts)
-    first_params = dataclasses.replace(params, **{k: getattr(params, k)[:1] for k in ("stop_decel", "reserved_from",
-                                                                         "reserved_until")})
+    first_params = dataclasses.replace(params, **{k: getattr(params, k)[:1] for k in PER_START_PARAMS})
     block = jax.jit(functools.partial(_evaluate_block, brake_steps=brake_steps))
     args_block = (sampling, collision, path, first_start, jax.tree.map(lambda a: a[0, :c], grids), root_window,
-                  first_params)
+                  first_params, jax.tree.map(lambda a: a[:1], contexts))
     plain = lambda name, fn, args: KernelStage(name, fn, args, fn, args)  # noqa: E731
     return [plain("sampling", sample, args_sample), plain("braking tail", tail, args_tail),
             plain("masks", masks, args_masks), plain("collision", collide, args_collide),

@@ -34,7 +34,7 @@ from ffjax.world import FrenetState, PredictionError, to_cartesian
 from ._config import LevelGrid, PlannerConfig
 from ._fallback import FallbackLimits, choose_candidate, fallback_candidates, first_collision
 from ._graph import Conf, ConfGraph, Edge
-from ._kernels import TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
+from ._kernels import HEADWAY, TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
@@ -174,7 +174,8 @@ class FFStreamsPlanner:
                              a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
                              ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
                              stop_decel=stop_decel, reserved_from=reserved_from, reserved_until=reserved_until,
-                             comfort=np.asarray(cfg.comfort_bounds, np.float32))
+                             comfort=np.asarray(cfg.comfort_bounds, np.float32),
+                             headway=np.asarray(HEADWAY, np.float32))
         out = evaluate_level(sampling or cfg.nominal_sampling, cfg.collision, path, batch_start, batch_ctx, root,
                              chained, params, level=level, streams=streams, brake_steps=cfg.brake_steps)
         out = jax.tree.map(np.asarray, out)
@@ -197,7 +198,7 @@ class FFStreamsPlanner:
         # trajectory of another maneuver than the last cycle's pays switch_cost (no flicker between near ties).
         comfort = cfg.comfort
         extra = 0.0 if comfort is None else comfort.penalty + comfort.penalty_per_excess * out.discomfort
-        cost = out.cost + np.where(out.discomfort > 0, extra, 0.0)
+        cost = out.cost + np.where(out.discomfort > 0, extra, 0.0) + cfg.headway_penalty * out.headway
         clear = (first >= steps).all(axis=1)
         safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size

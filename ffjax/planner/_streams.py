@@ -118,8 +118,10 @@ class StreamMargins:
             to slot in behind, or speed up to pass).
         overtake_below, overtake_above: overtake end speeds span [v0 − below, v_des + above] (passing
             faster than the cruise speed for a while).
-        yield_gap, yield_gap_per_speed: quintic yield targets behind a leader, at gaps
-            yield_gap + yield_gap_per_speed·v0·[0 .. 1], m and s (close to relaxed following).
+        yield_gap, follow_time_gap: the following distance behind a leader, yield_gap + follow_time_gap·v
+            (m, s; a standstill gap and a time gap): the yield targets' nearest gap (at the leader's speed) and
+            the headway the planner's cost keeps (``LevelParams.headway``).
+        yield_gap_per_speed: the yield targets lie at that distance plus yield_gap_per_speed·v0·[0 .. 1] (s).
         yield_leader_speed_min: the yield speed grid behind a leader reaches at least this speed.
         yield_slow_fraction: before a conflict zone, yield also slows to at most this fraction of v0.
         yield_brake_fraction: with nothing to yield to ahead, yield brakes to at most this fraction of v0.
@@ -136,6 +138,7 @@ class StreamMargins:
     overtake_below: float = 1.0
     overtake_above: float = 3.0
     yield_gap: float = 2.0
+    follow_time_gap: float = 1.0
     yield_gap_per_speed: float = 0.5
     yield_leader_speed_min: float = 0.5
     yield_slow_fraction: float = 0.8
@@ -187,7 +190,8 @@ def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
     m = MARGINS
     n_pos = level.n_speeds // 2
     n_vel = level.n_speeds - n_pos
-    gaps = m.yield_gap + m.yield_gap_per_speed * ctx.v0 * jnp.linspace(0.0, 1.0, n_pos)
+    gaps = m.yield_gap + m.follow_time_gap * ctx.leader_v + m.yield_gap_per_speed * ctx.v0 * jnp.linspace(0.0, 1.0,
+                                                                                                       n_pos)
     behind = concat_grids(
         position_grid(ctx.leader_s - gaps, ctx.leader_v, lateral_targets(ctx.lane_l, level), level.horizons,
                       v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),

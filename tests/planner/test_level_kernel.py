@@ -9,7 +9,7 @@ from scenes import lane_pose, straight_prediction, view_of
 
 from ffjax.collision import ObstacleWindow
 from ffjax.planner import DEFAULT_LEVELS, LevelParams, PlannerConfig, StreamContext, prediction_window
-from ffjax.planner._kernels import block_size, evaluate_level
+from ffjax.planner._kernels import HEADWAY, block_size, evaluate_level
 from ffjax.sampling import FrenetStart, PathTable
 from ffjax.world import to_frenet
 
@@ -55,7 +55,7 @@ def _level_inputs(cfg: PlannerConfig):
                          ego_half=np.float32(2.3), stop_line=np.float32(zone_start - 1.0),
                          stop_decel=np.array([2.0, 4.0], np.float32), reserved_from=np.array([np.inf, 0.0], np.float32),
                          reserved_until=np.array([3.0, 2.0], np.float32),
-                         comfort=np.asarray(cfg.comfort_bounds, np.float32))
+                         comfort=np.asarray(cfg.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))
     horizon = round(cfg.sampling.grid_horizon / cfg.sampling.dt)
     return (cfg.nominal_sampling, cfg.collision, path, start, ctx, window(0), window(horizon), params)
 
@@ -85,3 +85,38 @@ def test_blocks_change_no_decision():
     root_only = evaluate_level(*args[:6], args[5], args[7], **kw)
     assert not np.array_equal(np.asarray(root_only.first)[n:], first[n:])
     np.testing.assert_array_equal(np.asarray(root_only.first)[:n], first[:n])
+
+
+def test_headway_is_the_mean_relative_shortfall_behind_the_leader_in_its_lane():
+    """``_headway_stage`` against a loop: a leader 20 m ahead (bumper gap) at 5 m/s; the ego keeps 5 m/s
+    (gap stays 20 m > 2 + 1·5: no shortfall), keeps 10 m/s (the gap closes, the shortfall grows), or keeps
+    10 m/s while moving 3.5 m over into the next lane (counted only while within 1 m of its lane centre);
+    a start without a leader has none."""
+    import types
+
+    from ffjax.planner._kernels import HEADWAY_LANE_HALF, _headway_stage
+    t = 0.2 * np.arange(26, dtype=np.float32)
+    s = np.stack([5.0 * t, 10.0 * t, 10.0 * t])[None]                          # [1,3,S]
+    ds = np.stack([np.full_like(t, 5.0), np.full_like(t, 10.0), np.full_like(t, 10.0)])[None]
+    lane_move = 3.5 * np.clip(t / 8.0, 0.0, 1.0)                              # leaves the lane at 2.3 s
+    l = np.stack([0 * t, 0 * t, lane_move])[None]   # noqa: E741
+    cand = types.SimpleNamespace(s=s, ds=ds, l=l)
+    params = types.SimpleNamespace(dt=np.float32(0.2), headway=np.asarray(HEADWAY, np.float32))
+    for has_leader in (True, False):
+        ctx = types.SimpleNamespace(leader_s=np.array([20.0], np.float32), leader_v=np.array([5.0], np.float32),
+                                    has_leader=np.array([has_leader]), lane_l=np.array([0.0], np.float32))
+        got = np.asarray(_headway_stage(cand, ctx, params))[0]
+        want = []
+        for i in range(3):
+            short = []
+            for k in range(len(t)):
+                gap = 20.0 + 5.0 * t[k] - s[0, i, k]
+                need = HEADWAY[0] + HEADWAY[1] * ds[0, i, k]
+                behind = has_leader and abs(l[0, i, k]) < HEADWAY_LANE_HALF
+                short.append(min(max(1.0 - gap / need, 0.0), 1.0) if behind else 0.0)
+            want.append(np.mean(short))
+        np.testing.assert_allclose(got, want, atol=1e-6)
+        if has_leader:
+            assert got[0] == 0.0 and got[1] > 0.2 and 0.0 < got[2] < got[1]
+        else:
+            assert (got == 0.0).all()

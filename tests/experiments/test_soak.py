@@ -56,9 +56,11 @@ def test_soak_tasks_cycle_through_set_ups_and_maps():
 
 
 @pytest.mark.slow
-def test_a_short_soak_runs_clean(tmp_path, jax_cache_dir):
+def test_a_short_soak_runs_clean(tmp_path, jax_cache_dir, scenarios_dir):
+    # Half the episodes are on the real maps: the shared scenarios (skipped, like every data test, without them).
     summary = run_soak(["--episodes", "6", "--workers", "2", "--out", str(tmp_path), "--jax-cache",
-                        str(jax_cache_dir), "--json", str(tmp_path / "soak.json")])
+                        str(jax_cache_dir), "--json", str(tmp_path / "soak.json"), "--scenarios-dir",
+                        str(scenarios_dir)])
     assert summary["exceptions"] == summary["nonfinite_plans"] == summary["bad_rows"] == 0
     assert summary["stored"] == 6 and json.loads((tmp_path / "soak.json").read_text())["episodes"] == 6
     rows = ResultsStore(tmp_path / "results.sqlite").rows

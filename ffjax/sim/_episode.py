@@ -81,6 +81,19 @@ def _in_goal(episode: Episode, x: float, y: float) -> bool:
     return any(shape.contains_point(np.array([x, y])) for shape in shapes if shape is not None)
 
 
+def _start_heading(path, x: float, y: float) -> tuple[float, float]:
+    """Heading (rad) and curvature (1/m) of the lane line through the ego's start point.
+
+    The ego starts as a car that has been following its lane: along the route's reference path (the set-up's
+    start yaw is the paper's rounded value, 1.1° off the real intersection lane and 0.6° off the real highway
+    lane: a lateral speed of up to 0.2 m/s at t = 0 that every planner would have to correct) and steered as
+    the lane bends, κ_ref / (1 − κ_ref·l) at offset l (a straight start on a curved lane is a step of v²·κ_ref
+    in lateral acceleration at t = 0)."""
+    s, l = project(path, x, y)
+    _, _, theta, kappa_ref, _ = path.interpolate(np.array(s))
+    return float(theta), float(kappa_ref) / (1.0 - float(kappa_ref) * float(l))
+
+
 def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool = True,
                 snapshot_every: float | None = None) -> EpisodeResult:
     """Run one closed-loop episode (see the module docstring).
@@ -99,8 +112,9 @@ def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool =
     cycle_dt = timing.cycle_dt
     substeps = max(round(cycle_dt / JUDGE_DT), 1)
     planner.reset()
-    x0, y0, yaw0 = episode.setup.ego_start
-    ego = dict(x=x0, y=y0, yaw=yaw0, v=episode.ego_speed, a=0.0, kappa=0.0)
+    x0, y0, _ = episode.setup.ego_start
+    yaw0, kappa0 = _start_heading(episode.lanes.path, x0, y0)
+    ego = dict(x=x0, y=y0, yaw=yaw0, v=episode.ego_speed, a=0.0, kappa=kappa0)
     net = episode.setup.loaded.scenario.lanelet_network
     features = map_features(net)
     boundary = RoadBoundaryChecker(net)

@@ -75,3 +75,36 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path, monkeypatch):
     assert sorted(int(r["seed"]) for r in rows) == [0, 1]
     assert len(calls) == 2                                 # seed 0 was not rerun
     assert (out / "episodes.csv").read_text().count("\n") == 3      # header + 2 whole rows, exported anew
+
+
+@pytest.mark.parametrize("offset", [-1.5, 0.0, 2.0])
+def test_the_start_follows_the_lane_line_through_it(offset):
+    """On a circular lane of radius R (counter-clockwise) the line at offset l (left positive) has heading
+    θ + 0 and curvature 1 / (R − l): the closed form, not the path's own interpolation."""
+    from ffjax.sim._episode import _start_heading
+    from ffjax.world import reference_path_from_polyline
+
+    radius = 40.0
+    phi = np.linspace(0.0, 1.5, 400)
+    path = reference_path_from_polyline(np.stack([radius * np.sin(phi), radius * (1 - np.cos(phi))], 1))
+    at = 0.6                                                   # rad along the arc, far from both ends
+    point = np.array([radius * np.sin(at), radius * (1 - np.cos(at))])
+    normal = np.array([-np.sin(at), np.cos(at)])               # left of the heading (towards the centre)
+    yaw, kappa = _start_heading(path, *(point + offset * normal))
+    assert yaw == pytest.approx(at, abs=2e-3)
+    assert kappa == pytest.approx(1.0 / (radius - offset), rel=2e-2)
+
+
+@pytest.mark.parametrize("name", ["left_turn", "overtake"])
+def test_the_episode_starts_along_its_lane(name, scenarios_dir):
+    """The paper's start yaw is a rounded value (1.1° off the real intersection lane): the ego starts along
+    the route's path instead, so the plan has no lateral speed to correct at t = 0."""
+    setup = paper_setup(name, map_kind="real", scenarios_dir=scenarios_dir)
+    episode = make_episode(setup, 5)
+    result = run_episode(episode, FFStreamsPlanner(), ConstantVelocityPredictor(), warmup=False)
+    s0 = float(project(episode.lanes.path, *setup.ego_start[:2])[0])
+    _, _, theta, kappa, _ = episode.lanes.path.interpolate(np.array(s0))
+    first = result.log[0]
+    assert first["ego_yaw"] == pytest.approx(float(theta), abs=1e-9)
+    assert first["ego_kappa"] == pytest.approx(float(kappa), abs=1e-4)
+    assert abs(first["ego_yaw"] - setup.ego_start[2]) > 5e-3      # the rounded yaw is not what it starts with

@@ -125,7 +125,10 @@ class PlannerConfig:
             its front the collision margin ``margin_lon`` before the zone at ``reservation_stop_decel`` m/s² (a
             gentle stop stays possible when the reservation grows). The ego may go first instead only if its
             rear leaves the zone ``go_first_margin`` s before the reservation begins (a prediction that
-            changes by less than that cannot strand it in the zone).
+            changes by less than that cannot strand it in the zone). The reservation itself begins
+            ``reservation_margin`` s before the other vehicle comes within its radius, so the time between the
+            ego's rear leaving and the other vehicle's front arriving is well over 1.5 s at 0.5 s; 1.5 s
+            (stop 3) made fast straight starts brake hard for a vehicle they could pass first comfortably.
         search_algorithm, search_heuristic, search_weight, max_expansions: the FF search.
         write_problems: a folder to write each cycle's PDDL problem and plan into (None = off).
         streams: the names of the registry's streams whose candidates may be certified (the paper's six by
@@ -169,7 +172,7 @@ class PlannerConfig:
     reservation_radius: float = 3.0
     reservation_margin: float = 1.0
     reservation_stop_decel: float = 1.5
-    go_first_margin: float = 1.5
+    go_first_margin: float = 0.5
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
     search_weight: float = 1.0

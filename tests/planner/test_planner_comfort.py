@@ -164,6 +164,32 @@ def test_goes_first_when_the_gap_is_large(planner):
     assert float(near.trajectory.s[-1]) + 0.5 * EGO_VEHICLE.length < zone[0]
 
 
+def _first_distance_going_first(planner, view, episode, distances) -> float:
+    """The smallest distance (m before the crossing, the other vehicle at 8 m/s) at which the ego goes
+    first: FOLLOW at its speed and its rear past the zone at the plan's end."""
+    zone = episode.conflict_s
+    for d in distances:
+        plan = planner.plan(view, _crossing(episode, float(d), 8.0))
+        if plan.decision.value == "FOLLOW" and \
+                float(plan.trajectory.s[-1]) - 0.5 * EGO_VEHICLE.length > zone[1]:
+            return float(d)
+    return float("inf")
+
+
+def test_the_go_first_gap_grows_with_go_first_margin_by_the_margin_times_the_other_speed():
+    """Going first is a time gap: one more second of ``go_first_margin`` needs the other vehicle 8 m
+    (1 s at its 8 m/s) farther from the crossing, within the 1 m scan step. At the default margin (0.5 s)
+    the ego, at 9 m/s 16 m before the zone, goes first ahead of a vehicle 42 m from the crossing."""
+    view, episode = view_of("straight", 9.0)
+    distances = np.arange(30.0, 70.0, 1.0)
+    short = FFStreamsPlanner(PlannerConfig())
+    long = FFStreamsPlanner(dataclasses.replace(PlannerConfig(), go_first_margin=PlannerConfig().go_first_margin + 1.0))
+    d_short = _first_distance_going_first(short, view, episode, distances)
+    d_long = _first_distance_going_first(long, view, episode, distances)
+    assert d_short <= 42.0
+    assert d_long - d_short == pytest.approx(8.0, abs=1.5)
+
+
 def test_slows_to_let_the_oncoming_car_pass_and_goes_on_without_stopping(scenarios_dir):
     """Real map, left turn, a slow start (3.5 m/s) with the oncoming car about to cross: the ego slows well
     below its start speed, never stops, never falls back, and turns comfortably (OPM normal)."""

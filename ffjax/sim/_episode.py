@@ -25,7 +25,15 @@ import numpy as np
 from ffjax.collision import RoadBoundaryChecker, boxes_collide_dc
 from ffjax.interface import Planner, WorldView
 from ffjax.vehicle import EGO_VEHICLE
-from ffjax.world import CartesianState, distance_to_intersection, histories, map_features, project
+from ffjax.world import (
+    CartesianState,
+    FrenetState,
+    distance_to_intersection,
+    histories,
+    map_features,
+    project,
+    to_cartesian,
+)
 
 from ._opm import comfort_maxima, opm_class
 from ._scenarios import HISTORY, HISTORY_DT, Episode
@@ -87,11 +95,11 @@ def _start_heading(path, x: float, y: float) -> tuple[float, float]:
     The ego starts as a car that has been following its lane: along the route's reference path (the set-up's
     start yaw is the paper's rounded value, 1.1° off the real intersection lane and 0.6° off the real highway
     lane: a lateral speed of up to 0.2 m/s at t = 0 that every planner would have to correct) and steered as
-    the lane bends, κ_ref / (1 − κ_ref·l) at offset l (a straight start on a curved lane is a step of v²·κ_ref
-    in lateral acceleration at t = 0)."""
+    the lane bends (a straight start on a curved lane is a step of v²·κ in lateral acceleration at t = 0):
+    the Cartesian state of a Frenet state at the start's offset with no lateral motion."""
     s, l = project(path, x, y)
-    _, _, theta, kappa_ref, _ = path.interpolate(np.array(s))
-    return float(theta), float(kappa_ref) / (1.0 - float(kappa_ref) * float(l))
+    lane = to_cartesian(path, FrenetState(s=s, ds=1.0, dds=0.0, l=l, dl=0.0, ddl=0.0))
+    return float(lane.yaw), float(lane.kappa)
 
 
 def run_episode(episode: Episode, planner: Planner, predictor, *, warmup: bool = True,

@@ -79,8 +79,8 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("offset", [-1.5, 0.0, 2.0])
 def test_the_start_follows_the_lane_line_through_it(offset):
-    """On a circular lane of radius R (counter-clockwise) the line at offset l (left positive) has heading
-    θ + 0 and curvature 1 / (R − l): the closed form, not the path's own interpolation."""
+    """On a circular lane of radius R (counter-clockwise) the line at offset l (left positive) has the
+    circle's heading and curvature 1 / (R − l): the closed form, not the path's own interpolation."""
     from ffjax.sim._episode import _start_heading
     from ffjax.world import reference_path_from_polyline
 
@@ -99,8 +99,11 @@ def test_the_start_follows_the_lane_line_through_it(offset):
 def test_the_episode_starts_along_its_lane(name, scenarios_dir):
     """The paper's start yaw is a rounded value (1.1° off the real intersection lane): the ego starts along
     the route's path instead, so the plan has no lateral speed to correct at t = 0."""
+    import dataclasses
+
     setup = paper_setup(name, map_kind="real", scenarios_dir=scenarios_dir)
-    episode = make_episode(setup, 5)
+    one_cycle = dataclasses.replace(setup, time_limit=0.2)        # only the first logged state is read
+    episode = make_episode(one_cycle, 5)
     result = run_episode(episode, FFStreamsPlanner(), ConstantVelocityPredictor(), warmup=False)
     s0 = float(project(episode.lanes.path, *setup.ego_start[:2])[0])
     _, _, theta, kappa, _ = episode.lanes.path.interpolate(np.array(s0))

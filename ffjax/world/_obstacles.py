@@ -53,11 +53,30 @@ class ObstacleTrack:
         return {k: float(np.interp(time, self.t, getattr(self, k))) for k in ("x", "y", "yaw", "v", "a")}
 
 
+def _without_repeated_steps(obstacle_id, states: list) -> list:
+    """``states`` without a state that repeats the previous one's time step at the same pose (some files, e.g.
+    OSC_CutIn-1_2, start the trajectory at the initial state's own step); a repeated step at another pose is
+    an error naming the obstacle and the step."""
+    kept = states[:1]
+    for state in states[1:]:
+        last = kept[-1]
+        if state.time_step != last.time_step:
+            kept.append(state)
+            continue
+        same = np.allclose(np.asarray(state.position, float), np.asarray(last.position, float), atol=1e-6) and \
+            np.isclose(float(getattr(state, "orientation", 0.0)), float(getattr(last, "orientation", 0.0)), atol=1e-6)
+        if not same:
+            raise ScenarioError(f"obstacle {obstacle_id}", f"time step {state.time_step} is given twice, at "
+                                "different poses")
+    return kept
+
+
 def _track(obstacle, dt: float) -> ObstacleTrack:
     states = [obstacle.initial_state]
     prediction = getattr(obstacle, "prediction", None)
     if prediction is not None and hasattr(prediction, "trajectory"):
         states += list(prediction.trajectory.state_list)
+    states = _without_repeated_steps(obstacle.obstacle_id, states)
     steps = np.array([s.time_step for s in states], dtype=float)
     xy = np.array([s.position for s in states], dtype=float)
     yaw = np.unwrap(np.array([getattr(s, "orientation", 0.0) for s in states], dtype=float))

@@ -79,3 +79,40 @@ def test_paper_setups_on_both_maps(scenarios_dir, name):
 def test_real_setup_needs_the_folder():
     with pytest.raises(ScenarioError, match="scenarios_dir"):
         paper_setup("overtake", map_kind="real")
+
+
+def test_a_trajectory_that_repeats_the_initial_step_loads(scenarios_dir):
+    """OSC_CutIn-1_2 starts each trajectory at the initial state's own time step (the same pose): the repeat is
+    dropped, so the track has one state per step."""
+    loaded = load_scenario(scenarios_dir / "OSC_CutIn-1_2_T-1.xml")
+    for tr in obstacle_tracks(loaded.scenario):
+        obstacle = loaded.scenario.obstacle_by_id(tr.obstacle_id)
+        assert len(tr.t) == len(obstacle.prediction.trajectory.state_list)      # 1 + states - the repeat
+        np.testing.assert_allclose(np.diff(tr.t), loaded.dt)
+        np.testing.assert_allclose([tr.x[1], tr.y[1]], obstacle.prediction.trajectory.state_list[1].position)
+
+
+def _obstacle_with_steps(steps, xs):
+    from commonroad.geometry.shape import Rectangle
+    from commonroad.prediction.prediction import TrajectoryPrediction
+    from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType
+    from commonroad.scenario.state import InitialState, KSState
+    from commonroad.scenario.trajectory import Trajectory
+
+    def state(cls, step, x):
+        return cls(time_step=step, position=np.array([x, 0.0]), orientation=0.0, velocity=10.0)
+    shape = Rectangle(4.5, 1.8)
+    trajectory = Trajectory(steps[1], [state(KSState, k, x) for k, x in zip(steps[1:], xs[1:])])
+    return DynamicObstacle(7, ObstacleType.CAR, shape, InitialState(time_step=steps[0], position=np.array([xs[0], 0.0]),
+                           orientation=0.0, velocity=10.0, yaw_rate=0.0, slip_angle=0.0, acceleration=0.0),
+                           TrajectoryPrediction(trajectory, shape))
+
+
+def test_a_repeated_step_at_another_pose_names_the_obstacle():
+    from ffjax.world._obstacles import _track
+    ok = _track(_obstacle_with_steps([0, 0, 1, 2], [0.0, 0.0, 1.0, 2.0]), 0.1)
+    np.testing.assert_allclose(ok.t, [0.0, 0.1, 0.2])
+    with pytest.raises(ScenarioError, match="obstacle 7.*time step 0 is given twice"):
+        _track(_obstacle_with_steps([0, 0, 1, 2], [0.0, 0.5, 1.0, 2.0]), 0.1)
+    with pytest.raises(ScenarioError, match="obstacle 7.*not consecutive"):
+        _track(_obstacle_with_steps([0, 1, 3, 4], [0.0, 1.0, 3.0, 4.0]), 0.1)

@@ -27,6 +27,15 @@ def find_shared_dir() -> Path | None:
     return None
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_kernels():
+    """After each test module: drop the compiled kernels once the process nears ``vm.max_map_count`` (the
+    whole suite compiles thousands of kernels in one process; past the limit XLA aborts it)."""
+    yield
+    from ffjax.experiment import release_compiled_kernels  # noqa: PLC0415 (imports JAX)
+    release_compiled_kernels()
+
+
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:
     path = find_shared_dir()

@@ -88,7 +88,7 @@ from ._scenario_bench import run_benchmark, scenario_files
 from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
 from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
-from ._workerenv import thread_settings, use_jax_cache
+from ._workerenv import memory_maps, release_compiled_kernels, thread_settings, use_jax_cache
 
 __all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid", "OracleBounds", "OracleGrid",
            "OracleProfile", "OracleResult", "aggressive_grid",
@@ -103,7 +103,8 @@ __all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid
            "apply_overrides", "config_keys", "export_results", "int_at_least", "number_above", "NonFinitePlanError",
            "open_results",
            "resolve_config", "row_criteria", "row_provenance", "run_soak", "SoakRunner", "soak_tasks",
-           "thread_settings", "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
+           "thread_settings", "memory_maps", "release_compiled_kernels",
+           "baseline_config", "benchmarks", "checkout_root", "default_results_dir",
            "default_scenarios_dir", "episode_gif", "EpisodeRunner", "horizon_figure", "jax_cache_arg",
            "make_executor", "make_planner", "make_predictor", "make_task", "paper_summary", "parse_grid",
            "parse_overrides", "parse_value", "planner_config", "predictor_comparison_figure", "point_summary",

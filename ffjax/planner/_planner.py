@@ -143,8 +143,13 @@ class FFStreamsPlanner:
         cfg = self.config
         streams = cfg.registry
         dt, steps = cfg.sampling.dt, cfg.sampling.num_steps
+        # Two static batch sizes B per level: the root alone where nothing chains (most level-2/3 calls: every
+        # one on the highway, two in three at the intersections), else the root and ``chain_starts`` chained
+        # starts, padded with the root (padding ignored). Padding every call to the full B sampled and checked
+        # 4-5x the candidates a chainless call needs.
         starts = [graph.root] + chain
-        starts = starts + [graph.root] * (1 + level.chain_starts - len(starts))   # static B, padding ignored
+        if chain:
+            starts = starts + [graph.root] * (1 + level.chain_starts - len(starts))
         t0 = time.perf_counter()
         contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
         allowed = [s for s in cfg.streams if not only or s in only]

@@ -45,7 +45,7 @@ def placeholder_prediction(t: np.ndarray, count: int, modes: int, far: float) ->
 
 
 def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
-    """Every level (chained starts included), then the emergency level, on ``prediction`` (no search and no
+    """Every level (with and without chained starts), then the emergency level, on ``prediction`` (no search and no
     reservation: the placeholder's count already is the bucket to compile). Each level's certification
     re-sampling runs too, on an all-zero pick buffer where nothing is picked: where the ego's start admits
     no feasible candidate (the real left turn at t = 0) it would otherwise first compile inside a cycle."""
@@ -54,9 +54,13 @@ def warm_levels(planner, view: WorldView, prediction: Prediction) -> None:
     pred = planner._check_prediction(prediction)
     path = planner._path_table(view.lanes.path)
     scene = analyse_scene(view, pred, cfg)
-    graph, chain = ConfGraph(Conf.root(scene.start, view.ego)), []
+    graph = ConfGraph(Conf.root(scene.start, view.ego))
     for index, grid in enumerate(cfg.levels):
-        chain = planner._level(index, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats, warm=True)
+        # Both batch sizes of a level (``_level``): the root alone and, where the level chains, the root with
+        # chained starts; the root stands in for them (a far placeholder prediction chains nothing, and only
+        # the shapes matter here).
+        for chain in ([], [graph.root]) if grid.chain_starts else ([],):
+            planner._level(index, grid, graph, scene, pred, path, chain, stats, warm=True)
     if cfg.emergency_decel > cfg.sampling.a_max:          # as in ``_cycle``'s emergency level
         hard = cfg.nominal_sampling.replace(a_max=cfg.emergency_decel)
         planner._level(0, cfg.levels[0], graph, scene, pred, path, [], stats, sampling=hard, only=("yield", "stop"),

@@ -29,10 +29,10 @@ def find_shared_dir() -> Path | None:
 
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_kernels():
-    """After each test module: drop the compiled kernels once the process nears ``vm.max_map_count`` (the
-    whole suite compiles thousands of kernels in one process; past the limit XLA aborts it)."""
-    yield
-    from ffjax.experiment import release_compiled_kernels  # noqa: PLC0415 (imports JAX)
+    """Before each test module (before its own fixtures, which may hold warmed planners): drop the compiled
+    kernels once the process nears ``vm.max_map_count`` (the whole suite compiles thousands of kernels in one
+    process; past the limit XLA aborts it). Within a module, every planner warm-up checks again."""
+    from ffjax._compiled import release_compiled_kernels  # noqa: PLC0415 (imports JAX)
     release_compiled_kernels()
 
 

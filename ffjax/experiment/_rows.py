@@ -22,7 +22,6 @@ from ffjax.world import paper_setup
 
 from ._provenance import canonical_config, code_version, config_hash
 from ._results import RESULT_FIELDS
-from ._workerenv import release_compiled_kernels
 
 PLANNERS = ("ffstreams", "baseline")
 PREDICTORS = ("cv", "ca", "gt", "qcnet")
@@ -277,7 +276,6 @@ class Workspace:
         resolved config with ``predictor`` and ``map_kind``, and ``code_version()``; a NaN metric stays NaN
         (``validate_row`` refuses it), it is never written as an empty field."""
         name, config = resolve_config(planner, params)
-        release_compiled_kernels()             # a long sweep would otherwise abort at vm.max_map_count
         setup = self.setup(scenario, map_kind, default_scenarios_dir() if scenarios_dir is None else scenarios_dir)
         episode = make_episode(setup, seed)
         driven = self.planner(planner, params)

@@ -28,7 +28,7 @@ from ._benchmark import BenchmarkStore, benchmark_row, failures_table, family_ta
 from ._outputs import write_json
 from ._provenance import code_version, config_hash
 from ._rows import default_results_dir, default_scenarios_dir, resolve_config
-from ._workerenv import release_compiled_kernels, use_jax_cache
+from ._workerenv import use_jax_cache
 
 __all__ = ["run_benchmark", "scenario_files"]
 
@@ -143,7 +143,6 @@ def run_benchmark(argv: list[str] | None = None) -> int:
                 planner, predictor = _make_planner(name, config), _predictor(args.predictor)
             from ffjax.sim import run_scenario  # noqa: PLC0415
 
-            release_compiled_kernels()         # every map compiles its own kernels: stay below vm.max_map_count
             t0 = time.perf_counter()
             episode = run_scenario(scenario, planner, predictor, problem_id=problem,
                                    solution_dir=out / "solutions" / f"{name}-{args.predictor}",

@@ -4,12 +4,11 @@ cores do not oversubscribe them (two QCNet workers on 2 cores took 3.2 s per pre
 from __future__ import annotations
 
 import contextlib
-import gc
 import os
 import sys
 from pathlib import Path
 
-__all__ = ["memory_maps", "release_compiled_kernels", "thread_settings", "use_jax_cache"]
+__all__ = ["thread_settings", "use_jax_cache"]
 
 
 def thread_settings(threads: int) -> dict[str, str]:
@@ -61,32 +60,3 @@ def use_jax_cache(path: str | None) -> None:
     if "jax" in sys.modules:
         for name, value in settings.items():
             sys.modules["jax"].config.update(name, value)
-
-
-def memory_maps() -> tuple[int, int] | None:
-    """(this process's memory mappings, the kernel's per-process limit ``vm.max_map_count``); None where the
-    system has no ``/proc`` (not Linux)."""
-    try:
-        with open("/proc/self/maps") as maps:
-            count = sum(1 for _ in maps)
-        with open("/proc/sys/vm/max_map_count") as limit:
-            return count, int(limit.read())
-    except (OSError, ValueError):
-        return None
-
-
-def release_compiled_kernels(fraction: float = 0.5) -> bool:
-    """Drop every compiled JAX kernel of this process (``jax.clear_caches``) when its memory mappings pass
-    ``fraction`` of ``vm.max_map_count``; returns whether it did.
-
-    Why: XLA:CPU holds about seven mappings per compiled executable for as long as a jit cache keeps it, and
-    once a process passes the limit (65 530 by default) the next mmap fails inside the compiler and the process
-    aborts (SIGABRT / SIGSEGV, no Python error). A process that compiles for many configurations, map routes or
-    obstacle buckets (a sweep, a soak, a scenario folder, the test suite) calls this between episodes; the
-    next episode's warm-up compiles what it needs again."""
-    maps = memory_maps()
-    if maps is None or maps[0] <= fraction * maps[1] or "jax" not in sys.modules:
-        return False
-    sys.modules["jax"].clear_caches()
-    gc.collect()
-    return True

@@ -24,6 +24,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from ffjax._compiled import release_compiled_kernels
 from ffjax.collision import ObstacleWindow
 from ffjax.interface import Action, Decision, Plan, PlannedTrajectory, WorldView, check_heading_along_route
 from ffjax.predict import Prediction
@@ -305,11 +306,14 @@ class FFStreamsPlanner:
 
         Runs all levels on ``prediction`` (no search), then every level, the emergency level and the
         certification re-sampling once per obstacle bucket (``OBSTACLE_BUCKET``) from the smallest up to
-        the one holding ``max_obstacles`` (default: the prediction's obstacle count, plus the reservation's
-        ``RESERVATION_PIECES`` virtual rows where the view has a conflict zone), with the
+        the one holding ``max_obstacles`` predicted obstacles (default: the prediction's count) plus the
+        reservation's ``RESERVATION_PIECES`` virtual rows where the view has a conflict zone, with the
         prediction's modes K and, for the bucket an empty prediction falls into, K = 1 as well. The
         path bucket is this view's route; a prediction with more obstacles or modes compiles again.
+        First drops every compiled kernel of the process if it nears ``vm.max_map_count``
+        (``ffjax._compiled``): a long sweep or scenario folder would otherwise abort inside XLA.
         """
+        release_compiled_kernels()
         self._cycle(view, prediction, search=False)
         pred = self._check_prediction(prediction)
         for count, modes in warm_shapes(self.config, view, pred, max_obstacles, OBSTACLE_BUCKET):

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from ffjax.experiment import memory_maps, release_compiled_kernels
+from ffjax._compiled import memory_maps, release_compiled_kernels
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc (Linux)")
 

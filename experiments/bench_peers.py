@@ -68,8 +68,8 @@ class _Recorder:
     def __init__(self, planner, every: int, limit: int):
         self.planner, self.every, self.limit, self.k, self.states = planner, every, limit, 0, []
 
-    def warmup(self, view, prediction):
-        self.planner.warmup(view, prediction)
+    def warmup(self, view, prediction, **kwargs):
+        self.planner.warmup(view, prediction, **kwargs)
 
     def plan(self, view, prediction):
         if self.k and self.k % self.every == 0 and len(self.states) < self.limit:

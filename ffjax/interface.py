@@ -159,8 +159,9 @@ class Planner(Protocol):
     """Anything that turns a world view and a prediction into a plan, cycle after cycle.
 
     ``timing`` says how often to call ``plan`` and which prediction to hand it; ``warmup`` prepares
-    (compiles) for an episode's first view without planning; ``reset`` forgets whatever the planner
-    remembers of a previous episode.
+    (compiles) for an episode's first view without planning, for predictions of up to ``max_obstacles``
+    obstacles (None: the given prediction's count) where the planner's kernels depend on it; ``reset``
+    forgets whatever the planner remembers of a previous episode.
     """
 
     @property
@@ -168,6 +169,6 @@ class Planner(Protocol):
 
     def plan(self, view: WorldView, prediction: Prediction) -> Plan: ...
 
-    def warmup(self, view: WorldView, prediction: Prediction) -> None: ...
+    def warmup(self, view: WorldView, prediction: Prediction, *, max_obstacles: int | None = None) -> None: ...
 
     def reset(self) -> None: ...

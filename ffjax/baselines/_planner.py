@@ -200,7 +200,7 @@ class MotionPrimitivePlanner:
     def timing(self) -> PlannerTiming:
         return TIMING
 
-    def warmup(self, view: WorldView, prediction: Prediction | None) -> None:
+    def warmup(self, view: WorldView, prediction: Prediction | None, *, max_obstacles: int | None = None) -> None:
         """Nothing to prepare: the primitives are built in ``__init__``. (The batched checker still compiles
         in the first cycle of a process; warming it here would change that cycle's search budget.)"""
 

@@ -114,7 +114,7 @@ class ReactivePeer:
         """Forget the episode's reactive planner (the next cycle builds a new one)."""
         self._rp = self._route = self._boundary = None
 
-    def warmup(self, view: WorldView, prediction: Prediction | None) -> None:
+    def warmup(self, view: WorldView, prediction: Prediction | None, *, max_obstacles: int | None = None) -> None:
         """Build the episode's reactive planner: reference path, road boundary (not counted in cycle times)."""
         self._setup(view)
 

@@ -19,14 +19,15 @@ __all__ = ["placeholder_prediction", "warm_levels", "warm_shapes"]
 def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_obstacles: int | None,
                 bucket: int) -> list[tuple[int, int]]:
     """(obstacle count, modes K) pairs, one per obstacle bucket an episode starting at ``view`` can meet:
-    every bucket up to the one holding ``max_obstacles`` (default: ``pred``'s count, plus the conflict
-    reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict zone), at ``pred``'s K; the first
-    bucket (where an empty prediction, K = 1, lands too) also at K = 1."""
+    every bucket up to the one holding ``max_obstacles`` predicted obstacles (default: ``pred``'s count) plus
+    the conflict reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict zone, at ``pred``'s K;
+    the first bucket (where an empty prediction, K = 1, lands too) also at K = 1."""
     if max_obstacles is None:
-        reserves = config.conflict_reservation and view.conflict_s is not None
-        max_obstacles = pred.num_obstacles + (RESERVATION_PIECES if reserves and pred.num_obstacles else 0)
+        max_obstacles = pred.num_obstacles
     if max_obstacles < 0:
         raise ValueError(f"warmup: max_obstacles must be >= 0, got {max_obstacles}")
+    if config.conflict_reservation and view.conflict_s is not None and max_obstacles:
+        max_obstacles += RESERVATION_PIECES
     modes = pred.num_modes if pred.num_obstacles else config.collision.num_modes     # K yet unseen
     buckets = range(1, max(1, -(-max_obstacles // bucket)) + 1)
     shapes = [(b * bucket, modes) for b in buckets]

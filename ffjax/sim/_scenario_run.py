@@ -46,6 +46,7 @@ from ._scenario_world import (
     UNAVOIDABLE_HORIZON,
     desired_speed,
     goal_time_window,
+    most_obstacles_in_reach,
     scenario_obstacles,
     true_poses,
     unavoidable_at_start,
@@ -251,7 +252,11 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
                          v_desired=episode.v_desired, scenario=loaded)
         if warmup and episode.cycles == 0:
             t0 = time.perf_counter()
-            planner.warmup(view, prediction)
+            # Compile for the most obstacles the sensor can see in this episode, not just the first cycle's.
+            in_reach = most_obstacles_in_reach(tracks, route.lanes.path, float(s_ego), ego["v"],
+                                               dt * np.arange(step, end_step, replan),
+                                               sensor_range + route.lanes.width)
+            planner.warmup(view, prediction, max_obstacles=max(in_reach, prediction.num_obstacles))
             episode.warmup_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         plan = planner.plan(view, prediction)

@@ -32,7 +32,7 @@ from ffjax.world import ObstacleTrack, ScenarioRoute, obstacle_tracks, project, 
 from ._ks_follow import acceleration_bound
 
 __all__ = ["COINCIDENT_DISTANCE", "UNAVOIDABLE_HORIZON", "ScenarioObstacles", "desired_speed", "goal_time_window",
-           "true_poses", "scenario_obstacles", "unavoidable_at_start"]
+           "most_obstacles_in_reach", "true_poses", "scenario_obstacles", "unavoidable_at_start"]
 
 COINCIDENT_DISTANCE = 1.0              # m
 COINCIDENT_HEADING = math.radians(20.0)
@@ -167,6 +167,27 @@ def true_poses(tracks: list[ObstacleTrack], times: np.ndarray) -> np.ndarray:
         if ok.any():
             out[m, ok] = np.stack([np.interp(times[ok], tr.t, f) for f in (tr.x, tr.y, tr.yaw)], -1)
     return out
+
+
+def most_obstacles_in_reach(tracks: list[ObstacleTrack], path, s0: float, v0: float, times: np.ndarray,
+                            radius: float) -> int:
+    """The most ``tracks`` present at one of ``times`` (absolute, s; ``times[0]`` the start) within ``radius``
+    (m) of the stretch of ``path`` the ego can have reached by then: from ``s0`` (m) at ``v0`` (m/s) under full
+    throttle (``_escape_speeds``, the KS model's bounds). An upper bound of the obstacle count a prediction of
+    the episode holds, for the planner's warm-up (its compile shapes), so that no cycle compiles."""
+    if not tracks or len(times) == 0:
+        return 0
+    dt = float(times[1] - times[0]) if len(times) > 1 else 1.0
+    steps = len(times) - 1
+    reach = _escape_speeds(v0, math.inf, dt, steps)                              # [T] m beyond s0
+    poses = true_poses(tracks, times)
+    present = np.isfinite(poses[..., 0])
+    x, y = np.where(present, poses[..., 0], path.x[0]), np.where(present, poses[..., 1], path.y[0])
+    s, _ = project(path, x, y)
+    nearest = np.clip(s, s0, s0 + reach[None, :])                                # on the reachable stretch
+    rx, ry = path.interpolate(nearest)[:2]
+    near = present & (np.hypot(x - rx, y - ry) <= radius)
+    return int(near.sum(axis=0).max())
 
 
 def _escape_speeds(v0: float, accel: float, dt: float, steps: int) -> np.ndarray:

@@ -43,7 +43,7 @@ class _FirstView:
     def __init__(self):
         self.seen = None
 
-    def warmup(self, view, prediction):
+    def warmup(self, view, prediction, **kwargs):
         pass
 
     def reset(self):

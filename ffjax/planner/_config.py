@@ -151,6 +151,10 @@ class PlannerConfig:
             short stop cannot keep it, the fallback steers back only part of the way).
         fallback_escape_acc: where braking would stop the ego inside the conflict zone, the fallback may also
             leave the zone accelerating at this rate (m/s², "escape"; a firm but ordinary pull-away).
+        fallback_full_decel: the last-resort fallback ("full", see ``_fallback.py``) brakes at this, m/s²,
+            from t = 0: driven only where every stop at ``emergency_decel`` is predicted to collide sooner. 8 m/s²
+            is a full brake on dry asphalt, within the KS model's bound (``bmw320i``, 11.5 m/s²); recorded
+            leaders brake at up to 5.9 m/s² (CHN_Tianjin-12_28: from 32 m/s), which a 5 m/s² cap cannot follow.
         switch_cost: added to the cost of a first trajectory whose maneuver differs from the first maneuver of
             the previous cycle's plan (``FFStreamsPlanner`` remembers it until ``reset``): a maneuver is kept
             unless another is clearly better (0 = memoryless, the paper's).
@@ -186,6 +190,7 @@ class PlannerConfig:
     fallback_steer_time: float = 3.0
     fallback_lat_acc: float = 3.0
     fallback_escape_acc: float = 3.0
+    fallback_full_decel: float = 8.0
     switch_cost: float = 2.0
 
     def __post_init__(self):

@@ -17,14 +17,15 @@ it corrects only the largest share (in tenths) of the way back that keeps both, 
 
 The planner (``fallback_candidates`` + ``first_collision``) keeps the candidate whose first predicted
 collision is latest (oriented boxes against every mode of the prediction; ``choose_candidate``), preferring in
-ties, in this order (but "hard" first where every candidate collides: it hits slower): "brake" above; "hard",
-the old stepped fallback (``-decel`` from t = 0 on, so 0.42·v0 m shorter than "brake"; released at the stop
-at the grid's step jerk), so that the ramp costs no distance where the prediction sees it collide earlier
-("braking only as hard as needed"); and, where "brake" would end at rest inside the conflict zone (in the
-crossing traffic's way), "continue": the speed kept (acceleration ramped to 0) until the ego's rear is past
-the zone, then "brake". A start between two lanes (mid lane change) also gets "brake_other", "hard_other"
+ties, in this order (but the hardest stop first where every candidate collides: it hits slower): "brake"
+above; "hard", the old stepped fallback (``-decel`` from t = 0 on, so 0.42·v0 m shorter than "brake";
+released at the stop at the grid's step jerk), so that the ramp costs no distance where the prediction sees it
+collide earlier ("braking only as hard as needed"); where "brake" would end at rest inside the conflict zone
+(in the crossing traffic's way), "continue": the speed kept (acceleration ramped to 0) until the ego's rear is
+past the zone, then "brake". A start between two lanes (mid lane change) also gets "brake_other", "hard_other"
 and "keep_other" (the speed kept): the same motions ending at the centre of the other lane it straddles, so
-that an aborted change need not brake into the car it was changing away from.
+that an aborted change need not brake into the car it was changing away from. Last, "full": the stepped stop
+at ``full_decel`` (a full brake), driven only where every gentler candidate collides sooner.
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -53,7 +54,8 @@ MID_CHANGE = 0.5
 class FallbackLimits:
     """Bounds of the fallback (see the module docstring): ``jerk`` m/s³, braking cap ``decel`` m/s² (> 0),
     ``steer_time`` s to return to the lane centre, ``lat_acc`` m/s² bound on |l̈|, ``kappa_max`` 1/m bound on
-    |d²l/ds²| of the return, ``escape_acc`` m/s² the acceleration that leaves a conflict zone ("escape")."""
+    |d²l/ds²| of the return, ``escape_acc`` m/s² the acceleration that leaves a conflict zone ("escape"),
+    ``full_decel`` m/s² (>= ``decel``) the last resort's braking ("full")."""
 
     jerk: float
     decel: float
@@ -61,9 +63,12 @@ class FallbackLimits:
     lat_acc: float
     kappa_max: float
     escape_acc: float
+    full_decel: float
 
     def __post_init__(self):
-        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max", "escape_acc"):
+        if not self.full_decel >= self.decel:
+            raise ValueError(f"FallbackLimits.full_decel must be >= decel ({self.decel}), got {self.full_decel!r}")
+        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max", "escape_acc", "full_decel"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"FallbackLimits.{name} must be positive and finite, got {value!r}")
@@ -71,17 +76,18 @@ class FallbackLimits:
     @classmethod
     def of(cls, config) -> FallbackLimits:
         """The limits a ``PlannerConfig`` sets: ``fallback_jerk``, the cap max(``emergency_decel``,
-        ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc``, ``sampling.kappa_max`` and
-        ``fallback_escape_acc``."""
+        ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc``, ``sampling.kappa_max``,
+        ``fallback_escape_acc`` and max(``fallback_full_decel``, the cap)."""
         fields = {"fallback_jerk": config.fallback_jerk, "fallback_steer_time": config.fallback_steer_time,
                   "fallback_lat_acc": config.fallback_lat_acc, "emergency_decel": config.emergency_decel,
-                  "fallback_escape_acc": config.fallback_escape_acc}
+                  "fallback_escape_acc": config.fallback_escape_acc, "fallback_full_decel": config.fallback_full_decel}
         for name, value in fields.items():
             if not (np.isfinite(float(value)) and float(value) > 0):
                 raise ValueError(f"PlannerConfig.{name} must be positive and finite, got {value!r}")
-        return cls(float(config.fallback_jerk), float(max(config.emergency_decel, config.sampling.a_max)),
-                   float(config.fallback_steer_time), float(config.fallback_lat_acc),
-                   float(config.sampling.kappa_max), float(config.fallback_escape_acc))
+        decel = float(max(config.emergency_decel, config.sampling.a_max))
+        return cls(float(config.fallback_jerk), decel, float(config.fallback_steer_time),
+                   float(config.fallback_lat_acc), float(config.sampling.kappa_max),
+                   float(config.fallback_escape_acc), max(float(config.fallback_full_decel), decel))
 
 
 def braking_segments(v0: float, a0: float, jerk: float, decel: float) -> list[tuple[float, float]]:
@@ -222,20 +228,25 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
     the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone at the speed it has)
     and "escape" (pulling away to ``zone_speed``, m/s, the curve speed of the zone). A start more
     than ``MID_CHANGE`` m off its nearest lane centre (mid lane change) adds "brake_other", "hard_other" and
-    "keep_other": the same stops, and the speed kept, ending at the other lane centre it is between."""
+    "keep_other": the same stops, and the speed kept, ending at the other lane centre it is between. Last, where
+    the ego moves, "full": the stepped stop at ``full_decel``."""
     v0, a0 = max(float(start.ds), 0.0), float(start.dds)
     target = nearest_lane_centre(float(start.l), lanes)
     brake = braking_segments(v0, a0, limits.jerk, limits.decel)
     out = [_candidate("brake", t, start, brake, target, limits)]
-    if brake:                                     # moving: a harder stop, and the other lane mid change
+    last_resort = []
+    if brake:                                     # moving: harder stops, and the other lane mid change
         out += _moving_alternatives(t, start, brake, target, lanes, limits)
+        if limits.full_decel > limits.decel:
+            full, full_segments = _stepped_stop(t, start, limits.full_decel, limits)
+            last_resort = [_candidate("full", t, full, full_segments, target, limits)]
     if zone is None:
-        return out
+        return out + last_resort
     z0, z1 = zone
     t_stop = sum(d for _, d in brake)           # the jerk-limited stop, also where it ends past the horizon
     s_stop = float(integrate_jerk(np.array([t_stop]), float(start.s), v0, a0, brake)[0][0])
     if not (s_stop + ego_half > z0 and s_stop - ego_half < z1):
-        return out
+        return out + last_resort
     ramp = [(-np.sign(a0) * limits.jerk, abs(a0) / limits.jerk)] if a0 else []
     t_ramp = sum(d for _, d in ramp)
     s_r, v_c, _ = (float(x[0]) for x in integrate_jerk(np.array([t_ramp]), float(start.s), v0, a0, ramp))
@@ -248,16 +259,23 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
         out.append(_candidate("escape", t, start, escape, target, limits))
     # Ties go to the earlier candidate: a stop at rest inside the zone (in the crossing traffic's way, after the
     # horizon if not before) comes after every motion that leaves it or stops before it.
-    return sorted(out, key=lambda c: _rests_in_zone(c.frenet, zone, ego_half))
+    return sorted(out + last_resort, key=lambda c: _rests_in_zone(c.frenet, zone, ego_half))
+
+
+def _stepped_stop(t: np.ndarray, start: FrenetState, decel: float, limits: FallbackLimits):
+    """The start stepped to ``-decel`` at t = 0 and its stop at that deceleration, released at the grid's step
+    jerk (the old fallback's motion)."""
+    v0 = max(float(start.ds), 0.0)
+    step_jerk = max(limits.jerk, decel / float(t[1] - t[0]))
+    return dataclasses.replace(start, dds=-decel), braking_segments(v0, -decel, step_jerk, decel)
 
 
 def _moving_alternatives(t: np.ndarray, start: FrenetState, brake, target: float, lanes: dict,
                          limits: FallbackLimits) -> list[FallbackCandidate]:
-    """"hard" and, mid lane change, "brake_other", "hard_other" and "keep_other" (see ``fallback_candidates``)."""
-    v0, a0 = max(float(start.ds), 0.0), float(start.dds)
-    hard_jerk = max(limits.jerk, limits.decel / float(t[1] - t[0]))
-    hard = dataclasses.replace(start, dds=-limits.decel)          # the step at t = 0, as the old fallback
-    hard_segments = braking_segments(v0, -limits.decel, hard_jerk, limits.decel)
+    """"hard" and, mid lane change, "brake_other", "hard_other" and "keep_other" (see
+    ``fallback_candidates``)."""
+    a0 = float(start.dds)
+    hard, hard_segments = _stepped_stop(t, start, limits.decel, limits)
     out = [_candidate("hard", t, hard, hard_segments, target, limits)]
     other = _other_lane_centre(float(start.l), target, lanes)
     if other is not None:
@@ -333,11 +351,13 @@ def choose_candidate(names: list[str], first: list[int], steps: int, first_bare:
     = none) to drive: the latest first collision; where several tie, the latest first collision of the bare
     footprints (``first_bare``, without the safety margins: once the margins are spent, which motion really
     touches the obstacle first); remaining ties go to the earlier candidate, except that where every candidate
-    collides, "hard" goes first (it hits slower)."""
+    collides, the hardest tied stop goes first, "full" then "hard" (it hits slower)."""
     bare = first_bare if first_bare is not None else first
     key = list(zip(first, bare))
     latest = max(key)
     tied = [i for i, k in enumerate(key) if k == latest]
-    if latest[1] < steps and "hard" in names and names.index("hard") in tied:
-        return names.index("hard")
+    if latest[1] < steps:
+        for hardest in ("full", "hard"):
+            if hardest in names and names.index(hardest) in tied:
+                return names.index(hardest)
     return tied[0]

@@ -145,7 +145,7 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     start = _start(7.0, 0.0, 1.5, 0.6)
     candidates = _brake(start)
     names = [c.name for c in candidates]
-    assert names == ["brake", "hard", "brake_other", "hard_other", "keep_other"]
+    assert names == ["brake", "hard", "brake_other", "hard_other", "keep_other", "full"]
     obs_xy = np.zeros((1, 1, len(T), 2))
     obs_xy[..., 0] = 9.0
     args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
@@ -163,8 +163,8 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     kept = candidates[names.index("keep_other")].frenet
     assert np.allclose(np.asarray(kept.ds), 7.0) and abs(np.asarray(kept.l)[-1] - 3.5) < 1e-6
     # Near a lane centre (0.5 m or less off it) nothing is added; right of the route lane there is no lane here.
-    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["brake", "hard"]
-    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["brake", "hard"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["brake", "hard", "full"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["brake", "hard", "full"]
 
 
 def _highway_fallback(obstacles_ahead, config=None):
@@ -231,17 +231,18 @@ def test_first_collision_matches_box_overlap_at_the_boundary():
 def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in_the_zone():
     ego_half = 2.254
     before = _brake(_start(10.0), zone=(30.0, 40.0))          # stops at 14.2 m: well before the zone
-    assert [c.name for c in before] == ["brake", "hard"]
+    assert [c.name for c in before] == ["brake", "hard", "full"]
     inside = _brake(_start(10.0), zone=(10.0, 20.0))          # stops at 14.2 m: inside
-    # Both stops end at rest inside the zone: they come after the motions that leave it (ties: leave it).
-    assert [c.name for c in inside] == ["continue", "escape", "brake", "hard"]
+    # Both capped stops end at rest inside the zone: they come after the motions that leave it or, like the full
+    # brake (6.25 m), stop before it (ties: leave it, or stay out of it).
+    assert [c.name for c in inside] == ["continue", "escape", "full", "brake", "hard"]
     go = inside[0].frenet
     v, s, a = np.asarray(go.ds), np.asarray(go.s), np.asarray(go.dds)
     braking_from = s[np.flatnonzero(v < 10.0 - 1e-9)[0] - 1]
     assert braking_from <= 20.0 + ego_half + 2.0 and s[-1] - ego_half > 20.0     # at rest behind the zone
     assert np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
     passed = _brake(_start(10.0, s0=25.0), zone=(10.0, 20.0))  # already through
-    assert [c.name for c in passed] == ["brake", "hard"]
+    assert [c.name for c in passed] == ["brake", "hard", "full"]
     # At rest inside the zone: pulling away out of it ("escape", jerk-limited up to fallback_escape_acc), or stay.
     at_rest = _brake(_start(0.0), zone=(-5.0, 5.0))
     assert [c.name for c in at_rest] == ["escape", "brake"]
@@ -296,3 +297,35 @@ def test_choice_latest_first_collision_ties_to_the_earlier_candidate_but_hard_wh
     assert choose_candidate(other, [0, 0, 0, 0], 26, [3, 2, 9, 26]) == 3     # the bare keep clears
     assert choose_candidate(other, [0, 0, 0, 0], 26, [3, 5, 5, 2]) == 1      # tie at 5: hard, it hits slower
     assert choose_candidate(other, [4, 0, 0, 0], 26, [4, 26, 26, 26]) == 0   # the margins first
+
+
+def test_full_brake_is_the_last_resort_behind_a_leader_braking_harder_than_the_cap():
+    # CHN_Tianjin-12_28: the ego at 25 m/s, 21 m behind a leader at 17 m/s that brakes at 5.92 m/s² to 4 m/s.
+    # Stops capped at 5 m/s² run into it; the full brake (8 m/s² from t = 0) does not. Straight road: x = s, y = l.
+    start = _start(25.0, 0.0, 0.0, 0.0)
+    candidates = _brake(start)
+    names = [c.name for c in candidates]
+    assert names == ["brake", "hard", "full"]
+    full = candidates[-1].frenet
+    a = np.asarray(full.dds)
+    assert abs(a.min() + LIMITS.full_decel) < 1e-9 and LIMITS.full_decel == PlannerConfig().fallback_full_decel
+    assert np.asarray(full.ds)[-1] == 0.0 and np.all(np.diff(np.asarray(full.s)) >= -1e-9)   # stops, no reversing
+    t = np.asarray(T)
+    v_lead = np.maximum(17.0 - 5.92 * t, 4.0)
+    s_lead = 2.254 + 21.0 + 2.25 + np.concatenate([[0.0], np.cumsum(0.5 * (v_lead[1:] + v_lead[:-1]) * np.diff(t))])
+    obs_xy = np.stack([s_lead, np.zeros_like(s_lead)], -1)[None, None]
+    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
+    first = [first_collision(np.stack([np.asarray(c.frenet.s), np.asarray(c.frenet.l)], -1),
+                             np.zeros(len(T)), (2.254, 0.805), obs_xy, *args) for c in candidates]
+    assert first[0] < len(T) and first[1] < len(T) and first[2] == len(T)
+    assert names[choose_candidate(names, first, len(T))] == "full"
+    # Where every stop collides at once the hardest goes first; where nothing collides, the gentlest.
+    assert names[choose_candidate(names, [7, 7, 7], len(T))] == "full"
+    assert names[choose_candidate(names, [len(T)] * 3, len(T))] == "brake"
+
+
+def test_full_decel_below_the_cap_is_refused():
+    with pytest.raises(ValueError, match="full_decel"):
+        dataclasses.replace(LIMITS, full_decel=LIMITS.decel - 1.0)
+    with pytest.raises(ValueError, match="fallback_full_decel"):
+        FallbackLimits.of(dataclasses.replace(PlannerConfig(), fallback_full_decel=float("nan")))

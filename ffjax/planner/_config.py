@@ -4,6 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from ffjax.collision import CollisionConfig
 from ffjax.interface import PlannerTiming
 from ffjax.sampling import SamplingConfig
@@ -115,6 +117,9 @@ class PlannerConfig:
             ``MARGINS.follow_time_gap``·v behind the leader; 0 = the paper's, bounded only by the collision
             margin).
         stop_margin: distance kept before a conflict zone / stop line when stopping, m.
+        lane_margin: the lateral targets keep the ego's footprint this far inside the route lane's boundaries at
+            its narrowest point ahead, m (``Scene.lateral_room``): a heading a few degrees off the lane swings
+            the corners ~0.1 m further out. The lanes' widths vary along the route (tapers, merges).
         emergency_decel: when no level finds a plan, one more level lets the yield and stop streams brake up
             to this deceleration (m/s², above the comfort a_max; flagged ``emergency``); the fallback brakes at
             it too. Not in the paper, which brakes at a_max and collides where that is too weak.
@@ -171,6 +176,7 @@ class PlannerConfig:
     passed_margin: float = 4.0
     headway_penalty: float = 20.0
     stop_margin: float = 1.0
+    lane_margin: float = 0.15
     emergency_decel: float = 5.0
     conflict_reservation: bool = True
     reservation_radius: float = 3.0
@@ -205,6 +211,8 @@ class PlannerConfig:
             raise ValueError(f"PlannerConfig.streams: {self.streams!r} must be a non-empty subset of {names}")
         if not self.levels:
             raise ValueError("PlannerConfig.levels: at least one level is needed")
+        if not (np.isfinite(self.lane_margin) and self.lane_margin >= 0):
+            raise ValueError(f"PlannerConfig.lane_margin must be finite and >= 0, got {self.lane_margin!r}")
         horizon = self.sampling.grid_horizon
         for i, level in enumerate(self.levels):
             steps = [round(T / self.sampling.dt, 6) for T in level.horizons]

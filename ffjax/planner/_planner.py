@@ -341,10 +341,14 @@ class FFStreamsPlanner:
                 lane_width=view.lanes.width, extra_radius=self.config.reservation_radius,
                 margin_steps=int(round(self.config.reservation_margin / self.config.sampling.dt)),
                 all_modes=prediction)
+        # The lane's edges bound every candidate's l (traced: a new corridor each cycle compiles nothing).
+        nominal = dataclasses.replace(self.config.nominal_sampling, l_min=float(max(scene.corridor[0], -1e3)),
+                                      l_max=float(min(scene.corridor[1], 1e3)))
         graph, chain, result, level = ConfGraph(Conf.root(scene.start, view.ego)), [], None, 0
         for level in range(1, self.config.max_level + 1):
             grid = self.config.levels[level - 1]
-            chain = self._level(level - 1, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats)
+            chain = self._level(level - 1, grid, graph, scene, pred, path, chain[: grid.chain_starts], stats,
+                                sampling=nominal)
             if not search:
                 continue
             result = self._search(graph, scene, pred, view, level, stats)
@@ -355,7 +359,7 @@ class FFStreamsPlanner:
                 self.config.emergency_decel > self.config.sampling.a_max:
             # Emergency level: brake harder than comfortable (yield / stop only) rather than collide.
             emergency = True
-            hard = dataclasses.replace(self.config.nominal_sampling, a_max=self.config.emergency_decel)
+            hard = dataclasses.replace(nominal, a_max=self.config.emergency_decel)
             self._level(0, self.config.levels[0], graph, scene, pred, path, [], stats, sampling=hard,
                         only=("yield", "stop"))
             result = self._search(graph, scene, pred, view, level + 1, stats)

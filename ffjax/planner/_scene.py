@@ -20,6 +20,10 @@ class Scene:
 
     Lane centres are offsets l on the route path: ``init`` (the route lane, 0), ``left``, ``right``.
     Obstacle arrays are ``[M]``: arclength and offset of the centre at t = 0 and speed along the path.
+    ``lateral_room`` (m): how far off a lane centre the ego's centre may go and keep its footprint
+    ``PlannerConfig.lane_margin`` inside the route lane's narrowest point over the stretch its plans can reach;
+    ``corridor`` (m): the offsets l the ego's centre keeps within on that stretch (the lane's edge less the same
+    margin, on each side without a lane to change into; widened to include the start).
     """
 
     start: FrenetState
@@ -37,6 +41,8 @@ class Scene:
     entry_s: float | None
     conflict: tuple[float, float] | None
     before_intersection: bool
+    lateral_room: float = float("inf")
+    corridor: tuple[float, float] = (-float("inf"), float("inf"))
 
     @property
     def on_init_lane(self) -> bool:
@@ -103,11 +109,18 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
         stop_s = view.conflict_s[0] - ego_half - config.stop_margin
     if np.isfinite(view.distance_to_intersection):
         entry_s = s0 + view.distance_to_intersection - ego_half - config.stop_margin
+    # The stretch a plan (a first segment and a chained one, at up to the faster of v0 and the target) covers.
+    reach = 2.0 * config.sampling.grid_horizon * max(float(start.ds), v_des, 1.0)
+    keep = 0.5 * view.ego_width + config.lane_margin
+    room = view.lanes.room(s0 - ego_half, s0 + reach, keep)
+    l_min, l_max = view.lanes.corridor(s0 - ego_half, s0 + reach, keep)
+    l0 = float(start.l)
     return Scene(start=start, lanes=lanes, current=current, v_desired=v_des, obstacle_s=s_o, obstacle_l=l_o,
                  obstacle_v=speed, obstacle_lane=obstacle_lane, obstacle_half_length=half,
                  ego_half_length=ego_half, there_is_front_obs=bool(any(ahead)), stop_s=stop_s, entry_s=entry_s,
                  conflict=view.conflict_s,
-                 before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0)
+                 before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
+                 lateral_room=room, corridor=(min(l_min, l0), max(l_max, l0)))
 
 
 #: A neighbour lane is closed to lane changes while a vehicle in it is, or within this many seconds will be
@@ -156,4 +169,4 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> 
         leader_s=leader[0] if leader else 0.0, leader_v=leader[1] if leader else 0.0, has_leader=leader is not None,
         overtaking=scene.there_is_front_obs and lane != "init",
         stop_s=scene.stop_s or 0.0, has_stop=scene.stop_s is not None,
-        entry_s=scene.entry_s or 0.0, has_entry=scene.entry_s is not None)
+        entry_s=scene.entry_s or 0.0, has_entry=scene.entry_s is not None, lateral_room=scene.lateral_room)

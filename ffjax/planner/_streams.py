@@ -54,6 +54,9 @@ class StreamContext:
         overtaking: a slower obstacle in the route lane is not yet passed and the ego is on another lane.
         stop_s: where the ego centre must stop before a conflict zone, m (``has_stop``).
         entry_s: where it stops at an intersection entry for the stop stream, m (``has_entry``).
+        lateral_room: how far off a lane centre the lateral targets may lie, m (the lane's narrowest point
+            ahead minus the ego's half width and ``PlannerConfig.lane_margin``; inf by default): the targets
+            spread ±min(``LevelGrid.lateral_spread``, lateral_room).
     """
 
     s0: jax.Array
@@ -72,11 +75,13 @@ class StreamContext:
     has_stop: jax.Array
     entry_s: jax.Array
     has_entry: jax.Array
+    lateral_room: jax.Array
 
     @classmethod
     def create(cls, **values) -> "StreamContext":
-        """From Python scalars (missing optional values default to 0 / False)."""
+        """From Python scalars (missing optional values default to 0 / False, ``lateral_room`` to inf)."""
         fields: dict[str, Any] = {k: np.float32(values.get(k, 0.0)) for k in cls.__dataclass_fields__}
+        fields["lateral_room"] = np.float32(values.get("lateral_room", np.inf))
         for flag in ("has_left", "has_right", "has_leader", "overtaking", "has_stop", "has_entry"):
             fields[flag] = np.bool_(values.get(flag, False))
         return cls(**fields)
@@ -152,9 +157,10 @@ MARGINS = StreamMargins()
 
 
 # -- grid pieces --------------------------------------------------------------------------------
-def lateral_targets(centre, level: "LevelGrid") -> jax.Array:
-    """``[n_lateral]`` lateral targets spread ±``lateral_spread`` around a lane centre, m."""
-    return centre + jnp.linspace(-level.lateral_spread, level.lateral_spread, level.n_lateral)
+def lateral_targets(ctx: StreamContext, centre, level: "LevelGrid") -> jax.Array:
+    """``[n_lateral]`` lateral targets spread ±min(``lateral_spread``, ``ctx.lateral_room``) around a lane
+    centre, m."""
+    return centre + jnp.linspace(-1.0, 1.0, level.n_lateral) * jnp.minimum(level.lateral_spread, ctx.lateral_room)
 
 
 def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: int | None = None, *,
@@ -163,7 +169,7 @@ def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: i
     (``lat_stretch``: the lateral move may take longer than T, see ``EndGrid.lat_stretch``)."""
     v_lo = jnp.maximum(v_lo, 0.0)
     v_hi = jnp.maximum(v_hi, v_lo + MARGINS.min_speed_span)
-    return velocity_keeping_grid(jnp.linspace(v_lo, v_hi, n or level.n_speeds), lateral_targets(lane_l, level),
+    return velocity_keeping_grid(jnp.linspace(v_lo, v_hi, n or level.n_speeds), lateral_targets(ctx, lane_l, level),
                                  level.horizons, v_desired=ctx.v_desired, l_desired=lane_l, lat_stretch=lat_stretch)
 
 
@@ -173,7 +179,7 @@ def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid
     ``stop_nearest`` of the remaining distance), so a slow ego still has stops to choose from."""
     room = jnp.maximum(s_stop - ctx.s0, 0.0)
     spread = jnp.minimum(MARGINS.stop_spread, (1.0 - MARGINS.stop_nearest) * room)
-    return position_grid(s_stop - jnp.linspace(0.0, 1.0, n) * spread, 0.0, lateral_targets(ctx.lane_l, level),
+    return position_grid(s_stop - jnp.linspace(0.0, 1.0, n) * spread, 0.0, lateral_targets(ctx, ctx.lane_l, level),
                          level.horizons, v_desired=ctx.v_desired, l_desired=ctx.lane_l)
 
 
@@ -193,7 +199,7 @@ def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
     gaps = m.yield_gap + m.follow_time_gap * ctx.leader_v + m.yield_gap_per_speed * ctx.v0 * jnp.linspace(0.0, 1.0,
                                                                                                        n_pos)
     behind = concat_grids(
-        position_grid(ctx.leader_s - gaps, ctx.leader_v, lateral_targets(ctx.lane_l, level), level.horizons,
+        position_grid(ctx.leader_s - gaps, ctx.leader_v, lateral_targets(ctx, ctx.lane_l, level), level.horizons,
                       v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
         cruise_grid(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, m.yield_leader_speed_min), n_vel))
     slow = cruise_grid(ctx, level, ctx.lane_l, 0.0, m.yield_slow_fraction * ctx.v0, n_vel)

@@ -17,7 +17,7 @@ from ._frenet import project
 from ._reference import ReferencePath, reference_path_from_polyline
 
 __all__ = ["LaneGeometry", "lane_sequence", "route_to", "neighbour_sequence", "reference_path",
-           "lane_width", "intersection_lanelets", "distance_to_intersection", "path_crossing",
+           "lane_width", "lane_edges", "intersection_lanelets", "distance_to_intersection", "path_crossing",
            "lane_geometry", "locate_lanelet"]
 
 
@@ -137,6 +137,31 @@ def lane_width(network: LaneletNetwork, lanelet_id: int) -> float:
     return float(np.median(np.linalg.norm(lanelet.left_vertices[:n] - lanelet.right_vertices[:n], axis=1)))
 
 
+#: m, the boundary polylines are resampled at this step before they are projected (recorded highway lanelets
+#: have vertices 100 m apart, between which a taper would be invisible).
+EDGE_STEP = 1.0
+
+
+def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
+    """Where the lane's boundaries lie along ``path`` (normally the lane's own reference path).
+
+    Returns ``(left, right)``, each ``[P]``: the Frenet offset l (m, positive to the left) of the left and the
+    right boundary of the lanelets in ``sequence`` at every point of ``path``, from the boundary vertices
+    resampled every ``EDGE_STEP`` m and projected onto ``path``; beyond the boundaries' ends the nearest value
+    holds. A lane that narrows (a taper, a merge) narrows here, unlike ``lane_width``'s one median width.
+    """
+    edges = []
+    for side in ("left_vertices", "right_vertices"):
+        xy = np.concatenate([getattr(_lanelet(network, i), side) for i in sequence])
+        xy = xy[np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])]
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+        dense = np.linspace(0.0, along[-1], max(int(np.ceil(along[-1] / EDGE_STEP)) + 1, 2))
+        s, l = project(path, np.interp(dense, along, xy[:, 0]), np.interp(dense, along, xy[:, 1]))
+        order = np.argsort(s, kind="stable")
+        edges.append(np.interp(path.s, s[order], l[order]))
+    return edges[0], edges[1]
+
+
 def intersection_lanelets(network: LaneletNetwork) -> set[int]:
     """Lanelets inside intersections: the successors (left/straight/right) of every incoming."""
     inside: set[int] = set()
@@ -202,7 +227,11 @@ def locate_lanelet(network: LaneletNetwork, x: float, y: float, yaw: float | Non
 
 @dataclass(frozen=True)
 class LaneGeometry:
-    """The ego's lane and its neighbours, as the planner consumes them."""
+    """The ego's lane and its neighbours, as the planner consumes them.
+
+    ``width`` is the first lanelet's median width (m); ``left_edge`` / ``right_edge`` are ``[P]``, the offsets l
+    of the lane's boundaries at each point of ``path`` (``lane_edges``; None where unknown).
+    """
 
     sequence: list[int]
     path: ReferencePath
@@ -211,13 +240,41 @@ class LaneGeometry:
     left: ReferencePath | None
     right_sequence: list[int]
     right: ReferencePath | None
+    left_edge: np.ndarray | None = None
+    right_edge: np.ndarray | None = None
+
+    def _stretch(self, s_from: float, s_to: float) -> np.ndarray:
+        ahead = (self.path.s >= s_from) & (self.path.s <= s_to)
+        return ahead if ahead.any() else np.abs(self.path.s - s_from) == np.abs(self.path.s - s_from).min()
+
+    def room(self, s_from: float, s_to: float, half_width: float) -> float:
+        """How far (m) the centre of an ego ``half_width`` m wide may stray from the path to either side on
+        [s_from, s_to] and keep its footprint inside the lane (the narrowest point counts); inf without edges."""
+        if self.left_edge is None or self.right_edge is None:
+            return float("inf")
+        ahead = self._stretch(s_from, s_to)
+        return float(max(min(self.left_edge[ahead].min(), -self.right_edge[ahead].max()) - half_width, 0.0))
+
+    def corridor(self, s_from: float, s_to: float, half_width: float) -> tuple[float, float]:
+        """``(l_min, l_max)``, m: where the centre of an ego ``half_width`` m wide stays on [s_from, s_to] with its
+        footprint inside the lane on each side that has no same-direction neighbour to change into (the road's
+        edge, or the oncoming lanes); unbounded (±inf) on a side with a neighbour or without edges."""
+        if self.left_edge is None or self.right_edge is None:
+            return -float("inf"), float("inf")
+        ahead = self._stretch(s_from, s_to)
+        l_max = float(self.left_edge[ahead].min() - half_width) if self.left is None else float("inf")
+        l_min = float(self.right_edge[ahead].max() + half_width) if self.right is None else -float("inf")
+        return l_min, l_max
 
 
 def lane_geometry(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5) -> LaneGeometry:
-    """Reference paths of a lane and of its same-direction neighbours."""
+    """Reference paths of a lane and of its same-direction neighbours, and the lane's edges along its path."""
     left_seq = neighbour_sequence(network, sequence, "left")
     right_seq = neighbour_sequence(network, sequence, "right")
+    path = reference_path(network, sequence, ds=ds)
+    left_edge, right_edge = lane_edges(network, sequence, path)
     return LaneGeometry(
-        sequence=sequence, path=reference_path(network, sequence, ds=ds), width=lane_width(network, sequence[0]),
+        sequence=sequence, path=path, width=lane_width(network, sequence[0]),
         left_sequence=left_seq, left=reference_path(network, left_seq, ds=ds) if left_seq else None,
-        right_sequence=right_seq, right=reference_path(network, right_seq, ds=ds) if right_seq else None)
+        right_sequence=right_seq, right=reference_path(network, right_seq, ds=ds) if right_seq else None,
+        left_edge=left_edge, right_edge=right_edge)

@@ -48,6 +48,7 @@ from ._scenario_world import (
     goal_time_window,
     most_obstacles_in_reach,
     scenario_obstacles,
+    timed_speed,
     true_poses,
     unavoidable_at_start,
 )
@@ -73,7 +74,8 @@ class ScenarioEpisode:
     not checked) and ``solution_check`` the failing check. ``unavoidable_at_start`` (collision and
     rear_ended only, None otherwise): no escape from the initial state stays collision free for
     ``UNAVOIDABLE_HORIZON`` s (``_scenario_world.unavoidable_at_start``) — a property of the recorded
-    scenario, not a planner failure.
+    scenario, not a planner failure. ``v_desired`` is the cruise speed the goal or the map gives (m/s,
+    ``v_source`` says which); each cycle hands the planner ``timed_speed`` of it (the goal's time window).
     """
 
     scenario: str
@@ -209,13 +211,14 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
     init = problem.initial_state
     step0 = int(init.time_step)
     t_start = step0 * dt
-    _, t_last = goal_time_window(problem.goal, dt)
+    window = goal_time_window(problem.goal, dt)
+    t_last = window[1]
     end_step = int(math.floor(t_last / dt + 1e-9)) if math.isfinite(t_last) else step0 + round(NO_WINDOW_LIMIT / dt)
     obstacles = scenario_obstacles(loaded.scenario, problem, (end_step + 1) * dt)
     episode.dropped_obstacles = list(obstacles.dropped)
     route = scenario_route(net, problem)
     episode.lane_changes = route.lane_changes
-    episode.v_desired, episode.v_source = desired_speed(net, route, problem, obstacles, dt)
+    episode.v_desired, v_cap, episode.v_source = desired_speed(net, route, problem, obstacles, dt)
     timing = planner.timing
     replan = max(int(round(timing.cycle_dt / dt)), 1)
     episode.replan_steps = replan
@@ -249,7 +252,9 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
                          lanes=route.lanes, distance_to_intersection=distance_to_intersection(
                              net, route.lanes.path, float(s_ego)),
                          conflict_s=route.conflict_s, goal=problem.goal, goal_s=route.goal_s,
-                         v_desired=episode.v_desired, scenario=loaded)
+                         v_desired=timed_speed(episode.v_desired, v_cap, float(s_ego), ego["v"], now, window,
+                                               (route.goal_s, route.goal_s_end)),
+                         scenario=loaded)
         if warmup and episode.cycles == 0:
             t0 = time.perf_counter()
             # Compile for the most obstacles the sensor can see in this episode, not just the first cycle's.

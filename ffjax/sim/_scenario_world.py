@@ -32,7 +32,7 @@ from ffjax.world import ObstacleTrack, ScenarioRoute, obstacle_tracks, project, 
 from ._ks_follow import acceleration_bound
 
 __all__ = ["COINCIDENT_DISTANCE", "UNAVOIDABLE_HORIZON", "ScenarioObstacles", "desired_speed", "goal_time_window",
-           "most_obstacles_in_reach", "true_poses", "scenario_obstacles", "unavoidable_at_start"]
+           "most_obstacles_in_reach", "timed_speed", "true_poses", "scenario_obstacles", "unavoidable_at_start"]
 
 COINCIDENT_DISTANCE = 1.0              # m
 COINCIDENT_HEADING = math.radians(20.0)
@@ -133,29 +133,71 @@ def _traffic_speed(route: ScenarioRoute, tracks: list[ObstacleTrack], static: li
     return float(np.median(speeds)) if speeds else None
 
 
-def desired_speed(network, route: ScenarioRoute, problem, obstacles: ScenarioObstacles, dt: float) -> tuple[float, str]:
-    """(desired cruise speed m/s, where it came from: goal | speed_limit | traffic | default)."""
+def desired_speed(network, route: ScenarioRoute, problem, obstacles: ScenarioObstacles, dt: float
+                  ) -> tuple[float, float, str]:
+    """(desired cruise speed m/s, the most ``timed_speed`` may raise it to m/s, where it came from: goal |
+    speed_limit | traffic | default)."""
     init = problem.initial_state
     t0 = float(init.time_step) * dt
     goal_v = _goal_velocity(problem.goal)
     if goal_v is not None:
-        v, source, cap = max(0.5 * (goal_v[0] + goal_v[1]), 0.5), "goal", goal_v[1]
+        return max(0.5 * (goal_v[0] + goal_v[1]), 0.5), goal_v[1], "goal"
+    limit = route_speed_limit(network, route.lanes.sequence)
+    traffic = _traffic_speed(route, obstacles.tracks, obstacles.static, t0) if limit is None else None
+    if limit is not None:
+        v, source = limit, "speed_limit"
+    elif traffic is not None and traffic >= MIN_TRAFFIC_SPEED:
+        v, source = traffic, "traffic"
     else:
-        limit = route_speed_limit(network, route.lanes.sequence)
-        traffic = _traffic_speed(route, obstacles.tracks, obstacles.static, t0) if limit is None else None
-        if limit is not None:
-            v, source = limit, "speed_limit"
-        elif traffic is not None and traffic >= MIN_TRAFFIC_SPEED:
-            v, source = traffic, "traffic"
-        else:
-            v, source = URBAN_SPEED, "default"
-        cap = 1.3 * v
-    _, t_last = goal_time_window(problem.goal, dt)
-    s0, _ = project(route.lanes.path, *(float(c) for c in init.position))
-    distance = route.goal_s - float(s0)
-    if math.isfinite(t_last) and math.isfinite(distance) and t_last - t0 > 1.0 and distance > 0:
-        v = max(v, min(1.1 * distance / (t_last - t0), cap))
-    return float(v), source
+        v, source = URBAN_SPEED, "default"
+    return float(v), 1.3 * float(v), source
+
+
+#: m: the timed cruise speed aims this far inside the goal region along the route (at most half its length).
+GOAL_AIM = 3.0
+#: m/s²: how fast the FFStreams++ cruise streams change speed on average under the comfort limits, speeding up
+#: (their jerk bound makes it a slow ramp: USA_US101-10_1, 9.3 -> 13.6 m/s in 7 s) and slowing down.
+CRUISE_RAMP_UP, CRUISE_RAMP_DOWN = 0.6, 1.5
+
+
+def _ramp_distance(v: float, v_end: float, duration: float) -> float:
+    """m driven in ``duration`` s from ``v`` to the cruise target ``v_end`` (m/s), changing speed at
+    ``CRUISE_RAMP_UP`` / ``CRUISE_RAMP_DOWN``; increasing in ``v_end``."""
+    rate = CRUISE_RAMP_UP if v_end >= v else -CRUISE_RAMP_DOWN
+    ramp = min(duration, (v_end - v) / rate)
+    v_reached = v + rate * ramp
+    return 0.5 * (v + v_reached) * ramp + v_reached * (duration - ramp)
+
+
+def timed_speed(v_base: float, v_cap: float, s: float, v: float, now: float, window: tuple[float, float],
+                span: tuple[float, float]) -> float:
+    """This cycle's cruise speed, m/s: ``v_base``, unless the goal's time ``window`` (absolute, s) and its extent
+    ``span`` along the route (arclength, m) need another.
+
+    From arclength ``s`` at speed ``v`` at time ``now``, cruising at ``v_base`` (a ramp, ``_ramp_distance``) must
+    bring the ego ``GOAL_AIM`` m into the region before the window closes, and not that far before the region's
+    end before the window opens. Where it would arrive late, the target is the speed that just arrives in time;
+    where early (and not late), the one that just waits for the window; both within [0, ``v_cap``]. Beyond the
+    region, past the window or without either: ``v_base``."""
+    (t_first, t_last), (s_in, s_out) = window, span
+    if not (math.isfinite(s_in) and math.isfinite(t_last)) or now >= t_last or s > s_out:
+        return v_base
+    aim = min(GOAL_AIM, 0.5 * max(s_out - s_in, 0.0))
+
+    def target(gap: float, duration: float) -> float:     # the cruise target that drives `gap` m in `duration`
+        lo, hi = 0.0, v_cap
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _ramp_distance(v, mid, duration) < gap else (lo, mid)
+        return float(0.5 * (lo + hi))
+
+    late = t_last - now
+    if _ramp_distance(v, v_base, late) < s_in + aim - s:
+        return target(s_in + aim - s, late)
+    early = t_first - now
+    if early > 0 and _ramp_distance(v, v_base, early) > s_out - aim - s:
+        return target(s_out - aim - s, early)
+    return v_base
 
 
 def true_poses(tracks: list[ObstacleTrack], times: np.ndarray) -> np.ndarray:

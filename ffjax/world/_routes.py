@@ -49,6 +49,7 @@ class ScenarioRoute:
         conflict_s: (start, end) arclength on ``lanes.path`` of the first crossing with an intersection
             lanelet that is not on the route lane, or None.
         goal_s: arclength on ``lanes.path`` where the goal region begins (inf when the goal has no position).
+        goal_s_end: arclength on ``lanes.path`` where it ends (inf when the goal has no position).
     """
 
     route: tuple[int, ...]
@@ -56,6 +57,7 @@ class ScenarioRoute:
     lane_changes: int
     conflict_s: tuple[float, float] | None
     goal_s: float
+    goal_s_end: float = float("inf")
 
 
 def goal_positions(goal) -> list:
@@ -135,17 +137,19 @@ def _conflict(network: LaneletNetwork, lanes: LaneGeometry) -> tuple[float, floa
     return None if best is None else (best - CONFLICT_HALF, best + CONFLICT_HALF)
 
 
-def _goal_s(lanes: LaneGeometry, goal) -> float:
+def _goal_span(lanes: LaneGeometry, goal) -> tuple[float, float]:
+    """(first, last) arclength on ``lanes.path`` of the goal shapes' vertices (centres for circles), m."""
     shapes = goal_positions(goal)
     if not shapes:
-        return float("inf")
-    starts = []
+        return float("inf"), float("inf")
+    s_all = []
     for shape in shapes:
         vertices = getattr(shape, "vertices", None)
         pts = np.asarray(vertices) if vertices is not None else np.asarray([shape.center])
         s, _ = project(lanes.path, pts[:, 0], pts[:, 1])
-        starts.append(float(np.min(s)))
-    return min(starts)
+        s_all.append(s)
+    s_all = np.concatenate(s_all)
+    return float(s_all.min()), float(s_all.max())
 
 
 def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
@@ -159,8 +163,9 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     route = _planned_route(network, problem, start_id)
     lane, changes = _route_lane(network, route)
     lanes = lane_geometry(network, lane)
+    goal_s, goal_s_end = _goal_span(lanes, problem.goal)
     return ScenarioRoute(route=tuple(route), lanes=lanes, lane_changes=changes,
-                         conflict_s=_conflict(network, lanes), goal_s=_goal_s(lanes, problem.goal))
+                         conflict_s=_conflict(network, lanes), goal_s=goal_s, goal_s_end=goal_s_end)
 
 
 def route_speed_limit(network: LaneletNetwork, lanelet_ids) -> float | None:

@@ -21,10 +21,11 @@ from ._streams import (
     applicable,
     check_streams,
     stream_grids,
+    stream_of_action,
 )
 
 __all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner",
            "FrontObstacle", "HEADWAY", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan",
            "PlannedTrajectory", "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "Stream", "StreamContext",
            "StreamMargins", "WorldView", "applicable", "check_streams", "level_stages", "prediction_window",
-           "stream_grids"]
+           "stream_grids", "stream_of_action"]

@@ -111,6 +111,9 @@ class PlannerConfig:
             ``brake_decel`` m/s² for ``brake_steps`` steps; a configuration is a safe end when that
             continuation is collision-free too (no inevitable collision right after the horizon).
         roi: region of interest ahead for front obstacles, m.
+        goal_lane_time: within ``roi`` m or this many seconds (at the ego's speed) of the goal region
+            (``WorldView.goal_s``; the paper's set-ups have none) no slower car ahead counts as a front obstacle:
+            the route lane is the goal's lane, so the ego stays in it or returns to it (behind that car).
         passed_margin: the ego has passed an obstacle when its rear is this far ahead of it, m.
         headway_penalty: added to a candidate's cost per unit of headway shortfall (``LevelResult.headway``,
             the mean relative shortfall of the following distance ``MARGINS.yield_gap`` +
@@ -173,6 +176,7 @@ class PlannerConfig:
     brake_steps: int = 10
     brake_decel: float = 4.0
     roi: float = 80.0
+    goal_lane_time: float = 10.0
     passed_margin: float = 4.0
     headway_penalty: float = 20.0
     stop_margin: float = 1.0

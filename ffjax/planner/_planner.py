@@ -39,7 +39,7 @@ from ._kernels import HEADWAY, TRAJECTORY_FIELDS, LevelParams, LevelResult, eval
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
-from ._streams import applicable
+from ._streams import applicable, stream_of_action
 from ._warmup import placeholder_prediction, warm_levels, warm_shapes
 
 log = logging.getLogger(__name__)
@@ -103,7 +103,7 @@ class FFStreamsPlanner:
     def __init__(self, config: PlannerConfig | None = None):
         self.config = config or PlannerConfig()
         self._path_memo: tuple | None = None
-        self._stream_of_action = {s.action: s for s in self.config.registry}
+        self._stream_of_action = stream_of_action(self.config.registry, self.config.domain)
         self._last_stream: str | None = None      # the first maneuver of the last cycle's plan (switch_cost)
 
     # -- helpers ---------------------------------------------------------------------------------

@@ -80,6 +80,11 @@ def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConf
     return float(min(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa), np.cbrt(comfort.lat_jerk / dkappa)))
 
 
+#: m/s: a car ahead in the route lane slower than this blocks it: passing it stays a reason to change lanes even
+#: close to the goal (``PlannerConfig.goal_lane_time``).
+BLOCKING_SPEED = 1.0
+
+
 def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     """Start state, lane centres, obstacles in the route frame, leader and intersection targets."""
     route = view.lanes.path
@@ -104,6 +109,11 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
     ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
              and obstacle_lane[i] == "init" and speed[i] < v_des - 1.0 for i in range(m)]
+    # The route lane is the goal's lane: close to the goal region a slower car ahead in it no longer counts, so
+    # the ego neither leaves the lane to pass it nor stays out of it (it slots in behind instead); one that
+    # (nearly) stands blocks the way to the goal and still does.
+    if view.goal_s - s0 < max(config.roi, config.goal_lane_time * float(start.ds)):
+        ahead = [a and speed[i] < BLOCKING_SPEED for i, a in enumerate(ahead)]
     stop_s = entry_s = None
     if view.conflict_s is not None:
         stop_s = view.conflict_s[0] - ego_half - config.stop_margin

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from ._config import LevelGrid
 
 __all__ = ["DEFAULT_STREAMS", "MARGINS", "STREAMS", "Stream", "StreamContext", "StreamMargins", "applicable",
-           "check_streams", "stream_grids"]
+           "check_streams", "stream_grids", "stream_of_action"]
 
 
 @struct.dataclass
@@ -93,7 +93,8 @@ class Stream:
 
     Attributes:
         name: what ``PlannerConfig.streams``, the certified edges and the diagnostics call it.
-        action: the PDDL action that moves along its trajectories.
+        action: the PDDL action that moves along its trajectories (another action of the domain that needs the
+            same type fact may consume them too, see ``stream_of_action``).
         type_fact: the predicate certified for each of its trajectories (``(<type_fact> q1 q2)``), which
             ``action`` requires.
         decision: what a plan whose first action is ``action`` reports.
@@ -273,6 +274,15 @@ def check_streams(streams: tuple[Stream, ...], domain: Domain | None = None) -> 
         if (found.type_fact, found.cost) != (s.type_fact, float(s.cost)):
             raise ValueError(f"stream {s.name!r}: the record says ({s.type_fact} ?q1 ?q2) and cost {s.cost}, "
                              f"the domain's {s.action!r} needs ({found.type_fact} ?q1 ?q2) and adds {found.cost}")
+
+
+def stream_of_action(streams: tuple[Stream, ...], domain: Domain | None = None) -> dict[str, Stream]:
+    """Every maneuver action of ``domain`` (default: the packaged driving domain) that consumes a stream's
+    trajectories, mapped to that stream: its own ``action``, and any other action needing the same type fact
+    (``left_return`` takes the left stream's trajectories back onto the route lane from its right)."""
+    domain = domain if domain is not None else driving_domain()
+    by_fact = {s.type_fact: s for s in streams}
+    return {name: by_fact[m.type_fact] for name, m in maneuvers(domain).items() if m.type_fact in by_fact}
 
 
 def applicable(ctx: StreamContext, streams: tuple[Stream, ...] = DEFAULT_STREAMS) -> np.ndarray:

@@ -23,6 +23,7 @@ from ffjax.planner import (
     applicable,
     check_streams,
     stream_grids,
+    stream_of_action,
 )
 from ffjax.predict import Prediction
 from ffjax.sampling import MASK_NAMES, velocity_keeping_grid
@@ -88,7 +89,12 @@ def test_a_registered_toy_stream_is_certified_and_chosen(tmp_path):
 def test_stream_records_match_the_packaged_domain():
     check_streams(DEFAULT_STREAMS)
     domain = maneuvers(driving_domain())
-    assert {s.action for s in DEFAULT_STREAMS} == set(domain)      # every maneuver action has its stream
+    consumers = stream_of_action(DEFAULT_STREAMS)
+    assert set(consumers) == set(domain)                            # every maneuver action has its stream
+    assert {s.action for s in DEFAULT_STREAMS} <= set(domain)
+    for action, s in consumers.items():
+        assert s.type_fact == domain[action].type_fact
+    assert consumers["left_return"].name == "left" and consumers["left_change"].name == "left"
     for s in DEFAULT_STREAMS:
         assert (s.type_fact, s.cost) == (domain[s.action].type_fact, domain[s.action].cost)
     assert STREAMS == tuple(s.name for s in DEFAULT_STREAMS)

@@ -20,7 +20,8 @@ from ffjax.search import (
 )
 
 TYPE_FACT = {"keep_speed": "keep_speed_traj", "keep_lane_yield": "yield_traj", "left_change": "left_traj",
-             "right_change": "right_traj", "overtake": "overtake_traj", "stop": "stop_traj"}
+             "right_change": "right_traj", "left_return": "left_traj", "overtake": "overtake_traj",
+             "stop": "stop_traj"}
 
 
 def _expected_ops(graph, *, front_obs: bool, intersection: bool) -> dict:
@@ -30,6 +31,10 @@ def _expected_ops(graph, *, front_obs: bool, intersection: bool) -> dict:
         if cleared and (kind not in ("overtake", "left_change") or front_obs) and (kind != "stop" or intersection) \
                 and (kind != "right_change" or not front_obs):
             out[(kind, (qi, qj))] = MANEUVER_COST[kind] + j
+        # left_return consumes the same left_traj trajectories; its lane precondition is a fluent, so without
+        # pruning it grounds wherever its static one (no front obstacle) holds.
+        if cleared and kind == "left_change" and not front_obs:
+            out[("left_return", (qi, qj))] = MANEUVER_COST["left_return"] + j
     out.update({("finish", (q,)): 0.0 for q in graph.safe_end})
     return out
 
@@ -157,6 +162,7 @@ def test_maneuvers_reads_type_facts_and_paper_costs_from_the_domain():
     assert {name: m.type_fact for name, m in found.items()} == TYPE_FACT           # finish is no maneuver
     assert {name: m.cost for name, m in found.items()} == {"keep_speed": 5.0, "keep_lane_yield": 10.0,
                                                            "left_change": 1.0, "right_change": 1.0,
+                                                           "left_return": 1.0,
                                                            "overtake": 3.0, "stop": 20.0}
     assert dict(MANEUVER_COST) == {name: m.cost for name, m in found.items()}
 

@@ -25,7 +25,7 @@ def test_driving_domain_contents_and_cache():
     assert dom is driving_domain()  # parsed once, cached
     assert set(dom.types) == {"conf", "obstacles"}
     assert [a.name for a in dom.actions] == ["keep_speed", "keep_lane_yield", "left_change", "right_change",
-                                             "overtake", "stop", "finish"]
+                                             "left_return", "overtake", "stop", "finish"]
     for name in ("ego_at", "traj", "next", "checked_traj", "idle", "moved_forward", "there_is_front_obs",
                  "on_init_lane", "on_second_lane", "before_intersection", "safe_end", "done", "yield_traj",
                  "keep_speed_traj", "overtake_traj", "left_traj", "right_traj", "stop_traj"):

@@ -94,7 +94,8 @@ def test_scene_room_and_corridor_come_from_the_narrowest_point_ahead():
     outside = analyse_scene(_view(geometry, 10.0, -1.2), Prediction.empty(_T), config)
     assert float(outside.start.l) == pytest.approx(-1.2, abs=0.01)
     assert outside.corridor[0] == pytest.approx(float(outside.start.l), abs=1e-6)
-    wider = analyse_scene(_view(geometry, 10.0, 0.0), Prediction.empty(_T), dataclasses.replace(config, lane_margin=0.0))
+    no_margin = dataclasses.replace(config, lane_margin=0.0)
+    wider = analyse_scene(_view(geometry, 10.0, 0.0), Prediction.empty(_T), no_margin)
     assert wider.lateral_room == pytest.approx(scene.lateral_room + config.lane_margin, abs=1e-6)
 
 

@@ -29,6 +29,10 @@
 ;   change (1) is cheaper than keep_speed (5), so without it the planner would weave on an empty road.
 ;   For the same reason right_change (back to the initial lane) needs (not (there_is_front_obs)): while the
 ;   slower obstacle has not been passed, overtake (3) is the cheapest way on.
+;   left_return (new) is the same return from a second lane on the init lane's RIGHT: a route whose goal lane is
+;   left of where the ego starts (CommonRoad scenarios; the paper's lanes never need it). It consumes the left
+;   stream's trajectories (left_traj, cost 1 like right_change); from the init lane left_change applies to them
+;   instead, and no lane lies left of a second lane on the left, so the two never compete for one trajectory.
 ; - safe_end / done / finish (new): the goal is (done), reached by `finish` from a configuration the
 ;   streams certified as a safe end (braking after the horizon stays collision-free), after moving at
 ;   least once. A 5 s trajectory that is collision-free but ends where a collision can no longer be
@@ -97,6 +101,16 @@
   (:action right_change
     :parameters (?q1 - conf ?q2 - conf)
     :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (right_traj ?q1 ?q2) (idle) (on_second_lane)
+                       (not (there_is_front_obs))
+                       (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
+    :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)
+                 (not (on_second_lane)) (on_init_lane)
+                 (increase (curr_time) (time_of_traj ?q1 ?q2))
+                 (increase (cost) (+ 1 (traj_cost ?q1 ?q2)))))
+
+  (:action left_return
+    :parameters (?q1 - conf ?q2 - conf)
+    :precondition (and (ego_at ?q1) (traj ?q1 ?q2) (left_traj ?q1 ?q2) (idle) (on_second_lane)
                        (not (there_is_front_obs))
                        (forall (?o - obstacles) (checked_traj ?q1 ?q2 ?o)))
     :effect (and (ego_at ?q2) (not (ego_at ?q1)) (moved_forward)

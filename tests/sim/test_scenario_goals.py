@@ -55,10 +55,7 @@ def _lanelets_at(loaded, state) -> set[int]:
 
 @pytest.mark.parametrize("name", [
     LANE_CHANGE_RIGHT,
-    pytest.param(LANE_CHANGE_LEFT, marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: the left change onto goal lanelet 42 (left_return) starts at 3 s and ends at ~7 s, but the "
-        "ego, accelerating at under 1 m/s² under the comfort limits, is 14 m short of the goal region when the "
-        "window closes at 8.0 s"))),
+    LANE_CHANGE_LEFT,
 ])
 def test_a_goal_that_needs_a_lane_change_is_reached_in_the_goal_lanelet(runs, name):
     loaded, episode = runs(name)

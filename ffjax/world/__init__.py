@@ -11,6 +11,7 @@ from ._frenet import CartesianState, FrenetState, project, to_cartesian, to_fren
 from ._io import MAX_COORDINATE, LoadedScenario, load_scenario, write_scenario
 from ._lanes import (
     LaneGeometry,
+    approach_edges,
     distance_to_intersection,
     intersection_lanelets,
     lane_edges,
@@ -55,8 +56,8 @@ __all__ = [
     "ScenarioError", "InputError", "WorldViewError", "PredictionError", "HistoryError", "HistoryWarning",
     "LoadedScenario", "load_scenario", "write_scenario", "MAX_COORDINATE",
     "ReferencePath", "reference_path_from_polyline", "reference_path", "lane_sequence", "route_to",
-    "neighbour_sequence", "lane_width", "lane_edges", "lane_geometry", "LaneGeometry", "locate_lanelet",
-    "intersection_lanelets", "distance_to_intersection", "path_crossing",
+    "neighbour_sequence", "lane_width", "lane_edges", "approach_edges", "lane_geometry", "LaneGeometry",
+    "locate_lanelet", "intersection_lanelets", "distance_to_intersection", "path_crossing",
     "CartesianState", "FrenetState", "project", "to_frenet", "to_cartesian",
     "ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories",
     "builtin_intersection", "builtin_highway", "TURN_RADIUS", "HIGHWAY_RADIUS", "LANE_WIDTH_HIGHWAY",

@@ -17,8 +17,8 @@ from ._frenet import project
 from ._reference import ReferencePath, reference_path_from_polyline
 
 __all__ = ["LaneGeometry", "lane_sequence", "route_to", "neighbour_sequence", "reference_path",
-           "lane_width", "lane_edges", "intersection_lanelets", "distance_to_intersection", "path_crossing",
-           "lane_geometry", "locate_lanelet"]
+           "lane_width", "lane_edges", "approach_edges", "intersection_lanelets", "distance_to_intersection",
+           "path_crossing", "lane_geometry", "locate_lanelet"]
 
 
 def _lanelet(network: LaneletNetwork, lanelet_id: int) -> Lanelet:
@@ -152,14 +152,41 @@ def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath
     """
     edges = []
     for side in ("left_vertices", "right_vertices"):
-        xy = np.concatenate([getattr(_lanelet(network, i), side) for i in sequence])
-        xy = xy[np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])]
-        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
-        dense = np.linspace(0.0, along[-1], max(int(np.ceil(along[-1] / EDGE_STEP)) + 1, 2))
-        s, l = project(path, np.interp(dense, along, xy[:, 0]), np.interp(dense, along, xy[:, 1]))
+        s, l = _projected_boundary(np.concatenate([getattr(_lanelet(network, i), side) for i in sequence]), path)
         order = np.argsort(s, kind="stable")
         edges.append(np.interp(path.s, s[order], l[order]))
     return edges[0], edges[1]
+
+
+def _projected_boundary(xy: np.ndarray, path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
+    """``(s, l)``, each ``[Q]``: the boundary polyline ``xy`` (``[V, 2]``) resampled every ``EDGE_STEP`` m and
+    projected onto ``path`` (before the path's start and past its end the projection extrapolates)."""
+    xy = xy[np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])]
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    dense = np.linspace(0.0, along[-1], max(int(np.ceil(along[-1] / EDGE_STEP)) + 1, 2))
+    s, l = project(path, np.interp(dense, along, xy[:, 0]), np.interp(dense, along, xy[:, 1]))
+    return np.asarray(s, float), np.asarray(l, float)
+
+
+def approach_edges(network: LaneletNetwork, lanelet_ids, path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
+    """The road's edges beside the lanes a route drives *before* its route lane, on the route lane's ``path``.
+
+    A route that starts with a lane change can start where the route lane does not exist yet (it begins
+    ahead, beside the start lane's successor; an on-ramp may lie beyond a gore on that side). There the
+    route lane's own edges say nothing; what bounds the ego is its start lane. Returns ``(left, right)``,
+    each ``[Q, 2]`` rows (s, l) in m: the left (right) boundary of every lanelet in ``lanelet_ids`` that has no
+    same-direction neighbour on its left (right), resampled and projected onto ``path``; ``[0, 2]`` when none.
+    """
+    found: dict[str, list[np.ndarray]] = {"left": [], "right": []}
+    for lanelet_id in lanelet_ids:
+        lanelet = _lanelet(network, lanelet_id)
+        for side in ("left", "right"):
+            if getattr(lanelet, f"adj_{side}") is not None and getattr(lanelet, f"adj_{side}_same_direction"):
+                continue
+            s, l = _projected_boundary(np.asarray(getattr(lanelet, f"{side}_vertices"), float), path)
+            found[side].append(np.stack([s, l], axis=1))
+    left, right = (np.concatenate(found[k]) if found[k] else np.zeros((0, 2)) for k in ("left", "right"))
+    return left, right
 
 
 def intersection_lanelets(network: LaneletNetwork) -> set[int]:
@@ -230,7 +257,9 @@ class LaneGeometry:
     """The ego's lane and its neighbours, as the planner consumes them.
 
     ``width`` is the first lanelet's median width (m); ``left_edge`` / ``right_edge`` are ``[P]``, the offsets l
-    of the lane's boundaries at each point of ``path`` (``lane_edges``; None where unknown).
+    of the lane's boundaries at each point of ``path`` (``lane_edges``; None where unknown);
+    ``approach_left`` / ``approach_right`` are ``[Q, 2]`` (s, l) points of the road's edges beside the lanes
+    driven before the route lane (``approach_edges``; None when the route starts on it).
     """
 
     sequence: list[int]
@@ -242,6 +271,8 @@ class LaneGeometry:
     right: ReferencePath | None
     left_edge: np.ndarray | None = None
     right_edge: np.ndarray | None = None
+    approach_left: np.ndarray | None = None
+    approach_right: np.ndarray | None = None
 
     def _stretch(self, s_from: float, s_to: float) -> np.ndarray:
         ahead = (self.path.s >= s_from) & (self.path.s <= s_to)
@@ -258,12 +289,23 @@ class LaneGeometry:
     def corridor(self, s_from: float, s_to: float, half_width: float) -> tuple[float, float]:
         """``(l_min, l_max)``, m: where the centre of an ego ``half_width`` m wide stays on [s_from, s_to] with its
         footprint inside the lane on each side that has no same-direction neighbour to change into (the road's
-        edge, or the oncoming lanes); unbounded (±inf) on a side with a neighbour or without edges."""
-        if self.left_edge is None or self.right_edge is None:
-            return -float("inf"), float("inf")
-        ahead = self._stretch(s_from, s_to)
-        l_max = float(self.left_edge[ahead].min() - half_width) if self.left is None else float("inf")
-        l_min = float(self.right_edge[ahead].max() + half_width) if self.right is None else -float("inf")
+        edge, or the oncoming lanes); unbounded (±inf) on a side with a neighbour or without edges. The approach
+        edges on [s_from, s_to] bound it too (an ego that has not yet reached the route lane stays in its own)."""
+        l_min, l_max = -float("inf"), float("inf")
+        if self.left_edge is not None and self.right_edge is not None:
+            ahead = self._stretch(s_from, s_to)
+            if self.left is None:
+                l_max = float(self.left_edge[ahead].min() - half_width)
+            if self.right is None:
+                l_min = float(self.right_edge[ahead].max() + half_width)
+        for points, bound_left in ((self.approach_left, True), (self.approach_right, False)):
+            if points is None:
+                continue
+            near = points[(points[:, 0] >= s_from) & (points[:, 0] <= s_to), 1]
+            if near.size and bound_left:
+                l_max = min(l_max, float(near.min()) - half_width)
+            elif near.size:
+                l_min = max(l_min, float(near.max()) + half_width)
         return l_min, l_max
 
 

@@ -5,8 +5,9 @@ problem's initial state to its goal (goal lanelets, or the lanelets containing t
 it into what the planner consumes (``LaneGeometry``): the route *lane* is the lane the route ends in (the
 goal lane), extended backwards beside the lanes the route starts on and forwards past the goal, so that a
 route that needs a lane change starts on a neighbour of the route lane (the planner's left/right-change
-streams bring it over); its same-direction neighbours come from ``lane_geometry``. Also derived here: the
-first conflict zone where the route lane crosses an intersection lanelet that is not part of it, where the
+streams bring it over); its same-direction neighbours come from ``lane_geometry``. Where the route lane begins
+ahead of the ego (it starts beside the start lane's successor), the start lane's road edges bound the ego until
+it does (``approach_edges``: ``LaneGeometry.corridor`` uses them). Also derived here: the first conflict zone where the route lane crosses an intersection lanelet that is not part of it, where the
 goal region begins on the route lane, and the map's speed limit along the route.
 
 The paper's set-ups do not use this module (their routes are fixed in ``_setups``).
@@ -14,7 +15,7 @@ The paper's set-ups do not use this module (their routes are fixed in ``_setups`
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from commonroad.scenario.lanelet import LaneletNetwork
@@ -24,6 +25,7 @@ from ._frenet import project
 from ._lanes import (
     LaneGeometry,
     _lanelet,
+    approach_edges,
     intersection_lanelets,
     lane_geometry,
     lane_sequence,
@@ -98,9 +100,9 @@ def _side(network: LaneletNetwork, a: int, b: int) -> int:
     return 0
 
 
-def _route_lane(network: LaneletNetwork, route: list[int]) -> tuple[list[int], int]:
-    """The successor chain of the route's last lane section, extended backwards beside the earlier
-    sections and forwards ``AHEAD`` m; and the signed number of lane changes."""
+def _sections(network: LaneletNetwork, route: list[int]) -> tuple[list[list[int]], int]:
+    """The route's lane sections (successor chains, split at each lane change) and the signed number of lane
+    changes."""
     sections, changes = [[route[0]]], 0
     for a, b in zip(route, route[1:]):
         side = _side(network, a, b)
@@ -109,6 +111,13 @@ def _route_lane(network: LaneletNetwork, route: list[int]) -> tuple[list[int], i
             changes += side
         else:
             sections[-1].append(b)
+    return sections, changes
+
+
+def _route_lane(network: LaneletNetwork, route: list[int]) -> tuple[list[int], int]:
+    """The successor chain of the route's last lane section, extended backwards beside the earlier
+    sections and forwards ``AHEAD`` m; and the signed number of lane changes."""
+    sections, changes = _sections(network, route)
     lane = list(sections[-1])
     earlier = {i for sec in sections[:-1] for i in sec}
     while True:      # prepend predecessors that run beside the route's earlier sections
@@ -163,6 +172,14 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     route = _planned_route(network, problem, start_id)
     lane, changes = _route_lane(network, route)
     lanes = lane_geometry(network, lane)
+    # The section the last change onto the route lane starts from (the planner's neighbour lane) may begin where
+    # the route lane does not exist yet: its road edges bound the ego there. Earlier sections (two or more
+    # changes) lie beyond the lanes the planner models.
+    sections, _ = _sections(network, route)
+    before = [i for i in sections[-2] if i not in lane] if len(sections) > 1 else []
+    if before:
+        left, right = approach_edges(network, before, lanes.path)
+        lanes = replace(lanes, approach_left=left, approach_right=right)
     goal_s, goal_s_end = _goal_span(lanes, problem.goal)
     return ScenarioRoute(route=tuple(route), lanes=lanes, lane_changes=changes,
                          conflict_s=_conflict(network, lanes), goal_s=goal_s, goal_s_end=goal_s_end)

@@ -7,8 +7,9 @@ goal lane), extended backwards beside the lanes the route starts on and forwards
 route that needs a lane change starts on a neighbour of the route lane (the planner's left/right-change
 streams bring it over); its same-direction neighbours come from ``lane_geometry``. Where the route lane begins
 ahead of the ego (it starts beside the start lane's successor), the start lane's road edges bound the ego until
-it does (``approach_edges``: ``LaneGeometry.corridor`` uses them). Also derived here: the first conflict zone where the route lane crosses an intersection lanelet that is not part of it, where the
-goal region begins on the route lane, and the map's speed limit along the route.
+it does (``approach_edges``: ``LaneGeometry.corridor`` uses them). Also derived here: the first conflict zone
+where the route lane crosses an intersection lanelet that is not part of it, where the goal region begins on
+the route lane, and the map's speed limit along the route.
 
 The paper's set-ups do not use this module (their routes are fixed in ``_setups``).
 """

@@ -298,15 +298,19 @@ class LaneGeometry:
                 l_max = float(self.left_edge[ahead].min() - half_width)
             if self.right is None:
                 l_min = float(self.right_edge[ahead].max() + half_width)
-        for points, bound_left in ((self.approach_left, True), (self.approach_right, False)):
-            if points is None:
-                continue
-            near = points[(points[:, 0] >= s_from) & (points[:, 0] <= s_to), 1]
-            if near.size and bound_left:
-                l_max = min(l_max, float(near.min()) - half_width)
-            elif near.size:
-                l_min = max(l_min, float(near.max()) + half_width)
+        left, right = _offsets_on(self.approach_left, s_from, s_to), _offsets_on(self.approach_right, s_from, s_to)
+        if left.size:
+            l_max = min(l_max, float(left.min()) - half_width)
+        if right.size:
+            l_min = max(l_min, float(right.max()) + half_width)
         return l_min, l_max
+
+
+def _offsets_on(points: np.ndarray | None, s_from: float, s_to: float) -> np.ndarray:
+    """The offsets l of the (s, l) rows of ``points`` (``[Q, 2]`` or None) with s in [s_from, s_to]."""
+    if points is None:
+        return np.zeros(0)
+    return points[(points[:, 0] >= s_from) & (points[:, 0] <= s_to), 1]
 
 
 def lane_geometry(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5) -> LaneGeometry:

@@ -115,10 +115,9 @@ def _sections(network: LaneletNetwork, route: list[int]) -> tuple[list[list[int]
     return sections, changes
 
 
-def _route_lane(network: LaneletNetwork, route: list[int]) -> tuple[list[int], int]:
-    """The successor chain of the route's last lane section, extended backwards beside the earlier
-    sections and forwards ``AHEAD`` m; and the signed number of lane changes."""
-    sections, changes = _sections(network, route)
+def _route_lane(network: LaneletNetwork, sections: list[list[int]]) -> list[int]:
+    """The successor chain of the route's last lane section (``_sections``), extended backwards beside the
+    earlier sections and forwards ``AHEAD`` m."""
     lane = list(sections[-1])
     earlier = {i for sec in sections[:-1] for i in sec}
     while True:      # prepend predecessors that run beside the route's earlier sections
@@ -129,7 +128,7 @@ def _route_lane(network: LaneletNetwork, route: list[int]) -> tuple[list[int], i
         lane.insert(0, beside[0])
     ahead = lane_sequence(network, lane[-1], max_length=AHEAD)
     lane += [i for i in ahead[1:] if i not in lane]
-    return lane, changes
+    return lane
 
 
 def _conflict(network: LaneletNetwork, lanes: LaneGeometry) -> tuple[float, float] | None:
@@ -171,12 +170,12 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     x, y = (float(v) for v in init.position)
     start_id = locate_lanelet(network, x, y, float(getattr(init, "orientation", 0.0)))
     route = _planned_route(network, problem, start_id)
-    lane, changes = _route_lane(network, route)
+    sections, changes = _sections(network, route)
+    lane = _route_lane(network, sections)
     lanes = lane_geometry(network, lane)
     # The section the last change onto the route lane starts from (the planner's neighbour lane) may begin where
     # the route lane does not exist yet: its road edges bound the ego there. Earlier sections (two or more
     # changes) lie beyond the lanes the planner models.
-    sections, _ = _sections(network, route)
     before = [i for i in sections[-2] if i not in lane] if len(sections) > 1 else []
     if before:
         left, right = approach_edges(network, before, lanes.path)

@@ -16,7 +16,7 @@ same functions.
 from ffjax._compiled import memory_maps, release_compiled_kernels
 
 from ._ablate import ABLATION_VARIANTS, qcnet_available, run_ablations, variant_tasks
-from ._args import int_at_least, number_above
+from ._args import int_at_least, number_above, parse_overrides
 from ._benchmark import (
     BENCHMARK_FIELDS,
     BenchmarkStore,
@@ -89,7 +89,7 @@ from ._rows import (
 from ._scenario_bench import run_benchmark, scenario_files
 from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
-from ._tables import PAPER, paper_summary, parse_overrides, run_paper_tables
+from ._tables import PAPER, paper_summary, run_paper_tables
 from ._workerenv import thread_settings, use_jax_cache
 
 __all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid", "OracleBounds", "OracleGrid",

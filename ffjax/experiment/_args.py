@@ -10,6 +10,7 @@ first error; when some failed, the tables of the rows that were written are prin
 from __future__ import annotations
 
 import argparse
+import json
 import math
 
 from ._executors import EXECUTORS
@@ -76,3 +77,17 @@ def add_executor_arguments(parser: argparse.ArgumentParser, *, workers: int | No
                         help="worker processes" + (" (default: all cores)" if workers is None else ""))
     parser.add_argument("--threads", type=int_at_least(1), default=1, help="threads per worker process")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: a local instance)")
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``["search.heuristic=route", "commit=false"]`` -> ``{"search.heuristic": "route", "commit": False}``."""
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            params[key] = json.loads(value)
+        except json.JSONDecodeError:
+            params[key] = value
+    return params

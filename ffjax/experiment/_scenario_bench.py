@@ -9,7 +9,8 @@ keyed by the problem id, its solution checked against that problem), or with ``-
 (a file without it is an error row naming the ids it has). A file without a planning problem, or one that
 cannot be read, is one row with problem id -1. Each row goes to ``OUT/scenario_runs.sqlite`` as it ends
 (``BenchmarkStore``); (file, problem) pairs stored for the same configuration hash and code version are
-skipped, so an interrupted run resumes where it stopped. Solutions go to
+skipped, so an interrupted run resumes where it stopped. ``--set KEY=VALUE`` (repeatable) overrides planner
+config fields (``conflict_reservation=false``); the rows are keyed by the resolved config's hash. Solutions go to
 ``OUT/solutions/<planner>-<predictor>/``. At the end: the per-family table, the failures with their reasons,
 the wall time and the load average at the start and the end (a shared machine slows every number), and with
 ``--json PATH`` all of it written as JSON (keys ``families``, ``failures``, ``rows``, ``runs``, ``wall_s``,
@@ -24,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+from ._args import check_points, parse_overrides
 from ._benchmark import BenchmarkStore, benchmark_row, failures_table, family_table
 from ._outputs import write_json
 from ._provenance import code_version, config_hash
@@ -55,24 +57,32 @@ def _predictor(name: str):
     return QCNetPredictor.from_checkpoint()
 
 
-def _resolve(planner: str):
-    """(name, resolved config) of a benchmark planner; the reactive peer's is ``ffjax.baselines.ReactiveConfig``."""
+def _resolve(planner: str, params: dict):
+    """(name, resolved config) of a benchmark planner with the ``--set`` overrides ``params``; the reactive
+    peer's is ``ffjax.baselines.ReactiveConfig`` (no overrides)."""
     if planner == "reactive":
         from ffjax.baselines import ReactiveConfig, import_reactive_planner  # noqa: PLC0415
 
+        if params:
+            raise ValueError(f"--set {sorted(params)}: the reactive peer takes no overrides")
         import_reactive_planner()       # fail before the run with the extra's name
         return planner, ReactiveConfig()
-    return resolve_config(planner)
+    return resolve_config(planner, params)
 
 
 def _make_planner(name: str, config):
+    """A new planner of the resolved ``config`` (the one the rows' config hash is taken of)."""
     if name == "reactive":
         from ffjax.baselines import ReactivePeer  # noqa: PLC0415
 
         return ReactivePeer(config)
-    from ._rows import make_planner  # noqa: PLC0415  (imports JAX)
+    if name == "baseline":
+        from ffjax.baselines import MotionPrimitivePlanner  # noqa: PLC0415
 
-    return make_planner(name)
+        return MotionPrimitivePlanner(config)
+    from ffjax.planner import FFStreamsPlanner  # noqa: PLC0415  (imports JAX)
+
+    return FFStreamsPlanner(config)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -92,6 +102,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--jax-cache", default=None, help="persistent JAX compilation cache folder")
     p.add_argument("--json", type=Path, default=None, help="write the tables, rows, wall time and load "
                    "average as JSON to this file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="planner config override (repeatable; VALUE is read as JSON, else as a string): rows "
+                   "are keyed by the resolved config's hash, so they never mix with the defaults'")
     return p
 
 
@@ -116,7 +129,11 @@ def _problems_to_run(path: Path, problem: int | None, done: set[tuple[str, int]]
 
 def run_benchmark(argv: list[str] | None = None) -> int:
     """The CLI (see the module docstring); returns the exit status (0, also when runs failed)."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    params = parse_overrides(args.overrides)
+    if params and args.planner != "reactive":
+        check_points(parser, args.planner, [("--set", params)], "--set")
     wall0, load = time.perf_counter(), {"loadavg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     use_jax_cache(args.jax_cache)
     logging.getLogger("ffjax").setLevel(logging.WARNING)
@@ -126,7 +143,10 @@ def run_benchmark(argv: list[str] | None = None) -> int:
         files = [f for f in files if f.name in set(args.only)]
     out = args.out or (default_results_dir() / "benchmark")
     store = BenchmarkStore(out / "scenario_runs.sqlite")
-    name, config = _resolve(args.planner)
+    try:
+        name, config = _resolve(args.planner, params)
+    except ValueError as err:
+        parser.error(str(err))
     key = dict(planner=name, predictor=args.predictor,
                config_hash=config_hash(config, predictor=args.predictor, map_kind="scenarios"),
                code_version=code_version())

@@ -24,7 +24,6 @@ they span. (``python experiments/paper_tables.py`` is the same command.)
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 from collections import Counter
 from pathlib import Path
@@ -34,7 +33,7 @@ from tqdm import tqdm
 from ffjax.sim import OPM_CLASSES, ComfortMaxima, opm_class
 from ffjax.world import ALL_SETUP_NAMES, SETUP_NAMES, WAITING_SETUP_NAMES
 
-from ._args import check_points, int_at_least
+from ._args import check_points, int_at_least, parse_overrides
 from ._driving import driving_metrics, fmt
 from ._outputs import export_results, open_results, write_json
 from ._provenance import provenance
@@ -124,20 +123,6 @@ def _driving_table(rows: list[dict], scenarios: list[str], w: int, summary: dict
             if value is not None:
                 summary[f"{key}_{scenario}"] = value
     return lines
-
-
-def parse_overrides(items: list[str]) -> dict:
-    """``["search.heuristic=route", "commit=false"]`` -> ``{"search.heuristic": "route", "commit": False}``."""
-    params = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
-        try:
-            params[key] = json.loads(value)
-        except json.JSONDecodeError:
-            params[key] = value
-    return params
 
 
 def run_paper_tables(argv=None, *, prog: str | None = None) -> dict:

@@ -72,3 +72,20 @@ def test_each_planning_problem_is_its_own_row_and_problem_plans_only_the_named_o
     row = store.rows(problem_id=missing)[0]
     assert row["outcome"] == "error" and str(first) in row["reason"] and str(second) in row["reason"]
     store.close()
+
+
+def test_set_overrides_are_their_own_rows_and_a_bad_key_stops_before_any_run(two_problem_folder, tmp_path):
+    folder, first, _ = two_problem_folder
+    out = tmp_path / "out"
+    base = ["--scenarios", str(folder), "--out", str(out), "--problem", str(first), "--no-check"]
+    with pytest.raises(SystemExit) as bad:
+        run_benchmark([*base, "--set", "no_such_field=1"])
+    assert bad.value.code == 2 and not (out / "scenario_runs.sqlite").exists()
+    with pytest.raises(SystemExit):
+        run_benchmark([*base, "--planner", "reactive", "--set", "conflict_reservation=false"])
+    assert run_benchmark(base) == 0
+    assert run_benchmark([*base, "--set", "conflict_reservation=false"]) == 0    # not resumed from the defaults'
+    store = BenchmarkStore(out / "scenario_runs.sqlite")
+    hashes = {r["config_hash"] for r in store.rows(problem_id=first)}
+    store.close()
+    assert len(hashes) == 2

@@ -119,6 +119,13 @@ class PlannerConfig:
             the mean relative shortfall of the following distance ``MARGINS.yield_gap`` +
             ``MARGINS.follow_time_gap``·v behind the leader; 0 = the paper's, bounded only by the collision
             margin).
+        followers_yield, follower_penalty: an obstacle behind the ego in its lane and moving along it
+            (``Scene.followers``) must keep its own distance: where ``followers_yield``, its predicted
+            collisions with the candidates that keep to that lane (``LevelResult.in_lane``) neither block them
+            nor end them unsafely; such a candidate costs ``follower_penalty`` more instead (a driver does not
+            brake in front of a tailgater without reason). The fallback counts it the same way. False = every
+            obstacle blocks (a constant-velocity follower that the ego must slow in front of then blocks every
+            plan, and the fallback's hard stop invites the rear-end: recorded traffic does not react).
         stop_margin: distance kept before a conflict zone / stop line when stopping, m.
         lane_margin: the lateral targets keep the ego's footprint this far inside the route lane's boundaries at
             its narrowest point ahead, m (``Scene.lateral_room``): a heading a few degrees off the lane swings
@@ -179,6 +186,8 @@ class PlannerConfig:
     goal_lane_time: float = 10.0
     passed_margin: float = 4.0
     headway_penalty: float = 20.0
+    followers_yield: bool = True
+    follower_penalty: float = 10.0
     stop_margin: float = 1.0
     lane_margin: float = 0.15
     emergency_decel: float = 5.0

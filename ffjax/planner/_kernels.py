@@ -88,6 +88,9 @@ class LevelResult:
             quantity to its bound, minus 1, clipped at 0 (0 = comfortable; see ``_comfort_stage``).
         headway: how far the candidate falls short of the following distance behind its start's leader, the
             mean over the grid of the relative shortfall (0 = keeps it; see ``_headway_stage``).
+        in_lane: the candidate keeps its centre within ``HEADWAY_LANE_HALF`` of its start's lane centre over
+            the grid (and so over the braking tail, which holds l): an obstacle behind it in that lane can
+            only run into it from behind.
         first: ``[B·N, M]`` int32 first colliding step of grid + tail (S+E where none).
         rejected: ``[len(MASK_NAMES)]`` int32, how many candidates each sampler mask rejects.
     """
@@ -98,6 +101,7 @@ class LevelResult:
     zone_ok: jax.Array
     discomfort: jax.Array
     headway: jax.Array
+    in_lane: jax.Array
     first: jax.Array
     rejected: jax.Array
 
@@ -233,10 +237,11 @@ def _evaluate_block(sampling, collision, path, start: FrenetStart, grid, window:
     lat_ok, zone_ok = _mask_stage(cand, s_rest, params)
     discomfort = _comfort_stage(cand, params)
     headway = _headway_stage(cand, ctx, params)
+    in_lane = jnp.all(jnp.abs(cand.l - ctx.lane_l[:, None, None]) < HEADWAY_LANE_HALF, axis=-1)
     first = check_collisions(collision, x[0], y[0], yaw[0], window).first_collision_step
     rejected = jnp.stack([jnp.sum(~fields[m], dtype=jnp.int32) for m in MASK_NAMES])
     return (fields["cost"], fields["T"], (cand.feasible & lat_ok)[0], zone_ok[0], discomfort[0], headway[0],
-            first), rejected
+            in_lane[0], first), rejected
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams", "brake_steps", "block_limit"))
@@ -271,11 +276,11 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         ctx = jax.tree.map(lambda a: a[b][None], contexts)
         return _evaluate_block(sampling, collision, path, start, grid, window, prm, ctx, brake_steps)
 
-    (cost, T, feasible, zone_ok, discomfort, headway, first), rejected = jax.lax.map(block,
-                                                                                     (block_start, block_grids))
+    (cost, T, feasible, zone_ok, discomfort, headway, in_lane, first), rejected = jax.lax.map(
+        block, (block_start, block_grids))
     flat = lambda a: a.reshape((num_starts * n,) + a.shape[2:])  # noqa: E731
     return LevelResult(cost=flat(cost), T=flat(T), feasible=flat(feasible), zone_ok=flat(zone_ok),
-                       discomfort=flat(discomfort), headway=flat(headway), first=flat(first),
+                       discomfort=flat(discomfort), headway=flat(headway), in_lane=flat(in_lane), first=flat(first),
                        rejected=jnp.sum(rejected, axis=0))
 
 

@@ -35,7 +35,15 @@ from ffjax.world import FrenetState, PredictionError, to_cartesian
 from ._config import LevelGrid, PlannerConfig
 from ._fallback import FallbackLimits, choose_candidate, fallback_candidates, first_collision
 from ._graph import Conf, ConfGraph, Edge
-from ._kernels import HEADWAY, TRAJECTORY_FIELDS, LevelParams, LevelResult, evaluate_level, resample_picks
+from ._kernels import (
+    HEADWAY,
+    HEADWAY_LANE_HALF,
+    TRAJECTORY_FIELDS,
+    LevelParams,
+    LevelResult,
+    evaluate_level,
+    resample_picks,
+)
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
@@ -186,15 +194,19 @@ class FFStreamsPlanner:
                              chained, params, level=level, streams=streams, brake_steps=cfg.brake_steps)
         out = jax.tree.map(np.asarray, out)
         out = out.replace(first=out.first[:, : pred.num_obstacles])
+        behind = np.zeros(len(out.cost), bool)
+        if cfg.followers_yield:
+            out, behind = _followers_yield(out, scene, [float(c.lane_l) for c in contexts], n_window)
         stats.t_sampling_collision += time.perf_counter() - t0
         stats.count_level(out.feasible, (out.first >= steps).all(axis=1), out.rejected, len(starts))
         return self._certify(index, graph, starts, (path, batch_start, batch_ctx), np.array(usable), out, sampling,
-                             stats, warm=warm)
+                             stats, warm=warm, hit_from_behind=behind)
 
     def _certify(self, index, graph, starts, batch, applicable, out: LevelResult, sampling,
-                 stats: CycleStats, *, warm: bool = False) -> list[Conf]:
+                 stats: CycleStats, *, warm: bool = False, hit_from_behind: np.ndarray | None = None) -> list[Conf]:
         """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call.
-        ``warm``: re-sample even when nothing is picked (an all-zero pick buffer), to compile it."""
+        ``warm``: re-sample even when nothing is picked (an all-zero pick buffer), to compile it;
+        ``hit_from_behind`` ``[B·N]``: a follower is predicted to run into the candidate (``follower_penalty``)."""
         cfg, level = self.config, self.config.levels[index]
         streams = cfg.registry
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
@@ -205,6 +217,8 @@ class FFStreamsPlanner:
         comfort = cfg.comfort
         extra = 0.0 if comfort is None else comfort.penalty + comfort.penalty_per_excess * out.discomfort
         cost = out.cost + np.where(out.discomfort > 0, extra, 0.0) + cfg.headway_penalty * out.headway
+        if hit_from_behind is not None:
+            cost = cost + np.where(hit_from_behind, cfg.follower_penalty, 0.0)
         clear = (first >= steps).all(axis=1)
         safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size
@@ -416,11 +430,19 @@ class FFStreamsPlanner:
         if len(candidates) > 1 and pred is not None and pred.num_obstacles:
             # The reservation rows count: a gentle stop that ends inside a reserved zone is the collision the
             # reservation exists to prevent (fast left-turn starts ran into the turning oncoming car that way).
+            # A follower's collisions count only against motions that leave the ego's lane (followers_yield).
             xy, yaw = prediction_window(pred, 0, len(t))
             bare = (0.5 * cfg.collision.ego_length, 0.5 * cfg.collision.ego_width)
             half = (bare[0] + cfg.collision.margin_lon, bare[1] + cfg.collision.margin_lat)
-            firsts = [[first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), h, xy, yaw,
-                                       np.asarray(pred.length), np.asarray(pred.width)) for c in carts]
+            followers = np.zeros(pred.num_obstacles, bool)
+            if cfg.followers_yield:
+                followers[: len(scene.followers)] = scene.followers
+            lane_l = scene.lanes[scene.current]
+            counted = [~followers if np.all(np.abs(np.asarray(c.frenet.l) - lane_l) < HEADWAY_LANE_HALF)
+                       else np.ones_like(followers) for c in candidates]
+            length, width = np.asarray(pred.length), np.asarray(pred.width)
+            firsts = [[first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), h, xy[k], yaw[k], length[k],
+                                       width[k]) for c, k in zip(carts, counted)]
                       for h in (half, bare)]
             choice = choose_candidate([c.name for c in candidates], firsts[0], len(t), firsts[1])
         fr, cart = candidates[choice].frenet, carts[choice]
@@ -432,6 +454,23 @@ class FFStreamsPlanner:
         diagnostics = stats.diagnostics(level, fallback=True, cost=np.inf, maneuvers=[])
         diagnostics["fallback_motion"] = candidates[choice].name
         return Plan([], traj, Decision.FALLBACK, diagnostics)
+
+
+def _followers_yield(out: LevelResult, scene: Scene, lane_l: list[float], none: int) -> tuple[LevelResult, np.ndarray]:
+    """``out`` with the followers' (``Scene.followers``) collisions removed (``first`` = ``none``, the window's
+    length) from every candidate that keeps to the ego's lane from a start in it (``lane_l``: each start's lane
+    centre), and ``[B·N]`` whether a follower was predicted to hit such a candidate. Only the ego's present lane
+    counts: a candidate that changes lanes, or starts in another lane, still has to keep clear of them."""
+    m = len(scene.followers)
+    if not scene.followers.any():
+        return out, np.zeros(len(out.cost), bool)
+    per_start = len(out.cost) // len(lane_l)
+    ego_lane = np.repeat(np.abs(np.asarray(lane_l) - scene.lanes[scene.current]) < 0.5, per_start)
+    rows = np.zeros(out.first.shape[1], bool)
+    rows[:m] = scene.followers
+    ignore = (ego_lane & out.in_lane)[:, None] & rows[None, :]
+    hit = (ignore & (out.first < none)).any(axis=1)
+    return out.replace(first=np.where(ignore, none, out.first)), hit
 
 
 def _curve_speed(route, zone: tuple[float, float] | None, lat_acc: float) -> float:

@@ -1,7 +1,7 @@
 """What one cycle knows about the road and the obstacles, in the route path's Frenet frame."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,6 +24,8 @@ class Scene:
     ``PlannerConfig.lane_margin`` inside the route lane's narrowest point over the stretch its plans can reach;
     ``corridor`` (m): the offsets l the ego's centre keeps within on that stretch (the lane's edge less the same
     margin, on each side without a lane to change into; widened to include the start).
+    ``followers`` ``[M]``: the obstacles wholly behind the ego in its lane (centre within ``FOLLOWER_LANE_HALF``
+    of the lane centre) moving along it (``PlannerConfig.followers_yield``).
     """
 
     start: FrenetState
@@ -43,6 +45,7 @@ class Scene:
     before_intersection: bool
     lateral_room: float = float("inf")
     corridor: tuple[float, float] = (-float("inf"), float("inf"))
+    followers: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     @property
     def on_init_lane(self) -> bool:
@@ -80,6 +83,19 @@ def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConf
     return float(min(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa), np.cbrt(comfort.lat_jerk / dkappa)))
 
 
+#: m: an obstacle behind the ego whose centre is within this of the ego's lane centre follows it in that lane
+FOLLOWER_LANE_HALF = 1.0
+#: an obstacle follows along the lane only while its lateral speed is below this share of its speed along it
+FOLLOWER_MAX_SLIP = 0.3
+
+
+def _followers(s_o, l_o, speed, lateral, half, s0: float, ego_half: float, lane_l: float) -> np.ndarray:
+    """``[M]`` bool: wholly behind the ego (front behind its rear), within ``FOLLOWER_LANE_HALF`` of its lane
+    centre ``lane_l`` and moving along the lane (forward, slip below ``FOLLOWER_MAX_SLIP``)."""
+    return ((s_o + half < s0 - ego_half) & (np.abs(l_o - lane_l) < FOLLOWER_LANE_HALF) & (speed > 0.0)
+            & (np.abs(lateral) < FOLLOWER_MAX_SLIP * speed))
+
+
 #: m/s: a car ahead in the route lane slower than this blocks it: passing it stays a reason to change lanes even
 #: close to the goal (``PlannerConfig.goal_lane_time``).
 BLOCKING_SPEED = 1.0
@@ -98,9 +114,10 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
         xy0 = prediction.xy[:, 0, :2, :].astype(np.float64)          # [M,2 steps,2], most probable mode
         s_o, l_o = project(route, xy0[..., 0], xy0[..., 1])
         speed = (s_o[:, 1] - s_o[:, 0]) / prediction.dt
+        lateral = (l_o[:, 1] - l_o[:, 0]) / prediction.dt
         s_o, l_o = s_o[:, 0], l_o[:, 0]
     else:
-        s_o = l_o = speed = np.zeros(0)
+        s_o = l_o = speed = lateral = np.zeros(0)
     nearest = [_lane_of(l, lanes) for l in l_o]
     obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
@@ -130,7 +147,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
                  ego_half_length=ego_half, there_is_front_obs=bool(any(ahead)), stop_s=stop_s, entry_s=entry_s,
                  conflict=view.conflict_s,
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
-                 lateral_room=room, corridor=(min(l_min, l0), max(l_max, l0)))
+                 lateral_room=room, corridor=(min(l_min, l0), max(l_max, l0)),
+                 followers=_followers(s_o, l_o, speed, lateral, half, s0, ego_half, lanes[current]))
 
 
 #: A neighbour lane is closed to lane changes while a vehicle in it is, or within this many seconds will be

@@ -21,6 +21,11 @@ __all__ = ["ComfortLimits", "LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STR
 #: grows without bound; waiving the bound below 1 m/s let the stop streams plan stops that turn the ego on
 #: the spot (κ = 26 1/m at 0.04 m/s, yaw 0.2 rad per step: off the road in a left turn, seed 1011).
 KAPPA_MIN_SPEED = 0.0
+#: s: a cycle that starts beyond a_max (after a fallback's or the emergency level's braking, or from a recorded
+#: initial state) may release the excess linearly over this time (``SamplingConfig.a_release_time``; from the
+#: fallback's 5 m/s² cap to 2 m/s² that is 3 m/s³). With 0 no nominal candidate was feasible from such a start:
+#: the emergency level's stop streams, or the fallback again, braked on to a standstill.
+A_RELEASE_TIME = 1.0
 
 
 @dataclass(frozen=True)
@@ -175,7 +180,8 @@ class PlannerConfig:
             unless another is clearly better (0 = memoryless, the paper's).
     """
 
-    sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig(kappa_min_speed=KAPPA_MIN_SPEED))
+    sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig(kappa_min_speed=KAPPA_MIN_SPEED,
+                                                                            a_release_time=A_RELEASE_TIME))
     collision: CollisionConfig = field(default_factory=lambda: CollisionConfig(
         margin_lon=0.5, margin_lat=0.25, num_modes=2))
     levels: tuple[LevelGrid, ...] = DEFAULT_LEVELS

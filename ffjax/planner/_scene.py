@@ -23,7 +23,7 @@ class Scene:
     ``lateral_room`` (m): how far off a lane centre the ego's centre may go and keep its footprint
     ``PlannerConfig.lane_margin`` inside the route lane's narrowest point over the stretch its plans can reach;
     ``corridor`` (m): the offsets l the ego's centre keeps within on that stretch (the lane's edge less the same
-    margin, on each side without a lane to change into; widened to include the start).
+    margin, on each side without a lane to change into; widened to include the start and its drift).
     ``followers`` ``[M]``: the obstacles wholly behind the ego in its lane (centre within ``FOLLOWER_LANE_HALF``
     of the lane centre) moving along it (``PlannerConfig.followers_yield``).
     """
@@ -96,6 +96,13 @@ def _followers(s_o, l_o, speed, lateral, half, s0: float, ego_half: float, lane_
             & (np.abs(lateral) < FOLLOWER_MAX_SLIP * speed))
 
 
+#: The corridor of a start at or beyond its edge is widened by START_SLACK m plus the drift of its lateral speed
+#: l̇ under a START_RETURN_ACC m/s² pull-back (l̇²/2A): widened to l0 only, every candidate of a start drifting
+#: outward left it within a step (DEU_AAH1-2_76900: l0 on the edge, l̇ = 0.28 m/s, all 540 level-1 candidates
+#: failed ok_corridor, the fallback braked to a stop and a recorded follower ran into the ego).
+START_SLACK, START_RETURN_ACC = 0.05, 1.0
+
+
 #: m/s: a car ahead in the route lane slower than this blocks it: passing it stays a reason to change lanes even
 #: close to the goal (``PlannerConfig.goal_lane_time``).
 BLOCKING_SPEED = 1.0
@@ -141,13 +148,16 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     keep = 0.5 * view.ego_width + config.lane_margin
     room = view.lanes.room(s0 - ego_half, s0 + reach, keep)
     l_min, l_max = view.lanes.corridor(s0 - ego_half, s0 + reach, keep)
-    l0 = float(start.l)
+    l0, dl0 = float(start.l), float(start.dl)
+    # Widened to hold the start (and the drift of its lateral motion before a pull-back can stop it)
+    drift_left = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 > 0 else 0.0)
+    drift_right = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 < 0 else 0.0)
     return Scene(start=start, lanes=lanes, current=current, v_desired=v_des, obstacle_s=s_o, obstacle_l=l_o,
                  obstacle_v=speed, obstacle_lane=obstacle_lane, obstacle_half_length=half,
                  ego_half_length=ego_half, there_is_front_obs=bool(any(ahead)), stop_s=stop_s, entry_s=entry_s,
                  conflict=view.conflict_s,
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
-                 lateral_room=room, corridor=(min(l_min, l0), max(l_max, l0)),
+                 lateral_room=room, corridor=(min(l_min, l0 - drift_right), max(l_max, l0 + drift_left)),
                  followers=_followers(s_o, l_o, speed, lateral, half, s0, ego_half, lanes[current]))
 
 

@@ -44,6 +44,12 @@ class SamplingConfig:
         peak |l‴| is exactly the target unless clamped (a start with l̇, l̈ ≠ 0
         may exceed it). The default inf gives T_lat = T (every lane change ends
         with the longitudinal horizon).
+      a_release_time: a start whose acceleration is beyond ``a_max`` (hard braking
+        before this cycle, a recorded initial state) may keep that excess at t = 0
+        if it shrinks linearly to 0 by this time, s: the bound on |s̈| and |a| at
+        t is a_max + e0·max(0, 1 − t/a_release_time), e0 = the start's excess. 0
+        (the paper's): every sample within a_max, so no candidate from such a
+        start is feasible.
       lat_duration_max: upper bound of T_lat from the jerk target, s (> 0), so a
         tiny target or a far l_end never stretches a change absurdly (T_lat
         still ≥ T); a clamped change exceeds the jerk target.
@@ -64,6 +70,7 @@ class SamplingConfig:
     v_stopped: float = 1e-2
     lat_jerk_target: float = float("inf")
     lat_duration_max: float = 8.0
+    a_release_time: float = 0.0
 
     def __post_init__(self) -> None:
         # Only static fields are checked: traced fields may be tracers here.

@@ -114,8 +114,13 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
                cost_err=cfg.w_err * ((e_fr["l"] - end["l_desired"]) ** 2
                                      + (e_fr["ds"] - end["v_desired"]) ** 2))
     out["cost"] = out["cost_jerk"] + out["cost_time"] + out["cost_err"]
-    out.update(ok_acc=bool(np.all(np.abs(fr["dds"]) <= cfg.a_max)
-                           and np.all(np.abs(cart["a"]) <= cfg.a_max)),
+    # A start beyond a_max may keep its excess if it shrinks linearly to 0 by a_release_time (0: never).
+    release = float(getattr(cfg, "a_release_time", 0.0))
+    share = np.clip(1.0 - t / release, 0.0, 1.0) if release > 0 else np.zeros_like(t)
+    excess = max(abs(fr["dds"][0]), abs(cart["a"][0])) - cfg.a_max
+    bound = cfg.a_max + max(excess, 0.0) * share + np.where(share > 0, 1e-4, 0.0)
+    out.update(ok_acc=bool(np.all(np.abs(fr["dds"]) <= bound)
+                           and np.all(np.abs(cart["a"]) <= bound)),
                ok_speed=bool(np.all(cart["v"] <= cfg.v_max)),
                ok_curvature=bool(np.all((np.abs(cart["kappa"]) <= cfg.kappa_max)
                                         | (cart["v"] < cfg.kappa_min_speed))),

@@ -19,7 +19,8 @@ from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, 
 _FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
 _CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
 _TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
-                  "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max", "kappa_min_speed")
+                  "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max", "kappa_min_speed",
+                  "a_release_time")
 #: The constraint masks of `Candidates`, in the order reports list them; ``feasible`` is their AND.
 MASK_NAMES = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
@@ -179,6 +180,15 @@ def _costs(config: SamplingConfig, end: EndGrid, e_fr: dict, c_lon, c_lat, T_lat
                 cost=cost_jerk + cost_time + cost_err)
 
 
+def _acceleration_bound(config: SamplingConfig, a0, t):
+    """``[S]`` the bound on |s̈| and |a| at the grid times ``t``: ``a_max``, plus the start's excess over it
+    (``a0`` = its larger |acceleration|) shrinking linearly to 0 at ``a_release_time`` (``SamplingConfig``)."""
+    release = config.a_release_time
+    share = jnp.where(release > 0, jnp.clip(1.0 - t / jnp.where(release > 0, release, 1.0), 0.0, 1.0), 0.0)
+    # 1e-4 m/s²: the samples at t = 0 recompute the start's acceleration in float32
+    return config.a_max + jnp.maximum(a0 - config.a_max, 0.0) * share + jnp.where(share > 0, 1e-4, 0.0)
+
+
 def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStart,
                end: EndGrid, *, t) -> dict:
     """All outputs of one candidate (scalars and ``[S]`` arrays); vmapped over ``end``."""
@@ -193,8 +203,9 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
     e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])
     e_cart = frenet_to_cartesian(lookup(path, table, e_fr["s"]), e_fr, config.v_stopped)
+    a_bound = _acceleration_bound(config, jnp.maximum(jnp.abs(fr["dds"][0]), jnp.abs(cart["a"][0])), t)
     masks = dict(
-        ok_acc=jnp.all((jnp.abs(fr["dds"]) <= config.a_max) & (jnp.abs(cart["a"]) <= config.a_max)),
+        ok_acc=jnp.all((jnp.abs(fr["dds"]) <= a_bound) & (jnp.abs(cart["a"]) <= a_bound)),
         ok_speed=jnp.all(cart["v"] <= config.v_max),
         ok_curvature=jnp.all((jnp.abs(cart["kappa"]) <= config.kappa_max) | (cart["v"] < config.kappa_min_speed)),
         ok_forward=jnp.all(fr["ds"] >= -config.reverse_tol),

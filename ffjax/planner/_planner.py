@@ -198,7 +198,8 @@ class FFStreamsPlanner:
         if cfg.followers_yield:
             out, behind = _followers_yield(out, scene, [float(c.lane_l) for c in contexts], n_window)
         stats.t_sampling_collision += time.perf_counter() - t0
-        stats.count_level(out.feasible, (out.first >= steps).all(axis=1), out.rejected, len(starts))
+        stats.count_level(np.asarray(out.feasible), np.asarray((np.asarray(out.first) >= steps).all(axis=1)),
+                          np.asarray(out.rejected), len(starts))
         return self._certify(index, graph, starts, (path, batch_start, batch_ctx), np.array(usable), out, sampling,
                              stats, warm=warm, hit_from_behind=behind)
 
@@ -469,8 +470,8 @@ def _followers_yield(out: LevelResult, scene: Scene, lane_l: list[float], none: 
     rows = np.zeros(out.first.shape[1], bool)
     rows[:m] = scene.followers
     ignore = (ego_lane & out.in_lane)[:, None] & rows[None, :]
-    hit = (ignore & (out.first < none)).any(axis=1)
-    return out.replace(first=np.where(ignore, none, out.first)), hit
+    hit = np.asarray((ignore & (out.first < none)).any(axis=1))
+    return dataclasses.replace(out, first=np.where(ignore, none, out.first)), hit
 
 
 def _curve_speed(route, zone: tuple[float, float] | None, lat_acc: float) -> float:

@@ -5,7 +5,7 @@ import numpy as np
 
 from ffjax.interface import WorldView
 from ffjax.predict import Prediction
-from ffjax.sim import make_episode
+from ffjax.sim import Episode, make_episode
 from ffjax.world import CartesianState, paper_setup, project
 
 DT, STEPS = 0.2, 61
@@ -25,7 +25,7 @@ def straight_prediction(poses, speeds, sizes=None, ids=None) -> Prediction:
                       np.arange(m) if ids is None else np.asarray(ids))
 
 
-def view_of(name: str, speed: float, *, s_offset: float = 0.0) -> tuple[WorldView, object]:
+def view_of(name: str, speed: float, *, s_offset: float = 0.0) -> tuple[WorldView, Episode]:
     """The ego at the paper's start (moved ``s_offset`` m along the route) of set-up ``name``."""
     setup = paper_setup(name)
     episode = make_episode(setup, 0)

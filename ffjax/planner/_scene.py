@@ -100,7 +100,7 @@ def _followers(s_o, l_o, speed, lateral, half, s0: float, ego_half: float, lane_
 #: l̇ under a START_RETURN_ACC m/s² pull-back (l̇²/2A): widened to l0 only, every candidate of a start drifting
 #: outward left it within a step (DEU_AAH1-2_76900: l0 on the edge, l̇ = 0.28 m/s, all 540 level-1 candidates
 #: failed ok_corridor, the fallback braked to a stop and a recorded follower ran into the ego).
-START_SLACK, START_RETURN_ACC = 0.05, 1.0
+START_SLACK, START_RETURN_ACC = 0.01, 1.0
 
 
 #: m/s: a car ahead in the route lane slower than this blocks it: passing it stays a reason to change lanes even

@@ -10,7 +10,7 @@ from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
 
 from ffjax.interface import WorldView
 from ffjax.planner import PlannerConfig
-from ffjax.planner._scene import analyse_scene
+from ffjax.planner._scene import START_RETURN_ACC, START_SLACK, analyse_scene
 from ffjax.planner._streams import StreamContext, lateral_targets
 from ffjax.predict import Prediction
 from ffjax.world import CartesianState, lane_edges, lane_geometry, project
@@ -90,10 +90,12 @@ def test_scene_room_and_corridor_come_from_the_narrowest_point_ahead():
     # 20 m/s over two 5 s segments reaches past the lane's end: its narrowest point counts.
     assert scene.lateral_room == pytest.approx(NARROW / 2 - keep, abs=0.03)
     assert scene.corridor[0] == pytest.approx(-NARROW / 2 + keep, abs=0.03)
-    # A start outside the corridor widens it to include itself (every candidate would fail at t = 0).
+    # A start outside the corridor widens it to include itself (every candidate would fail at t = 0), with
+    # START_SLACK and room for the drift of its lateral speed (none here: it heads along the lane).
     outside = analyse_scene(_view(geometry, 10.0, -1.2), Prediction.empty(_T), config)
     assert float(outside.start.l) == pytest.approx(-1.2, abs=0.01)
-    assert outside.corridor[0] == pytest.approx(float(outside.start.l), abs=1e-6)
+    drift = START_SLACK + min(float(outside.start.dl), 0.0) ** 2 / (2 * START_RETURN_ACC)
+    assert outside.corridor[0] == pytest.approx(float(outside.start.l) - drift, abs=1e-6)
     no_margin = dataclasses.replace(config, lane_margin=0.0)
     wider = analyse_scene(_view(geometry, 10.0, 0.0), Prediction.empty(_T), no_margin)
     assert wider.lateral_room == pytest.approx(scene.lateral_room + config.lane_margin, abs=1e-6)

@@ -30,7 +30,7 @@ import numpy as np
 from flax import struct
 
 from ffjax.interface import Decision
-from ffjax.sampling import EndGrid, concat_grids, position_grid, select_grid, velocity_keeping_grid
+from ffjax.sampling import EndGrid, concat_grids, position_grid, ramp_grid, select_grid, velocity_keeping_grid
 from ffjax.search import Domain, driving_domain, maneuvers
 
 if TYPE_CHECKING:
@@ -135,6 +135,13 @@ class StreamMargins:
         stop_nearest: the nearest stop target lies at least this fraction of the way from the start to the stop
             point.
         min_speed_span: a speed grid spans at least this, so linspace never collapses.
+        ramp_profiles: (jerk m/s³, acceleration m/s²) limits of the yield stream's jerk-limited slow-downs
+            (``ramp_grid``), one per horizon of a level from the last (the acceleration is capped at the
+            level's a_max, so the hard ones brake that hard only at the emergency level): a gentle, a firm
+            and an "aggressive"-class one (jerk < 2).
+        follow_ramp: the follow stream's jerk-limited speed changes, (jerk, acceleration): a comfortable
+            release of the brake or start from rest, which the quartics can only do with a seam jerk of
+            (6Δv − 4a0·T)/T².
     """
 
     follow_below: float = 1.0
@@ -152,6 +159,8 @@ class StreamMargins:
     stop_spread: float = 8.0
     stop_nearest: float = 0.3
     min_speed_span: float = 0.1
+    ramp_profiles: tuple[tuple[float, float], ...] = ((0.5, 1.2), (0.7, 1.8), (1.2, 3.0), (1.9, 4.5))
+    follow_ramp: tuple[float, float] = (0.7, 1.3)
 
 
 MARGINS = StreamMargins()
@@ -174,6 +183,17 @@ def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: i
                                  level.horizons, v_desired=ctx.v_desired, l_desired=lane_l, lat_stretch=lat_stretch)
 
 
+def ramp_slowdown_grid(ctx: StreamContext, level: "LevelGrid", v_lo, v_hi, n: int) -> EndGrid:
+    """Jerk-limited slow-downs in the current lane to ``n`` speeds in [v_lo, v_hi], one ``MARGINS.ramp_profiles``
+    entry per horizon slot (the last ones first), all ending their grid at the level's horizon."""
+    profiles = np.array(MARGINS.ramp_profiles[-len(level.horizons):], np.float32)
+    v_lo = jnp.maximum(v_lo, 0.0)
+    v_hi = jnp.maximum(v_hi, v_lo + MARGINS.min_speed_span)
+    return ramp_grid(jnp.linspace(v_lo, v_hi, n), lateral_targets(ctx, ctx.lane_l, level),
+                     np.full(len(level.horizons), level.horizons[-1], np.float32), jerk=profiles[:, 0],
+                     acc=profiles[:, 1], v_desired=ctx.v_desired, l_desired=ctx.lane_l)
+
+
 def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
     """Stopping (quintic, v = 0) at ``n`` points up to ``stop_spread`` m before ``s_stop``, in the current lane;
     never behind the start: close to ``s_stop`` the points shrink towards the start (down to
@@ -186,14 +206,19 @@ def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid
 
 # -- the paper's six streams ----------------------------------------------------------------------
 def follow_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
+    """Half the end speeds as quartics, half as jerk-limited speed changes (``MARGINS.follow_ramp``)."""
     m = MARGINS
-    return cruise_grid(ctx, level, ctx.lane_l, jnp.minimum(ctx.v0, ctx.v_desired) - m.follow_below,
-                       jnp.maximum(ctx.v0, ctx.v_desired) + m.follow_above)
+    v_lo = jnp.maximum(jnp.minimum(ctx.v0, ctx.v_desired) - m.follow_below, 0.0)
+    v_hi = jnp.maximum(jnp.maximum(ctx.v0, ctx.v_desired) + m.follow_above, v_lo + m.min_speed_span)
+    n_ramp = level.n_speeds // 2
+    ramp = ramp_grid(jnp.linspace(v_lo, v_hi, n_ramp), lateral_targets(ctx, ctx.lane_l, level), level.horizons,
+                     jerk=m.follow_ramp[0], acc=m.follow_ramp[1], v_desired=ctx.v_desired, l_desired=ctx.lane_l)
+    return concat_grids(cruise_grid(ctx, level, ctx.lane_l, v_lo, v_hi, level.n_speeds - n_ramp), ramp)
 
 
 def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
     """Behind a leader: gaps behind it and speeds up to its own; else before a conflict zone: stops
-    before it and slowing; else braking. Half the grid each way."""
+    before it and slowing (jerk-limited, ``ramp_slowdown_grid``); else braking. Half the grid each way."""
     m = MARGINS
     n_pos = level.n_speeds // 2
     n_vel = level.n_speeds - n_pos
@@ -203,7 +228,7 @@ def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
         position_grid(ctx.leader_s - gaps, ctx.leader_v, lateral_targets(ctx, ctx.lane_l, level), level.horizons,
                       v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
         cruise_grid(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, m.yield_leader_speed_min), n_vel))
-    slow = cruise_grid(ctx, level, ctx.lane_l, 0.0, m.yield_slow_fraction * ctx.v0, n_vel)
+    slow = ramp_slowdown_grid(ctx, level, 0.0, m.yield_slow_fraction * ctx.v0, n_vel)
     before = concat_grids(stop_grid(ctx, level, ctx.stop_s, n_pos), slow)
     brake = concat_grids(cruise_grid(ctx, level, ctx.lane_l, 0.0, m.yield_brake_fraction * ctx.v0, n_pos), slow)
     return select_grid(ctx.has_leader, behind, select_grid(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))

@@ -6,7 +6,15 @@ polynomials, Frenet → Cartesian, constraint masks and the paper's cost J.
 Knows nothing of CommonRoad; takes and returns arrays and small dataclasses.
 """
 from ffjax.sampling._config import SamplingConfig
-from ffjax.sampling._grid import EndGrid, FrenetStart, concat_grids, position_grid, select_grid, velocity_keeping_grid
+from ffjax.sampling._grid import (
+    EndGrid,
+    FrenetStart,
+    concat_grids,
+    position_grid,
+    ramp_grid,
+    select_grid,
+    velocity_keeping_grid,
+)
 from ffjax.sampling._path import PathSample, PathTable, path_at
 from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, quintic_coefficients
 from ffjax.sampling._reference import sample_candidates_numpy
@@ -28,6 +36,7 @@ __all__ = [
     "position_grid",
     "quartic_coefficients",
     "quintic_coefficients",
+    "ramp_grid",
     "sample_candidates",
     "sample_candidates_numpy",
     "select_grid",

@@ -11,9 +11,10 @@ from flax import struct
 from jax.typing import ArrayLike
 
 _START_FIELDS = ("s", "ds", "dds", "l", "dl", "ddl")
-_GRID_FIELDS = ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired", "lat_stretch")
-_BOOL_FIELDS = ("quintic_lon", "lat_stretch")
-_OPTIONAL = {"lat_stretch": False}
+_GRID_FIELDS = ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end", "v_desired", "l_desired", "lat_stretch",
+                "ramp_lon", "ramp_jerk", "ramp_acc")
+_BOOL_FIELDS = ("quintic_lon", "lat_stretch", "ramp_lon")
+_OPTIONAL = {"lat_stretch": False, "ramp_lon": False, "ramp_jerk": 1.0, "ramp_acc": 1.0}
 
 
 @struct.dataclass
@@ -68,6 +69,12 @@ class EndGrid:
       lat_stretch: True = the lateral duration may exceed T to keep the lateral jerk at
         ``SamplingConfig.lat_jerk_target`` (a comfortable lane change); False = the
         lateral target is reached at T (optional in ``create``, default False).
+      ramp_lon: True = a jerk-limited speed change instead of a polynomial (`ramp_grid`):
+        from the start's (ṡ, s̈) to ṡ = ``v_end``, s̈ = 0 in the least time with
+        |s‴| ≤ ``ramp_jerk`` (m/s³) and |s̈| ≤ min(``ramp_acc``, ``SamplingConfig.a_max`` − 1e-3)
+        (m/s²), then on at
+        ``v_end``; ``quintic_lon``, ``s_end`` and ``a_end`` are ignored (optional in
+        ``create``: default False, with ramp_jerk = ramp_acc = 1).
     """
 
     T: jax.Array
@@ -79,6 +86,9 @@ class EndGrid:
     v_desired: jax.Array
     l_desired: jax.Array
     lat_stretch: jax.Array
+    ramp_lon: jax.Array
+    ramp_jerk: jax.Array
+    ramp_acc: jax.Array
 
     @property
     def size(self) -> int:
@@ -107,6 +117,11 @@ class EndGrid:
                 raise ValueError(f"EndGrid: {name} contains NaN or inf")
         if not np.all(arrays["T"] > 0):
             raise ValueError(f"EndGrid: non-positive horizon T (min {arrays['T'].min()!r} s)")
+        ramp = arrays["ramp_lon"].astype(bool)
+        for name in ("ramp_jerk", "ramp_acc"):
+            if not np.all(arrays[name][ramp] > 0):
+                raise ValueError(f"EndGrid: {name} must be > 0 for ramp candidates (min "
+                                 f"{arrays[name][ramp].min()!r})")
         out = {name: jnp.asarray(arr, dtype=jnp.float32) for name, arr in arrays.items()}
         out.update({name: jnp.asarray(arrays[name], dtype=bool) for name in _BOOL_FIELDS})
         return cls(**out)
@@ -158,7 +173,39 @@ def velocity_keeping_grid(v_end, l_end, T, *, v_desired, l_desired, a_end=0.0, l
     return _end_grid(T=tt.ravel(), quintic_lon=jnp.full((n,), False), s_end=_full(0.0, n),
                      v_end=vv.ravel(), a_end=_full(a_end, n), l_end=ll.ravel(),
                      v_desired=_full(v_desired, n), l_desired=_full(l_desired, n),
-                     lat_stretch=jnp.full((n,), lat_stretch))
+                     lat_stretch=jnp.full((n,), lat_stretch), **_no_ramp(n))
+
+
+def ramp_grid(v_end, l_end, T, *, jerk, acc, v_desired, l_desired) -> EndGrid:
+    """Jerk-limited speed changes (``EndGrid.ramp_lon``): product of end speeds × lateral targets × horizons.
+
+    Args:
+      v_end: ``[Nv]`` target speeds ṡ, m/s (0: a stop).
+      l_end: ``[Nl]`` lateral targets, m.
+      T: ``[Nt]`` horizons, s: the lateral quintic's duration and the time of the end state (the
+        speed change itself runs over the whole grid, however long it takes).
+      jerk, acc: the profile's jerk and acceleration limits, m/s³ and m/s² (> 0): scalars, or ``[Nt]``
+        paired with the horizons (several profiles at one horizon).
+      v_desired, l_desired: scalar cost targets.
+
+    Returns:
+      EndGrid of N = Nv·Nl·Nt candidates, ordered like `velocity_keeping_grid`.
+    """
+    T = _axis("T", T)
+    jerk_t, acc_t = (jnp.broadcast_to(jnp.asarray(x, jnp.float32), T.shape) for x in (jerk, acc))
+    tt, ll, vv = jnp.meshgrid(T, _axis("l_end", l_end), _axis("v_end", v_end), indexing="ij")
+    n = tt.size
+    per_t = lambda x: jnp.broadcast_to(x[:, None, None], tt.shape).ravel()  # noqa: E731
+    return _end_grid(T=tt.ravel(), quintic_lon=jnp.full((n,), False), s_end=_full(0.0, n),
+                     v_end=vv.ravel(), a_end=_full(0.0, n), l_end=ll.ravel(),
+                     v_desired=_full(v_desired, n), l_desired=_full(l_desired, n),
+                     lat_stretch=jnp.full((n,), False), ramp_lon=jnp.full((n,), True),
+                     ramp_jerk=per_t(jerk_t), ramp_acc=per_t(acc_t))
+
+
+def _no_ramp(n: int) -> dict:
+    """The ``EndGrid`` ramp fields of ``n`` polynomial candidates."""
+    return dict(ramp_lon=jnp.full((n,), False), ramp_jerk=_full(1.0, n), ramp_acc=_full(1.0, n))
 
 
 def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
@@ -188,7 +235,7 @@ def position_grid(s_end, v_end, l_end, T, *, v_desired, l_desired, a_end=0.0,
                      s_end=(ss + s_rate * tt).ravel(), v_end=vv.ravel(),
                      a_end=_full(a_end, n), l_end=ll.ravel(),
                      v_desired=_full(v_desired, n), l_desired=_full(l_desired, n),
-                     lat_stretch=jnp.full((n,), False))
+                     lat_stretch=jnp.full((n,), False), **_no_ramp(n))
 
 
 def concat_grids(*grids: EndGrid) -> EndGrid:

@@ -34,6 +34,45 @@ def _solve_tail(initial, T, ends, quintic: bool) -> np.ndarray:
     return np.concatenate([head, tail, [0.0]])
 
 
+def _ramp_phases(v0: float, a0: float, v1: float, jerk: float, acc: float) -> list[tuple[float, float]]:
+    """(duration s, jerk m/s³) of the jerk-limited speed change's phases, by bisection on the peak
+    acceleration (not the JAX path's closed form): the speed a peak p reaches through a0 → p → 0 at full
+    jerk (plus a plateau at the capped peak) is monotone in p."""
+    def reached(p: float) -> float:
+        return v0 + 0.5 * (a0 + p) * abs(p - a0) / jerk + 0.5 * p * abs(p) / jerk
+    settle = v0 + 0.5 * a0 * abs(a0) / jerk
+    sign = 1.0 if v1 >= settle else -1.0
+    lo, hi = (0.0, acc) if sign > 0 else (-acc, 0.0)
+    if sign * reached(sign * acc) <= sign * v1:          # capped: the rest is a plateau at the cap
+        peak = sign * acc
+        plateau = (v1 - reached(peak)) / peak
+    else:
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if sign * reached(mid) < sign * v1:
+                lo, hi = (mid, hi) if sign > 0 else (lo, mid)
+            else:
+                lo, hi = (lo, mid) if sign > 0 else (mid, hi)
+        peak, plateau = 0.5 * (lo + hi), 0.0
+    return [(abs(peak - a0) / jerk, np.sign(peak - a0) * jerk), (max(plateau, 0.0), 0.0),
+            (abs(peak) / jerk, -np.sign(peak) * jerk), (np.inf, 0.0)]
+
+
+def _ramp_samples(s0: float, v0: float, a0: float, phases, t: np.ndarray) -> dict:
+    """s, ṡ, s̈, s‴ at ``t``: each phase a cubic in its own time, evaluated with ``numpy.polynomial``."""
+    out = {k: np.zeros_like(t) for k in ("s", "ds", "dds", "ddds")}
+    begin, state = 0.0, (s0, v0, a0)
+    for duration, j in phases:
+        c = np.array([state[0], state[1], 0.5 * state[2], j / 6.0])
+        inside = (t >= begin) & (t < begin + duration)
+        for m, key in enumerate(("s", "ds", "dds", "ddds")):
+            out[key] = np.where(inside, npoly.polyval(t - begin, npoly.polyder(c, m)), out[key])
+        if np.isfinite(duration):
+            state = tuple(npoly.polyval(duration, npoly.polyder(c, m)) for m in range(3))
+            begin += duration
+    return out
+
+
 def _path_lookup(path: dict, s: np.ndarray) -> dict:
     grid = path["s"]
     sc = np.clip(s, grid[0], grid[-1])
@@ -99,7 +138,6 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
     T_lat = _lateral_duration(cfg, T, abs(end["l_end"] - st["l"])) if end["lat_stretch"] else T
     c_lat = _solve_tail((st["l"], st["dl"], st["ddl"]), T_lat, [end["l_end"], 0.0, 0.0], True)
     fr = _samples(c_lon, c_lat, T, T_lat, t)
-    cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
     nodes, weights = np.polynomial.legendre.leggauss(_GAUSS_POINTS)
     jerk = sum(0.5 * D * np.sum(weights * npoly.polyval(0.5 * D * (nodes + 1),
                                                          npoly.polyder(c, 3)) ** 2)
@@ -107,6 +145,17 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
     e_fr = {k: npoly.polyval(T, npoly.polyder(c, m))
             for k, c, m in (("s", c_lon, 0), ("ds", c_lon, 1), ("dds", c_lon, 2),
                             ("l", c_lat, 0), ("dl", c_lat, 1), ("ddl", c_lat, 2))}
+    if end["ramp_lon"]:
+        acc = min(end["ramp_acc"], cfg.a_max - 1e-3)
+        phases = _ramp_phases(st["ds"], st["dds"], end["v_end"], end["ramp_jerk"], acc)
+        fr.update(_ramp_samples(st["s"], st["ds"], st["dds"], phases, t))
+        at_T = _ramp_samples(st["s"], st["ds"], st["dds"], phases, np.array([T]))
+        e_fr.update(s=at_T["s"][0], ds=at_T["ds"][0], dds=at_T["dds"][0])
+        jerk_lon = sum(j * j * max(0.0, min(T, b + d) - b) for (d, j), b in
+                       zip(phases, np.concatenate([[0.0], np.cumsum([d for d, _ in phases[:-1]])])))
+        jerk = jerk_lon + 0.5 * T_lat * np.sum(weights * npoly.polyval(0.5 * T_lat * (nodes + 1),
+                                                                       npoly.polyder(c_lat, 3)) ** 2)
+    cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
     e_cart = _werling(_path_lookup(path, np.array([e_fr["s"]])),
                       {k: np.array([v]) for k, v in e_fr.items()}, cfg.v_stopped)
     out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=T, T_lat=T_lat, cost_jerk=cfg.w_jerk * jerk,
@@ -150,8 +199,9 @@ def sample_candidates_numpy(config: SamplingConfig, path: PathTable, start: Fren
          for k in ("x", "y", "theta", "kappa", "dkappa")}
     p["s"] = float(path.s0) + float(path.ds) * np.arange(p["x"].shape[0])
     st = {k: float(getattr(start, k)) for k in ("s", "ds", "dds", "l", "dl", "ddl")}
-    cols = {k: np.asarray(getattr(grid, k)) for k in ("T", "quintic_lon", "s_end", "v_end", "a_end",
-                                                       "l_end", "v_desired", "l_desired", "lat_stretch")}
+    cols = {k: np.asarray(getattr(grid, k)) for k in ("T", "quintic_lon", "s_end", "v_end", "a_end", "l_end",
+                                                       "v_desired", "l_desired", "lat_stretch", "ramp_lon",
+                                                       "ramp_jerk", "ramp_acc")}
     rows = [_one_candidate(config, p, st, {k: v[i].item() for k, v in cols.items()}, t)
             for i in range(cols["T"].shape[0])]
     out = {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}

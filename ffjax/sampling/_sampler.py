@@ -15,12 +15,15 @@ from ffjax.sampling._fastmath import atan2
 from ffjax.sampling._grid import EndGrid, FrenetStart
 from ffjax.sampling._path import PathSample, PathTable, lookup, segment_table
 from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, quintic_coefficients
+from ffjax.sampling._ramp import ramp_jerk_integral, ramp_profile, ramp_state
 
 _FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
 _CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
 _TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
                   "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max", "kappa_min_speed",
                   "a_release_time")
+#: m/s²: how far inside ``a_max`` a ramp candidate's acceleration limit stays (``EndGrid.ramp_acc``)
+RAMP_ACC_ROOM = 1e-3
 #: The constraint masks of `Candidates`, in the order reports list them; ``feasible`` is their AND.
 MASK_NAMES = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
@@ -30,7 +33,8 @@ class Candidates:
     """Every sampled candidate of one call. Float32 unless noted; SI units.
 
     Frenet samples are time derivatives; past T the motion continues at ṡ(T)
-    with s̈ = s‴ = 0; the lateral quintic runs to its own duration T_lat ≥ T
+    with s̈ = s‴ = 0 (a ramp candidate, ``EndGrid.ramp_lon``, follows its profile over
+    the whole grid; its ``coeff_lon`` is the unused quartic's); the lateral quintic runs to its own duration T_lat ≥ T
     (``SamplingConfig.lat_jerk_target``), past it l = l_end, l̇ = l̈ = l‴ = 0.
     End states ``end_*`` are at the longitudinal T, so with T_lat > T a lane
     change ends mid-way (``end_dl`` ≠ 0). Cartesian ``yaw`` is the
@@ -199,8 +203,16 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     T_lat = _lateral_duration(config, end.T, start.l, end.l_end, end.lat_stretch)
     c_lat = quintic_coefficients((start.l, start.dl, start.ddl), (end.l_end, 0.0, 0.0), T_lat)
     fr = _frenet_samples(c_lon, c_lat, start, end, T_lat, t)
+    # A ramp candidate's speed change runs over the whole grid (no constant-speed tail past T); its
+    # acceleration limit stays RAMP_ACC_ROOM inside a_max (float32 rounding of a plateau at exactly a_max
+    # failed ok_acc), so the emergency level's larger a_max lets it brake harder.
+    ramp = ramp_profile(start.ds, start.dds, end.v_end, end.ramp_jerk,
+                        jnp.minimum(end.ramp_acc, config.a_max - RAMP_ACC_ROOM))
+    for key, value in zip(("s", "ds", "dds", "ddds"), ramp_state(ramp, start.s, jnp.asarray(t))):
+        fr[key] = jnp.where(end.ramp_lon, value, fr[key])
     cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
+    e_lon = tuple(jnp.where(end.ramp_lon, r, p) for r, p in zip(ramp_state(ramp, start.s, end.T), e_lon))
     e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])
     e_cart = frenet_to_cartesian(lookup(path, table, e_fr["s"]), e_fr, config.v_stopped)
     a_bound = _acceleration_bound(config, jnp.maximum(jnp.abs(fr["dds"][0]), jnp.abs(cart["a"][0])), t)
@@ -218,6 +230,10 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     costs = jax.tree.map(functools.partial(jnp.where, T_lat == end.T),
                          _costs(config, end, e_fr, c_lon, c_lat_T, end.T),
                          _costs(config, end, e_fr, c_lon, c_lat, T_lat))
+    ramp_jerk_cost = config.w_jerk * (ramp_jerk_integral(ramp, end.T) + jerk_integral(c_lat, T_lat))
+    costs["cost_jerk"] = jnp.where(end.ramp_lon, ramp_jerk_cost, costs["cost_jerk"])
+    costs["cost"] = jnp.where(end.ramp_lon, costs["cost_jerk"] + costs["cost_time"] + costs["cost_err"],
+                              costs["cost"])
     out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=end.T, T_lat=T_lat, **costs,
                feasible=functools.reduce(jnp.logical_and, (masks[k] for k in MASK_NAMES)), **masks)
     out.update({k: fr[k] for k in _FRENET})

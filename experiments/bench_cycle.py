@@ -150,6 +150,7 @@ def level_inputs(config: PlannerConfig, name: str, seed: int):
                          a_lat_max=np.float32(config.a_lat_max), zone=np.full(2, np.inf, np.float32),
                          ego_half=np.float32(2.3), stop_line=np.float32(np.inf),
                          stop_decel=np.full(start.s.shape[0], np.inf, np.float32),
+                         stop_jerk=np.float32(config.reservation_stop_jerk),
                          reserved_from=np.full(start.s.shape[0], np.inf, np.float32),
                          reserved_until=np.full(start.s.shape[0], -np.inf, np.float32),
                          comfort=np.asarray(config.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))

@@ -143,7 +143,11 @@ class PlannerConfig:
             ``reservation_radius`` m of the zone centre reserves the zone, ``reservation_margin`` s earlier and
             later (not in the paper). While the zone is reserved, every candidate keeps the ego able to stop
             its front the collision margin ``margin_lon`` before the zone at ``reservation_stop_decel`` m/s² (a
-            gentle stop stays possible when the reservation grows). The ego may go first instead only if its
+            gentle stop stays possible when the reservation grows), the deceleration of that stop ramping up at
+            ``reservation_stop_jerk`` m/s³ (below the OPM's 2 m/s³: the stop kept possible is never "abnormal"
+            itself; inf = a step to the deceleration, the check before the jerk-limited slow-downs, which it
+            refused from every start fast enough to need more than the gentle stop). The ego may go first instead
+            only if its
             rear leaves the zone ``go_first_margin`` s before the reservation begins (a prediction that
             changes by less than that cannot strand it in the zone). The reservation itself begins
             ``reservation_margin`` s before the other vehicle comes within its radius, so the time between the
@@ -171,6 +175,8 @@ class PlannerConfig:
             short stop cannot keep it, the fallback steers back only part of the way).
         fallback_escape_acc: where braking would stop the ego inside the conflict zone, the fallback may also
             leave the zone accelerating at this rate (m/s², "escape"; a firm but ordinary pull-away).
+        fallback_gentle_jerk: the fallback's preferred stop ramps at this jerk instead (m/s³, below the OPM's
+            2 m/s³), driven wherever it is predicted to collide no sooner than the others (``_fallback.py``).
         fallback_full_decel: the last-resort fallback ("full", see ``_fallback.py``) brakes at this, m/s²,
             from t = 0: driven only where every stop at ``emergency_decel`` is predicted to collide sooner. 8 m/s²
             is a full brake on dry asphalt, within the KS model's bound (``bmw320i``, 11.5 m/s²); recorded
@@ -201,6 +207,7 @@ class PlannerConfig:
     reservation_radius: float = 3.0
     reservation_margin: float = 1.0
     reservation_stop_decel: float = 1.5
+    reservation_stop_jerk: float = 1.9
     go_first_margin: float = 0.5
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
@@ -212,6 +219,7 @@ class PlannerConfig:
     domain: Domain | None = None
     comfort: ComfortLimits | None = field(default_factory=ComfortLimits)
     fallback_jerk: float = 6.0
+    fallback_gentle_jerk: float = 1.9
     fallback_steer_time: float = 3.0
     fallback_lat_acc: float = 3.0
     fallback_escape_acc: float = 3.0

@@ -17,7 +17,9 @@ it corrects only the largest share (in tenths) of the way back that keeps both, 
 
 The planner (``fallback_candidates`` + ``first_collision``) keeps the candidate whose first predicted
 collision is latest (oriented boxes against every mode of the prediction; ``choose_candidate``), preferring in
-ties, in this order (but the hardest stop first where every candidate collides: it hits slower): "brake"
+ties, in this order (but the hardest stop first where every candidate collides: it hits slower): "gentle", the
+same stop at ``gentle_jerk`` (below the OPM's 2 m/s³; where no level planned, often only because the
+prediction moved the conflict-zone reservation, a stop at walking pace needs no 6 m/s³); "brake"
 above; "hard", the old stepped fallback (``-decel`` from t = 0 on, so 0.42·v0 m shorter than "brake";
 released at the stop at the grid's step jerk), so that the ramp costs no distance where the prediction sees it
 collide earlier ("braking only as hard as needed"); where "brake" would end at rest inside the conflict zone
@@ -55,7 +57,8 @@ class FallbackLimits:
     """Bounds of the fallback (see the module docstring): ``jerk`` m/s³, braking cap ``decel`` m/s² (> 0),
     ``steer_time`` s to return to the lane centre, ``lat_acc`` m/s² bound on |l̈|, ``kappa_max`` 1/m bound on
     |d²l/ds²| of the return, ``escape_acc`` m/s² the acceleration that leaves a conflict zone ("escape"),
-    ``full_decel`` m/s² (>= ``decel``) the last resort's braking ("full")."""
+    ``full_decel`` m/s² (>= ``decel``) the last resort's braking ("full"), ``gentle_jerk`` m/s³ (<= ``jerk``) the
+    jerk of the preferred stop ("gentle")."""
 
     jerk: float
     decel: float
@@ -64,11 +67,15 @@ class FallbackLimits:
     kappa_max: float
     escape_acc: float
     full_decel: float
+    gentle_jerk: float = 1.9
 
     def __post_init__(self):
         if not self.full_decel >= self.decel:
             raise ValueError(f"FallbackLimits.full_decel must be >= decel ({self.decel}), got {self.full_decel!r}")
-        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max", "escape_acc", "full_decel"):
+        if not self.gentle_jerk <= self.jerk:
+            raise ValueError(f"FallbackLimits.gentle_jerk must be <= jerk ({self.jerk}), got {self.gentle_jerk!r}")
+        for name in ("jerk", "decel", "steer_time", "lat_acc", "kappa_max", "escape_acc", "full_decel",
+                     "gentle_jerk"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"FallbackLimits.{name} must be positive and finite, got {value!r}")
@@ -77,8 +84,10 @@ class FallbackLimits:
     def of(cls, config) -> FallbackLimits:
         """The limits a ``PlannerConfig`` sets: ``fallback_jerk``, the cap max(``emergency_decel``,
         ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc``, ``sampling.kappa_max``,
-        ``fallback_escape_acc`` and max(``fallback_full_decel``, the cap)."""
-        fields = {"fallback_jerk": config.fallback_jerk, "fallback_steer_time": config.fallback_steer_time,
+        ``fallback_escape_acc``, max(``fallback_full_decel``, the cap) and min(``fallback_gentle_jerk``,
+        ``fallback_jerk``)."""
+        fields = {"fallback_jerk": config.fallback_jerk, "fallback_gentle_jerk": config.fallback_gentle_jerk,
+                  "fallback_steer_time": config.fallback_steer_time,
                   "fallback_lat_acc": config.fallback_lat_acc, "emergency_decel": config.emergency_decel,
                   "fallback_escape_acc": config.fallback_escape_acc, "fallback_full_decel": config.fallback_full_decel}
         for name, value in fields.items():
@@ -87,7 +96,8 @@ class FallbackLimits:
         decel = float(max(config.emergency_decel, config.sampling.a_max))
         return cls(float(config.fallback_jerk), decel, float(config.fallback_steer_time),
                    float(config.fallback_lat_acc), float(config.sampling.kappa_max),
-                   float(config.fallback_escape_acc), max(float(config.fallback_full_decel), decel))
+                   float(config.fallback_escape_acc), max(float(config.fallback_full_decel), decel),
+                   min(float(config.fallback_gentle_jerk), float(config.fallback_jerk)))
 
 
 def braking_segments(v0: float, a0: float, jerk: float, decel: float) -> list[tuple[float, float]]:
@@ -222,7 +232,7 @@ def _candidate(name: str, t: np.ndarray, start: FrenetState, segments, target: f
 def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: FallbackLimits,
                         zone: tuple[float, float] | None, ego_half: float,
                         zone_speed: float = np.inf) -> list[FallbackCandidate]:
-    """The candidates in order of preference: "brake" (jerk-limited), where the ego moves "hard" (the old
+    """The candidates in order of preference: "gentle" and "brake" (jerk-limited), where the ego moves "hard" (the old
     stepped fallback: ``-decel`` from t = 0 on, released at the stop at the grid's step jerk ``decel / dt``)
     and, where "brake" would stop with the ego's footprint (``ego_half`` m either side of its centre) inside
     the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone at the speed it has)
@@ -233,7 +243,10 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
     v0, a0 = max(float(start.ds), 0.0), float(start.dds)
     target = nearest_lane_centre(float(start.l), lanes)
     brake = braking_segments(v0, a0, limits.jerk, limits.decel)
-    out = [_candidate("brake", t, start, brake, target, limits)]
+    gentle = braking_segments(v0, a0, limits.gentle_jerk, limits.decel)
+    out = [_candidate("gentle", t, start, gentle, target, limits)] if gentle and limits.gentle_jerk < limits.jerk \
+        else []
+    out.append(_candidate("brake", t, start, brake, target, limits))
     last_resort = []
     if brake:                                     # moving: harder stops, and the other lane mid change
         out += _moving_alternatives(t, start, brake, target, lanes, limits)

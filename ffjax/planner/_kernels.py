@@ -31,12 +31,12 @@ from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_
 from ._streams import MARGINS, stream_grids
 
 __all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level",
-           "level_stages", "resample_picks", "TRAJECTORY_FIELDS"]
+           "level_stages", "resample_picks", "stopping_distance", "TRAJECTORY_FIELDS"]
 
 MAX_HEADING_TAN = 0.27          # tan(15°)
 TRAJECTORY_FIELDS = ("x", "y", "yaw", "v", "a", "kappa", "s", "ds", "dds", "l", "dl", "ddl")
 #: The ``Candidates`` fields the level kernel reads after sampling.
-_CONSUMED = ("x", "y", "yaw", "s", "ds", "l", "dl", "v", "a", "kappa", "cost", "T", "feasible") + MASK_NAMES
+_CONSUMED = ("x", "y", "yaw", "s", "ds", "dds", "l", "dl", "v", "a", "kappa", "cost", "T", "feasible") + MASK_NAMES
 END_FIELDS = ("T", "cost", "end_s", "end_ds", "end_dds", "end_l", "end_dl", "end_ddl", "end_x", "end_y", "end_yaw")
 
 
@@ -50,9 +50,9 @@ class LevelParams:
         a_lat_max: bound on |v²κ|, m/s².
         zone: ``[2]`` arclength range (start, end) of the conflict zone, m ((inf, inf) where none).
         ego_half: half the ego length, m.
-        stop_line, stop_decel: while the conflict zone is reserved, the ego must be able to stop with its front
-            before ``stop_line`` (m along the route) at ``stop_decel`` (``[B]``, per start) m/s² (inf where
-            there is no zone).
+        stop_line, stop_decel, stop_jerk: while the conflict zone is reserved, the ego must be able to stop with
+            its front before ``stop_line`` (m along the route) at ``stop_decel`` (``[B]``, per start) m/s² (inf
+            where there is no zone), reached from its acceleration at ``stop_jerk`` m/s³ (``stopping_distance``).
         reserved_from, reserved_until: ``[B]`` the first and last time (s from each start) at which the zone is
             reserved (inf, -inf: never).
         comfort: ``[5]`` the comfort bounds (acceleration, deceleration, |lateral acceleration| m/s²,
@@ -69,6 +69,7 @@ class LevelParams:
     ego_half: ArrayLike
     stop_line: ArrayLike
     stop_decel: HostOrDevice
+    stop_jerk: ArrayLike
     reserved_from: HostOrDevice
     reserved_until: HostOrDevice
     comfort: HostOrDevice
@@ -131,18 +132,34 @@ def _consumed_samples(sampling, path, starts: FrenetStart, contexts, *, level, s
     return {k: getattr(cand, k) for k in _CONSUMED}
 
 
+def stopping_distance(v, a, jerk, decel, xp=jnp):
+    """Distance (m) to rest from speed ``v`` (m/s, clipped at 0) and acceleration ``a`` (m/s²) when the
+    deceleration ramps from ``a`` to ``decel`` (> 0) at ``jerk`` m/s³ and then holds (a start braking harder
+    than ``decel`` holds ``decel`` at once); ``jerk`` = inf: v²/(2·decel). Elementwise; ``xp`` = jnp or numpy."""
+    v = xp.maximum(v, 0.0)
+    jerk = xp.minimum(jerk, 1e6)                    # inf: a step (τ = 0), without inf·0 below
+    tau = xp.maximum(a + decel, 0.0) / jerk
+    v_tau = v + tau * (a - 0.5 * jerk * tau)
+    d_tau = tau * (v + tau * (0.5 * a - jerk * tau / 6.0))
+    t_rest = (a + xp.sqrt(a * a + 2.0 * jerk * v)) / jerk          # at rest before the ramp ends
+    d_rest = t_rest * (v + t_rest * (0.5 * a - jerk * t_rest / 6.0))
+    return xp.where(v_tau >= 0.0, d_tau + v_tau * v_tau / (2.0 * decel), d_rest)
+
+
 def _mask_stage(cand: Candidates | types.SimpleNamespace, s_rest, params: LevelParams):
     """Stage 2: the planner's own masks, ``lat_ok`` and ``zone_ok`` ``[B,N]``.
 
     ``lat_ok`` also holds the stopping invariant before a reserved conflict zone: at every step while the
     zone is reserved, unless the ego's rear has left the zone (it went first, before the reservation), its
-    front is before ``stop_line`` with ṡ² ≤ 2·stop_decel·(gap to it), so that a reservation that grows (a
-    prediction that changes) never finds the ego too close to stop."""
+    front is before ``stop_line`` with its ``stopping_distance`` at ``stop_decel`` (ramped at ``stop_jerk``)
+    within the gap to it, so that a reservation that grows (a prediction that changes) never finds the ego
+    too close to stop."""
     zone, half = params.zone, params.ego_half
     steps = cand.s.shape[-1]
     t = params.dt * jnp.arange(steps, dtype=jnp.float32)
     gap = params.stop_line - (cand.s + half)
-    stoppable = (gap >= 0.0) & (jnp.maximum(cand.ds, 0.0) ** 2 <= 2.0 * params.stop_decel[:, None, None] * gap)
+    stoppable = (gap >= 0.0) & (stopping_distance(cand.ds, cand.dds, params.stop_jerk, params.stop_decel[:, None, None])
+                                <= gap)
     reserved = (t[None, None, :] >= params.reserved_from[:, None, None]) \
         & (t[None, None, :] <= params.reserved_until[:, None, None]) & (cand.s - half < zone[1])
     lat_ok = jnp.all((jnp.abs(cand.v ** 2 * cand.kappa) <= params.a_lat_max)

@@ -43,6 +43,7 @@ from ._kernels import (
     LevelResult,
     evaluate_level,
     resample_picks,
+    stopping_distance,
 )
 from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
@@ -160,7 +161,7 @@ class FFStreamsPlanner:
         if chain:
             starts = starts + [graph.root] * (1 + level.chain_starts - len(starts))
         t0 = time.perf_counter()
-        contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t) for q in starts]
+        contexts = [stream_context(scene, q.frenet[0], q.frenet[1], q.frenet[3], q.t, a0=q.frenet[2]) for q in starts]
         allowed = [s for s in cfg.streams if not only or s in only]
         usable = [applicable(c, streams) & np.isin([s.name for s in streams], allowed) for c in contexts]
         stack = lambda items: jax.tree.map(lambda *x: np.stack(x), *items)  # noqa: E731
@@ -178,16 +179,17 @@ class FFStreamsPlanner:
         since, until = _reserved_span(pred, dt)
         stop_line = zone[0] - float(cfg.collision.margin_lon) if np.isfinite(zone[0]) else np.inf
         gaps = np.array([stop_line - (q.frenet[0] + scene.ego_half_length) for q in starts])
-        speeds = np.array([max(q.frenet[1], 0.0) for q in starts])
         t_start = np.array([q.t for q in starts])
         reserved_until = np.where(gaps > 0, until - t_start, -np.inf).astype(np.float32)
         reserved_from = (since - cfg.go_first_margin - t_start).astype(np.float32)
-        needed = RAMP_ROOM * speeds ** 2 / (2.0 * np.maximum(gaps, 1e-3))
+        needed = RAMP_ROOM * _needed_decel(np.array([q.frenet[1] for q in starts]),
+                                           np.array([q.frenet[2] for q in starts]), gaps, cfg.reservation_stop_jerk)
         stop_decel = np.maximum(cfg.reservation_stop_decel, needed).astype(np.float32)
         params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
                              a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
                              ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
-                             stop_decel=stop_decel, reserved_from=reserved_from, reserved_until=reserved_until,
+                             stop_decel=stop_decel, stop_jerk=np.float32(cfg.reservation_stop_jerk),
+                             reserved_from=reserved_from, reserved_until=reserved_until,
                              comfort=np.asarray(cfg.comfort_bounds, np.float32),
                              headway=np.asarray(HEADWAY, np.float32))
         out = evaluate_level(sampling or cfg.nominal_sampling, cfg.collision, path, batch_start, batch_ctx, root,
@@ -472,6 +474,18 @@ def _followers_yield(out: LevelResult, scene: Scene, lane_l: list[float], none: 
     ignore = (ego_lane & out.in_lane)[:, None] & rows[None, :]
     hit = np.asarray((ignore & (out.first < none)).any(axis=1))
     return dataclasses.replace(out, first=np.where(ignore, none, out.first)), hit
+
+
+#: m/s²: the decelerations ``_needed_decel`` chooses from (0.05 m/s² apart)
+_DECEL_STEPS = np.arange(0.05, 30.0, 0.05)
+
+
+def _needed_decel(speed: np.ndarray, acc: np.ndarray, gap: np.ndarray, jerk: float) -> np.ndarray:
+    """``[B]`` the least deceleration (m/s², on a 0.05 grid, at most 30) whose ``stopping_distance`` from each
+    start's speed and acceleration, ramped at ``jerk``, fits its ``gap`` (m; a gap ≤ 0 needs the most)."""
+    distance = stopping_distance(speed[:, None], acc[:, None], jerk, _DECEL_STEPS[None, :], xp=np)
+    fits = distance <= np.maximum(gap, 1e-3)[:, None]
+    return np.where(fits.any(axis=1), _DECEL_STEPS[np.argmax(fits, axis=1)], _DECEL_STEPS[-1])
 
 
 def _curve_speed(route, zone: tuple[float, float] | None, lat_acc: float) -> float:

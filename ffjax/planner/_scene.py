@@ -184,9 +184,9 @@ def _alongside(scene: Scene, lane: str, s0: float, v0: float, t0: float) -> bool
 CREEP_SPEED = 1.0
 
 
-def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> StreamContext:
-    """The streams' context at a configuration (s0, v0, l0) reached at time t0 (obstacles advanced at
-    their speed)."""
+def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0: float = 0.0) -> StreamContext:
+    """The streams' context at a configuration (s0, v0, l0, acceleration a0) reached at time t0 (obstacles
+    advanced at their speed)."""
     lane = _lane_of(l0, scene.lanes)
     leader, best = None, np.inf
     for i, lane_i in enumerate(scene.obstacle_lane):
@@ -202,7 +202,7 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float) -> 
     # where it passes, swings the ego's corners off the road).
     lane_l = scene.lanes[lane] if v0 >= CREEP_SPEED else l0
     return StreamContext.create(
-        s0=s0, v0=v0, lane_l=lane_l, v_desired=scene.v_desired,
+        s0=s0, v0=v0, a0=a0, lane_l=lane_l, v_desired=scene.v_desired,
         left_l=left_l or 0.0, has_left=left_l is not None, right_l=right_l or 0.0, has_right=right_l is not None,
         leader_s=leader[0] if leader else 0.0, leader_v=leader[1] if leader else 0.0, has_leader=leader is not None,
         overtaking=scene.there_is_front_obs and lane != "init",

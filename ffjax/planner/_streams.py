@@ -30,7 +30,16 @@ import numpy as np
 from flax import struct
 
 from ffjax.interface import Decision
-from ffjax.sampling import EndGrid, concat_grids, position_grid, ramp_grid, select_grid, velocity_keeping_grid
+from ffjax.sampling import (
+    EndGrid,
+    concat_grids,
+    position_grid,
+    ramp_grid,
+    ramp_profile,
+    ramp_stop_acc,
+    select_grid,
+    velocity_keeping_grid,
+)
 from ffjax.search import Domain, driving_domain, maneuvers
 
 if TYPE_CHECKING:
@@ -45,7 +54,7 @@ class StreamContext:
     """Where the streams start (float32 scalars, or ``[B]`` when stacked).
 
     Attributes:
-        s0, v0: start arclength (m) and speed ṡ (m/s).
+        s0, v0, a0: start arclength (m), speed ṡ (m/s) and acceleration s̈ (m/s²).
         lane_l: centre offset l of the lane the start is in, m.
         left_l, right_l: centre offsets of the neighbour lanes, m (``has_left/has_right`` say if they exist).
         v_desired: cruise speed target, m/s (limited by the curvature ahead).
@@ -61,6 +70,7 @@ class StreamContext:
 
     s0: jax.Array
     v0: jax.Array
+    a0: jax.Array
     lane_l: jax.Array
     left_l: jax.Array
     right_l: jax.Array
@@ -135,6 +145,9 @@ class StreamMargins:
         stop_nearest: the nearest stop target lies at least this fraction of the way from the start to the stop
             point.
         min_speed_span: a speed grid spans at least this, so linspace never collapses.
+        ramp_stop_jerks: the jerks of the yield stream's jerk-limited stops before a conflict zone, one per horizon
+            slot from the last; each stop's deceleration cap is the least that ends it at its stop point
+            (``ramp_stop_acc``, at most ``ramp_stop_acc_max``).
         ramp_profiles: (jerk m/s³, acceleration m/s²) limits of the yield stream's jerk-limited slow-downs
             (``ramp_grid``), one per horizon of a level from the last (the acceleration is capped at the
             level's a_max, so the hard ones brake that hard only at the emergency level): a gentle, a firm
@@ -159,6 +172,8 @@ class StreamMargins:
     stop_spread: float = 8.0
     stop_nearest: float = 0.3
     min_speed_span: float = 0.1
+    ramp_stop_jerks: tuple[float, ...] = (0.5, 0.7, 1.2, 1.9)
+    ramp_stop_acc_max: float = 6.0
     ramp_profiles: tuple[tuple[float, float], ...] = ((0.5, 1.2), (0.7, 1.8), (1.2, 3.0), (1.9, 4.5))
     follow_ramp: tuple[float, float] = (0.7, 1.3)
 
@@ -194,13 +209,38 @@ def ramp_slowdown_grid(ctx: StreamContext, level: "LevelGrid", v_lo, v_hi, n: in
                      acc=profiles[:, 1], v_desired=ctx.v_desired, l_desired=ctx.lane_l)
 
 
+def ramp_stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
+    """Jerk-limited stops (``EndGrid.ramp_lon`` to v = 0) in the current lane at the ``n`` stop points of
+    ``stop_grid``, one ``MARGINS.ramp_stop_jerks`` entry per horizon slot: each one's deceleration cap is the
+    least that brings the ego's centre to rest at its point from the start's speed and acceleration."""
+    m = MARGINS
+    jerks = jnp.asarray(m.ramp_stop_jerks[-len(level.horizons):], jnp.float32)
+    points = _stop_points(ctx, s_stop, n)
+    acc = ramp_stop_acc(ctx.v0, ctx.a0, jnp.maximum(points - ctx.s0, 0.0)[None, :], jerks[:, None], m.ramp_stop_acc_max)
+    # The lateral move ends well before the stop (T = 3/4 of its duration, at least 1 s): near rest the path
+    # curvature of a lateral motion still settling grows without bound. A stop is never chained from, so its
+    # T need not be the horizon.
+    profile = ramp_profile(ctx.v0, ctx.a0, 0.0, jerks[:, None], acc)
+    stop_time = profile.t1 + profile.t2 + profile.t3
+    T = jnp.clip(0.75 * stop_time, 1.0, level.horizons[-1])
+    lateral = lateral_targets(ctx, ctx.lane_l, level)
+    grids = [ramp_grid(jnp.zeros(1), lateral, T[:, k], jerk=jerks, acc=acc[:, k], v_desired=ctx.v_desired,
+                       l_desired=ctx.lane_l) for k in range(n)]
+    return concat_grids(*grids)
+
+
+def _stop_points(ctx: StreamContext, s_stop, n: int) -> jax.Array:
+    """``[n]`` stop points up to ``stop_spread`` m before ``s_stop``, never behind the start (see ``stop_grid``)."""
+    room = jnp.maximum(s_stop - ctx.s0, 0.0)
+    spread = jnp.minimum(MARGINS.stop_spread, (1.0 - MARGINS.stop_nearest) * room)
+    return s_stop - jnp.linspace(0.0, 1.0, n) * spread
+
+
 def stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
     """Stopping (quintic, v = 0) at ``n`` points up to ``stop_spread`` m before ``s_stop``, in the current lane;
     never behind the start: close to ``s_stop`` the points shrink towards the start (down to
     ``stop_nearest`` of the remaining distance), so a slow ego still has stops to choose from."""
-    room = jnp.maximum(s_stop - ctx.s0, 0.0)
-    spread = jnp.minimum(MARGINS.stop_spread, (1.0 - MARGINS.stop_nearest) * room)
-    return position_grid(s_stop - jnp.linspace(0.0, 1.0, n) * spread, 0.0, lateral_targets(ctx, ctx.lane_l, level),
+    return position_grid(_stop_points(ctx, s_stop, n), 0.0, lateral_targets(ctx, ctx.lane_l, level),
                          level.horizons, v_desired=ctx.v_desired, l_desired=ctx.lane_l)
 
 
@@ -218,7 +258,8 @@ def follow_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
 
 def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
     """Behind a leader: gaps behind it and speeds up to its own; else before a conflict zone: stops
-    before it and slowing (jerk-limited, ``ramp_slowdown_grid``); else braking. Half the grid each way."""
+    before it (half of them jerk-limited, ``ramp_stop_grid``) and slowing (jerk-limited, ``ramp_slowdown_grid``);
+    else braking. Half the grid each way."""
     m = MARGINS
     n_pos = level.n_speeds // 2
     n_vel = level.n_speeds - n_pos
@@ -229,7 +270,9 @@ def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
                       v_desired=ctx.v_desired, l_desired=ctx.lane_l, s_rate=ctx.leader_v),
         cruise_grid(ctx, level, ctx.lane_l, 0.0, jnp.maximum(ctx.leader_v, m.yield_leader_speed_min), n_vel))
     slow = ramp_slowdown_grid(ctx, level, 0.0, m.yield_slow_fraction * ctx.v0, n_vel)
-    before = concat_grids(stop_grid(ctx, level, ctx.stop_s, n_pos), slow)
+    n_ramp_stops = n_pos // 2
+    before = concat_grids(stop_grid(ctx, level, ctx.stop_s, n_pos - n_ramp_stops),
+                          ramp_stop_grid(ctx, level, ctx.stop_s, n_ramp_stops), slow)
     brake = concat_grids(cruise_grid(ctx, level, ctx.lane_l, 0.0, m.yield_brake_fraction * ctx.v0, n_pos), slow)
     return select_grid(ctx.has_leader, behind, select_grid(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))
 

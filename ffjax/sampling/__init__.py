@@ -17,6 +17,7 @@ from ffjax.sampling._grid import (
 )
 from ffjax.sampling._path import PathSample, PathTable, path_at
 from ffjax.sampling._poly import evaluate, jerk_integral, quartic_coefficients, quintic_coefficients
+from ffjax.sampling._ramp import RampProfile, ramp_profile, ramp_stop_acc
 from ffjax.sampling._reference import sample_candidates_numpy
 from ffjax.sampling._sampler import MASK_NAMES, Candidates, frenet_to_cartesian, sample_candidates
 
@@ -36,7 +37,10 @@ __all__ = [
     "position_grid",
     "quartic_coefficients",
     "quintic_coefficients",
+    "RampProfile",
     "ramp_grid",
+    "ramp_profile",
+    "ramp_stop_acc",
     "sample_candidates",
     "sample_candidates_numpy",
     "select_grid",

@@ -73,3 +73,26 @@ def ramp_jerk_integral(profile: RampProfile, T):
     p = profile
     e1, e2, e3 = p.t1, p.t1 + p.t2, p.t1 + p.t2 + p.t3
     return p.j1 ** 2 * jnp.minimum(T, e1) + p.j3 ** 2 * jnp.clip(jnp.minimum(T, e3) - e2, 0.0, None)
+
+
+def ramp_stop_distance(v0, a0, jerk, acc):
+    """Distance (m) the profile from (``v0``, ``a0``) to rest at ``jerk`` and cap ``acc`` covers (to its end)."""
+    p = ramp_profile(v0, a0, 0.0, jerk, acc)
+    s, _, _, _ = ramp_state(p, 0.0, p.t1 + p.t2 + p.t3)
+    return s
+
+
+def ramp_stop_acc(v0, a0, distance, jerk, acc_max, iterations: int = 24):
+    """The least acceleration cap (m/s², at most ``acc_max``) whose stop at ``jerk`` from (``v0``, ``a0``)
+    comes to rest within ``distance`` m (``acc_max`` where none does): bisection, the stop's length falling as
+    the cap rises. Elementwise."""
+    shape = jnp.broadcast_shapes(*(jnp.shape(x) for x in (v0, a0, distance, jerk, acc_max)))
+    lo, hi = jnp.full(shape, 0.05), jnp.broadcast_to(jnp.asarray(acc_max, jnp.float32), shape)
+
+    def step(_, bounds):
+        lo, hi = bounds
+        mid = 0.5 * (lo + hi)
+        fits = ramp_stop_distance(v0, a0, jerk, mid) <= distance
+        return jnp.where(fits, lo, mid), jnp.where(fits, mid, hi)
+
+    return jax.lax.fori_loop(0, iterations, step, (lo, hi))[1]

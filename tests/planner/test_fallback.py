@@ -39,6 +39,10 @@ def _brake(start, zone=None):
     return fallback_candidates(T, start, LANES, LIMITS, zone, 2.254)
 
 
+def _named(candidates, name):
+    return next(c for c in candidates if c.name == name)
+
+
 def test_defaults_are_the_documented_ones():
     assert (J, D) == (6.0, 5.0)            # cap = emergency_decel; ramp at fallback_jerk
 
@@ -51,7 +55,7 @@ STARTS = [(10.0, 0.0), (10.0, 1.5), (10.0, -2.0), (10.0, -5.0), (10.0, -6.0), (2
 
 @pytest.mark.parametrize("v0, a0", STARTS)
 def test_braking_is_jerk_limited_and_ends_held_at_rest(v0, a0):
-    fr = _brake(_start(v0, a0))[0].frenet
+    fr = _named(_brake(_start(v0, a0)), "brake").frenet
     a, v, s = np.asarray(fr.dds), np.asarray(fr.ds), np.asarray(fr.s)
     # The OPM's measure: the finite difference of a on the 0.2 s grid, the first step from the start's a.
     jerk = np.diff(np.concatenate([[a0], a])) / DT
@@ -75,6 +79,20 @@ def test_braking_is_jerk_limited_and_ends_held_at_rest(v0, a0):
         assert np.allclose(s[held], s_f[-1], atol=1e-9) and np.abs(v[held]).max() < 1e-9 and (a[held] == 0).all()
     # Exact stop position: the integral of the speed.
     assert s_f[-1] == pytest.approx(np.trapezoid(v_f, fine), abs=1e-3)
+
+
+@pytest.mark.parametrize("v0, a0", [(v, a) for v, a in STARTS if LIMITS.gentle_jerk * v >= 0.5 * a * a])
+def test_the_gentle_stop_ramps_at_its_own_jerk_and_ends_held_at_rest(v0, a0):
+    """"gentle" is the "brake" stop at ``gentle_jerk`` (< 2 m/s³: the OPM's "aggressive" bound) and goes first."""
+    candidates = _brake(_start(v0, a0))
+    assert candidates[0].name == "gentle"
+    fr = candidates[0].frenet
+    a, v = np.asarray(fr.dds), np.asarray(fr.ds)
+    assert np.abs(np.diff(np.concatenate([[a0], a])) / DT).max() <= LIMITS.gentle_jerk + GRID_TOL
+    assert a.min() >= min(-D, a0) - 1e-9 and (v >= 0).all()
+    segments = braking_segments(v0, a0, LIMITS.gentle_jerk, D)
+    if sum(d for _, d in segments) < T[-1]:
+        assert np.abs(v[-1]) < 1e-9 and a[-1] == 0
 
 
 def test_stopping_distance_from_10_m_s_and_the_stepped_fallback():
@@ -145,7 +163,7 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     start = _start(7.0, 0.0, 1.5, 0.6)
     candidates = _brake(start)
     names = [c.name for c in candidates]
-    assert names == ["brake", "hard", "brake_other", "hard_other", "keep_other", "full"]
+    assert names == ["gentle", "brake", "hard", "brake_other", "hard_other", "keep_other", "full"]
     obs_xy = np.zeros((1, 1, len(T), 2))
     obs_xy[..., 0] = 9.0
     args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
@@ -155,7 +173,7 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
         yaw = np.arctan2(np.asarray(fr.dl), np.maximum(np.asarray(fr.ds), 1e-3))
         first.append(first_collision(np.stack([np.asarray(fr.s), np.asarray(fr.l)], -1), yaw, (2.254, 0.805),
                                      obs_xy, *args))
-    assert first[0] < len(T) and first[1] < len(T)
+    assert first[0] < len(T) and first[1] < len(T) and first[2] < len(T)
     choice = choose_candidate(names, first, len(T))
     assert names[choice] == "brake_other" and first[choice] == len(T)
     l = _lateral_ok(candidates[choice].frenet)
@@ -163,8 +181,8 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     kept = candidates[names.index("keep_other")].frenet
     assert np.allclose(np.asarray(kept.ds), 7.0) and abs(np.asarray(kept.l)[-1] - 3.5) < 1e-6
     # Near a lane centre (0.5 m or less off it) nothing is added; right of the route lane there is no lane here.
-    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["brake", "hard", "full"]
-    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["brake", "hard", "full"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["gentle", "brake", "hard", "full"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["gentle", "brake", "hard", "full"]
 
 
 def _highway_fallback(obstacles_ahead, config=None):
@@ -181,13 +199,13 @@ def _highway_fallback(obstacles_ahead, config=None):
 
 def test_planner_falls_back_jerk_limited_when_no_collision_is_imminent():
     # No stream may be certified on the open highway (only "stop", which has no target here), the emergency
-    # level neither: the cycle falls back with nothing around, and brakes at the comfortable ramp.
+    # level neither: the cycle falls back with nothing around, and brakes at the gentle ramp (< 2 m/s³).
     view, _ = view_of("overtake", 10.0)
     plan = FFStreamsPlanner(dataclasses.replace(PlannerConfig(), streams=("stop",))).plan(
         view, straight_prediction([], []))
-    assert plan.is_fallback and plan.diagnostics["fallback_motion"] == "brake"
+    assert plan.is_fallback and plan.diagnostics["fallback_motion"] == "gentle"
     a = np.asarray(plan.trajectory.a)             # on the straight highway the Cartesian a equals dds
-    assert np.abs(np.diff(np.concatenate([[view.ego.a], a])) / DT).max() <= J + 1e-3
+    assert np.abs(np.diff(np.concatenate([[view.ego.a], a])) / DT).max() <= LIMITS.gentle_jerk + 1e-3 < 2.0
     assert np.abs(np.asarray(plan.trajectory.v)[-1]) < 1e-6 and np.abs(a[-1]) < 1e-6
     assert np.isfinite(np.asarray(plan.trajectory.x)).all()
 
@@ -195,9 +213,9 @@ def test_planner_falls_back_jerk_limited_when_no_collision_is_imminent():
 def test_a_car_the_ramp_would_hit_but_the_step_clears_makes_the_fallback_brake_hard():
     # The ramp lengthens the stop by v0·D/(2J) = 4.17 m from 10 m/s (14.2 m; "hard", the old step, 10 m). A car
     # standing 17 m ahead (its rear 14.75 m, 12.5 m beyond the ego's front) is hit by the ramped stop but not by
-    # the hard one: the fallback brakes hard. 30 m ahead neither hits it: the ramp.
+    # the hard one: the fallback brakes hard. 40 m ahead none hits it: the gentle ramp (22.9 m from 10 m/s).
     half = (2.254, 0.805)
-    fr = _brake(_start(10.0, 0.0))[0].frenet
+    fr = _named(_brake(_start(10.0, 0.0)), "brake").frenet
     s_step = np.where(T < 2.0, 10.0 * T - 0.5 * D * T ** 2, 10.0)
     obs_xy = np.zeros((1, 1, len(T), 2))
     obs_xy[..., 0] = 17.0
@@ -211,8 +229,8 @@ def test_a_car_the_ramp_would_hit_but_the_step_clears_makes_the_fallback_brake_h
     assert plan.trajectory.s[-1] - plan.trajectory.s[0] == pytest.approx(100.0 / (2 * D), abs=0.05)   # the step
     assert plan.trajectory.a[0] == -D
     assert plan.trajectory.s[-1] - plan.trajectory.s[0] + 2.254 < 17.0 - 2.25
-    _, plan = _highway_fallback([(30.0, "init")])
-    assert plan.diagnostics["fallback_motion"] == "brake"
+    _, plan = _highway_fallback([(40.0, "init")])
+    assert plan.diagnostics["fallback_motion"] == "gentle"
 
 
 def test_first_collision_matches_box_overlap_at_the_boundary():
@@ -231,18 +249,18 @@ def test_first_collision_matches_box_overlap_at_the_boundary():
 def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in_the_zone():
     ego_half = 2.254
     before = _brake(_start(10.0), zone=(30.0, 40.0))          # stops at 14.2 m: well before the zone
-    assert [c.name for c in before] == ["brake", "hard", "full"]
+    assert [c.name for c in before] == ["gentle", "brake", "hard", "full"]
     inside = _brake(_start(10.0), zone=(10.0, 20.0))          # stops at 14.2 m: inside
     # Both capped stops end at rest inside the zone: they come after the motions that leave it or, like the full
-    # brake (6.25 m), stop before it (ties: leave it, or stay out of it).
-    assert [c.name for c in inside] == ["continue", "escape", "full", "brake", "hard"]
-    go = inside[0].frenet
+    # brake (6.25 m), stop before it, or like the gentle stop (22.9 m) beyond it (ties: leave it, or stay out of it).
+    assert [c.name for c in inside] == ["gentle", "continue", "escape", "full", "brake", "hard"]
+    go = _named(inside, "continue").frenet
     v, s, a = np.asarray(go.ds), np.asarray(go.s), np.asarray(go.dds)
     braking_from = s[np.flatnonzero(v < 10.0 - 1e-9)[0] - 1]
     assert braking_from <= 20.0 + ego_half + 2.0 and s[-1] - ego_half > 20.0     # at rest behind the zone
     assert np.abs(np.diff(np.concatenate([[0.0], a])) / DT).max() <= J + GRID_TOL
     passed = _brake(_start(10.0, s0=25.0), zone=(10.0, 20.0))  # already through
-    assert [c.name for c in passed] == ["brake", "hard", "full"]
+    assert [c.name for c in passed] == ["gentle", "brake", "hard", "full"]
     # At rest inside the zone: pulling away out of it ("escape", jerk-limited up to fallback_escape_acc), or stay.
     at_rest = _brake(_start(0.0), zone=(-5.0, 5.0))
     assert [c.name for c in at_rest] == ["escape", "brake"]
@@ -254,7 +272,7 @@ def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in
     capped = fallback_candidates(T, _start(0.0), LANES, LIMITS, (-5.0, 5.0), ego_half, 4.0)[0].frenet
     assert abs(np.asarray(capped.ds).max() - 4.0) < 1e-6                       # the zone's curve speed
     assert np.asarray(capped.s)[-1] - ego_half > 5.0
-    escape = inside[1].frenet                                                   # from 10 m/s: leaves it sooner
+    escape = _named(inside, "escape").frenet                                    # from 10 m/s: leaves it sooner
     left = lambda fr: T[np.flatnonzero(np.asarray(fr.s) - ego_half > 20.0)[0]]  # noqa: E731
     assert left(escape) < left(go)
 
@@ -277,12 +295,19 @@ def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflic
     crossing = dataclasses.replace(crossing, xy=crossing.xy.copy())
     crossing.xy[:, :, 15:] = crossing.xy[:, :, 15:16]        # arrives at t = 3 s and stands
     plan = planner._fallback(view, scene, 3, stats, crossing)
+    assert plan.diagnostics["fallback_motion"] == "gentle"      # stops at 22.9 m: past the zone, before t = 3 s
+    assert plan.trajectory.s[-1] - scene.ego_half_length > z1
+    # Without the gentle stop, going on through the zone.
+    stiff = FFStreamsPlanner(dataclasses.replace(PlannerConfig(), fallback_gentle_jerk=PlannerConfig().fallback_jerk))
+    plan = stiff._fallback(view, scene, 3, stats, crossing)
     assert plan.diagnostics["fallback_motion"] == "continue"
     assert plan.trajectory.s[-1] - scene.ego_half_length > z1
-    # Without traffic (a tie: nothing collides) it leaves the zone rather than stop inside it (both stops end
+    # Without traffic (a tie: nothing collides) it leaves the zone rather than stop inside it (both capped stops end
     # with the ego's footprint in the zone here: the crossing traffic's way, after the horizon if not before).
-    assert planner._fallback(view, scene, 3, stats, straight_prediction([], [])).diagnostics[
+    assert stiff._fallback(view, scene, 3, stats, straight_prediction([], [])).diagnostics[
         "fallback_motion"] == "continue"
+    assert planner._fallback(view, scene, 3, stats, straight_prediction([], [])).diagnostics[
+        "fallback_motion"] == "gentle"
 
 
 def test_choice_latest_first_collision_ties_to_the_earlier_candidate_but_hard_when_all_collide():
@@ -305,7 +330,7 @@ def test_full_brake_is_the_last_resort_behind_a_leader_braking_harder_than_the_c
     start = _start(25.0, 0.0, 0.0, 0.0)
     candidates = _brake(start)
     names = [c.name for c in candidates]
-    assert names == ["brake", "hard", "full"]
+    assert names == ["gentle", "brake", "hard", "full"]
     full = candidates[-1].frenet
     a = np.asarray(full.dds)
     assert abs(a.min() + LIMITS.full_decel) < 1e-9 and LIMITS.full_decel == PlannerConfig().fallback_full_decel
@@ -317,11 +342,11 @@ def test_full_brake_is_the_last_resort_behind_a_leader_braking_harder_than_the_c
     args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
     first = [first_collision(np.stack([np.asarray(c.frenet.s), np.asarray(c.frenet.l)], -1),
                              np.zeros(len(T)), (2.254, 0.805), obs_xy, *args) for c in candidates]
-    assert first[0] < len(T) and first[1] < len(T) and first[2] == len(T)
+    assert first[0] < len(T) and first[1] < len(T) and first[2] < len(T) and first[3] == len(T)
     assert names[choose_candidate(names, first, len(T))] == "full"
     # Where every stop collides at once the hardest goes first; where nothing collides, the gentlest.
-    assert names[choose_candidate(names, [7, 7, 7], len(T))] == "full"
-    assert names[choose_candidate(names, [len(T)] * 3, len(T))] == "brake"
+    assert names[choose_candidate(names, [7, 7, 7, 7], len(T))] == "full"
+    assert names[choose_candidate(names, [len(T)] * 4, len(T))] == "gentle"
 
 
 def test_full_decel_below_the_cap_is_refused():

@@ -53,7 +53,8 @@ def _level_inputs(cfg: PlannerConfig):
     params = LevelParams(dt=np.float32(cfg.sampling.dt), decel=np.float32(cfg.brake_decel),
                          a_lat_max=np.float32(cfg.a_lat_max), zone=np.array([zone_start, zone_start + 15], np.float32),
                          ego_half=np.float32(2.3), stop_line=np.float32(zone_start - 1.0),
-                         stop_decel=np.array([2.0, 4.0], np.float32), reserved_from=np.array([np.inf, 0.0], np.float32),
+                         stop_decel=np.array([2.0, 4.0], np.float32), stop_jerk=np.float32(cfg.reservation_stop_jerk),
+                         reserved_from=np.array([np.inf, 0.0], np.float32),
                          reserved_until=np.array([3.0, 2.0], np.float32),
                          comfort=np.asarray(cfg.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))
     horizon = round(cfg.sampling.grid_horizon / cfg.sampling.dt)

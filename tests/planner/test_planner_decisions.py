@@ -102,6 +102,7 @@ def test_intersection_yields_to_a_crossing_oncoming_vehicle(planner, name):
     assert plan.decision in (Decision.YIELD, Decision.STOP)
     _check_plan(planner, view, prediction, plan)
     far = _oncoming(episode, 200.0, 8.9)
+    planner.reset()            # another situation, not the next cycle: no switch cost from the yield above
     go = planner.plan(view, far)
     assert go.decision is Decision.FOLLOW
     _check_plan(planner, view, far, go)

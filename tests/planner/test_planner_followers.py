@@ -94,11 +94,11 @@ def test_a_lane_change_still_keeps_clear_of_the_follower(monkeypatch):
     assert relieved_any and kept_any
 
 
-@pytest.mark.parametrize("followers_yield, motion", [(True, "hard"), (False, "brake")])
+@pytest.mark.parametrize("followers_yield, motion", [(True, "hard"), (False, "gentle")])
 def test_the_fallback_brakes_for_the_car_ahead_not_for_the_follower(followers_yield, motion):
-    # A car standing 17 m ahead: the stepped stop ("hard") clears it, the ramp ("brake") does not
+    # A car standing 17 m ahead: the stepped stop ("hard") clears it, the ramps ("brake", "gentle") do not
     # (test_fallback). A follower 9 m behind at 12 m/s (constant velocity) hits every stop, the harder ones
-    # sooner: counted, it makes the fallback take the ramp, which runs into the standing car.
+    # sooner: counted, it makes the fallback take the gentlest ramp, which runs into the standing car.
     config = dataclasses.replace(PlannerConfig(), followers_yield=followers_yield)
     view, lanes, s0 = _highway(10.0)
     pred = straight_prediction([lane_pose(lanes, s0 + 17.0), lane_pose(lanes, s0 - 9.0)], [0.0, 12.0])

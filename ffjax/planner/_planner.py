@@ -206,7 +206,7 @@ class FFStreamsPlanner:
                              stats, warm=warm, hit_from_behind=behind)
 
     def _certify(self, index, graph, starts, batch, applicable, out: LevelResult, sampling,
-                 stats: CycleStats, *, warm: bool = False, hit_from_behind: np.ndarray | None = None) -> list[Conf]:
+                 stats: CycleStats, *, hit_from_behind: np.ndarray, warm: bool = False) -> list[Conf]:
         """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call.
         ``warm``: re-sample even when nothing is picked (an all-zero pick buffer), to compile it;
         ``hit_from_behind`` ``[B·N]``: a follower is predicted to run into the candidate (``follower_penalty``)."""
@@ -219,9 +219,8 @@ class FFStreamsPlanner:
         # trajectory of another maneuver than the last cycle's pays switch_cost (no flicker between near ties).
         comfort = cfg.comfort
         extra = 0.0 if comfort is None else comfort.penalty + comfort.penalty_per_excess * out.discomfort
-        cost = out.cost + np.where(out.discomfort > 0, extra, 0.0) + cfg.headway_penalty * out.headway
-        if hit_from_behind is not None:
-            cost = cost + np.where(hit_from_behind, cfg.follower_penalty, 0.0)
+        cost = out.cost + np.where(out.discomfort > 0, extra, 0.0) + cfg.headway_penalty * out.headway \
+            + np.where(hit_from_behind, cfg.follower_penalty, 0.0)
         clear = (first >= steps).all(axis=1)
         safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size
@@ -437,9 +436,8 @@ class FFStreamsPlanner:
             xy, yaw = prediction_window(pred, 0, len(t))
             bare = (0.5 * cfg.collision.ego_length, 0.5 * cfg.collision.ego_width)
             half = (bare[0] + cfg.collision.margin_lon, bare[1] + cfg.collision.margin_lat)
-            followers = np.zeros(pred.num_obstacles, bool)
-            if cfg.followers_yield:
-                followers[: len(scene.followers)] = scene.followers
+            followers = scene.follower_rows(pred.num_obstacles) if cfg.followers_yield \
+                else np.zeros(pred.num_obstacles, bool)
             lane_l = scene.lanes[scene.current]
             counted = [~followers if np.all(np.abs(np.asarray(c.frenet.l) - lane_l) < HEADWAY_LANE_HALF)
                        else np.ones_like(followers) for c in candidates]
@@ -464,13 +462,11 @@ def _followers_yield(out: LevelResult, scene: Scene, lane_l: list[float], none: 
     length) from every candidate that keeps to the ego's lane from a start in it (``lane_l``: each start's lane
     centre), and ``[B·N]`` whether a follower was predicted to hit such a candidate. Only the ego's present lane
     counts: a candidate that changes lanes, or starts in another lane, still has to keep clear of them."""
-    m = len(scene.followers)
     if not scene.followers.any():
         return out, np.zeros(len(out.cost), bool)
     per_start = len(out.cost) // len(lane_l)
     ego_lane = np.repeat(np.abs(np.asarray(lane_l) - scene.lanes[scene.current]) < 0.5, per_start)
-    rows = np.zeros(out.first.shape[1], bool)
-    rows[:m] = scene.followers
+    rows = scene.follower_rows(out.first.shape[1])
     ignore = (ego_lane & out.in_lane)[:, None] & rows[None, :]
     hit = np.asarray((ignore & (out.first < none)).any(axis=1))
     return dataclasses.replace(out, first=np.where(ignore, none, out.first)), hit

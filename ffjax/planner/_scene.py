@@ -51,6 +51,13 @@ class Scene:
     def on_init_lane(self) -> bool:
         return self.current == "init"
 
+    def follower_rows(self, rows: int) -> np.ndarray:
+        """``[rows]`` ``followers`` padded with False to a prediction's rows (its reservation or padding rows
+        after the M obstacles)."""
+        padded = np.zeros(rows, bool)
+        padded[: len(self.followers)] = self.followers
+        return padded
+
 
 def _lane_offset(route: ReferencePath, neighbour: ReferencePath | None, s0: float) -> float | None:
     if neighbour is None:

@@ -13,6 +13,7 @@ from ._planner import FFStreamsPlanner, prediction_window
 from ._stats import CycleStats
 from ._streams import (
     DEFAULT_STREAMS,
+    FIRM_JERK,
     MARGINS,
     STREAMS,
     Stream,
@@ -24,7 +25,7 @@ from ._streams import (
     stream_of_action,
 )
 
-__all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner",
+__all__ = ["Action", "CycleStats", "DEFAULT_LEVELS", "DEFAULT_STREAMS", "Decision", "FFStreamsPlanner", "FIRM_JERK",
            "FrontObstacle", "HEADWAY", "LevelGrid", "LevelParams", "LevelResult", "MARGINS", "Plan",
            "PlannedTrajectory", "Planner", "PlannerConfig", "PlannerTiming", "STREAMS", "Stream", "StreamContext",
            "StreamMargins", "WorldView", "applicable", "check_streams", "level_stages", "prediction_window",

@@ -11,7 +11,7 @@ from ffjax.interface import PlannerTiming
 from ffjax.sampling import SamplingConfig
 from ffjax.search import Domain
 
-from ._streams import DEFAULT_STREAMS, STREAMS, Stream, check_streams
+from ._streams import DEFAULT_STREAMS, FIRM_JERK, STREAMS, Stream, check_streams
 
 __all__ = ["ComfortLimits", "LevelGrid", "PlannerConfig", "DEFAULT_LEVELS", "STREAMS"]
 
@@ -207,7 +207,7 @@ class PlannerConfig:
     reservation_radius: float = 3.0
     reservation_margin: float = 1.0
     reservation_stop_decel: float = 1.5
-    reservation_stop_jerk: float = 1.9
+    reservation_stop_jerk: float = FIRM_JERK
     go_first_margin: float = 0.5
     search_algorithm: str = "wastar"
     search_heuristic: str = "ff"
@@ -219,7 +219,7 @@ class PlannerConfig:
     domain: Domain | None = None
     comfort: ComfortLimits | None = field(default_factory=ComfortLimits)
     fallback_jerk: float = 6.0
-    fallback_gentle_jerk: float = 1.9
+    fallback_gentle_jerk: float = FIRM_JERK
     fallback_steer_time: float = 3.0
     fallback_lat_acc: float = 3.0
     fallback_escape_acc: float = 3.0

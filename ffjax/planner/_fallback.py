@@ -41,6 +41,8 @@ import numpy as np
 
 from ffjax.world import FrenetState
 
+from ._streams import FIRM_JERK
+
 __all__ = ["FallbackLimits", "braking_segments", "choose_candidate", "fallback_candidates", "first_collision",
            "integrate_jerk", "lane_return", "nearest_lane_centre"]
 
@@ -67,7 +69,7 @@ class FallbackLimits:
     kappa_max: float
     escape_acc: float
     full_decel: float
-    gentle_jerk: float = 1.9
+    gentle_jerk: float = FIRM_JERK
 
     def __post_init__(self):
         if not self.full_decel >= self.decel:

@@ -123,6 +123,13 @@ class Stream:
     applies: Callable[[StreamContext], bool]
 
 
+#: The jerk of the planner's firm speed changes, m/s³: the yield stream's hardest jerk-limited slow-downs and
+#: stops, the stop the conflict-zone reservation keeps possible (``PlannerConfig.reservation_stop_jerk``) and the
+#: fallback's gentle stop (``PlannerConfig.fallback_gentle_jerk``). Just below the OPM "aggressive" class's 2 m/s³
+#: jerk bound (``ffjax.sim.OPM_THRESHOLDS``; a test checks it), so none of them makes a drive "abnormal".
+FIRM_JERK = 1.9
+
+
 @dataclass(frozen=True)
 class StreamMargins:
     """The tuning margins of the paper's six grids (m/s unless noted; ``v0`` start speed, ``v_des``
@@ -172,9 +179,9 @@ class StreamMargins:
     stop_spread: float = 8.0
     stop_nearest: float = 0.3
     min_speed_span: float = 0.1
-    ramp_stop_jerks: tuple[float, ...] = (0.5, 0.7, 1.2, 1.9)
+    ramp_stop_jerks: tuple[float, ...] = (0.5, 0.7, 1.2, FIRM_JERK)
     ramp_stop_acc_max: float = 6.0
-    ramp_profiles: tuple[tuple[float, float], ...] = ((0.5, 1.2), (0.7, 1.8), (1.2, 3.0), (1.9, 4.5))
+    ramp_profiles: tuple[tuple[float, float], ...] = ((0.5, 1.2), (0.7, 1.8), (1.2, 3.0), (FIRM_JERK, 4.5))
     follow_ramp: tuple[float, float] = (0.7, 1.3)
 
 

@@ -61,11 +61,11 @@ def ramp_state(profile: RampProfile, s0, t):
     phase = jnp.where(t < e1, 0, jnp.where(t < e2, 1, jnp.where(t < e3, 2, 3)))
     pick = lambda *xs: jnp.select([phase == k for k in range(3)], list(xs[:3]), xs[3])  # noqa: E731
     s_b, v_b = pick(s0, s1, s2, s3), pick(p.v0, v1, v2, v3)
-    a_b = pick(p.a0, a1, a2, 0.0 * a2)
-    j = pick(p.j1, 0.0 * p.j1, p.j3, 0.0 * p.j3)
-    tau = t - pick(0.0 * e1, e1, e2, e3)
+    a_b = pick(p.a0, a1, a2, jnp.zeros_like(a2))
+    j = pick(p.j1, jnp.zeros_like(p.j1), p.j3, jnp.zeros_like(p.j3))
+    tau = t - pick(jnp.zeros_like(e1), e1, e2, e3)
     s, v, a = _advance(s_b, v_b, a_b, j, tau)
-    return s, v, a, j + 0.0 * tau
+    return s, v, a, jnp.broadcast_to(j, jnp.shape(tau))
 
 
 def ramp_jerk_integral(profile: RampProfile, T):

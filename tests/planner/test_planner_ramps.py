@@ -9,11 +9,22 @@ import pytest
 from scenes import straight_prediction, view_of
 
 from ffjax.interface import Decision
-from ffjax.planner import FFStreamsPlanner
+from ffjax.planner import FIRM_JERK, MARGINS, FFStreamsPlanner, PlannerConfig
+from ffjax.planner._fallback import FallbackLimits
 from ffjax.planner._kernels import stopping_distance
 from ffjax.planner._planner import _needed_decel
 from ffjax.sampling import ramp_stop_acc
 from ffjax.sampling._ramp import ramp_stop_distance
+from ffjax.sim import OPM_THRESHOLDS
+
+
+def test_the_firm_jerk_is_below_the_judges_aggressive_bound_and_every_firm_default_is_it():
+    lon_jerk_column = 3                               # (acc, dec, lat acc, long jerk, lat jerk)
+    assert OPM_THRESHOLDS["normal"][lon_jerk_column] < FIRM_JERK < OPM_THRESHOLDS["aggressive"][lon_jerk_column]
+    config = PlannerConfig()
+    assert config.reservation_stop_jerk == config.fallback_gentle_jerk == FIRM_JERK
+    assert FallbackLimits.gentle_jerk == FIRM_JERK    # the dataclass default
+    assert max(MARGINS.ramp_stop_jerks) == max(j for j, _ in MARGINS.ramp_profiles) == FIRM_JERK
 
 
 def _simulated_stop(v, a, jerk, decel, dt=1e-4):

@@ -3,12 +3,15 @@ driver's OPM bounds given the true future (``ffjax.experiment.solve_oracle``)? A
 
 Usage: python experiments/comfort_oracle.py --setup left_turn|straight|overtake|all [--seeds 0-99]
                                             [--json PATH] [--s-bin M] [--v-bin M/S] [--jerk-levels N]
+                                            [--time-gap S]
 
 Prints per set-up: seeds, comfortably solvable share, aggressive-solvable share, median earliest goal time
 of the comfortable profiles; the load average and the wall time. ``--json`` writes
 ``{"rows": [...], "summary": {...}}``: one row per (set-up, seed) with the solvable flags, the earliest goal
 times (s, null if none) and the discretisation. The oracle is conservative (a coarse grid may miss
-solutions), see its docstring.
+solutions), see its docstring. ``--time-gap S`` (the intersections) also keeps the ego S seconds clear of
+every obstacle's path before and after it (a post-encroachment time): with 0 the oracle accepts passing in
+front of a crossing car by a tenth of a second, which no careful driver (and no planner margin) does.
 """
 from __future__ import annotations
 
@@ -45,6 +48,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--s-bin", type=float, default=None, help="s bin, m (default: the set-up's default_grid)")
     parser.add_argument("--v-bin", type=float, default=None, help="speed bin, m/s")
     parser.add_argument("--jerk-levels", type=int, default=None, help="jerk choices per step")
+    parser.add_argument("--time-gap", type=float, default=0.0,
+                        help="s the ego keeps clear of every obstacle before and after it passes a point "
+                             "(intersections; default 0 = touching only)")
     args = parser.parse_args(argv)
     setups = SETUP_NAMES if args.setup == "all" else (args.setup,)
     load0, t0 = os.getloadavg()[0], time.perf_counter()
@@ -57,7 +63,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             base = default_grid(episode)
             grid = dataclasses.replace(base, **{k: v for k, v in (("s_bin", args.s_bin), ("v_bin", args.v_bin),
                                                                   ("jerk_levels", args.jerk_levels)) if v is not None})
-            row = oracle_row(episode, grid)
+            row = oracle_row(episode, grid, time_gap=args.time_gap)
             row["wall_s"] = time.perf_counter() - t_seed
             rows.append(row)
             print(f"{name} seed {seed}: v0 {row['ego_speed']:.2f} comfortable {row['comfortably_solvable']} "

@@ -48,6 +48,7 @@ from ._oracle import (
     blocked_mask,
     box_gap,
     default_grid,
+    dilate_in_time,
     oracle_row,
     solve_oracle,
 )
@@ -94,7 +95,7 @@ from ._workerenv import thread_settings, use_jax_cache
 
 __all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid", "OracleBounds", "OracleGrid",
            "OracleProfile", "OracleResult", "aggressive_grid",
-           "blocked_mask", "box_gap", "oracle_row", "solve_oracle",
+           "blocked_mask", "box_gap", "dilate_in_time", "oracle_row", "solve_oracle",
            "BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
            "scenario_family", "run_benchmark", "scenario_files",
            "DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",

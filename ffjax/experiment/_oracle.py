@@ -49,7 +49,8 @@ from ffjax.vehicle import EGO_VEHICLE
 from ffjax.world import FrenetState, project, to_cartesian
 
 __all__ = ["OracleBounds", "OracleGrid", "OracleProfile", "OracleResult", "COMFORT_BOUNDS", "AGGRESSIVE_BOUNDS",
-           "OVERTAKE_GRID", "aggressive_grid", "default_grid", "solve_oracle", "blocked_mask", "box_gap", "oracle_row"]
+           "OVERTAKE_GRID", "aggressive_grid", "default_grid", "solve_oracle", "blocked_mask", "box_gap",
+           "dilate_in_time", "oracle_row"]
 
 DT, JUDGE_DT = 0.2, 0.1           # s: the cycle (OPM sample) grid and the collision grid
 INFLATE = 0.05                    # m added to the ego's half length and width in the collision tests
@@ -161,6 +162,18 @@ def blocked_mask(episode: Episode, s_grid: np.ndarray, times: np.ndarray, inflat
         if len(times) else np.zeros((0, len(s_grid)), bool)
 
 
+def dilate_in_time(blocked: np.ndarray, steps: int) -> np.ndarray:
+    """``blocked`` ``[T, S]`` widened by ``steps`` time steps to each side: a cell is blocked when it was at
+    any time within ``steps`` of it (a post-encroachment time gap of ``steps`` · the mask's step)."""
+    if steps < 0:
+        raise ValueError(f"dilate_in_time: steps must be >= 0, got {steps}")
+    if steps == 0 or len(blocked) == 0:
+        return blocked
+    count = np.concatenate([np.zeros((1, blocked.shape[1]), np.int64), np.cumsum(blocked, axis=0)])
+    i = np.arange(len(blocked))
+    return (count[np.minimum(i + steps + 1, len(blocked))] - count[np.maximum(i - steps, 0)]) > 0
+
+
 def _goal_mask(episode: Episode, s_grid: np.ndarray) -> np.ndarray:
     """Whether the route point at each s lies in a goal shape (the episode's ``_in_goal`` test)."""
     x, y, _, _, _ = episode.lanes.path.interpolate(s_grid)
@@ -235,14 +248,20 @@ def _min_speed(sd, sdd, j):
 
 
 def solve_oracle(episode: Episode, bounds: OracleBounds = COMFORT_BOUNDS, grid: OracleGrid | None = None, *,
-                 lane_change: bool | None = None) -> OracleResult:
+                 lane_change: bool | None = None, time_gap: float = 0.0) -> OracleResult:
     """Search a profile within ``bounds`` reaching the goal of ``episode`` without collision (module doc).
 
-    ``lane_change`` (default: where the set-up ``requires_passing``) allows the lateral manoeuvre."""
+    ``lane_change`` (default: where the set-up ``requires_passing``) allows the lateral manoeuvre.
+    ``time_gap`` (s, intersections only): the ego box at s must also stay clear of every obstacle for that long
+    before and after (a post-encroachment time; 0 = touching only, which accepts passing a crossing car by
+    a tenth of a second)."""
     path = episode.lanes.path
     grid = grid or default_grid(episode)
     if lane_change is None:
         lane_change = episode.setup.requires_passing is not None
+    if time_gap < 0 or (time_gap > 0 and lane_change):
+        raise ValueError(f"solve_oracle: time_gap must be >= 0 and is implemented for the intersections' blocked "
+                         f"mask only (set-up {episode.setup.name!r}, lane_change={lane_change}), got {time_gap}")
     width = None
     if lane_change:
         if episode.lanes.left is None:
@@ -259,7 +278,8 @@ def solve_oracle(episode: Episode, bounds: OracleBounds = COMFORT_BOUNDS, grid: 
     s_grid = np.arange(s0 - 1.0, path.s[-1] + 50.0, S_FINE)
     goal = _goal_mask(episode, s_grid)
     goal_ok = goal[:-1] & goal[1:]                          # both grid neighbours inside
-    blocked = None if lane_change else blocked_mask(episode, s_grid, times)
+    blocked = None if lane_change else dilate_in_time(blocked_mask(episode, s_grid, times),
+                                                      int(round(time_gap / JUDGE_DT)))
     s_req = None
     if episode.setup.requires_passing is not None and episode.setup.requires_passing in episode.names:
         tr = episode.tracks[episode.names.index(episode.setup.requires_passing)]
@@ -370,15 +390,15 @@ def _grid_record(grid: OracleGrid) -> dict:
                 lane_change_durations=list(grid.lane_change_durations), lane_change_every=grid.lane_change_every)
 
 
-def oracle_row(episode: Episode, grid: OracleGrid | None = None) -> dict:
+def oracle_row(episode: Episode, grid: OracleGrid | None = None, *, time_gap: float = 0.0) -> dict:
     """One JSON row: the comfortable search of ``episode`` on ``grid`` (default: ``default_grid``) and the
-    aggressive one on ``aggressive_grid(grid)``."""
+    aggressive one on ``aggressive_grid(grid)``, both with ``time_gap`` (``solve_oracle``)."""
     grid = grid or default_grid(episode)
-    comfort = solve_oracle(episode, COMFORT_BOUNDS, grid)
-    aggressive = solve_oracle(episode, AGGRESSIVE_BOUNDS, aggressive_grid(grid))
+    comfort = solve_oracle(episode, COMFORT_BOUNDS, grid, time_gap=time_gap)
+    aggressive = solve_oracle(episode, AGGRESSIVE_BOUNDS, aggressive_grid(grid), time_gap=time_gap)
     return dict(setup=episode.setup.name, seed=episode.seed, ego_speed=episode.ego_speed,
                 comfortably_solvable=comfort.solvable, comfort_goal_time=comfort.goal_time,
                 aggressive_solvable=aggressive.solvable, aggressive_goal_time=aggressive.goal_time,
                 max_states=max(comfort.max_states, aggressive.max_states),
                 grid=_grid_record(grid), aggressive_grid=_grid_record(aggressive_grid(grid)),
-                margin=COMFORT_BOUNDS.margin, inflate=INFLATE)
+                margin=COMFORT_BOUNDS.margin, inflate=INFLATE, time_gap=time_gap)

@@ -1,5 +1,6 @@
 """The comfort oracle: its profiles pass the episode's own judges, a blocked route is unsolvable, the blocked
-mask agrees with the drivability checker, a finer grid changes no answer."""
+mask agrees with the drivability checker, a finer grid changes no answer, a time gap holds against the
+drivability checker with the obstacles shifted in time."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from ffjax.collision import boxes_collide_dc
-from ffjax.experiment import COMFORT_BOUNDS, OracleGrid, blocked_mask, box_gap, solve_oracle
+from ffjax.experiment import COMFORT_BOUNDS, OracleGrid, blocked_mask, box_gap, dilate_in_time, solve_oracle
 from ffjax.sim import comfort_maxima, make_episode, opm_class
 from ffjax.sim._episode import _in_goal, _obstacle_poses
 from ffjax.vehicle import EGO_VEHICLE
@@ -129,3 +130,35 @@ def test_overtake_profile_passes_the_episode_judges():
     s_front = project(episode.lanes.path, np.interp(result.goal_time, front.t, front.x),
                       np.interp(result.goal_time, front.t, front.y))[0]
     assert result.profile.s[-1] - EGO_VEHICLE.length / 2 > s_front + front.length / 2
+
+
+@pytest.mark.parametrize("steps", [0, 1, 3, 12])
+def test_dilate_in_time_matches_a_loop(steps):
+    blocked = np.random.default_rng(steps).random((40, 7)) < 0.08
+    expected = np.array([[blocked[max(i - steps, 0): i + steps + 1, j].any() for j in range(7)] for i in range(40)])
+    assert np.array_equal(dilate_in_time(blocked, steps), expected)
+    with pytest.raises(ValueError, match="steps"):
+        dilate_in_time(blocked, -1)
+
+
+@needs_real
+def test_a_time_gap_profile_stays_clear_of_the_obstacles_shifted_by_up_to_the_gap(straight):
+    """The profile found with a 1 s gap is collision free (drivability checker) against every obstacle moved
+    anywhere from 1 s earlier to 1 s later along its true track, where the profile without the gap is not
+    (seed 8 passes the crossing car ~1 s ahead of it); the gap can only delay the goal."""
+    episode = make_episode(straight, 8)
+    free, gapped = solve_oracle(episode), solve_oracle(episode, time_gap=1.0)
+    assert free.solvable and gapped.solvable and free.profile is not None and gapped.profile is not None
+    assert gapped.goal_time > free.goal_time
+    lengths = np.array([tr.length for tr in episode.tracks])
+    widths = np.array([tr.width for tr in episode.tracks])
+
+    def hit_at(profile, shift):
+        poses = _obstacle_poses(episode, profile.judge_t + shift)
+        return boxes_collide_dc(profile.judge_pose, poses, lengths, widths, ego_length=EGO_VEHICLE.length,
+                                ego_width=EGO_VEHICLE.width) is not None
+    shifts = np.arange(-1.0, 1.0001, 0.1)
+    assert not any(hit_at(gapped.profile, shift) for shift in shifts)
+    assert any(hit_at(free.profile, shift) for shift in shifts)
+    with pytest.raises(ValueError, match="time_gap"):
+        solve_oracle(episode, time_gap=-0.5)

@@ -37,7 +37,6 @@ from ffjax.collision import ObstacleWindow
 from ffjax.experiment import write_csv, write_json
 from ffjax.interface import WorldView
 from ffjax.planner import (
-    HEADWAY,
     FFStreamsPlanner,
     LevelGrid,
     LevelParams,
@@ -146,14 +145,7 @@ def level_inputs(config: PlannerConfig, name: str, seed: int):
     xy, yaw = prediction_window(top, 0, config.sampling.num_steps + config.brake_steps)
     window = ObstacleWindow(xy, yaw, top.prob.astype(np.float32), top.length.astype(np.float32),
                             top.width.astype(np.float32))
-    params = LevelParams(dt=np.float32(config.sampling.dt), decel=np.float32(config.brake_decel),
-                         a_lat_max=np.float32(config.a_lat_max), zone=np.full(2, np.inf, np.float32),
-                         ego_half=np.float32(2.3), stop_line=np.float32(np.inf),
-                         stop_decel=np.full(start.s.shape[0], np.inf, np.float32),
-                         stop_jerk=np.float32(config.reservation_stop_jerk),
-                         reserved_from=np.full(start.s.shape[0], np.inf, np.float32),
-                         reserved_until=np.full(start.s.shape[0], -np.inf, np.float32),
-                         comfort=np.asarray(config.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))
+    params = LevelParams.of(config, 2.3, start.s.shape[0])
     return (config.sampling, config.collision, path, start, ctx, window, window, params)
 
 

@@ -18,9 +18,11 @@ import dataclasses
 import functools
 import types
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 from jax.typing import ArrayLike
 
@@ -29,6 +31,9 @@ from ffjax.collision import ObstacleWindow, check_collisions, fusion_barrier
 from ffjax.sampling import MASK_NAMES, Candidates, FrenetStart, path_at, sample_candidates
 
 from ._streams import MARGINS, stream_grids
+
+if TYPE_CHECKING:
+    from ._config import PlannerConfig
 
 __all__ = ["BLOCK_CANDIDATES", "KernelStage", "LevelParams", "LevelResult", "block_size", "evaluate_level",
            "level_stages", "resample_picks", "stopping_distance", "TRAJECTORY_FIELDS"]
@@ -74,6 +79,22 @@ class LevelParams:
     reserved_until: HostOrDevice
     comfort: HostOrDevice
     headway: HostOrDevice
+
+    @classmethod
+    def of(cls, config: PlannerConfig, ego_half: float, num_starts: int, *, zone=None, stop_line: float = np.inf,
+           stop_decel=None, reserved_from=None, reserved_until=None) -> LevelParams:
+        """One level call's params: the grid step, braking tail, a_lat_max, stop jerk and comfort bounds from
+        ``config``, ``HEADWAY``, ``ego_half`` (m) and the conflict-zone fields (``[B]`` each, ``num_starts`` = B),
+        which default to "no zone, nothing reserved"."""
+        per_start = lambda value, default: np.asarray(  # noqa: E731
+            np.full(num_starts, default) if value is None else value, np.float32)
+        return cls(dt=np.float32(config.sampling.dt), decel=np.float32(config.brake_decel),
+                   a_lat_max=np.float32(config.a_lat_max),
+                   zone=np.asarray((np.inf, np.inf) if zone is None else zone, np.float32),
+                   ego_half=np.float32(ego_half), stop_line=np.float32(stop_line),
+                   stop_decel=per_start(stop_decel, np.inf), stop_jerk=np.float32(config.reservation_stop_jerk),
+                   reserved_from=per_start(reserved_from, np.inf), reserved_until=per_start(reserved_until, -np.inf),
+                   comfort=np.asarray(config.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))
 
 
 @struct.dataclass

@@ -36,7 +36,6 @@ from ._config import LevelGrid, PlannerConfig
 from ._fallback import FallbackLimits, choose_candidate, fallback_candidates, first_collision
 from ._graph import Conf, ConfGraph, Edge
 from ._kernels import (
-    HEADWAY,
     HEADWAY_LANE_HALF,
     TRAJECTORY_FIELDS,
     LevelParams,
@@ -185,13 +184,8 @@ class FFStreamsPlanner:
         needed = RAMP_ROOM * _needed_decel(np.array([q.frenet[1] for q in starts]),
                                            np.array([q.frenet[2] for q in starts]), gaps, cfg.reservation_stop_jerk)
         stop_decel = np.maximum(cfg.reservation_stop_decel, needed).astype(np.float32)
-        params = LevelParams(dt=np.float32(dt), decel=np.float32(cfg.brake_decel),
-                             a_lat_max=np.float32(cfg.a_lat_max), zone=zone,
-                             ego_half=np.float32(scene.ego_half_length), stop_line=np.float32(stop_line),
-                             stop_decel=stop_decel, stop_jerk=np.float32(cfg.reservation_stop_jerk),
-                             reserved_from=reserved_from, reserved_until=reserved_until,
-                             comfort=np.asarray(cfg.comfort_bounds, np.float32),
-                             headway=np.asarray(HEADWAY, np.float32))
+        params = LevelParams.of(cfg, scene.ego_half_length, len(starts), zone=zone, stop_line=stop_line,
+                                stop_decel=stop_decel, reserved_from=reserved_from, reserved_until=reserved_until)
         out = evaluate_level(sampling or cfg.nominal_sampling, cfg.collision, path, batch_start, batch_ctx, root,
                              chained, params, level=level, streams=streams, brake_steps=cfg.brake_steps)
         out = jax.tree.map(np.asarray, out)

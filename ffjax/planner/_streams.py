@@ -45,8 +45,8 @@ from ffjax.search import Domain, driving_domain, maneuvers
 if TYPE_CHECKING:
     from ._config import LevelGrid
 
-__all__ = ["DEFAULT_STREAMS", "MARGINS", "STREAMS", "Stream", "StreamContext", "StreamMargins", "applicable",
-           "check_streams", "stream_grids", "stream_of_action"]
+__all__ = ["DEFAULT_STREAMS", "FIRM_JERK", "MARGINS", "STREAMS", "Stream", "StreamContext", "StreamMargins",
+           "applicable", "check_streams", "per_horizon_slot", "stream_grids", "stream_of_action"]
 
 
 @struct.dataclass
@@ -153,10 +153,10 @@ class StreamMargins:
             point.
         min_speed_span: a speed grid spans at least this, so linspace never collapses.
         ramp_stop_jerks: the jerks of the yield stream's jerk-limited stops before a conflict zone, one per horizon
-            slot from the last; each stop's deceleration cap is the least that ends it at its stop point
+            slot (``per_horizon_slot``); each stop's deceleration cap is the least that ends it at its stop point
             (``ramp_stop_acc``, at most ``ramp_stop_acc_max``).
         ramp_profiles: (jerk m/s³, acceleration m/s²) limits of the yield stream's jerk-limited slow-downs
-            (``ramp_grid``), one per horizon of a level from the last (the acceleration is capped at the
+            (``ramp_grid``), one per horizon slot (``per_horizon_slot``; the acceleration is capped at the
             level's a_max, so the hard ones brake that hard only at the emergency level): a gentle, a firm
             and an "aggressive"-class one (jerk < 2).
         follow_ramp: the follow stream's jerk-limited speed changes, (jerk, acceleration): a comfortable
@@ -205,10 +205,18 @@ def cruise_grid(ctx: StreamContext, level: "LevelGrid", lane_l, v_lo, v_hi, n: i
                                  level.horizons, v_desired=ctx.v_desired, l_desired=lane_l, lat_stretch=lat_stretch)
 
 
+def per_horizon_slot(values: tuple, slots: int) -> np.ndarray:
+    """``values`` (gentle to hard) spread over a level's ``slots`` horizon slots: the last ``slots`` of them where
+    there are enough, else each value over a run of consecutive slots (a dense level with many horizons)."""
+    if slots <= len(values):
+        return np.asarray(values[len(values) - slots:], np.float32)
+    return np.asarray([values[i * len(values) // slots] for i in range(slots)], np.float32)
+
+
 def ramp_slowdown_grid(ctx: StreamContext, level: "LevelGrid", v_lo, v_hi, n: int) -> EndGrid:
     """Jerk-limited slow-downs in the current lane to ``n`` speeds in [v_lo, v_hi], one ``MARGINS.ramp_profiles``
-    entry per horizon slot (the last ones first), all ending their grid at the level's horizon."""
-    profiles = np.array(MARGINS.ramp_profiles[-len(level.horizons):], np.float32)
+    entry per horizon slot (``per_horizon_slot``), all ending their grid at the level's horizon."""
+    profiles = per_horizon_slot(MARGINS.ramp_profiles, len(level.horizons))
     v_lo = jnp.maximum(v_lo, 0.0)
     v_hi = jnp.maximum(v_hi, v_lo + MARGINS.min_speed_span)
     return ramp_grid(jnp.linspace(v_lo, v_hi, n), lateral_targets(ctx, ctx.lane_l, level),
@@ -218,10 +226,11 @@ def ramp_slowdown_grid(ctx: StreamContext, level: "LevelGrid", v_lo, v_hi, n: in
 
 def ramp_stop_grid(ctx: StreamContext, level: "LevelGrid", s_stop, n: int) -> EndGrid:
     """Jerk-limited stops (``EndGrid.ramp_lon`` to v = 0) in the current lane at the ``n`` stop points of
-    ``stop_grid``, one ``MARGINS.ramp_stop_jerks`` entry per horizon slot: each one's deceleration cap is the
-    least that brings the ego's centre to rest at its point from the start's speed and acceleration."""
+    ``stop_grid``, one ``MARGINS.ramp_stop_jerks`` entry per horizon slot (``per_horizon_slot``): each one's
+    deceleration cap is the least that brings the ego's centre to rest at its point from the start's speed and
+    acceleration."""
     m = MARGINS
-    jerks = jnp.asarray(m.ramp_stop_jerks[-len(level.horizons):], jnp.float32)
+    jerks = jnp.asarray(per_horizon_slot(m.ramp_stop_jerks, len(level.horizons)))
     points = _stop_points(ctx, s_stop, n)
     acc = ramp_stop_acc(ctx.v0, ctx.a0, jnp.maximum(points - ctx.s0, 0.0)[None, :], jerks[:, None], m.ramp_stop_acc_max)
     # The lateral move ends well before the stop (T = 3/4 of its duration, at least 1 s): near rest the path

@@ -50,13 +50,8 @@ def _level_inputs(cfg: PlannerConfig):
                               pred.width.astype(np.float32))
 
     zone_start = root.s + 90.0
-    params = LevelParams(dt=np.float32(cfg.sampling.dt), decel=np.float32(cfg.brake_decel),
-                         a_lat_max=np.float32(cfg.a_lat_max), zone=np.array([zone_start, zone_start + 15], np.float32),
-                         ego_half=np.float32(2.3), stop_line=np.float32(zone_start - 1.0),
-                         stop_decel=np.array([2.0, 4.0], np.float32), stop_jerk=np.float32(cfg.reservation_stop_jerk),
-                         reserved_from=np.array([np.inf, 0.0], np.float32),
-                         reserved_until=np.array([3.0, 2.0], np.float32),
-                         comfort=np.asarray(cfg.comfort_bounds, np.float32), headway=np.asarray(HEADWAY, np.float32))
+    params = LevelParams.of(cfg, 2.3, 2, zone=(zone_start, zone_start + 15), stop_line=zone_start - 1.0,
+                            stop_decel=[2.0, 4.0], reserved_from=[np.inf, 0.0], reserved_until=[3.0, 2.0])
     horizon = round(cfg.sampling.grid_horizon / cfg.sampling.dt)
     return (cfg.nominal_sampling, cfg.collision, path, start, ctx, window(0), window(horizon), params)
 

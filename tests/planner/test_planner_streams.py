@@ -25,6 +25,7 @@ from ffjax.planner import (
     stream_grids,
     stream_of_action,
 )
+from ffjax.planner._streams import MARGINS, per_horizon_slot
 from ffjax.predict import Prediction
 from ffjax.sampling import MASK_NAMES, velocity_keeping_grid
 from ffjax.search import driving_domain, maneuvers, parse_domain
@@ -133,6 +134,26 @@ def test_grids_are_concatenated_in_registry_order():
         for field in ("T", "s_end", "v_end", "l_end", "quintic_lon", "v_desired"):
             np.testing.assert_allclose(np.asarray(getattr(grid, field))[j * level.size:(j + 1) * level.size],
                                        np.asarray(getattr(part, field)), rtol=1e-6, err_msg=f"{s.name}.{field}")
+
+
+@pytest.mark.parametrize("horizons", [(3.0, 4.0, 5.0), tuple(np.round(np.arange(3.8, 5.01, 0.2), 1))])
+def test_a_level_with_more_horizons_than_ramp_profiles_builds_its_grids(horizons):
+    """A dense level (bench_cycle's, 7 horizons) spreads the 4 ramp profiles and stop jerks over its horizon
+    slots, gentle to hard, instead of failing to broadcast 4 of them to 7; a default level keeps the last ones."""
+    level = dataclasses.replace(DEFAULT_LEVELS[0], horizons=horizons)
+    ctx = _context(has_leader=False, has_stop=True, stop_s=40.0)            # the yield stops before a zone
+    grid = jax.jit(stream_grids, static_argnums=(1, 2))(ctx, level, DEFAULT_STREAMS)
+    assert grid.size == len(DEFAULT_STREAMS) * level.size
+    jerks = per_horizon_slot(MARGINS.ramp_stop_jerks, len(horizons))
+    if len(horizons) <= len(MARGINS.ramp_stop_jerks):
+        np.testing.assert_array_equal(jerks, np.float32(MARGINS.ramp_stop_jerks[-len(horizons):]))
+    else:
+        assert set(jerks.tolist()) == set(np.float32(MARGINS.ramp_stop_jerks).tolist())
+        assert np.all(np.diff(jerks) >= 0)                      # gentle to hard, each over consecutive slots
+    part = slice(STREAMS.index("yield") * level.size, (STREAMS.index("yield") + 1) * level.size)
+    ramps = np.asarray(grid.ramp_jerk)[part][np.asarray(grid.ramp_lon)[part]]
+    assert ramps.size and set(np.unique(ramps).tolist()) <= set(
+        np.float32([j for j, _ in MARGINS.ramp_profiles] + list(MARGINS.ramp_stop_jerks)).tolist())
 
 
 def test_applicability_follows_the_registry():

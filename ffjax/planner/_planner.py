@@ -48,14 +48,13 @@ from ._reservation import with_conflict_reservation
 from ._scene import Scene, analyse_scene, stream_context
 from ._stats import CycleStats
 from ._streams import applicable, stream_of_action
-from ._warmup import placeholder_prediction, warm_levels, warm_shapes
+from ._warmup import obstacle_bucket, placeholder_prediction, warm_levels, warm_shapes
 
 log = logging.getLogger(__name__)
 
 __all__ = ["FFStreamsPlanner", "prediction_window"]
 
 PATH_BUCKET = 512          # path points (256 m at ds = 0.5 m)
-OBSTACLE_BUCKET = 4        # obstacles: the collision kernel compiles once per multiple of this
 _FAR = 1e5                 # where padding obstacles stand, m
 STOPPED_SPEED = 0.5        # m/s: a plan ending slower than this brings the ego to rest
 RAMP_ROOM = 1.5            # a start too fast for the gentle stop may brake this much harder than it now must
@@ -78,11 +77,11 @@ def prediction_window(prediction: Prediction, start: int, steps: int) -> tuple[n
 
 def _obstacle_window(pred: Prediction, start: int, steps: int) -> ObstacleWindow:
     """The prediction over ``steps`` steps from grid index ``start`` (see ``prediction_window``), M padded
-    to a multiple of ``OBSTACLE_BUCKET`` with point obstacles far away (never colliding)."""
+    to its ``obstacle_bucket`` with point obstacles far away (never colliding)."""
     xy, yaw = prediction_window(pred, start, steps)
     prob, length, width = pred.prob, pred.length, pred.width
     m = xy.shape[0]
-    pad = -m % OBSTACLE_BUCKET if m else OBSTACLE_BUCKET
+    pad = obstacle_bucket(m) - m
     if not pad:
         return ObstacleWindow(xy, yaw, prob, length, width)
     k, s = xy.shape[1], xy.shape[2]
@@ -315,7 +314,7 @@ class FFStreamsPlanner:
         """Compile every kernel a cycle on this map can reach, so that no cycle compiles.
 
         Runs all levels on ``prediction`` (no search), then every level, the emergency level and the
-        certification re-sampling once per obstacle bucket (``OBSTACLE_BUCKET``) from the smallest up to
+        certification re-sampling once per obstacle bucket (``obstacle_bucket``) from the smallest up to
         the one holding ``max_obstacles`` predicted obstacles (default: the prediction's count) plus the
         reservation's ``RESERVATION_PIECES`` virtual rows where the view has a conflict zone, with the
         prediction's modes K and, for the bucket an empty prediction falls into, K = 1 as well. The
@@ -326,7 +325,7 @@ class FFStreamsPlanner:
         release_compiled_kernels()
         self._cycle(view, prediction, search=False)
         pred = self._check_prediction(prediction)
-        for count, modes in warm_shapes(self.config, view, pred, max_obstacles, OBSTACLE_BUCKET):
+        for count, modes in warm_shapes(self.config, view, pred, max_obstacles):
             warm_levels(self, view, placeholder_prediction(prediction.t, count, modes, _FAR))
 
     def reset(self) -> None:

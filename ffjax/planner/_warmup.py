@@ -13,15 +13,29 @@ from ._reservation import RESERVATION_PIECES
 from ._scene import analyse_scene
 from ._stats import CycleStats
 
-__all__ = ["placeholder_prediction", "warm_levels", "warm_shapes"]
+__all__ = ["obstacle_bucket", "placeholder_prediction", "warm_levels", "warm_shapes"]
+
+SMALLEST_OBSTACLE_BUCKET = 4
 
 
-def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_obstacles: int | None,
-                bucket: int) -> list[tuple[int, int]]:
+def obstacle_bucket(count: int) -> int:
+    """The obstacle count M a prediction of ``count`` obstacles is padded to: the smallest power of two
+    >= max(count, ``SMALLEST_OBSTACLE_BUCKET``). The level kernels compile once per bucket; doubling keeps a
+    dense recorded scene's buckets few (70 obstacles in reach: 6 buckets instead of the 18 multiples of 4
+    there were, each ~10 kernels holding ~800 memory mappings: the warm-up alone passed ``vm.max_map_count``)
+    for at most twice the obstacles' work in the collision test."""
+    if count < 0:
+        raise ValueError(f"obstacle_bucket: count must be >= 0, got {count}")
+    return max(SMALLEST_OBSTACLE_BUCKET, 1 << (max(count, 1) - 1).bit_length())
+
+
+
+def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_obstacles: int | None
+                ) -> list[tuple[int, int]]:
     """(obstacle count, modes K) pairs, one per obstacle bucket an episode starting at ``view`` can meet:
-    every bucket up to the one holding ``max_obstacles`` predicted obstacles (default: ``pred``'s count) plus
-    the conflict reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict zone, at ``pred``'s K;
-    the first bucket (where an empty prediction, K = 1, lands too) also at K = 1."""
+    every bucket (``obstacle_bucket``) up to the one holding ``max_obstacles`` predicted obstacles (default:
+    ``pred``'s count) plus the conflict reservation's ``RESERVATION_PIECES`` rows where ``view`` has a conflict
+    zone, at ``pred``'s K; the first bucket (where an empty prediction, K = 1, lands too) also at K = 1."""
     if max_obstacles is None:
         max_obstacles = pred.num_obstacles
     if max_obstacles < 0:
@@ -29,8 +43,11 @@ def warm_shapes(config: PlannerConfig, view: WorldView, pred: Prediction, max_ob
     if config.conflict_reservation and view.conflict_s is not None and max_obstacles:
         max_obstacles += RESERVATION_PIECES
     modes = pred.num_modes if pred.num_obstacles else config.collision.num_modes     # K yet unseen
-    buckets = range(1, max(1, -(-max_obstacles // bucket)) + 1)
-    shapes = [(b * bucket, modes) for b in buckets]
+    top = obstacle_bucket(max_obstacles)
+    shapes, bucket = [], SMALLEST_OBSTACLE_BUCKET
+    while bucket <= top:
+        shapes.append((bucket, modes))
+        bucket *= 2
     if modes != 1:
         shapes.append((0, 1))
     return shapes

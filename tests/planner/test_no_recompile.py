@@ -115,3 +115,25 @@ def test_warmup_covers_every_obstacle_count_up_to_max_obstacles():
     for m in range(10):
         planner.plan(view, ahead(m))
     assert len(_compiles) == before, f"{len(_compiles) - before} compilations for 0..9 obstacles after warmup"
+
+
+def test_obstacle_buckets_double_and_warmup_lists_each_bucket_a_count_up_to_the_maximum_falls_in():
+    from ffjax.planner._reservation import RESERVATION_PIECES
+    from ffjax.planner._warmup import obstacle_bucket, warm_shapes
+
+    for count in range(300):
+        bucket = obstacle_bucket(count)
+        assert bucket >= max(count, 1) and bucket & (bucket - 1) == 0, (count, bucket)
+        assert bucket == 4 or bucket < 2 * count, f"{count} obstacles padded to {bucket}: more than doubled"
+    with pytest.raises(ValueError, match="count"):
+        obstacle_bucket(-1)
+    view, episode = view_of("overtake", 12.0)
+    pred = straight_prediction([lane_pose(episode.lanes, 40.0)], [5.0])
+    config = FFStreamsPlanner().config
+    reserved = RESERVATION_PIECES if config.conflict_reservation and view.conflict_s is not None else 0
+    for top in (0, 3, 9, 70):
+        shapes = warm_shapes(config, view, pred, top)
+        wanted = sorted({obstacle_bucket(m + (reserved if m else 0)) for m in range(top + 1)})
+        assert [count for count, _ in shapes if count] == wanted, (top, shapes)
+    # a dense recorded highway (70 obstacles in reach): 4 .. 128, not the 18 or more multiples of 4 of before
+    assert len(warm_shapes(config, view, pred, 70)) == 6

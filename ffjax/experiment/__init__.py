@@ -87,7 +87,7 @@ from ._rows import (
     row_provenance,
     run_row,
 )
-from ._scenario_bench import run_benchmark, scenario_files
+from ._scenario_bench import ScenarioRunner, ScenarioTask, run_benchmark, run_scenario_tasks, scenario_files
 from ._soak import NonFinitePlanError, SoakRunner, run_soak, soak_tasks
 from ._sweep import jax_cache_arg, parse_grid, parse_value, point_summary, run_sweep, summary_table, wilson
 from ._tables import PAPER, paper_summary, run_paper_tables
@@ -97,7 +97,8 @@ __all__ = ["AGGRESSIVE_BOUNDS", "COMFORT_BOUNDS", "OVERTAKE_GRID", "default_grid
            "OracleProfile", "OracleResult", "aggressive_grid",
            "blocked_mask", "box_gap", "dilate_in_time", "oracle_row", "solve_oracle",
            "BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
-           "scenario_family", "run_benchmark", "scenario_files",
+           "scenario_family", "run_benchmark", "run_scenario_tasks", "scenario_files", "ScenarioRunner",
+           "ScenarioTask",
            "DuplicateRowError", "ImportReport", "OUTCOMES", "Provenance", "RESULT_FIELDS", "RESULT_KEY_FIELDS",
            "ResultsStore", "RowError", "RowProblem", "UNKNOWN", "canonical_config", "code_version", "config_hash",
            "provenance", "validate_row",

@@ -25,7 +25,7 @@ from ffjax.sim import SCENARIO_OUTCOMES, ScenarioEpisode
 
 from ._results import write_transaction
 
-__all__ = ["BENCHMARK_FIELDS", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
+__all__ = ["BENCHMARK_FIELDS", "BENCHMARK_KEY", "BenchmarkStore", "benchmark_row", "failures_table", "family_table",
            "scenario_family"]
 
 _FAMILIES = (   # (file-name pattern, family), first match wins
@@ -35,7 +35,7 @@ _FAMILIES = (   # (file-name pattern, family), first match wins
     (r"^CHN_SIND", "SinD"))
 PLANNER_MAPS = "planner maps"
 
-_KEY = ("planner", "predictor", "scenario", "problem_id", "config_hash", "code_version")
+BENCHMARK_KEY = ("planner", "predictor", "scenario", "problem_id", "config_hash", "code_version")   # code last
 _COLUMNS = (("planner", "TEXT"), ("predictor", "TEXT"), ("scenario", "TEXT"), ("problem_id", "INTEGER"),
             ("config_hash", "TEXT"), ("code_version", "TEXT"), ("family", "TEXT"), ("outcome", "TEXT"),
             ("success", "INTEGER"), ("reason", "TEXT"), ("goal_time", "REAL"), ("time", "REAL"), ("dt", "REAL"),
@@ -88,7 +88,7 @@ class BenchmarkStore:
         outcomes = ", ".join(f"'{o}'" for o in SCENARIO_OUTCOMES)
         columns = ", ".join(f"{name} {kind}" for name, kind in _COLUMNS)
         self._db.execute(f"CREATE TABLE IF NOT EXISTS scenario_runs ({columns}, CHECK (outcome IN ({outcomes})), "
-                         f"CHECK (success IN (0, 1)), UNIQUE ({', '.join(_KEY)})) STRICT")
+                         f"CHECK (success IN (0, 1)), UNIQUE ({', '.join(BENCHMARK_KEY)})) STRICT")
         present = {r[1] for r in self._db.execute("PRAGMA table_info(scenario_runs)")}
         for name, kind in _COLUMNS:      # columns added since the store was created
             if name not in present:

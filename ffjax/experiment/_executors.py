@@ -5,7 +5,9 @@
     report = executor.run(tasks, ResultsStore(path))      # skips rows already in the store
 
 A task is one episode: (planner, predictor, map, scenario, point, params, seed), keyed like its row with
-the ``config_hash`` of its resolved config and the ``code_version``. Tasks are independent;
+the ``config_hash`` of its resolved config and the ``code_version`` (any task with a ``key`` whose last
+field is the code version and a ``config_json`` runs the same way: the scenario benchmark's ``ScenarioTask``
+into its ``BenchmarkStore``). Tasks are independent;
 workers are long-lived (each owns one ``Workspace``: its JIT-compiled kernels and loaded set-ups are reused
 across episodes, the first episode of a worker compiles for ~20-40 s). Only the parent process writes the
 store: a row is appended once, when its task returns, and a task whose key is already stored is never run or
@@ -136,7 +138,7 @@ class RunReport:
 class _Executor:
     """Shared bookkeeping: dedupe against the store, bounded retries, parent-only writes."""
 
-    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] | None = None,
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Any], dict] | None = None,
                  jax_cache: str | Path | None = None, threads: int = 1):
         if workers is not None and workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
@@ -271,7 +273,7 @@ class RayExecutor(_Executor):
     ``address``: None starts a local Ray instance (unless one is initialized already), ``"auto"`` or
     ``"ray://host:10001"`` joins a cluster. The nodes need ffjax installed (the actors import it)."""
 
-    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Task], dict] | None = None,
+    def __init__(self, workers: int | None = None, *, retries: int = 2, fn: Callable[[Any], dict] | None = None,
                  jax_cache: str | Path | None = None, address: str | None = None, threads: int = 1):
         self.ray = import_ray()
         if not self.ray.is_initialized():
@@ -322,10 +324,10 @@ class _Worker:
 
 
 #: The task function of this worker process of a ``LocalExecutor`` pool (set once by ``_init_worker``).
-_worker_fn: Callable[[Task], dict] | None = None
+_worker_fn: Callable[[Any], dict] | None = None
 
 
-def _init_worker(fn: Callable[[Task], dict], jax_cache: str | None, threads: int = 1) -> None:
+def _init_worker(fn: Callable[[Any], dict], jax_cache: str | None, threads: int = 1) -> None:
     global _worker_fn
     _pin_threads(threads)
     use_jax_cache(jax_cache)
@@ -349,7 +351,7 @@ def import_ray():
 
 
 def make_executor(kind: str, workers: int | None = None, *, retries: int = 2, address: str | None = None,
-                  jax_cache: str | Path | None = None, fn: Callable[[Task], dict] | None = None,
+                  jax_cache: str | Path | None = None, fn: Callable[[Any], dict] | None = None,
                   threads: int = 1) -> _Executor:
     """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (see the module docstring); ``jax_cache``:
     a persistent JAX compilation cache folder shared by the workers (``use_jax_cache``); ``fn``: the task

@@ -3,8 +3,8 @@ problem.
 
 ``run_benchmark(argv)`` runs ``ffjax.sim.run_scenario`` on the folder's ``*.xml`` files in name order (the
 first ``--limit``), one planner (``--planner``: ffstreams, the motion-primitive baseline, or the reactive
-planner peer ``ffjax.baselines.ReactivePeer``, all through the same runner and judge) and predictor in this
-process: every planning problem of a file (its own row,
+planner peer ``ffjax.baselines.ReactivePeer``, all through the same runner and judge) and predictor: every
+planning problem of a file (one ``ScenarioTask``, its own row,
 keyed by the problem id, its solution checked against that problem), or with ``--problem ID`` only that one
 (a file without it is an error row naming the ids it has). A file without a planning problem, or one that
 cannot be read, is one row with problem id -1. Each row goes to ``OUT/scenario_runs.sqlite`` as it ends
@@ -15,10 +15,18 @@ config fields (``conflict_reservation=false``); the rows are keyed by the resolv
 the wall time and the load average at the start and the end (a shared machine slows every number), and with
 ``--json PATH`` all of it written as JSON (keys ``families``, ``failures``, ``rows``, ``runs``, ``wall_s``,
 ``loadavg_1min``, ``loadavg_1min_end``, ``cpu_count``).
+
+Where the runs happen (``--executor``, ``--workers``): ``local`` (the default) runs them in ``--workers``
+spawned worker processes (one thread each for BLAS, XLA and torch), ``ray`` on Ray actors, ``inline`` in this
+process. A worker keeps its planner, predictor and compiled kernels from file to file; one that dies (XLA
+aborts when a process passes ``vm.max_map_count``, a segfault in a native library) takes only its file with it:
+that file is retried once in a fresh process, then stored as an ``error`` row naming the failure, and the
+run goes on. Only this process writes the store.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import sys
@@ -26,13 +34,15 @@ import time
 from pathlib import Path
 
 from ._args import check_points, parse_overrides
-from ._benchmark import BenchmarkStore, benchmark_row, failures_table, family_table
+from ._benchmark import BENCHMARK_KEY, BenchmarkStore, benchmark_row, failures_table, family_table
+from ._executors import EXECUTORS, RunReport, make_executor
 from ._outputs import write_json
 from ._provenance import code_version, config_hash
+from ._results import DuplicateRowError
 from ._rows import default_results_dir, default_scenarios_dir, resolve_config
 from ._workerenv import use_jax_cache
 
-__all__ = ["run_benchmark", "scenario_files"]
+__all__ = ["ScenarioRunner", "ScenarioTask", "run_benchmark", "run_scenario_tasks", "scenario_files"]
 
 BENCH_PREDICTORS = ("cv", "ca", "qcnet")
 BENCH_PLANNERS = ("ffstreams", "baseline", "reactive")
@@ -85,6 +95,97 @@ def _make_planner(name: str, config):
     return FFStreamsPlanner(config)
 
 
+@dataclasses.dataclass(frozen=True)
+class ScenarioTask:
+    """One benchmark run: planning problem ``problem`` of the file ``path`` (None: the file's one row, for a
+    file without a planning problem or one that cannot be read), keyed like its ``BenchmarkStore`` row."""
+
+    path: str
+    problem: int | None
+    planner: str
+    predictor: str
+    config_hash: str
+    code_version: str
+    config_json: str | None = None          # the executors store it with the row (the benchmark does not)
+
+    @property
+    def key(self) -> tuple:
+        """The row's key (``BENCHMARK_KEY``) as strings; problem id -1 for the file's one row."""
+        fields = dict(planner=self.planner, predictor=self.predictor, scenario=Path(self.path).name,
+                      problem_id=-1 if self.problem is None else self.problem, config_hash=self.config_hash,
+                      code_version=self.code_version)
+        return tuple(str(fields[k]) for k in BENCHMARK_KEY)
+
+
+class ScenarioRunner:
+    """The benchmark's task function: ``run_scenario`` of one ``ScenarioTask`` with this process's planner
+    (``planner`` with the ``--set`` overrides ``params``, resolved where it runs: a config holds its streams'
+    functions, which do not pickle) and predictor, both made on the first task and kept (their compiled kernels
+    serve the next files); returns the task's ``benchmark_row``. A pickled runner carries neither (each worker
+    process makes its own)."""
+
+    def __init__(self, planner: str, params: dict, predictor: str, *, solution_dir: str | Path, check: bool = True):
+        self.planner_name, self.params, self.predictor_name = planner, dict(params), predictor
+        self.solution_dir, self.check = Path(solution_dir), check
+        self._planner = self._predictor = None
+
+    def __call__(self, task: ScenarioTask) -> dict:
+        from ffjax.sim import run_scenario  # noqa: PLC0415
+
+        if self._planner is None:
+            name, config = _resolve(self.planner_name, self.params)
+            self._planner, self._predictor = _make_planner(name, config), _predictor(self.predictor_name)
+        t0 = time.perf_counter()
+        episode = run_scenario(task.path, self._planner, self._predictor, problem_id=task.problem,
+                               solution_dir=self.solution_dir, check=self.check)
+        return benchmark_row(episode, wall_s=time.perf_counter() - t0, planner=task.planner,
+                             predictor=task.predictor, config_hash=task.config_hash, code_version=task.code_version)
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_planner": None, "_predictor": None}
+
+
+class _StoreTable:
+    """A ``BenchmarkStore`` as an executor's table: the stored rows' task keys, appends from this process."""
+
+    def __init__(self, store: BenchmarkStore, key: dict):
+        self.store, self.criteria = store, key
+
+    def done(self) -> set[tuple]:
+        return {ScenarioTask(name, None if problem < 0 else problem, **self.criteria).key
+                for name, problem in self.store.done(**self.criteria)}
+
+    @staticmethod
+    def key(row: dict) -> tuple:
+        return tuple(str(row[k]) for k in BENCHMARK_KEY)
+
+    def append(self, row: dict, config_json: str | None = None) -> None:
+        if not self.store.append(row):
+            raise DuplicateRowError(f"{row['scenario']} problem {row['problem_id']} is stored already")
+
+
+def run_scenario_tasks(tasks: list[ScenarioTask], store: BenchmarkStore, executor, *, on_row=None) -> RunReport:
+    """Run ``tasks`` on ``executor`` (``make_executor``, its task function a ``ScenarioRunner``), each row
+    into ``store`` as it arrives (``on_row(task, row)`` after); a task that still fails after the executor's
+    retries (its worker died, or it raised outside ``run_scenario``'s own error handling) is stored as an
+    ``error`` row whose reason names the failure, so that the folder's tables count it and a resumed run does
+    not repeat it. Returns the executor's ``RunReport``."""
+    from ffjax.sim import ScenarioEpisode  # noqa: PLC0415
+
+    if not tasks:
+        return RunReport()
+    criteria = {k: v for k, v in dataclasses.asdict(tasks[0]).items() if k in BENCHMARK_KEY}
+    report = executor.run(tasks, _StoreTable(store, criteria), on_row=on_row)
+    for task, error in report.failed:
+        episode = ScenarioEpisode(task.path, task.problem, "error",
+                                  reason=f"the run failed in {executor.retries + 1} attempts: {error}"[:400])
+        row = benchmark_row(episode, wall_s=0.0, planner=task.planner, predictor=task.predictor,
+                            config_hash=task.config_hash, code_version=task.code_version)
+        if store.append(row) and on_row is not None:
+            on_row(task, row)
+    return report
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Closed-loop benchmark on CommonRoad scenario files (issue 19).")
     p.add_argument("--scenarios", type=Path, default=None, help="folder of CommonRoad XML files "
@@ -99,7 +200,13 @@ def _parser() -> argparse.ArgumentParser:
                    "(default: every planning problem of each file)")
     p.add_argument("--out", type=Path, default=None, help="results folder (default: the results dir)")
     p.add_argument("--no-check", action="store_true", help="skip the solution checker")
-    p.add_argument("--jax-cache", default=None, help="persistent JAX compilation cache folder")
+    p.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="local: worker processes (default; a worker that dies costs only its file), ray: Ray "
+                   "actors, inline: this process")
+    p.add_argument("--workers", type=int, default=1, help="worker processes or actors (default 1; each runs "
+                   "one thread for XLA, BLAS and torch: up to one per core)")
+    p.add_argument("--jax-cache", default=None, help="persistent JAX compilation cache folder (shared by the "
+                   "workers)")
     p.add_argument("--json", type=Path, default=None, help="write the tables, rows, wall time and load "
                    "average as JSON to this file")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -154,26 +261,25 @@ def run_benchmark(argv: list[str] | None = None) -> int:
     print(f"{len(files)} files, {len({n for n, _ in done} & {f.name for f in files})} with stored rows "
           f"-> {store.path}; load average {load['loadavg_1min']:.1f} on {load['cpu_count']} cores",
           file=sys.stderr)
-    planner = predictor = None
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    tasks = [ScenarioTask(str(path), problem, **key) for path in files
+             for problem in _problems_to_run(path, args.problem, done)[1]]
+    runner = ScenarioRunner(name, params, args.predictor, solution_dir=out / "solutions" / f"{name}-{args.predictor}",
+                            check=not args.no_check)
+    executor = make_executor(args.executor, args.workers, retries=1, fn=runner, jax_cache=args.jax_cache)
     runs = 0
-    for k, path in enumerate(files, 1):
-        scenario, problems = _problems_to_run(path, args.problem, done)
-        for problem in problems:
-            if planner is None:
-                planner, predictor = _make_planner(name, config), _predictor(args.predictor)
-            from ffjax.sim import run_scenario  # noqa: PLC0415
 
-            t0 = time.perf_counter()
-            episode = run_scenario(scenario, planner, predictor, problem_id=problem,
-                                   solution_dir=out / "solutions" / f"{name}-{args.predictor}",
-                                   check=not args.no_check)
-            wall = time.perf_counter() - t0
-            store.append(benchmark_row(episode, wall_s=wall, **key))
-            runs += 1
-            print(f"[{k}/{len(files)}] {path.name} problem {episode.problem_id}: {episode.outcome}"
-                  + (f" ({episode.reason})" if episode.reason else "")
-                  + f", solution {episode.solution_valid} {episode.solution_check[:80]}, {wall:.1f} s",
-                  file=sys.stderr, flush=True)
+    def progress(task: ScenarioTask, row: dict) -> None:
+        nonlocal runs
+        runs += 1
+        solution = "" if row["solution_valid"] is None else \
+            f", solution {bool(row['solution_valid'])} {row['solution_check'][:80]}"
+        print(f"[{runs}/{len(tasks)}] {row['scenario']} problem {row['problem_id']}: {row['outcome']}"
+              + (f" ({row['reason']})" if row["reason"] else "") + f"{solution}, {row['wall_s']:.1f} s",
+              file=sys.stderr, flush=True)
+
+    run_scenario_tasks(tasks, store, executor, on_row=progress)
     names = {f.name for f in files}
     rows = [r for r in store.rows(**key) if r["scenario"] in names
             and (args.problem is None or r["problem_id"] in (args.problem, -1))]

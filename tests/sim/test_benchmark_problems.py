@@ -46,7 +46,7 @@ def two_problem_folder(scenarios_dir, tmp_path_factory):
 def test_each_planning_problem_is_its_own_row_and_problem_plans_only_the_named_one(two_problem_folder, tmp_path):
     folder, first, second = two_problem_folder
     out, summary = tmp_path / "out", tmp_path / "summary.json"
-    base = ["--scenarios", str(folder), "--out", str(out)]
+    base = ["--scenarios", str(folder), "--out", str(out), "--executor", "inline"]
     assert run_benchmark([*base, "--problem", str(second), "--json", str(summary)]) == 0
     store = BenchmarkStore(out / "scenario_runs.sqlite")
     rows = store.rows()
@@ -77,7 +77,8 @@ def test_each_planning_problem_is_its_own_row_and_problem_plans_only_the_named_o
 def test_set_overrides_are_their_own_rows_and_a_bad_key_stops_before_any_run(two_problem_folder, tmp_path):
     folder, first, _ = two_problem_folder
     out = tmp_path / "out"
-    base = ["--scenarios", str(folder), "--out", str(out), "--problem", str(first), "--no-check"]
+    base = ["--scenarios", str(folder), "--out", str(out), "--problem", str(first), "--no-check",
+            "--executor", "inline"]
     with pytest.raises(SystemExit) as bad:
         run_benchmark([*base, "--set", "no_such_field=1"])
     assert bad.value.code == 2 and not (out / "scenario_runs.sqlite").exists()

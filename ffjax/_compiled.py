@@ -1,11 +1,12 @@
 """This process's compiled JAX kernels against the kernel's memory-mapping limit.
 
-XLA:CPU holds about seven memory mappings per compiled (or cache-loaded) executable for as long as a jit cache
-keeps it, and once a process passes ``vm.max_map_count`` (65 530 by default) the next mmap fails inside the
-compiler: the process aborts (SIGSEGV / SIGABRT) or, worse, goes on with corrupted state (a scenario folder's
-rows turned into ``TypeError``s inside JAX's lowering, 31 of 91 files). A process that compiles for many
-configurations, routes or obstacle buckets (a sweep, a soak, a scenario folder, the test suite) calls
-``release_compiled_kernels`` where dropping every kernel is cheap: before a warm-up compiles a new episode's.
+XLA:CPU holds memory mappings per compiled (or cache-loaded) executable for as long as a jit cache keeps it (a
+handful for a small kernel, ~800 for one of the planner's level kernels, measured with ``memory_maps``), and once
+a process passes ``vm.max_map_count`` (65 530 by default) the next mmap fails inside the compiler: the process
+aborts (SIGSEGV / SIGABRT) or, worse, goes on with corrupted state (a scenario folder's rows turned into
+``TypeError``s inside JAX's lowering, 31 of 91 files). A process that compiles for many configurations, routes or
+obstacle buckets (a sweep, a soak, a scenario folder, the test suite) calls ``release_compiled_kernels`` where
+dropping every kernel is cheap: before a warm-up compiles a new episode's.
 """
 from __future__ import annotations
 

@@ -165,11 +165,12 @@ class _StoreTable:
 
 
 def run_scenario_tasks(tasks: list[ScenarioTask], store: BenchmarkStore, executor, *, on_row=None) -> RunReport:
-    """Run ``tasks`` on ``executor`` (``make_executor``, its task function a ``ScenarioRunner``), each row
-    into ``store`` as it arrives (``on_row(task, row)`` after); a task that still fails after the executor's
-    retries (its worker died, or it raised outside ``run_scenario``'s own error handling) is stored as an
-    ``error`` row whose reason names the failure, so that the folder's tables count it and a resumed run does
-    not repeat it. Returns the executor's ``RunReport``."""
+    """Run ``tasks`` (of one planner, predictor, config and code version, as one benchmark run makes them) on
+    ``executor`` (``make_executor``, its task function a ``ScenarioRunner``), each row into ``store`` as it arrives
+    (``on_row(task, row)`` after); a task that still fails after the executor's retries (its worker died, or it
+    raised outside ``run_scenario``'s own error handling) is stored as an ``error`` row whose reason names the
+    failure, so that the folder's tables count it and a resumed run does not repeat it. Returns the executor's
+    ``RunReport``."""
     from ffjax.sim import ScenarioEpisode  # noqa: PLC0415
 
     if not tasks:
@@ -178,7 +179,7 @@ def run_scenario_tasks(tasks: list[ScenarioTask], store: BenchmarkStore, executo
     report = executor.run(tasks, _StoreTable(store, criteria), on_row=on_row)
     for task, error in report.failed:
         episode = ScenarioEpisode(task.path, task.problem, "error",
-                                  reason=f"the run failed in {executor.retries + 1} attempts: {error}"[:400])
+                                  reason=f"the run failed ({executor.retries} retries): {error}"[:400])
         row = benchmark_row(episode, wall_s=0.0, planner=task.planner, predictor=task.predictor,
                             config_hash=task.config_hash, code_version=task.code_version)
         if store.append(row) and on_row is not None:

@@ -50,7 +50,7 @@ def test_a_file_that_kills_its_worker_is_an_error_row_and_the_run_goes_on(kind, 
     assert all(rows[n]["outcome"] == "skipped" for n in names if n != "dies.xml")
     if kind == "local":
         assert rows["dies.xml"]["outcome"] == "error" and rows["dies.xml"]["success"] == 0
-        assert "failed in 2 attempts" in rows["dies.xml"]["reason"], rows["dies.xml"]["reason"]
+        assert rows["dies.xml"]["reason"].startswith("the run failed"), rows["dies.xml"]["reason"]
         assert "BrokenProcessPool" in rows["dies.xml"]["reason"], rows["dies.xml"]["reason"]
         assert len(list(marks.glob("dies.xml.*"))) == 2               # the first try and one retry
         assert [t.key[2] for t, _ in report.failed] == ["dies.xml"]

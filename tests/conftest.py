@@ -7,6 +7,8 @@ absent (set FFJAX_SHARED to point elsewhere).
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -14,6 +16,31 @@ import pytest
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _session_compilation_cache() -> Path | None:
+    """One persistent JAX compilation cache for the whole test session, shared by the test process and the
+    worker processes its tests start (they inherit the environment; a test's own ``--jax-cache`` folder is
+    this one too, see ``tests/experiments/conftest.py``): a planner configuration compiles once per session,
+    not once per process and again after every ``release_compiled_kernels``. The test process runs XLA with a
+    one-thread worker's flags because XLA_FLAGS are part of the cache key. None (nothing set) where the
+    caller chose a cache folder of their own."""
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return None
+    from ffjax.experiment import thread_settings, use_jax_cache  # noqa: PLC0415 (before any JAX backend starts)
+
+    os.environ["XLA_FLAGS"] = thread_settings(1)["XLA_FLAGS"]
+    path = Path(tempfile.mkdtemp(prefix="ffjax-test-jax-cache-"))
+    use_jax_cache(str(path))
+    return path
+
+
+SESSION_JAX_CACHE = _session_compilation_cache()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if SESSION_JAX_CACHE is not None:
+        shutil.rmtree(SESSION_JAX_CACHE, ignore_errors=True)
 
 
 def find_shared_dir() -> Path | None:

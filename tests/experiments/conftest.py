@@ -1,7 +1,9 @@
-"""Fixtures of the experiment-workflow tests: one persistent JAX compilation cache per test session, so
-that only the first process (the test process or a worker) compiles the planner's kernels."""
+"""Fixtures of the experiment-workflow tests: one persistent JAX compilation cache per test session (the
+root conftest's, which the test process uses too), so that only the first process (the test process or a
+worker) compiles the planner's kernels."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -9,4 +11,5 @@ import pytest
 
 @pytest.fixture(scope="session")
 def jax_cache_dir(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("jax_cache")
+    session = os.environ.get("JAX_COMPILATION_CACHE_DIR")
+    return Path(session) if session else tmp_path_factory.mktemp("jax_cache")

@@ -19,12 +19,14 @@ from ffjax.predict import ConstantVelocityPredictor
 from ffjax.sim import make_episode, run_episode
 from ffjax.world import ObstacleTrack, paper_setup, project
 
-_COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+# A new executable outside the in-memory caches: compiled, or loaded from the persistent compilation cache
+# (the test session shares one, tests/conftest.py; a load there would be a compile in a user's loop).
+_COMPILE_EVENTS = ("/jax/core/compile/backend_compile_duration", "/jax/compilation_cache/cache_retrieval_time_sec")
 _compiles: list[float] = []
 
 
 def _on_event(event: str, duration: float, **kwargs) -> None:
-    if event == _COMPILE_EVENT:
+    if event in _COMPILE_EVENTS:
         _compiles.append(duration)
 
 

@@ -7,7 +7,9 @@ whose steering rate no KS vehicle has, and the solution checker rejects the whol
 scenario step applies the plan's next curvature and speed as KS inputs — steering rate within
 ``bmw320i().steer_rate_max``, steering angle within ``steer_max``, acceleration within the model's
 (speed-dependent) bound — and integrates the KS equations (RK4, ``SUBSTEPS`` per step). The ego re-plans
-from the state it actually reached. Parameters: ``vehiclemodels.parameters_vehicle2`` (BMW 320i), as the checker uses.
+from the state it actually reached (with the plan's acceleration while it is on its plan: a step's input is the
+plan's mean over the step, ``_scenario_run._replan_acceleration``). Parameters:
+``vehiclemodels.parameters_vehicle2`` (BMW 320i), as the checker uses.
 """
 from __future__ import annotations
 

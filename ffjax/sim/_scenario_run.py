@@ -4,7 +4,9 @@ The ego starts at the planning problem's initial state and follows the route lan
 ``ffjax.world.scenario_route``; the scenario's own obstacles move as recorded (non-reactive), present only
 within their recorded time spans (``_scenario_world``). The loop runs at the scenario's time step and
 re-plans every ``round(planner.timing.cycle_dt / dt)`` steps (0.2 s on 0.1, 0.2, 0.04 and 1/30 s files);
-between re-plans the ego follows the plan perfectly, sampled at the scenario's steps. Each cycle the
+between re-plans the ego drives the plan with the BMW 320i's KS model (``_ks_follow``; ``tracking="perfect"``
+copies the plan's states) and re-plans from the state it reached, with the plan's acceleration while it is on
+its plan (``_replan_acceleration``). Each cycle the
 predictor sees the past ``HISTORY`` s of the obstacles within ``sensor_range`` of the ego (past states
 only). Judged on every scenario step, with the same drivability-checker adapter as ``run_episode``:
 collisions against the true boxes (a hit from behind by a faster recorded obstacle is ``rear_ended``,
@@ -142,6 +144,24 @@ def _rear_ended(ego: dict, track, now: float) -> bool:
     return bool(ahead < 0.0 and st["v"] > ego["v"] + 0.5)
 
 
+#: m/s: the KS follower is on its plan when its speed is within this of the plan's (``_replan_acceleration``).
+ON_PLAN_SPEED = 0.3
+
+
+def _replan_acceleration(ego: dict, trajectory, t: float, tracking: str) -> float:
+    """The acceleration the next cycle starts from (m/s²): the plan's at ``t`` where the KS follower is on its
+    plan, else the follower's own. The follower holds each scenario step's acceleration constant (the KS input,
+    as the solution checker reconstructs it), the mean of the plan's over the step: restarting from it, every
+    cycle fell a step's worth of jerk behind the plan's ramp (ZAM-Ramp-1_1 ramped from rest at half the plan's
+    jerk and missed its goal by 0.1 m)."""
+    if tracking != "ks":
+        return ego["a"]
+    v_plan = float(np.interp(t, trajectory.t, trajectory.v))
+    if abs(v_plan - ego["v"]) > ON_PLAN_SPEED:
+        return ego["a"]
+    return float(np.interp(t, trajectory.t, trajectory.a))
+
+
 def _ks_state(st: dict, step: int):
     from commonroad.scenario.state import KSState  # noqa: PLC0415
 
@@ -236,6 +256,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
     # A start that already touches the road boundary (some recorded files) counts as off-road only once
     # the ego has been clear of it.
     armed = not boundary.collides(ego["x"], ego["y"], ego["yaw"], EGO_VEHICLE.length, EGO_VEHICLE.width)
+    a_start = ego["a"]
     predict_ms = []
     planner.reset()
     step = step0
@@ -248,7 +269,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
         prediction = predictor.predict(history, features, dt=timing.prediction_dt, num_steps=timing.prediction_steps)
         predict_ms.append(1e3 * (time.perf_counter() - t0))
         s_ego, _ = project(route.lanes.path, ego["x"], ego["y"])
-        view = WorldView(time=now, ego=CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], ego["a"], ego["kappa"]),
+        view = WorldView(time=now, ego=CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], a_start, ego["kappa"]),
                          lanes=route.lanes, distance_to_intersection=distance_to_intersection(
                              net, route.lanes.path, float(s_ego)),
                          conflict_s=route.conflict_s, goal=problem.goal, goal_s=route.goal_s,
@@ -318,6 +339,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
             episode.outcome = "goal"
             break
         ego = states[-1]
+        a_start = _replan_acceleration(ego, plan.trajectory, float(offsets[-1]), tracking)
         step += n
     if episode.outcome == "timeout":
         episode.reason = f"goal not reached when its time window closed (t = {episode.time:.1f} s)"

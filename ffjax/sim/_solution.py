@@ -1,6 +1,6 @@
 """CommonRoad solutions of scenario runs: the driven trajectory as a KS / BMW 320i ``PlanningProblemSolution``,
-judged by the drivability checker's ``valid_solution`` checks one by one (so the failing check is named),
-written as a CommonRoad solution XML.
+judged by the drivability checker's ``valid_solution`` checks one by one (so the failing check is named; the
+road boundary one asked of the simulator's road boundary, ``_boundary_ok``), written as a CommonRoad solution XML.
 
 KS states are (position, steering angle, velocity, orientation, time step); the position is the footprint
 centre like the planning problem's initial state (the checker compares the first state with it), the
@@ -90,34 +90,33 @@ def _checked_scenario(scenario, dropped: list[int]):
     return scenario
 
 
-def _boundary_ok(sc, scenario, problems, solution) -> bool:
-    """``boundary_collision`` of the checker; where its triangulation needs the (non-free) ``triangle``
-    package that is not installed, the same question asked of ``ffjax.collision.RoadBoundaryChecker``
-    (the road boundary the simulator judges with) on the solution's states."""
-    try:
-        import triangle  # noqa: F401, PLC0415  # pyright: ignore[reportMissingImports]
-    except ImportError:
-        from ffjax.collision import RoadBoundaryChecker  # noqa: PLC0415
-        from ffjax.vehicle import EGO_VEHICLE  # noqa: PLC0415
+def _boundary_ok(scenario, problems, solution) -> bool:
+    """``boundary_collision``, asked of ``ffjax.collision.RoadBoundaryChecker`` (the road boundary the simulator
+    judges off-road with) on the states the solution's inputs give, in every installation. The checker's own
+    test triangulates the boundary with the (non-free) ``triangle`` package, which only the ``peers`` extra
+    brings: with it installed, the same runs were judged by another boundary (and the triangulation raised on
+    DEU_AachenBendplatz-1_80), and the reactive peer, which needs that extra, would have been judged
+    differently from a base installation's ffjax."""
+    from ffjax.collision import RoadBoundaryChecker  # noqa: PLC0415
+    from ffjax.vehicle import EGO_VEHICLE  # noqa: PLC0415
 
-        pps = solution.planning_problem_solutions[0]
-        if pps.trajectory_type.name in ("Input", "PMInput"):
-            from commonroad_dc.feasibility.vehicle_dynamics import VehicleDynamics  # noqa: PLC0415
+    pps = solution.planning_problem_solutions[0]
+    if pps.trajectory_type.name in ("Input", "PMInput"):
+        from commonroad_dc.feasibility.vehicle_dynamics import VehicleDynamics  # noqa: PLC0415
 
-            dynamics = VehicleDynamics.from_model(pps.vehicle_model, pps.vehicle_type)
-            problem = problems.planning_problem_dict[pps.planning_problem_id]
-            trajectory = dynamics.simulate_trajectory(problem.initial_state, pps.trajectory, scenario.dt)
-        else:
-            trajectory = pps.trajectory
-        states = [] if trajectory is None else trajectory.state_list[1:]
-        if not states:
-            return True
-        xy = np.array([getattr(st, "position") for st in states])       # KS states: every one has both
-        yaw = np.array([getattr(st, "orientation") for st in states])
-        checker = RoadBoundaryChecker(scenario.lanelet_network)
-        hits = checker.collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length, EGO_VEHICLE.width)
-        return not bool(np.asarray(hits).any())
-    return not sc.boundary_collision(scenario, problems, solution)
+        dynamics = VehicleDynamics.from_model(pps.vehicle_model, pps.vehicle_type)
+        problem = problems.planning_problem_dict[pps.planning_problem_id]
+        trajectory = dynamics.simulate_trajectory(problem.initial_state, pps.trajectory, scenario.dt)
+    else:
+        trajectory = pps.trajectory
+    states = [] if trajectory is None else trajectory.state_list[1:]
+    if not states:
+        return True
+    xy = np.array([getattr(st, "position") for st in states])       # KS states: every one has both
+    yaw = np.array([getattr(st, "orientation") for st in states])
+    hits = RoadBoundaryChecker(scenario.lanelet_network).collides(xy[:, 0], xy[:, 1], yaw, EGO_VEHICLE.length,
+                                                                  EGO_VEHICLE.width)
+    return not bool(np.asarray(hits).any())
 
 
 def check_solution(scenario, problem, solution, *, dropped: tuple[int, ...] | list[int] = ()) -> SolutionVerdict:
@@ -132,7 +131,7 @@ def check_solution(scenario, problem, solution, *, dropped: tuple[int, ...] | li
         ("starts_at_correct_state", lambda: sc.starts_at_correct_state(solution, problems)),
         ("goal_reached", lambda: sc.goal_reached(scenario, problems, solution)),
         ("obstacle_collision", lambda: not sc.obstacle_collision(scenario, problems, solution)),
-        ("boundary_collision", lambda: _boundary_ok(sc, scenario, problems, solution)),
+        ("boundary_collision", lambda: _boundary_ok(scenario, problems, solution)),
         ("feasibility", lambda: all(r[0] for r in sc.solution_feasible(solution, scenario.dt, problems).values())),
     ]
     for name, check in checks:

@@ -43,7 +43,7 @@ _COLUMNS = (("planner", "TEXT"), ("predictor", "TEXT"), ("scenario", "TEXT"), ("
             ("collided_with", "INTEGER"), ("cycles", "INTEGER"), ("latency_median_ms", "REAL"),
             ("latency_max_ms", "REAL"), ("prediction_ms", "REAL"), ("v_desired", "REAL"), ("v_source", "TEXT"),
             ("lane_changes", "INTEGER"), ("dropped_obstacles", "TEXT"), ("wall_s", "REAL"),
-            ("unavoidable_at_start", "INTEGER"))
+            ("unavoidable_at_start", "INTEGER"), ("speed_ratio", "REAL"))
 BENCHMARK_FIELDS = tuple(name for name, _ in _COLUMNS)
 
 
@@ -74,7 +74,7 @@ def benchmark_row(episode: ScenarioEpisode, *, planner: str, predictor: str, con
                 v_source=episode.v_source, lane_changes=episode.lane_changes,
                 dropped_obstacles=",".join(str(i) for i in episode.dropped_obstacles), wall_s=float(wall_s),
                 unavoidable_at_start=None if episode.unavoidable_at_start is None
-                else int(episode.unavoidable_at_start))
+                else int(episode.unavoidable_at_start), speed_ratio=_number(episode.speed_ratio))
 
 
 class BenchmarkStore:

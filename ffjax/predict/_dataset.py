@@ -16,13 +16,23 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from commonroad.scenario.lanelet import LaneletNetwork
 
-from ffjax.world import MapFeatures, ObstacleTrack, ScenarioError, load_scenario, map_features, obstacle_tracks
+from ffjax.world import (
+    SPEED_TOLERANCE,
+    MapFeatures,
+    ObstacleTrack,
+    ScenarioError,
+    derived_speed,
+    load_scenario,
+    map_features,
+    obstacle_tracks,
+    speed_consistency,
+)
 
 from ._config import QCNetConfig
 from ._features import Window, make_windows
@@ -113,14 +123,6 @@ def map_kind(network: LaneletNetwork, tracks: Sequence[ObstacleTrack] = ()) -> s
     return "highway" if len(moving) and np.median(moving) >= HIGHWAY_TYPICAL_SPEED else "intersection"
 
 
-def derived_speed(track: ObstacleTrack) -> ObstacleTrack:
-    """``track`` with speed (and acceleration) from its positions (central differences)."""
-    if len(track.t) < 2:
-        return track
-    v = np.hypot(np.gradient(track.x, track.t), np.gradient(track.y, track.t))
-    return replace(track, v=v, a=np.gradient(v, track.t))
-
-
 def scenario_index(data_dir: str | Path) -> dict[str, tuple[str, str]]:
     """File name → (family, dataset) from ``data_dir/MANIFEST.md``; raises when the folder is absent."""
     data_dir = Path(data_dir)
@@ -148,25 +150,8 @@ def split_families(data_dir: str | Path, *, validation=VALIDATION_FAMILIES) -> t
     return train, val
 
 
-def speed_consistency(tracks: list[ObstacleTrack], *, moving: float = 1.0) -> float:
-    """Median ratio of the recorded speed to the speed implied by consecutive positions (moving states).
-
-    1.0 for consistent files; some converted recordings state a time step that
-    does not match their positions (e.g. a ratio of 0.5), which corrupts both
-    the velocity features and the constant-velocity baseline.
-    """
-    ratios = []
-    for tr in tracks:
-        if len(tr.t) < 3:
-            continue
-        v_pos = np.hypot(np.gradient(tr.x, tr.t), np.gradient(tr.y, tr.t))
-        ok = v_pos > moving
-        ratios.append(tr.v[ok] / v_pos[ok])
-    return float(np.median(np.concatenate(ratios))) if ratios and sum(map(len, ratios)) else 1.0
-
-
 def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, max_agents: int = 16,
-                 min_future_steps: int = 10, speed_tolerance: float = 0.25,
+                 min_future_steps: int = 10, speed_tolerance: float = SPEED_TOLERANCE,
                  inconsistent_speed: str = "derive") -> list[ScenarioWindows]:
     """Windows of every readable file in ``paths`` (tracks resampled to the model's 10 Hz grid).
 

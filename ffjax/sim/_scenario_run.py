@@ -78,6 +78,8 @@ class ScenarioEpisode:
     ``UNAVOIDABLE_HORIZON`` s (``_scenario_world.unavoidable_at_start``) — a property of the recorded
     scenario, not a planner failure. ``v_desired`` is the cruise speed the goal or the map gives (m/s,
     ``v_source`` says which); each cycle hands the planner ``timed_speed`` of it (the goal's time window).
+    ``speed_ratio``: the file's recorded speeds over its positions' speed (``ScenarioObstacles``; off 1, the
+    obstacles' speeds were derived from positions).
     """
 
     scenario: str
@@ -98,6 +100,7 @@ class ScenarioEpisode:
     v_source: str = ""
     lane_changes: int = 0
     dropped_obstacles: list = field(default_factory=list)
+    speed_ratio: float = 1.0
     unavoidable_at_start: bool | None = None
     solution_valid: bool | None = None
     solution_check: str = ""
@@ -236,6 +239,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
     end_step = int(math.floor(t_last / dt + 1e-9)) if math.isfinite(t_last) else step0 + round(NO_WINDOW_LIMIT / dt)
     obstacles = scenario_obstacles(loaded.scenario, problem, (end_step + 1) * dt)
     episode.dropped_obstacles = list(obstacles.dropped)
+    episode.speed_ratio = obstacles.speed_ratio
     route = scenario_route(net, problem)
     episode.lane_changes = route.lane_changes
     episode.v_desired, v_cap, episode.v_source = desired_speed(net, route, problem, obstacles, dt)

@@ -5,7 +5,10 @@ and the desired speed.
   ``time_step * dt``; present only within its recorded span), every static obstacle as a standing track over
   the whole run. An obstacle that coincides with the ego's initial state (the ego's own recorded vehicle
   kept in the file: centre within ``COINCIDENT_DISTANCE`` and heading within ``COINCIDENT_HEADING``) is
-  dropped and reported.
+  dropped and reported. A file whose recorded speeds disagree with its positions (``speed_consistency`` off 1
+  by more than ``SPEED_TOLERANCE``: the shipped highD windows state half, the SinD ones a fifth, of the speed
+  their positions drive) gets speeds derived from positions, since positions are what the judge checks and
+  what the predictors must extrapolate; the ratio is reported.
 * Desired speed: the goal's velocity interval (its middle) where given; else the map's speed limit on the
   route; else the recorded traffic's median speed near the route; else ``URBAN_SPEED`` — never the initial
   speed (0-2 m/s in some urban files). Raised to what reaching the goal region before the goal's time
@@ -27,7 +30,16 @@ import numpy as np
 
 from ffjax.collision import boxes_collide_dc
 from ffjax.vehicle import EGO_VEHICLE, bmw320i
-from ffjax.world import ObstacleTrack, ScenarioRoute, obstacle_tracks, project, route_speed_limit
+from ffjax.world import (
+    SPEED_TOLERANCE,
+    ObstacleTrack,
+    ScenarioRoute,
+    derived_speed,
+    obstacle_tracks,
+    project,
+    route_speed_limit,
+    speed_consistency,
+)
 
 from ._ks_follow import acceleration_bound
 
@@ -47,11 +59,14 @@ ESCAPE_LATERAL_TIME = 3.0              # s over which an escape moves to another
 
 @dataclass(frozen=True, eq=False)
 class ScenarioObstacles:
-    """The obstacles of a run: tracks (absolute time) and the ids dropped as the ego's own vehicle."""
+    """The obstacles of a run: tracks (absolute time), the ids dropped as the ego's own vehicle, and the file's
+    recorded speed over its positions' speed (``speed_consistency``; the tracks' speeds are derived from positions
+    where it is off 1 by more than ``SPEED_TOLERANCE``)."""
 
     tracks: list[ObstacleTrack]
     static: list[bool]
     dropped: list[int]
+    speed_ratio: float = 1.0
 
 
 def _static_track(obstacle, t_end: float) -> ObstacleTrack | None:
@@ -84,7 +99,11 @@ def scenario_obstacles(scenario, problem, t_end: float) -> ScenarioObstacles:
     x0, y0 = (float(v) for v in init.position)
     yaw0 = float(getattr(init, "orientation", 0.0))
     tracks, static, dropped = [], [], []
-    for track in obstacle_tracks(scenario):
+    recorded = obstacle_tracks(scenario)
+    speed_ratio = speed_consistency(recorded)
+    if abs(speed_ratio - 1.0) > SPEED_TOLERANCE:
+        recorded = [derived_speed(track) for track in recorded]
+    for track in recorded:
         if _coincides(track, t0, x0, y0, yaw0):
             dropped.append(track.obstacle_id)
             continue
@@ -95,7 +114,7 @@ def scenario_obstacles(scenario, problem, t_end: float) -> ScenarioObstacles:
         if track is not None:
             tracks.append(track)
             static.append(True)
-    return ScenarioObstacles(tracks, static, dropped)
+    return ScenarioObstacles(tracks, static, dropped, speed_ratio)
 
 
 def goal_time_window(goal, dt: float) -> tuple[float, float]:

@@ -35,7 +35,15 @@ from ._maps import (
     builtin_highway,
     builtin_intersection,
 )
-from ._obstacles import ObstacleHistory, ObstacleTrack, histories, obstacle_tracks
+from ._obstacles import (
+    SPEED_TOLERANCE,
+    ObstacleHistory,
+    ObstacleTrack,
+    derived_speed,
+    histories,
+    obstacle_tracks,
+    speed_consistency,
+)
 from ._reference import ReferencePath, reference_path_from_polyline
 from ._routes import ScenarioRoute, goal_positions, route_speed_limit, scenario_route
 from ._setups import (
@@ -59,7 +67,8 @@ __all__ = [
     "neighbour_sequence", "lane_width", "lane_edges", "approach_edges", "lane_geometry", "LaneGeometry",
     "locate_lanelet", "intersection_lanelets", "distance_to_intersection", "path_crossing",
     "CartesianState", "FrenetState", "project", "to_frenet", "to_cartesian",
-    "ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories",
+    "ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories", "speed_consistency", "derived_speed",
+    "SPEED_TOLERANCE",
     "builtin_intersection", "builtin_highway", "TURN_RADIUS", "HIGHWAY_RADIUS", "LANE_WIDTH_HIGHWAY",
     "LANE_WIDTH_INTERSECTION", "INTERSECTION_START", "HIGHWAY_START",
     "MapFeatures", "map_features", "EDGE_TYPES", "LINE_MARKINGS",

@@ -1,14 +1,15 @@
 """Dynamic obstacles as arrays: full tracks, past histories, resampling."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from commonroad.scenario.scenario import Scenario
 
 from ._errors import ScenarioError
 
-__all__ = ["ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories"]
+__all__ = ["ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories", "speed_consistency", "derived_speed",
+           "SPEED_TOLERANCE"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +108,35 @@ def obstacle_tracks(scenario: Scenario, *, dt: float | None = None) -> list[Obst
     if dt is not None:
         tracks = [tr.resample(dt) if len(tr.t) > 1 else tr for tr in tracks]
     return tracks
+
+
+def speed_consistency(tracks: list[ObstacleTrack], *, moving: float = 1.0) -> float:
+    """Median ratio of the recorded speed to the speed implied by consecutive positions (moving states).
+
+    1.0 for consistent files; some converted recordings state a time step that
+    does not match their positions (e.g. a ratio of 0.5), which corrupts both
+    the velocity features and the constant-velocity baseline.
+    """
+    ratios = []
+    for tr in tracks:
+        if len(tr.t) < 3:
+            continue
+        v_pos = np.hypot(np.gradient(tr.x, tr.t), np.gradient(tr.y, tr.t))
+        ok = v_pos > moving
+        ratios.append(tr.v[ok] / v_pos[ok])
+    return float(np.median(np.concatenate(ratios))) if ratios and sum(map(len, ratios)) else 1.0
+
+
+def derived_speed(track: ObstacleTrack) -> ObstacleTrack:
+    """``track`` with speed (and acceleration) from its positions (central differences)."""
+    if len(track.t) < 2:
+        return track
+    v = np.hypot(np.gradient(track.x, track.t), np.gradient(track.y, track.t))
+    return replace(track, v=v, a=np.gradient(v, track.t))
+
+
+#: a file whose ``speed_consistency`` is off 1 by more than this states speeds its positions do not drive
+SPEED_TOLERANCE = 0.25
 
 
 @dataclass(frozen=True, eq=False)

@@ -81,6 +81,8 @@ def check_world_view(view) -> None:
     _positive("ego_width", view.ego_width)
     if _finite("v_desired", view.v_desired) < 0:
         raise WorldViewError("WorldView", "v_desired", "must be >= 0 m/s", float(view.v_desired))
+    if view.v_limit is not None and _not_nan("v_limit", view.v_limit) < 0:
+        raise WorldViewError("WorldView", "v_limit", "must be >= 0 m/s or None", float(view.v_limit))
     _not_nan("distance_to_intersection", view.distance_to_intersection)
     _not_nan("goal_s", view.goal_s)
     if view.conflict_s is not None:

@@ -61,10 +61,12 @@ class WorldView:
         goal: the CommonRoad ``GoalRegion`` of the episode (used by the baseline's goal test).
         goal_s: arclength on ``lanes.path`` where the goal region starts (for stream targets).
         v_desired: desired cruise speed, m/s.
+        v_limit: the most the planner may raise its cruise speed to, m/s, to keep pace with faster traffic
+            closing up from behind (a speed limit or the goal's top speed); None: ``v_desired``.
         scenario: the ``ffjax.world.LoadedScenario`` (for lanelet network / road boundary), may be None.
 
     Validated on construction (``ffjax._checks.check_world_view``): a finite ego state with v >= -0.01 m/s,
-    sizes > 0, finite v_desired >= 0, a finite ordered conflict_s.
+    sizes > 0, finite v_desired >= 0, v_limit None or >= 0 (not NaN), a finite ordered conflict_s.
     """
 
     time: float
@@ -78,6 +80,7 @@ class WorldView:
     goal: Any = None
     goal_s: float = float("inf")
     v_desired: float = 13.9
+    v_limit: float | None = None
     scenario: Any = None
 
     def __post_init__(self):

@@ -103,6 +103,26 @@ def _followers(s_o, l_o, speed, lateral, half, s0: float, ego_half: float, lane_
             & (np.abs(lateral) < FOLLOWER_MAX_SLIP * speed))
 
 
+#: s: a follower in the ego's lane that, faster than the cruise target, would close up to the ego's bumper within
+#: this time were the ego to cruise at that target (both at their speeds) sets the pace: the target rises to its
+#: speed, up to ``WorldView.v_limit``. A driver keeps up with the traffic behind rather than be run into, and a
+#: recorded follower does not react (USA_US101-27_3: a 13.7 m/s target under a follower at 18-21 m/s,
+#: rear-ended at 7.1 s; DEU_LocationALower36-1_36376: 26.5 m/s under 32 m/s, at 2.0 s).
+PACE_TIME = 8.0
+
+
+def _paced_speed(v_des: float, v_limit: float | None, followers: np.ndarray, s_o, speed, half, s0: float,
+                 ego_half: float) -> float:
+    """The cruise target ``v_des`` (m/s) raised to the speed of the fastest follower (``followers`` ``[M]``,
+    arclength ``s_o``, speed ``speed``, half length ``half``) that would catch the ego within ``PACE_TIME``,
+    at most to ``v_limit`` (m/s; None: no raise)."""
+    if v_limit is None or v_limit <= v_des or not followers.any():
+        return v_des
+    gap = (s0 - ego_half) - (s_o + half)                                    # [M] bumper gap behind, m
+    closing = followers & (speed > v_des) & (gap < PACE_TIME * (speed - v_des))
+    return float(min(max(v_des, float(speed[closing].max())), v_limit)) if closing.any() else v_des
+
+
 #: The corridor of a start at or beyond its edge is widened by START_SLACK m plus the drift of its lateral speed
 #: l̇ under a START_RETURN_ACC m/s² pull-back (l̇²/2A): widened to l0 only, every candidate of a start drifting
 #: outward left it within a step (DEU_AAH1-2_76900: l0 on the edge, l̇ = 0.28 m/s, all 540 level-1 candidates
@@ -159,13 +179,16 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     # Widened to hold the start (and the drift of its lateral motion before a pull-back can stop it)
     drift_left = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 > 0 else 0.0)
     drift_right = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 < 0 else 0.0)
+    followers = _followers(s_o, l_o, speed, lateral, half, s0, ego_half, lanes[current])
+    v_limit = None if view.v_limit is None else min(view.v_limit, _curve_speed(route, s0, float(start.ds), config))
+    v_des = _paced_speed(v_des, v_limit, followers, s_o, speed, half, s0, ego_half)
     return Scene(start=start, lanes=lanes, current=current, v_desired=v_des, obstacle_s=s_o, obstacle_l=l_o,
                  obstacle_v=speed, obstacle_lane=obstacle_lane, obstacle_half_length=half,
                  ego_half_length=ego_half, there_is_front_obs=bool(any(ahead)), stop_s=stop_s, entry_s=entry_s,
                  conflict=view.conflict_s,
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
                  lateral_room=room, corridor=(min(l_min, l0 - drift_right), max(l_max, l0 + drift_left)),
-                 followers=_followers(s_o, l_o, speed, lateral, half, s0, ego_half, lanes[current]))
+                 followers=followers)
 
 
 #: A neighbour lane is closed to lane changes while a vehicle in it is, or within this many seconds will be

@@ -273,12 +273,13 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
         prediction = predictor.predict(history, features, dt=timing.prediction_dt, num_steps=timing.prediction_steps)
         predict_ms.append(1e3 * (time.perf_counter() - t0))
         s_ego, _ = project(route.lanes.path, ego["x"], ego["y"])
+        v_now = timed_speed(episode.v_desired, v_cap, float(s_ego), ego["v"], now, window,
+                            (route.goal_s, route.goal_s_end))
         view = WorldView(time=now, ego=CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], a_start, ego["kappa"]),
                          lanes=route.lanes, distance_to_intersection=distance_to_intersection(
                              net, route.lanes.path, float(s_ego)),
                          conflict_s=route.conflict_s, goal=problem.goal, goal_s=route.goal_s,
-                         v_desired=timed_speed(episode.v_desired, v_cap, float(s_ego), ego["v"], now, window,
-                                               (route.goal_s, route.goal_s_end)),
+                         v_desired=v_now, v_limit=max(v_cap, v_now),
                          scenario=loaded)
         if warmup and episode.cycles == 0:
             t0 = time.perf_counter()

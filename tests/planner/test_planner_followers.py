@@ -109,3 +109,28 @@ def test_the_fallback_brakes_for_the_car_ahead_not_for_the_follower(followers_yi
     travelled = float(plan.trajectory.s[-1] - plan.trajectory.s[0])
     gap = 17.0 - 2.25 - 2.254                    # from the ego's front to the standing car's rear, m
     assert (travelled < gap) == followers_yield
+
+
+def test_a_faster_follower_closing_in_sets_the_pace_up_to_the_views_limit():
+    # A driver keeps up with faster traffic closing from behind rather than be run into (recorded followers do
+    # not react): the cruise target rises to the follower's speed, but only up to WorldView.v_limit.
+    from ffjax.planner._scene import PACE_TIME
+    config = PlannerConfig()
+    view, lanes, s0 = _highway(10.0)
+    cruise = analyse_scene(view, straight_prediction([lane_pose(lanes, s0 + 80.0)], [10.0]), config).v_desired
+    fast = cruise + 5.0
+    gap = 0.5 * PACE_TIME * 5.0                                  # closes within PACE_TIME at +5 m/s
+    behind = lane_pose(lanes, s0 - 4.5 - gap)                    # 4.5 m: the two half lengths
+
+    def target(pose, speed, v_limit):
+        return analyse_scene(dataclasses.replace(view, v_limit=v_limit), straight_prediction([pose], [speed]),
+                             config).v_desired
+
+    assert target(behind, fast, None) == pytest.approx(cruise, abs=1e-3)           # no limit given: no raise
+    assert target(behind, fast, cruise + 10.0) == pytest.approx(fast, abs=1e-3)    # raised to the follower's speed
+    assert target(behind, fast, cruise + 2.0) == pytest.approx(cruise + 2.0, abs=1e-3)   # ... at most to the limit
+    far = lane_pose(lanes, s0 - 4.5 - 2.5 * PACE_TIME * 5.0)             # would take 2.5 x PACE_TIME to close
+    assert target(far, fast, cruise + 10.0) == pytest.approx(cruise, abs=1e-3)
+    left = lane_pose(lanes, s0 - 4.5 - gap, "left")                     # not a follower: another lane
+    assert target(left, fast, cruise + 10.0) == pytest.approx(cruise, abs=1e-3)
+    assert target(behind, cruise - 1.0, cruise + 10.0) == pytest.approx(cruise, abs=1e-3)   # slower: no raise

@@ -67,6 +67,8 @@ def test_reversed_heading_is_refused_by_the_planner(planner, overtake):
     (dict(ego_length=0.0), r"WorldView\.ego_length = 0: must be > 0"),
     (dict(v_desired=np.nan), r"WorldView\.v_desired = nan: must be finite"),
     (dict(v_desired=-1.0), r"WorldView\.v_desired = -1: must be >= 0"),
+    (dict(v_limit=np.nan), r"WorldView\.v_limit = nan: must not be NaN"),
+    (dict(v_limit=-2.0), r"WorldView\.v_limit = -2: must be >= 0 m/s or None"),
     (dict(conflict_s=(np.nan, np.nan)), r"WorldView\.conflict_s\[0\] = nan: must be finite"),
     (dict(conflict_s=(30.0, 20.0)), r"WorldView\.conflict_s: start 30 m is after end 20 m"),
     (dict(distance_to_intersection=np.nan), r"WorldView\.distance_to_intersection = nan"),

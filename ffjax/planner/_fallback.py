@@ -26,8 +26,11 @@ collide earlier ("braking only as hard as needed"); where "brake" would end at r
 (in the crossing traffic's way), "continue": the speed kept (acceleration ramped to 0) until the ego's rear is
 past the zone, then "brake". A start between two lanes (mid lane change) also gets "brake_other", "hard_other"
 and "keep_other" (the speed kept): the same motions ending at the centre of the other lane it straddles, so
-that an aborted change need not brake into the car it was changing away from. Last, "full": the stepped stop
-at ``full_decel`` (a full brake), driven only where every gentler candidate collides sooner.
+that an aborted change need not brake into the car it was changing away from. Where no conflict zone lies
+ahead, "keep": the speed kept in the nearest lane, for where every stop is predicted to be hit (a recorded,
+non-reacting vehicle closing in from behind or the side: USA_US101-22_1, the ego crossing lanes in dense
+traffic, stopped at 8 m/s² on the motorway and was rear-ended); ties go to the stops. Last, "full": the
+stepped stop at ``full_decel`` (a full brake), driven only where every gentler candidate collides sooner.
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -240,8 +243,9 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
     the conflict ``zone`` (s_start, s_end, m along the route), "continue" (through the zone at the speed it has)
     and "escape" (pulling away to ``zone_speed``, m/s, the curve speed of the zone). A start more
     than ``MID_CHANGE`` m off its nearest lane centre (mid lane change) adds "brake_other", "hard_other" and
-    "keep_other": the same stops, and the speed kept, ending at the other lane centre it is between. Last, where
-    the ego moves, "full": the stepped stop at ``full_decel``."""
+    "keep_other": the same stops, and the speed kept, ending at the other lane centre it is between. Without a
+    ``zone``, a moving start also gets "keep": the speed kept (acceleration ramped to 0), back to the nearest lane
+    centre. Last, where the ego moves, "full": the stepped stop at ``full_decel``."""
     v0, a0 = max(float(start.ds), 0.0), float(start.dds)
     target = nearest_lane_centre(float(start.l), lanes)
     brake = braking_segments(v0, a0, limits.jerk, limits.decel)
@@ -256,13 +260,17 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
             full, full_segments = _stepped_stop(t, start, limits.full_decel, limits)
             last_resort = [_candidate("full", t, full, full_segments, target, limits)]
     if zone is None:
-        return out + last_resort
+        # No conflict zone ahead: keeping the speed in the lane is a motion too, for where every stop is hit from
+        # behind or the side (a recorded, non-reacting vehicle closing in; ties keep the stops above).
+        keep = [_candidate("keep", t, start, _speed_held(a0, limits.jerk), target, limits,
+                           steer_time=limits.steer_time)] if brake else []
+        return out + keep + last_resort
     z0, z1 = zone
     t_stop = sum(d for _, d in brake)           # the jerk-limited stop, also where it ends past the horizon
     s_stop = float(integrate_jerk(np.array([t_stop]), float(start.s), v0, a0, brake)[0][0])
     if not (s_stop + ego_half > z0 and s_stop - ego_half < z1):
         return out + last_resort
-    ramp = [(-np.sign(a0) * limits.jerk, abs(a0) / limits.jerk)] if a0 else []
+    ramp = _speed_held(a0, limits.jerk)
     t_ramp = sum(d for _, d in ramp)
     s_r, v_c, _ = (float(x[0]) for x in integrate_jerk(np.array([t_ramp]), float(start.s), v0, a0, ramp))
     if v_c > 0.5:                                     # fast enough to keep its speed out of the zone
@@ -275,6 +283,12 @@ def fallback_candidates(t: np.ndarray, start: FrenetState, lanes: dict, limits: 
     # Ties go to the earlier candidate: a stop at rest inside the zone (in the crossing traffic's way, after the
     # horizon if not before) comes after every motion that leaves it or stops before it.
     return sorted(out + last_resort, key=lambda c: _rests_in_zone(c.frenet, zone, ego_half))
+
+
+def _speed_held(a0: float, jerk: float) -> list[tuple[float, float]]:
+    """The segment that ramps the start's acceleration ``a0`` (m/s²) to 0 at ``jerk`` (m/s³): the speed it then
+    has is kept (empty where ``a0`` is 0)."""
+    return [(-np.sign(a0) * jerk, abs(a0) / jerk)] if a0 else []
 
 
 def _stepped_stop(t: np.ndarray, start: FrenetState, decel: float, limits: FallbackLimits):
@@ -296,10 +310,10 @@ def _moving_alternatives(t: np.ndarray, start: FrenetState, brake, target: float
     if other is not None:
         # Mid lane change: braking back into the lane it leaves can run into the car it was changing away from;
         # the lane it enters may be clear (ties keep the candidates above: they are listed first).
-        keep = [(-np.sign(a0) * limits.jerk, abs(a0) / limits.jerk)] if a0 else []
         out += [_candidate("brake_other", t, start, brake, other, limits),
                 _candidate("hard_other", t, hard, hard_segments, other, limits),
-                _candidate("keep_other", t, start, keep, other, limits, steer_time=limits.steer_time)]
+                _candidate("keep_other", t, start, _speed_held(a0, limits.jerk), other, limits,
+                           steer_time=limits.steer_time)]
     return out
 
 

@@ -163,7 +163,7 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     start = _start(7.0, 0.0, 1.5, 0.6)
     candidates = _brake(start)
     names = [c.name for c in candidates]
-    assert names == ["gentle", "brake", "hard", "brake_other", "hard_other", "keep_other", "full"]
+    assert names == ["gentle", "brake", "hard", "brake_other", "hard_other", "keep_other", "keep", "full"]
     obs_xy = np.zeros((1, 1, len(T), 2))
     obs_xy[..., 0] = 9.0
     args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
@@ -181,8 +181,8 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     kept = candidates[names.index("keep_other")].frenet
     assert np.allclose(np.asarray(kept.ds), 7.0) and abs(np.asarray(kept.l)[-1] - 3.5) < 1e-6
     # Near a lane centre (0.5 m or less off it) nothing is added; right of the route lane there is no lane here.
-    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["gentle", "brake", "hard", "full"]
-    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["gentle", "brake", "hard", "full"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, 0.5, 0.6))] == ["gentle", "brake", "hard", "keep", "full"]
+    assert [c.name for c in _brake(_start(7.0, 0.0, -1.2, -0.6))] == ["gentle", "brake", "hard", "keep", "full"]
 
 
 def _highway_fallback(obstacles_ahead, config=None):
@@ -330,7 +330,7 @@ def test_full_brake_is_the_last_resort_behind_a_leader_braking_harder_than_the_c
     start = _start(25.0, 0.0, 0.0, 0.0)
     candidates = _brake(start)
     names = [c.name for c in candidates]
-    assert names == ["gentle", "brake", "hard", "full"]
+    assert names == ["gentle", "brake", "hard", "keep", "full"]
     full = candidates[-1].frenet
     a = np.asarray(full.dds)
     assert abs(a.min() + LIMITS.full_decel) < 1e-9 and LIMITS.full_decel == PlannerConfig().fallback_full_decel
@@ -342,11 +342,11 @@ def test_full_brake_is_the_last_resort_behind_a_leader_braking_harder_than_the_c
     args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
     first = [first_collision(np.stack([np.asarray(c.frenet.s), np.asarray(c.frenet.l)], -1),
                              np.zeros(len(T)), (2.254, 0.805), obs_xy, *args) for c in candidates]
-    assert first[0] < len(T) and first[1] < len(T) and first[2] < len(T) and first[3] == len(T)
+    assert all(f < len(T) for f in first[:4]) and first[4] == len(T)      # keeping 25 m/s hits it soonest
     assert names[choose_candidate(names, first, len(T))] == "full"
     # Where every stop collides at once the hardest goes first; where nothing collides, the gentlest.
-    assert names[choose_candidate(names, [7, 7, 7, 7], len(T))] == "full"
-    assert names[choose_candidate(names, [len(T)] * 4, len(T))] == "gentle"
+    assert names[choose_candidate(names, [7] * 5, len(T))] == "full"
+    assert names[choose_candidate(names, [len(T)] * 5, len(T))] == "gentle"
 
 
 def test_full_decel_below_the_cap_is_refused():
@@ -354,3 +354,31 @@ def test_full_decel_below_the_cap_is_refused():
         dataclasses.replace(LIMITS, full_decel=LIMITS.decel - 1.0)
     with pytest.raises(ValueError, match="fallback_full_decel"):
         FallbackLimits.of(dataclasses.replace(PlannerConfig(), fallback_full_decel=float("nan")))
+
+
+def test_where_every_stop_is_hit_from_behind_the_speed_is_kept_back_in_the_lane():
+    # USA_US101-22_1: crossing lanes in dense traffic, every stop was predicted to be hit by a car close behind
+    # (a recorded car does not react), the full brake was driven and the ego stood on the motorway. Here: 12 m/s,
+    # accelerating at 1 m/s², 0.4 m off the lane centre, a car 9 m behind (centre to centre) at 12 m/s.
+    # Straight road: x = s, y = l.
+    candidates = _brake(_start(12.0, 1.0, 0.4, 0.3))
+    names = [c.name for c in candidates]
+    assert names == ["gentle", "brake", "hard", "keep", "full"]
+    kept = _named(candidates, "keep").frenet
+    v, a = np.asarray(kept.ds), np.asarray(kept.dds)
+    assert np.abs(np.diff(np.concatenate([[1.0], a])) / DT).max() <= J + GRID_TOL      # eased, not stepped
+    assert abs(a[-1]) < 1e-9 and v[-1] == pytest.approx(12.0 + 1.0 ** 2 / (2 * J))      # then held
+    assert abs(np.asarray(kept.l)[-1]) < 1e-6 and abs(np.asarray(kept.dl)[-1]) < 1e-9  # at the lane centre
+    s_behind = -9.0 + 12.0 * T
+    obs_xy = np.stack([s_behind, np.zeros_like(s_behind)], -1)[None, None]
+    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
+    first = []
+    for c in candidates:
+        fr = c.frenet
+        yaw = np.arctan2(np.asarray(fr.dl), np.maximum(np.asarray(fr.ds), 1e-3))
+        first.append(first_collision(np.stack([np.asarray(fr.s), np.asarray(fr.l)], -1), yaw, (2.254, 0.805),
+                                     obs_xy, *args))
+    assert all(f < len(T) for i, f in enumerate(first) if names[i] != "keep") and first[names.index("keep")] == len(T)
+    assert names[choose_candidate(names, first, len(T))] == "keep"
+    # With nothing around, a stop is preferred (the tie goes to the earlier candidate).
+    assert names[choose_candidate(names, [len(T)] * 5, len(T))] == "gentle"

@@ -196,7 +196,8 @@ def timed_speed(v_base: float, v_cap: float, s: float, v: float, now: float, win
     From arclength ``s`` at speed ``v`` at time ``now``, cruising at ``v_base`` (a ramp, ``_ramp_distance``) must
     bring the ego ``GOAL_AIM`` m into the region before the window closes, and not that far before the region's
     end before the window opens. Where it would arrive late, the target is the speed that just arrives in time;
-    where early (and not late), the one that just waits for the window; both within [0, ``v_cap``]. Beyond the
+    where early (and not late), the one that just waits for the window; both within [0, ``v_cap``]. A wait that
+    not even a ramp to rest could make is no reason to stop: then ``v_base``, or ``v`` where slower. Beyond the
     region, past the window or without either: ``v_base``."""
     (t_first, t_last), (s_in, s_out) = window, span
     if not (math.isfinite(s_in) and math.isfinite(t_last)) or now >= t_last or s > s_out:
@@ -215,6 +216,11 @@ def timed_speed(v_base: float, v_cap: float, s: float, v: float, now: float, win
         return target(s_in + aim - s, late)
     early = t_first - now
     if early > 0 and _ramp_distance(v, v_base, early) > s_out - aim - s:
+        if _ramp_distance(v, 0.0, early) > s_out - aim - s:
+            # Not even a stop at the ramp rate waits long enough: slowing on to the base speed comes closest
+            # without a stop (USA_Peach-1_1 at 0.6 s, 12.96 m/s: the target collapsed to 0 and the ego braked
+            # at 8 m/s²; at 9.34 m/s it is in the region as the window opens).
+            return min(v_base, v)
         return target(s_out - aim - s, early)
     return v_base
 

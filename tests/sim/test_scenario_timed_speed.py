@@ -55,3 +55,18 @@ def test_the_target_is_monotonic_in_the_distance_left():
     gaps = np.linspace(90.0, 160.0, 8)
     targets = [timed_speed(10.0, 30.0, 0.0, 10.0, 0.0, (0.0, 8.0), (g, g + 50.0)) for g in gaps]
     assert np.all(np.diff(targets) >= -1e-9)
+
+
+def test_a_wait_no_ramp_can_make_slows_to_the_base_speed_not_to_a_stop():
+    # USA_Peach-1_1 at t = 0.6 s: 12.96 m/s, 13.3 m along; the region is 35.8-40.0 m, the window 2.8-3.0 s. Even
+    # a stop at the ramp rate drives 24.9 m in the 2.2 s before the window opens, past the region's end less the
+    # aim (23.7 m): the wait cannot be made, and the target was 0 (the planner braked at 8 m/s²). Now it goes on
+    # slowing to the base speed, which puts it in the region as the window opens.
+    assert _ramp_distance(12.96, 0.0, 2.2) > 40.0 - GOAL_AIM - 13.3
+    assert timed_speed(9.34, 12.34, 13.3, 12.96, 0.6, (2.8, 3.0), (35.8, 40.0)) == 9.34
+    assert 35.8 < 13.3 + _ramp_distance(12.96, 9.34, 2.2) < 40.0
+    assert timed_speed(14.0, 18.0, 13.3, 12.96, 0.6, (2.8, 3.0), (35.8, 40.0)) == 12.96    # never faster than now
+    # A wait a ramp can make is still timed: base 11 m/s, the region 35.0-41.3 m (a stop drives 24.88 m, the base
+    # speed 25.5 m, the region's end less the aim is 25.0 m away).
+    v = timed_speed(11.0, 12.34, 13.3, 12.96, 0.6, (2.8, 3.0), (35.0, 41.3))
+    assert 0.0 < v < 11.0 and _ramp_distance(12.96, v, 2.2) == pytest.approx(41.3 - GOAL_AIM - 13.3, abs=1e-6)

@@ -156,7 +156,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
     ego_half = 0.5 * view.ego_length
-    v_des = min(view.v_desired, _curve_speed(route, s0, float(start.ds), config))
+    curve_speed = _curve_speed(route, s0, float(start.ds), config)
+    v_des = min(view.v_desired, curve_speed)
     # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
     ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
              and obstacle_lane[i] == "init" and speed[i] < v_des - 1.0 for i in range(m)]
@@ -180,7 +181,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     drift_left = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 > 0 else 0.0)
     drift_right = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 < 0 else 0.0)
     followers = _followers(s_o, l_o, speed, lateral, half, s0, ego_half, lanes[current])
-    v_limit = None if view.v_limit is None else min(view.v_limit, _curve_speed(route, s0, float(start.ds), config))
+    v_limit = None if view.v_limit is None else min(view.v_limit, curve_speed)
     v_des = _paced_speed(v_des, v_limit, followers, s_o, speed, half, s0, ego_half)
     return Scene(start=start, lanes=lanes, current=current, v_desired=v_des, obstacle_s=s_o, obstacle_l=l_o,
                  obstacle_v=speed, obstacle_lane=obstacle_lane, obstacle_half_length=half,

@@ -32,6 +32,7 @@ from ffjax.world import (
     map_features,
     obstacle_tracks,
     speed_consistency,
+    speeds_disagree,
 )
 
 from ._config import QCNetConfig
@@ -173,7 +174,7 @@ def load_windows(paths: list[Path], cfg: QCNetConfig, *, stride: float = 1.0, ma
             log.warning("skipping %s: %s", Path(path).name, err)
             continue
         ratio = speed_consistency(tracks)
-        derived = abs(ratio - 1.0) > speed_tolerance
+        derived = speeds_disagree(ratio, speed_tolerance)
         if derived and inconsistent_speed == "skip":
             log.warning("skipping %s: recorded speed is %.2f x the positions' speed", Path(path).name, ratio)
             continue

@@ -31,7 +31,6 @@ import numpy as np
 from ffjax.collision import boxes_collide_dc
 from ffjax.vehicle import EGO_VEHICLE, bmw320i
 from ffjax.world import (
-    SPEED_TOLERANCE,
     ObstacleTrack,
     ScenarioRoute,
     derived_speed,
@@ -39,6 +38,7 @@ from ffjax.world import (
     project,
     route_speed_limit,
     speed_consistency,
+    speeds_disagree,
 )
 
 from ._ks_follow import acceleration_bound
@@ -101,7 +101,7 @@ def scenario_obstacles(scenario, problem, t_end: float) -> ScenarioObstacles:
     tracks, static, dropped = [], [], []
     recorded = obstacle_tracks(scenario)
     speed_ratio = speed_consistency(recorded)
-    if abs(speed_ratio - 1.0) > SPEED_TOLERANCE:
+    if speeds_disagree(speed_ratio):
         recorded = [derived_speed(track) for track in recorded]
     for track in recorded:
         if _coincides(track, t0, x0, y0, yaw0):

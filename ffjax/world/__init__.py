@@ -43,6 +43,7 @@ from ._obstacles import (
     histories,
     obstacle_tracks,
     speed_consistency,
+    speeds_disagree,
 )
 from ._reference import ReferencePath, reference_path_from_polyline
 from ._routes import ScenarioRoute, goal_positions, route_speed_limit, scenario_route
@@ -68,7 +69,7 @@ __all__ = [
     "locate_lanelet", "intersection_lanelets", "distance_to_intersection", "path_crossing",
     "CartesianState", "FrenetState", "project", "to_frenet", "to_cartesian",
     "ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories", "speed_consistency", "derived_speed",
-    "SPEED_TOLERANCE",
+    "SPEED_TOLERANCE", "speeds_disagree",
     "builtin_intersection", "builtin_highway", "TURN_RADIUS", "HIGHWAY_RADIUS", "LANE_WIDTH_HIGHWAY",
     "LANE_WIDTH_INTERSECTION", "INTERSECTION_START", "HIGHWAY_START",
     "MapFeatures", "map_features", "EDGE_TYPES", "LINE_MARKINGS",

@@ -9,7 +9,7 @@ from commonroad.scenario.scenario import Scenario
 from ._errors import ScenarioError
 
 __all__ = ["ObstacleTrack", "obstacle_tracks", "ObstacleHistory", "histories", "speed_consistency", "derived_speed",
-           "SPEED_TOLERANCE"]
+           "SPEED_TOLERANCE", "speeds_disagree"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,22 +121,33 @@ def speed_consistency(tracks: list[ObstacleTrack], *, moving: float = 1.0) -> fl
     for tr in tracks:
         if len(tr.t) < 3:
             continue
-        v_pos = np.hypot(np.gradient(tr.x, tr.t), np.gradient(tr.y, tr.t))
+        v_pos = _position_speed(tr)
         ok = v_pos > moving
         ratios.append(tr.v[ok] / v_pos[ok])
     return float(np.median(np.concatenate(ratios))) if ratios and sum(map(len, ratios)) else 1.0
+
+
+def _position_speed(track: ObstacleTrack) -> np.ndarray:
+    """Speed ``[T]`` (m/s) that ``track``'s positions drive (central differences)."""
+    return np.hypot(np.gradient(track.x, track.t), np.gradient(track.y, track.t))
 
 
 def derived_speed(track: ObstacleTrack) -> ObstacleTrack:
     """``track`` with speed (and acceleration) from its positions (central differences)."""
     if len(track.t) < 2:
         return track
-    v = np.hypot(np.gradient(track.x, track.t), np.gradient(track.y, track.t))
+    v = _position_speed(track)
     return replace(track, v=v, a=np.gradient(v, track.t))
 
 
 #: a file whose ``speed_consistency`` is off 1 by more than this states speeds its positions do not drive
 SPEED_TOLERANCE = 0.25
+
+
+def speeds_disagree(ratio: float, tolerance: float = SPEED_TOLERANCE) -> bool:
+    """Whether a file's ``speed_consistency`` ``ratio`` says its recorded speeds are not its positions' (off 1
+    by more than ``tolerance``): then its speeds are to be derived from positions (``derived_speed``)."""
+    return abs(ratio - 1.0) > tolerance
 
 
 @dataclass(frozen=True, eq=False)

@@ -43,6 +43,19 @@ def _named(candidates, name):
     return next(c for c in candidates if c.name == name)
 
 
+def _first_collisions(candidates, obs_xy):
+    """Each candidate's first collision step with one 4.5 x 1.8 m car heading along x at ``obs_xy [1,1,S,2]``, on a
+    straight road (x = s, y = l; the ego's yaw from l̇ / ṡ)."""
+    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
+    first = []
+    for c in candidates:
+        fr = c.frenet
+        yaw = np.arctan2(np.asarray(fr.dl), np.maximum(np.asarray(fr.ds), 1e-3))
+        first.append(first_collision(np.stack([np.asarray(fr.s), np.asarray(fr.l)], -1), yaw, (2.254, 0.805),
+                                     obs_xy, *args))
+    return first
+
+
 def test_defaults_are_the_documented_ones():
     assert (J, D) == (6.0, 5.0)            # cap = emergency_decel; ramp at fallback_jerk
 
@@ -166,13 +179,7 @@ def test_an_aborted_lane_change_with_a_car_standing_ahead_in_the_lane_it_leaves_
     assert names == ["gentle", "brake", "hard", "brake_other", "hard_other", "keep_other", "keep", "full"]
     obs_xy = np.zeros((1, 1, len(T), 2))
     obs_xy[..., 0] = 9.0
-    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
-    first = []
-    for c in candidates:
-        fr = c.frenet
-        yaw = np.arctan2(np.asarray(fr.dl), np.maximum(np.asarray(fr.ds), 1e-3))
-        first.append(first_collision(np.stack([np.asarray(fr.s), np.asarray(fr.l)], -1), yaw, (2.254, 0.805),
-                                     obs_xy, *args))
+    first = _first_collisions(candidates, obs_xy)
     assert first[0] < len(T) and first[1] < len(T) and first[2] < len(T)
     choice = choose_candidate(names, first, len(T))
     assert names[choice] == "brake_other" and first[choice] == len(T)
@@ -339,9 +346,7 @@ def test_full_brake_is_the_last_resort_behind_a_leader_braking_harder_than_the_c
     v_lead = np.maximum(17.0 - 5.92 * t, 4.0)
     s_lead = 2.254 + 21.0 + 2.25 + np.concatenate([[0.0], np.cumsum(0.5 * (v_lead[1:] + v_lead[:-1]) * np.diff(t))])
     obs_xy = np.stack([s_lead, np.zeros_like(s_lead)], -1)[None, None]
-    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
-    first = [first_collision(np.stack([np.asarray(c.frenet.s), np.asarray(c.frenet.l)], -1),
-                             np.zeros(len(T)), (2.254, 0.805), obs_xy, *args) for c in candidates]
+    first = _first_collisions(candidates, obs_xy)
     assert all(f < len(T) for f in first[:4]) and first[4] == len(T)      # keeping 25 m/s hits it soonest
     assert names[choose_candidate(names, first, len(T))] == "full"
     # Where every stop collides at once the hardest goes first; where nothing collides, the gentlest.
@@ -371,13 +376,7 @@ def test_where_every_stop_is_hit_from_behind_the_speed_is_kept_back_in_the_lane(
     assert abs(np.asarray(kept.l)[-1]) < 1e-6 and abs(np.asarray(kept.dl)[-1]) < 1e-9  # at the lane centre
     s_behind = -9.0 + 12.0 * T
     obs_xy = np.stack([s_behind, np.zeros_like(s_behind)], -1)[None, None]
-    args = (np.zeros((1, 1, len(T))), np.array([4.5]), np.array([1.8]))
-    first = []
-    for c in candidates:
-        fr = c.frenet
-        yaw = np.arctan2(np.asarray(fr.dl), np.maximum(np.asarray(fr.ds), 1e-3))
-        first.append(first_collision(np.stack([np.asarray(fr.s), np.asarray(fr.l)], -1), yaw, (2.254, 0.805),
-                                     obs_xy, *args))
+    first = _first_collisions(candidates, obs_xy)
     assert all(f < len(T) for i, f in enumerate(first) if names[i] != "keep") and first[names.index("keep")] == len(T)
     assert names[choose_candidate(names, first, len(T))] == "keep"
     # With nothing around, a stop is preferred (the tie goes to the earlier candidate).

@@ -74,10 +74,17 @@ def _lane_of(l_value: float, lanes: dict) -> str:
     return min(options, key=lambda k: abs(options[k] - l_value))
 
 
+#: 1/m: the comfort curve speed's jerk term (v³·|dκ/ds|) reads dκ/ds only where |κ| reaches this (a radius of
+#: 500 m): below it the curvature of a recorded map's centre line is the wobble of its vertices. USA_US101-6_1,
+#: straight within |κ| ≤ 0.0017, wobbles at |dκ/ds| ≈ 1.3e-4 /m², which capped the target at 18.4 m/s under a
+#: goal asking ≥ 18.2 m/s and a 24 m/s traffic; the lateral acceleration such a wobble swings is v²·|κ| < 1 m/s².
+CURVE_JERK_KAPPA = 0.002
+
+
 def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConfig) -> float:
     """The cruise target's curvature limit over the route ahead of s0: v ≤ sqrt(a_lat/κ), and with comfort
     limits v ≤ sqrt(lat_acc/κ) and v ≤ cbrt(lat_jerk/|dκ/ds|) (the lateral jerk of a curve entered at
-    constant speed is v³·dκ/ds)."""
+    constant speed is v³·dκ/ds; read only where |κ| ≥ ``CURVE_JERK_KAPPA``)."""
     comfort = config.comfort
     lookahead = max(30.0 if comfort is None else comfort.curve_lookahead, 4.0 * v0)
     ahead = (route.s >= s0) & (route.s <= s0 + lookahead)
@@ -86,8 +93,12 @@ def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConf
     kappa = max(float(np.abs(route.kappa[ahead]).max()), 1e-6)
     if comfort is None:
         return float(np.sqrt(config.a_lat_max / kappa))
-    dkappa = max(float(np.abs(np.gradient(route.kappa, route.s)[ahead]).max()), 1e-9)
-    return float(min(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa), np.cbrt(comfort.lat_jerk / dkappa)))
+    v_acc = float(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa))
+    curved = ahead & (np.abs(route.kappa) >= CURVE_JERK_KAPPA)
+    if not curved.any():
+        return v_acc
+    dkappa = max(float(np.abs(np.gradient(route.kappa, route.s)[curved]).max()), 1e-9)
+    return float(min(v_acc, np.cbrt(comfort.lat_jerk / dkappa)))
 
 
 #: m: an obstacle behind the ego whose centre is within this of the ego's lane centre follows it in that lane

@@ -235,3 +235,37 @@ def test_a_less_probable_mode_through_the_zone_reserves_it():
     short = Prediction(t[:5], xy[:, :, :5], yaw[:, :, :5], full.prob, full.length, full.width, full.ids)
     with pytest.raises(ValueError, match="all_modes"):
         with_conflict_reservation(top, path, zone, zone[0] - 20.0, half, all_modes=short, **kwargs)
+
+
+def _wobbly_then_curving(wobble: float, radius: float) -> "ReferencePath":
+    """A 120 m straight whose centre line wobbles ``wobble`` m (20 m wavelength), then a circular arc of
+    ``radius`` m entered through a 25 m clothoid."""
+    from ffjax.world import reference_path_from_polyline
+
+    x = np.arange(0.0, 120.0, 0.5)
+    straight = np.stack([x, wobble * (1.0 - np.cos(2 * np.pi * x / 20.0))], -1)    # level, at its end
+    s = np.arange(0.5, 80.0, 0.5)
+    kappa = np.minimum(s / 25.0, 1.0) / radius
+    heading = np.cumsum(kappa) * 0.5
+    arc = straight[-1] + np.cumsum(0.5 * np.stack([np.cos(heading), np.sin(heading)], -1), 0)
+    return reference_path_from_polyline(np.concatenate([straight, arc]), ds=0.5, smoothing=0.0)
+
+
+def test_a_wobbling_straight_does_not_cap_the_cruise_speed_but_a_curve_entry_does():
+    """Centre lines of recorded maps wobble (USA_US101-6_1: |κ| ≤ 0.0017 on a straight): their |dκ/ds| must not
+    set the comfort curve speed; a real curve entry must, at cbrt(lat_jerk / |dκ/ds|)."""
+    from ffjax.planner._scene import CURVE_JERK_KAPPA, _curve_speed
+
+    config = PlannerConfig()
+    comfort = config.comfort
+    path = _wobbly_then_curving(wobble=0.015, radius=60.0)
+    straight = path.s < 100.0
+    assert 0.5 * CURVE_JERK_KAPPA < np.abs(path.kappa[straight & (path.s > 10)]).max() < CURVE_JERK_KAPPA
+    # On the straight, far from the curve: only the lateral-acceleration bound of its wobble.
+    v_straight = _curve_speed(path, 10.0, 15.0, config)
+    kappa_max = np.abs(path.kappa[(path.s >= 10.0) & (path.s <= 70.0)]).max()
+    assert v_straight == pytest.approx(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa_max))
+    assert v_straight > 30.0
+    # With the clothoid in view: the jerk of entering it at constant speed, v³/(25 m · 60 m) = lat_jerk.
+    v_curve = _curve_speed(path, 100.0, 10.0, config)
+    assert v_curve == pytest.approx(np.cbrt(comfort.lat_jerk * 25.0 * 60.0), rel=0.1)

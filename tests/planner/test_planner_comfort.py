@@ -13,7 +13,7 @@ from ffjax.interface import WorldView
 from ffjax.planner import FFStreamsPlanner, PlannerConfig
 from ffjax.sim import OPM_THRESHOLDS
 from ffjax.vehicle import EGO_VEHICLE
-from ffjax.world import CartesianState, project
+from ffjax.world import CartesianState, ReferencePath, project
 
 
 @pytest.fixture(scope="module")
@@ -237,7 +237,7 @@ def test_a_less_probable_mode_through_the_zone_reserves_it():
         with_conflict_reservation(top, path, zone, zone[0] - 20.0, half, all_modes=short, **kwargs)
 
 
-def _wobbly_then_curving(wobble: float, radius: float) -> "ReferencePath":
+def _wobbly_then_curving(wobble: float, radius: float) -> ReferencePath:
     """A 120 m straight whose centre line wobbles ``wobble`` m (20 m wavelength), then a circular arc of
     ``radius`` m entered through a 25 m clothoid."""
     from ffjax.world import reference_path_from_polyline

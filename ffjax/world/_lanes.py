@@ -234,11 +234,23 @@ def path_crossing(a: ReferencePath, b: ReferencePath) -> tuple[float, float] | N
     return None
 
 
+def _nearest_lanelet(network: LaneletNetwork, x: float, y: float) -> tuple[int, float] | None:
+    """(id, distance in m) of the lanelet whose polygon lies nearest to (x, y); None for an empty network."""
+    from shapely.geometry import Point  # noqa: PLC0415  (shapely comes with commonroad-io)
+
+    point = Point(x, y)
+    distances = [(float(lanelet.polygon.shapely_object.distance(point)), int(lanelet.lanelet_id))
+                 for lanelet in network.lanelets]
+    return None if not distances else (min(distances)[1], min(distances)[0])
+
+
 def locate_lanelet(network: LaneletNetwork, x: float, y: float, yaw: float | None = None) -> int:
     """The lanelet containing (x, y), preferring the one whose direction best matches ``yaw``."""
     ids = network.find_lanelet_by_position([np.array([x, y])])[0]
     if not ids:
-        raise ScenarioError("lanelet network", f"position ({x:.2f}, {y:.2f}) is on no lanelet")
+        nearest = _nearest_lanelet(network, x, y)
+        where = "" if nearest is None else f" (the nearest, lanelet {nearest[0]}, is {nearest[1]:.2f} m away)"
+        raise ScenarioError("lanelet network", f"position ({x:.2f}, {y:.2f}) is on no lanelet{where}")
     if yaw is None or len(ids) == 1:
         return int(ids[0])
 

@@ -102,3 +102,27 @@ def test_all_shared_scenarios_load_and_build_reference_paths(scenarios_dir):
             built += 1
     assert not failures, "\n".join(failures)
     assert built > 1000
+
+
+def test_a_start_off_every_lanelet_names_the_nearest_and_its_distance():
+    """DEU_TestRightBeforeLeft-1_2 has its own start 54.75 m from the map: the error must say how far off it is
+    (an offset map, not a start on a lanelet's edge)."""
+    import re
+
+    from ffjax.world import locate_lanelet
+
+    network = builtin_intersection().scenario.lanelet_network
+    x, y = network.lanelets[0].center_vertices[0]
+    assert locate_lanelet(network, float(x), float(y)) in {ll.lanelet_id for ll in network.lanelets}
+    vertices = np.concatenate([np.concatenate([ll.left_vertices, ll.right_vertices]) for ll in network.lanelets])
+    far = float(vertices.max()) + 100.0
+    with pytest.raises(ScenarioError, match=r"on no lanelet \(the nearest, lanelet \d+, is [\d.]+ m away\)") as err:
+        locate_lanelet(network, far, far)
+    named, distance = re.search(r"lanelet (\d+), is ([\d.]+) m", str(err.value)).groups()
+    # Independent bounds: no boundary vertex is nearer than the named distance, the named lanelet's own are
+    # at most a vertex spacing farther (its polygon's edges lie between them).
+    gaps = np.linalg.norm(vertices - far, axis=1)
+    own = network.find_lanelet_by_id(int(named))
+    own_gaps = np.linalg.norm(np.concatenate([own.left_vertices, own.right_vertices]) - far, axis=1)
+    assert float(distance) <= gaps.min() + 0.01
+    assert own_gaps.min() - float(distance) < 20.0

@@ -238,10 +238,12 @@ def _nearest_lanelet(network: LaneletNetwork, x: float, y: float) -> tuple[int, 
     """(id, distance in m) of the lanelet whose polygon lies nearest to (x, y); None for an empty network."""
     from shapely.geometry import Point  # noqa: PLC0415  (shapely comes with commonroad-io)
 
+    if not network.lanelets:
+        return None
     point = Point(x, y)
-    distances = [(float(lanelet.polygon.shapely_object.distance(point)), int(lanelet.lanelet_id))
-                 for lanelet in network.lanelets]
-    return None if not distances else (min(distances)[1], min(distances)[0])
+    distance, lanelet_id = min((float(lanelet.polygon.shapely_object.distance(point)), int(lanelet.lanelet_id))
+                               for lanelet in network.lanelets)
+    return lanelet_id, distance
 
 
 def locate_lanelet(network: LaneletNetwork, x: float, y: float, yaw: float | None = None) -> int:

@@ -13,7 +13,7 @@ from ffjax.interface import WorldView
 from ffjax.planner import FFStreamsPlanner, PlannerConfig
 from ffjax.sim import OPM_THRESHOLDS
 from ffjax.vehicle import EGO_VEHICLE
-from ffjax.world import CartesianState, ReferencePath, project
+from ffjax.world import CartesianState, ReferencePath, project, reference_path_from_polyline
 
 
 @pytest.fixture(scope="module")
@@ -240,8 +240,6 @@ def test_a_less_probable_mode_through_the_zone_reserves_it():
 def _wobbly_then_curving(wobble: float, radius: float) -> ReferencePath:
     """A 120 m straight whose centre line wobbles ``wobble`` m (20 m wavelength), then a circular arc of
     ``radius`` m entered through a 25 m clothoid."""
-    from ffjax.world import reference_path_from_polyline
-
     x = np.arange(0.0, 120.0, 0.5)
     straight = np.stack([x, wobble * (1.0 - np.cos(2 * np.pi * x / 20.0))], -1)    # level, at its end
     s = np.arange(0.5, 80.0, 0.5)

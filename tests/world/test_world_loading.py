@@ -1,6 +1,8 @@
 """Loading real and built-in maps, XML round trips, and clear errors on bad input."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from ffjax.world import (
     builtin_intersection,
     lane_sequence,
     load_scenario,
+    locate_lanelet,
     reference_path,
     write_scenario,
 )
@@ -107,10 +110,6 @@ def test_all_shared_scenarios_load_and_build_reference_paths(scenarios_dir):
 def test_a_start_off_every_lanelet_names_the_nearest_and_its_distance():
     """DEU_TestRightBeforeLeft-1_2 has its own start 54.75 m from the map: the error must say how far off it is
     (an offset map, not a start on a lanelet's edge)."""
-    import re
-
-    from ffjax.world import locate_lanelet
-
     network = builtin_intersection().scenario.lanelet_network
     x, y = network.lanelets[0].center_vertices[0]
     assert locate_lanelet(network, float(x), float(y)) in {ll.lanelet_id for ll in network.lanelets}

@@ -152,10 +152,36 @@ def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath
     """
     edges = []
     for side in ("left_vertices", "right_vertices"):
-        s, l = _projected_boundary(np.concatenate([getattr(_lanelet(network, i), side) for i in sequence]), path)
+        s, l = _owned_boundary(network, sequence, side, path)
         order = np.argsort(s, kind="stable")
         edges.append(np.interp(path.s, s[order], l[order]))
     return edges[0], edges[1]
+
+
+def _owned_boundary(network: LaneletNetwork, sequence: list[int], side: str, path: ReferencePath
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """``(s, l)``: the ``side`` boundary (``"left_vertices"`` / ``"right_vertices"``) of ``sequence``'s lanelets,
+    resampled and projected onto ``path`` (``_projected_boundary``), each lanelet's points kept only on the
+    stretch of ``path`` that lanelet owns (``path.segments``, ± ``EDGE_STEP``; all of them for a lanelet the path
+    has no segment of): where a path leaves a lanelet sideways (a connector into the lane beside it), the rest of
+    that lanelet's boundary lies across the path, not beside it."""
+    owned: dict[int, list[tuple[float, float]]] = {}
+    for lanelet_id, start, end in path.segments:
+        owned.setdefault(int(lanelet_id), []).append((start - EDGE_STEP, end + EDGE_STEP))
+    chain = np.concatenate([getattr(_lanelet(network, i), side) for i in sequence])
+    s, l = _projected_boundary(chain, path)
+    if not all(i in owned for i in sequence):
+        return s, l
+    kept_s, kept_l = [], []
+    for lanelet_id in dict.fromkeys(sequence):
+        s_i, l_i = _projected_boundary(np.asarray(getattr(_lanelet(network, lanelet_id), side), float), path)
+        keep = np.zeros(len(s_i), bool)
+        for lo, hi in owned[lanelet_id]:
+            keep |= (s_i >= lo) & (s_i <= hi)
+        kept_s.append(s_i[keep])
+        kept_l.append(l_i[keep])
+    s, l = np.concatenate(kept_s), np.concatenate(kept_l)
+    return (s, l) if len(s) >= 2 else _projected_boundary(chain, path)
 
 
 def _projected_boundary(xy: np.ndarray, path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
@@ -327,11 +353,13 @@ def _offsets_on(points: np.ndarray | None, s_from: float, s_to: float) -> np.nda
     return points[(points[:, 0] >= s_from) & (points[:, 0] <= s_to), 1]
 
 
-def lane_geometry(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5) -> LaneGeometry:
-    """Reference paths of a lane and of its same-direction neighbours, and the lane's edges along its path."""
+def lane_geometry(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5,
+                  path: ReferencePath | None = None) -> LaneGeometry:
+    """Reference paths of a lane and of its same-direction neighbours, and the lane's edges along its path
+    (``path``: the lane's own, along ``sequence``'s centre lines unless given)."""
     left_seq = neighbour_sequence(network, sequence, "left")
     right_seq = neighbour_sequence(network, sequence, "right")
-    path = reference_path(network, sequence, ds=ds)
+    path = reference_path(network, sequence, ds=ds) if path is None else path
     left_edge, right_edge = lane_edges(network, sequence, path)
     return LaneGeometry(
         sequence=sequence, path=path, width=lane_width(network, sequence[0]),

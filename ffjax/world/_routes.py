@@ -7,7 +7,11 @@ goal lane), extended backwards beside the lanes the route starts on and forwards
 route that needs a lane change starts on a neighbour of the route lane (the planner's left/right-change
 streams bring it over); its same-direction neighbours come from ``lane_geometry``. Where the route lane begins
 ahead of the ego (it starts beside the start lane's successor), the start lane's road edges bound the ego until
-it does (``approach_edges``: ``LaneGeometry.corridor`` uses them). Also derived here: the first conflict zone
+it does (``approach_edges``: ``LaneGeometry.corridor`` uses them). Where the route lane begins ahead of the ego
+*and* the lanes the route starts on turn away from it (a turn into the lane beside the route lane: the route
+lane's start, extended backwards straight, says nothing about where the ego is), the lane's path is joined
+instead: the start lanes' centre line, a smooth connector across to the route lane, then the route lane
+(``_joined_lane``); the route's lane changes up to there are the connector's. Also derived here: the first conflict zone
 where the route lane crosses an intersection lanelet that is not part of it, where the goal region begins on
 the route lane, and the map's speed limit along the route.
 
@@ -34,11 +38,18 @@ from ._lanes import (
     path_crossing,
     reference_path,
 )
+from ._reference import ReferencePath, reference_path_from_polyline
 
 __all__ = ["ScenarioRoute", "scenario_route", "route_speed_limit", "goal_positions"]
 
 AHEAD = 150.0          # m of lane kept past the goal lanelet (plans reach beyond the goal region)
 CONFLICT_HALF = 4.0    # m: half length of a conflict zone on the route lane around a crossing
+#: rad: the start lanes turn away from the route lane when their heading at the ego and the route lane's heading
+#: where it begins differ by more than this (USA_Peach-3_1: a right turn into the lane left of the turn's end)
+JOIN_TURN = np.pi / 6
+#: m of connector per m of lateral offset between the start lanes and the route lane, on each side of the point
+#: where the route lane begins (a lane change of 3.5 m over about 20 m)
+JOIN_SLOPE = 3.0
 
 
 @dataclass(frozen=True)
@@ -161,6 +172,59 @@ def _goal_span(lanes: LaneGeometry, goal) -> tuple[float, float]:
     return float(s_all.min()), float(s_all.max())
 
 
+def _hermite(p0: np.ndarray, t0: np.ndarray, p1: np.ndarray, t1: np.ndarray, step: float) -> np.ndarray:
+    """``[K, 2]`` points (ends excluded) about ``step`` m apart on the cubic Hermite curve from ``p0`` (unit
+    tangent ``t0``) to ``p1`` (``t1``), its tangents scaled by the chord."""
+    chord = float(np.linalg.norm(p1 - p0))
+    u = np.linspace(0.0, 1.0, max(int(np.ceil(chord / step)), 2) + 1)[1:-1, None]
+    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    return h00 * p0 + h10 * chord * t0 + h01 * p1 + h11 * chord * t1
+
+
+def _tangent(path: ReferencePath, s: float) -> tuple[np.ndarray, np.ndarray]:
+    x, y, theta, _, _ = path.interpolate(s)
+    return np.array([float(x), float(y)]), np.array([np.cos(float(theta)), np.sin(float(theta))])
+
+
+def _joined_lane(network: LaneletNetwork, start_ids: list[int], lane: list[int], x: float, y: float,
+                 goal_span: tuple[float, float], ds: float = 0.5) -> LaneGeometry | None:
+    """The route lane joined onto the lanes the route starts on (the module docstring), or None where the
+    ego's start lanes do not turn away from it (``JOIN_TURN``) or the route lane does not begin ahead.
+
+    ``start_ids``: the route's first successor chain (the ego's lanelet first), without the route lane's
+    lanelets; ``lane``: the route lane; (x, y): the ego's start, m; ``goal_span``: the goal region's extent on the
+    route lane's own path (``_goal_span``; inf without a position). The connector, a cubic Hermite curve, leaves
+    the start lanes ``JOIN_SLOPE`` m per m of offset before the point beside the route lane's start (not behind
+    the ego) and meets the route lane as far after it (not past the middle of the goal region).
+    """
+    if not start_ids:
+        return None
+    start = reference_path(network, start_ids, ds=ds, smoothing=2.0)
+    route = reference_path(network, lane, ds=ds, smoothing=2.0)
+    s_ego, _ = project(start, x, y)
+    s_beside, offset = project(start, route.x[0], route.y[0])
+    s_ego, s_beside, offset = float(s_ego), float(s_beside), float(offset)
+    _, _, theta_ego, _, _ = start.interpolate(s_ego)
+    turn = abs((float(theta_ego) - float(route.theta[0]) + np.pi) % (2 * np.pi) - np.pi)
+    if turn <= JOIN_TURN or s_beside <= s_ego:
+        return None
+    span = JOIN_SLOPE * max(abs(offset), 1.0)
+    s_leave = min(max(s_beside - span, s_ego), start.s[-1])
+    s_meet = span if not np.isfinite(goal_span[1]) else min(span, max(0.5 * (goal_span[0] + goal_span[1]), ds))
+    s_meet = min(s_meet, route.s[-1] - ds)
+    p0, t0 = _tangent(start, s_leave)
+    p1, t1 = _tangent(route, s_meet)
+    before, after = start.s < s_leave, route.s > s_meet
+    connector = _hermite(p0, t0, p1, t1, ds)
+    xy = np.concatenate([np.stack([start.x[before], start.y[before]], 1), p0[None], connector, p1[None],
+                         np.stack([route.x[after], route.y[after]], 1)])
+    ids = np.concatenate([start.lanelet_ids[before], np.full(len(connector) + 2, lane[0]), route.lanelet_ids[after]])
+    path = reference_path_from_polyline(xy, ds=ds, smoothing=2.0, lanelet_ids=ids)
+    driven = set(int(i) for i in start.lanelet_ids[before])
+    sequence = [i for i in start_ids if i in driven] + list(lane)
+    return lane_geometry(network, sequence, ds=ds, path=path)
+
+
 def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     """The route of ``problem`` (a CommonRoad ``PlanningProblem``) on ``network`` (see the module docstring).
 
@@ -173,6 +237,12 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     sections, changes = _sections(network, route)
     lane = _route_lane(network, sections)
     lanes = lane_geometry(network, lane)
+    joined = _joined_lane(network, [i for i in sections[0] if i not in lane], lane, x, y,
+                          _goal_span(lanes, problem.goal))
+    if joined is not None:
+        goal_s, goal_s_end = _goal_span(joined, problem.goal)
+        return ScenarioRoute(route=tuple(route), lanes=joined, lane_changes=0, conflict_s=_conflict(network, joined),
+                             goal_s=goal_s, goal_s_end=goal_s_end)
     # The section the last change onto the route lane starts from (the planner's neighbour lane) may begin where
     # the route lane does not exist yet: its road edges bound the ego there. Earlier sections (two or more
     # changes) lie beyond the lanes the planner models.

@@ -10,6 +10,12 @@ scenario step applies the plan's next curvature and speed as KS inputs — steer
 from the state it actually reached (with the plan's acceleration while it is on its plan: a step's input is the
 plan's mean over the step, ``_scenario_run._replan_acceleration``). Parameters:
 ``vehiclemodels.parameters_vehicle2`` (BMW 320i), as the checker uses.
+
+The KS equations move the *rear axle* (x, y there; v its speed), as in ``commonroad_dc``'s
+``KinematicSingleTrackDynamics``, which maps a state's position (the footprint centre) to the rear axle b m
+behind it and back: integrating them at the centre instead drove another vehicle, whose centre in a curve
+drifts from the one the checker simulates from the same inputs (DEU_AachenBrand-1_431353: a goal reached
+in the run, missed by the checker's trajectory). States and plans stay at the footprint centre.
 """
 from __future__ import annotations
 
@@ -52,7 +58,9 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
     steps of ``dt`` s while following ``trajectory`` (a ``PlannedTrajectory``, t from the cycle start); each
     also holds the inputs that led to it (``steering_rate`` rad/s and ``a`` m/s², constant over the step)."""
     p = bmw320i()
-    x = np.array([ego["x"], ego["y"], math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)
+    b = p.rear_to_center
+    x = np.array([ego["x"] - b * math.cos(ego["yaw"]), ego["y"] - b * math.sin(ego["yaw"]),
+                  math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)   # at the rear axle
     out = []
     yaw_plan = np.unwrap(trajectory.yaw)
     for j in range(1, n + 1):
@@ -62,7 +70,8 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
         target = np.array([np.interp(t, trajectory.t, trajectory.x), np.interp(t, trajectory.t, trajectory.y)])
         # Feedforward curvature plus a small heading / lateral correction toward the plan's state.
         yaw_t = float(np.interp(t, trajectory.t, yaw_plan))
-        err = target - x[:2]
+        centre = x[:2] + b * np.array([math.cos(x[4]), math.sin(x[4])])
+        err = target - centre
         lateral = -math.sin(yaw_t) * err[0] + math.cos(yaw_t) * err[1]
         heading = (yaw_t - x[4] + math.pi) % (2 * math.pi) - math.pi
         lookahead = max(0.5 * x[3], 2.0)
@@ -76,6 +85,7 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
             acc = -x[3] / dt
         x = _step(x, rate, acc, dt, p.wheelbase)
         x[3] = max(x[3], 0.0)
-        out.append(dict(x=float(x[0]), y=float(x[1]), yaw=float(x[4]), v=float(x[3]), a=acc,
+        out.append(dict(x=float(x[0] + b * math.cos(x[4])), y=float(x[1] + b * math.sin(x[4])), yaw=float(x[4]),
+                        v=float(x[3]), a=acc,
                         kappa=math.tan(x[2]) / p.wheelbase, steering_rate=rate))
     return out

@@ -60,6 +60,7 @@ class WorldView:
         conflict_s: arclength range (start, end) on the ego path where it crosses other traffic, or None.
         goal: the CommonRoad ``GoalRegion`` of the episode (used by the baseline's goal test).
         goal_s: arclength on ``lanes.path`` where the goal region starts (for stream targets).
+        goal_l: lateral offset on ``lanes.path`` (m) to aim for in the goal region, or None: the lane's centre.
         v_desired: desired cruise speed, m/s.
         v_limit: the most the planner may raise its cruise speed to, m/s, to keep pace with faster traffic
             closing up from behind (a speed limit or the goal's top speed); None: ``v_desired``.
@@ -79,6 +80,7 @@ class WorldView:
     conflict_s: tuple[float, float] | None = None
     goal: Any = None
     goal_s: float = float("inf")
+    goal_l: float | None = None
     v_desired: float = 13.9
     v_limit: float | None = None
     scenario: Any = None

@@ -25,7 +25,9 @@ class Scene:
     ``corridor`` (m): the offsets l the ego's centre keeps within on that stretch (the lane's edge less the same
     margin, on each side without a lane to change into; widened to include the start and its drift).
     ``followers`` ``[M]``: the obstacles wholly behind the ego in its lane (centre within ``FOLLOWER_LANE_HALF``
-    of the lane centre) moving along it (``PlannerConfig.followers_yield``).
+    of the lane centre) moving along it (``PlannerConfig.followers_yield``). ``route_lane_l`` (m): the offset the
+    streams aim for in the route lane (its centre, 0, except near a goal region that lies off it:
+    ``WorldView.goal_l`` within ``lateral_room``).
     """
 
     start: FrenetState
@@ -46,6 +48,7 @@ class Scene:
     lateral_room: float = float("inf")
     corridor: tuple[float, float] = (-float("inf"), float("inf"))
     followers: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    route_lane_l: float = 0.0
 
     @property
     def on_init_lane(self) -> bool:
@@ -175,7 +178,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     # The route lane is the goal's lane: close to the goal region a slower car ahead in it no longer counts, so
     # the ego neither leaves the lane to pass it nor stays out of it (it slots in behind instead); one that
     # (nearly) stands blocks the way to the goal and still does.
-    if view.goal_s - s0 < max(config.roi, config.goal_lane_time * float(start.ds)):
+    near_goal = view.goal_s - s0 < max(config.roi, config.goal_lane_time * float(start.ds))
+    if near_goal:
         ahead = [a and speed[i] < BLOCKING_SPEED for i, a in enumerate(ahead)]
     stop_s = entry_s = None
     if view.conflict_s is not None:
@@ -188,6 +192,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     room = view.lanes.room(s0 - ego_half, s0 + reach, keep)
     l_min, l_max = view.lanes.corridor(s0 - ego_half, s0 + reach, keep)
     l0, dl0 = float(start.l), float(start.dl)
+    # Near a goal region off the lane's centre line the route lane's target moves into it, as far as the lane allows.
+    route_lane_l = float(np.clip(view.goal_l, -room, room)) if near_goal and view.goal_l is not None else 0.0
     # Widened to hold the start (and the drift of its lateral motion before a pull-back can stop it)
     drift_left = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 > 0 else 0.0)
     drift_right = START_SLACK + (dl0 ** 2 / (2.0 * START_RETURN_ACC) if dl0 < 0 else 0.0)
@@ -200,7 +206,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
                  conflict=view.conflict_s,
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
                  lateral_room=room, corridor=(min(l_min, l0 - drift_right), max(l_max, l0 + drift_left)),
-                 followers=followers)
+                 followers=followers, route_lane_l=route_lane_l)
 
 
 #: A neighbour lane is closed to lane changes while a vehicle in it is, or within this many seconds will be
@@ -242,7 +248,7 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0:
     # Creeping, the streams hold the start's lateral offset: a lateral move in time at a walking pace turns the
     # ego on the spot (the path curvature l̈/ṡ² grows without bound as ṡ -> 0, and the move is rejected or,
     # where it passes, swings the ego's corners off the road).
-    lane_l = scene.lanes[lane] if v0 >= CREEP_SPEED else l0
+    lane_l = (scene.route_lane_l if lane == "init" else scene.lanes[lane]) if v0 >= CREEP_SPEED else l0
     return StreamContext.create(
         s0=s0, v0=v0, a0=a0, lane_l=lane_l, v_desired=scene.v_desired,
         left_l=left_l or 0.0, has_left=left_l is not None, right_l=right_l or 0.0, has_right=right_l is not None,

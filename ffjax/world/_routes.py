@@ -50,6 +50,10 @@ JOIN_TURN = np.pi / 6
 #: m of connector per m of lateral offset between the start lanes and the route lane, on each side of the point
 #: where the route lane begins (a lane change of 3.5 m over about 20 m)
 JOIN_SLOPE = 3.0
+#: m: a goal region whose lateral extent holds the route lane's centre line less than this far inside it on
+#: either side gets its own lateral target (USA_US101-6_1: a region 1.73 m wide from l = -1.79 to -0.06; the ego
+#: on the centre line, 5 cm off it, drove through its length without reaching it)
+GOAL_CENTRE_MARGIN = 0.3
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,9 @@ class ScenarioRoute:
             lanelet that is not on the route lane, or None.
         goal_s: arclength on ``lanes.path`` where the goal region begins (inf when the goal has no position).
         goal_s_end: arclength on ``lanes.path`` where it ends (inf when the goal has no position).
+        goal_l: the lateral offset (m, on ``lanes.path``) the ego aims for in the goal region: the middle of the
+            region's lateral extent where that extent leaves the route lane's centre line less than
+            ``GOAL_CENTRE_MARGIN`` m inside it, else None (the lane's centre will do).
     """
 
     route: tuple[int, ...]
@@ -72,6 +79,7 @@ class ScenarioRoute:
     conflict_s: tuple[float, float] | None
     goal_s: float
     goal_s_end: float = float("inf")
+    goal_l: float | None = None
 
 
 def goal_positions(goal) -> list:
@@ -157,19 +165,38 @@ def _conflict(network: LaneletNetwork, lanes: LaneGeometry) -> tuple[float, floa
     return None if best is None else (best - CONFLICT_HALF, best + CONFLICT_HALF)
 
 
+def _goal_points(lanes: LaneGeometry, goal) -> tuple[np.ndarray, np.ndarray]:
+    """(s, l) on ``lanes.path`` of the goal shapes' vertices (a circle's centre and its two sides), each
+    ``[V]``; empty when the goal has no position."""
+    s_all, l_all = [np.zeros(0)], [np.zeros(0)]
+    for shape in goal_positions(goal):
+        vertices = getattr(shape, "vertices", None)
+        if vertices is not None:
+            s, l = project(lanes.path, np.asarray(vertices)[:, 0], np.asarray(vertices)[:, 1])
+        else:
+            s, l = project(lanes.path, np.asarray([shape.center[0]]), np.asarray([shape.center[1]]))
+            radius = float(getattr(shape, "radius", 0.0))
+            s, l = np.repeat(s, 3), l + np.array([-radius, 0.0, radius])
+        s_all.append(np.asarray(s, float))
+        l_all.append(np.asarray(l, float))
+    return np.concatenate(s_all), np.concatenate(l_all)
+
+
 def _goal_span(lanes: LaneGeometry, goal) -> tuple[float, float]:
     """(first, last) arclength on ``lanes.path`` of the goal shapes' vertices (centres for circles), m."""
-    shapes = goal_positions(goal)
-    if not shapes:
+    s, _ = _goal_points(lanes, goal)
+    if not len(s):
         return float("inf"), float("inf")
-    s_all = []
-    for shape in shapes:
-        vertices = getattr(shape, "vertices", None)
-        pts = np.asarray(vertices) if vertices is not None else np.asarray([shape.center])
-        s, _ = project(lanes.path, pts[:, 0], pts[:, 1])
-        s_all.append(s)
-    s_all = np.concatenate(s_all)
-    return float(s_all.min()), float(s_all.max())
+    return float(s.min()), float(s.max())
+
+
+def _goal_lateral(lanes: LaneGeometry, goal) -> float | None:
+    """``ScenarioRoute.goal_l``: the middle of the goal shapes' lateral extent on ``lanes.path`` where the route
+    lane's centre line lies less than ``GOAL_CENTRE_MARGIN`` m inside it, else None."""
+    _, l = _goal_points(lanes, goal)
+    if not len(l) or (l.min() <= -GOAL_CENTRE_MARGIN and l.max() >= GOAL_CENTRE_MARGIN):
+        return None
+    return float(0.5 * (l.min() + l.max()))
 
 
 def _hermite(p0: np.ndarray, t0: np.ndarray, p1: np.ndarray, t1: np.ndarray, step: float) -> np.ndarray:
@@ -242,7 +269,7 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     if joined is not None:
         goal_s, goal_s_end = _goal_span(joined, problem.goal)
         return ScenarioRoute(route=tuple(route), lanes=joined, lane_changes=0, conflict_s=_conflict(network, joined),
-                             goal_s=goal_s, goal_s_end=goal_s_end)
+                             goal_s=goal_s, goal_s_end=goal_s_end, goal_l=_goal_lateral(joined, problem.goal))
     # The section the last change onto the route lane starts from (the planner's neighbour lane) may begin where
     # the route lane does not exist yet: its road edges bound the ego there. Earlier sections (two or more
     # changes) lie beyond the lanes the planner models.
@@ -252,7 +279,8 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
         lanes = replace(lanes, approach_left=left, approach_right=right)
     goal_s, goal_s_end = _goal_span(lanes, problem.goal)
     return ScenarioRoute(route=tuple(route), lanes=lanes, lane_changes=changes,
-                         conflict_s=_conflict(network, lanes), goal_s=goal_s, goal_s_end=goal_s_end)
+                         conflict_s=_conflict(network, lanes), goal_s=goal_s, goal_s_end=goal_s_end,
+                         goal_l=_goal_lateral(lanes, problem.goal))
 
 
 def route_speed_limit(network: LaneletNetwork, lanelet_ids) -> float | None:

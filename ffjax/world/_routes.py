@@ -51,9 +51,11 @@ JOIN_TURN = np.pi / 6
 #: where the route lane begins (a lane change of 3.5 m over about 20 m)
 JOIN_SLOPE = 3.0
 #: m: a goal region whose lateral extent holds the route lane's centre line less than this far inside it on
-#: either side gets its own lateral target (USA_US101-6_1: a region 1.73 m wide from l = -1.79 to -0.06; the ego
-#: on the centre line, 5 cm off it, drove through its length without reaching it)
-GOAL_CENTRE_MARGIN = 0.3
+#: either side gets its own lateral target (USA_US101-6_1: a region 1.73 m wide from l = -1.85 to -0.09; the ego
+#: on the centre line drove through its length without reaching it). Not more: a target moved 0.73 m towards a
+#: car alongside in the next lane (USA_US101-4_1, its region reaching 0.16 m past the centre line) left no
+#: candidate at level 3, and the fallback's braking had a follower run into the ego.
+GOAL_CENTRE_MARGIN = 0.1
 
 
 @dataclass(frozen=True)

@@ -142,17 +142,23 @@ def lane_width(network: LaneletNetwork, lanelet_id: int) -> float:
 EDGE_STEP = 1.0
 
 
-def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
+def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath, *,
+               owned_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Where the lane's boundaries lie along ``path`` (normally the lane's own reference path).
 
     Returns ``(left, right)``, each ``[P]``: the Frenet offset l (m, positive to the left) of the left and the
     right boundary of the lanelets in ``sequence`` at every point of ``path``, from the boundary vertices
     resampled every ``EDGE_STEP`` m and projected onto ``path``; beyond the boundaries' ends the nearest value
-    holds. A lane that narrows (a taper, a merge) narrows here, unlike ``lane_width``'s one median width.
+    holds. ``owned_only``: each lanelet's boundary counts only on the stretch of ``path`` it owns
+    (``_owned_boundary``; for a path that leaves a lanelet sideways, a joined route's connector). A lane that
+    narrows (a taper, a merge) narrows here, unlike ``lane_width``'s one median width.
     """
     edges = []
     for side in ("left_vertices", "right_vertices"):
-        s, l = _owned_boundary(network, sequence, side, path)
+        if owned_only:
+            s, l = _owned_boundary(network, sequence, side, path)
+        else:
+            s, l = _projected_boundary(np.concatenate([getattr(_lanelet(network, i), side) for i in sequence]), path)
         order = np.argsort(s, kind="stable")
         edges.append(np.interp(path.s, s[order], l[order]))
     return edges[0], edges[1]
@@ -160,38 +166,41 @@ def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath
 
 def _owned_boundary(network: LaneletNetwork, sequence: list[int], side: str, path: ReferencePath
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """``(s, l)``: the ``side`` boundary (``"left_vertices"`` / ``"right_vertices"``) of ``sequence``'s lanelets,
-    resampled and projected onto ``path`` (``_projected_boundary``), each lanelet's points kept only on the
-    stretch of ``path`` that lanelet owns (``path.segments``, ± ``EDGE_STEP``; all of them for a lanelet the path
-    has no segment of): where a path leaves a lanelet sideways (a connector into the lane beside it), the rest of
-    that lanelet's boundary lies across the path, not beside it."""
+    """``(s, l)``: the ``side`` boundary (``"left_vertices"`` / ``"right_vertices"``) of ``sequence``'s lanelets as
+    one polyline, resampled and projected onto ``path`` (``_projected_boundary``), each lanelet's points kept only
+    on the stretch of ``path`` that lanelet owns (``path.segments``, ± ``EDGE_STEP``): where a path leaves a
+    lanelet sideways (a connector into the lane beside it), the rest of that lanelet's boundary lies across the
+    path, not beside it. Along a plain successor chain every point lies on its own lanelet's stretch."""
     owned: dict[int, list[tuple[float, float]]] = {}
     for lanelet_id, start, end in path.segments:
         owned.setdefault(int(lanelet_id), []).append((start - EDGE_STEP, end + EDGE_STEP))
-    chain = np.concatenate([getattr(_lanelet(network, i), side) for i in sequence])
-    s, l = _projected_boundary(chain, path)
-    if not all(i in owned for i in sequence):
-        return s, l
-    kept_s, kept_l = [], []
-    for lanelet_id in dict.fromkeys(sequence):
-        s_i, l_i = _projected_boundary(np.asarray(getattr(_lanelet(network, lanelet_id), side), float), path)
-        keep = np.zeros(len(s_i), bool)
+    pieces = [np.asarray(getattr(_lanelet(network, i), side), float) for i in sequence]
+    labels = np.concatenate([np.full(len(p), i) for p, i in zip(pieces, sequence)])
+    s, l, point_labels = _projected_boundary(np.concatenate(pieces), path, labels)
+    keep = np.ones(len(s), bool)
+    for lanelet_id in set(sequence) & set(owned):
+        inside = np.zeros(len(s), bool)
         for lo, hi in owned[lanelet_id]:
-            keep |= (s_i >= lo) & (s_i <= hi)
-        kept_s.append(s_i[keep])
-        kept_l.append(l_i[keep])
-    s, l = np.concatenate(kept_s), np.concatenate(kept_l)
-    return (s, l) if len(s) >= 2 else _projected_boundary(chain, path)
+            inside |= (s >= lo) & (s <= hi)
+        keep &= (point_labels != lanelet_id) | inside
+    return (s[keep], l[keep]) if keep.sum() >= 2 else (s, l)
 
 
-def _projected_boundary(xy: np.ndarray, path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
+def _projected_boundary(xy: np.ndarray, path: ReferencePath, labels: np.ndarray | None = None) -> tuple:
     """``(s, l)``, each ``[Q]``: the boundary polyline ``xy`` (``[V, 2]``) resampled every ``EDGE_STEP`` m and
-    projected onto ``path`` (before the path's start and past its end the projection extrapolates)."""
-    xy = xy[np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])]
+    projected onto ``path`` (before the path's start and past its end the projection extrapolates). With
+    ``labels`` (``[V]``, e.g. each vertex's lanelet) also a third ``[Q]``: the label of the vertex each point
+    follows."""
+    distinct = np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])
+    xy = xy[distinct]
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
     dense = np.linspace(0.0, along[-1], max(int(np.ceil(along[-1] / EDGE_STEP)) + 1, 2))
     s, l = project(path, np.interp(dense, along, xy[:, 0]), np.interp(dense, along, xy[:, 1]))
-    return np.asarray(s, float), np.asarray(l, float)
+    s, l = np.asarray(s, float), np.asarray(l, float)
+    if labels is None:
+        return s, l
+    follows = np.clip(np.searchsorted(along, dense, side="right") - 1, 0, len(along) - 1)
+    return s, l, np.asarray(labels)[distinct][follows]
 
 
 def approach_edges(network: LaneletNetwork, lanelet_ids, path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
@@ -356,11 +365,13 @@ def _offsets_on(points: np.ndarray | None, s_from: float, s_to: float) -> np.nda
 def lane_geometry(network: LaneletNetwork, sequence: list[int], *, ds: float = 0.5,
                   path: ReferencePath | None = None) -> LaneGeometry:
     """Reference paths of a lane and of its same-direction neighbours, and the lane's edges along its path
-    (``path``: the lane's own, along ``sequence``'s centre lines unless given)."""
+    (``path``: the lane's own, along ``sequence``'s centre lines, unless given: a joined route's, whose edges then
+    take each lanelet's boundary only where it owns the path, ``lane_edges(owned_only=True)``)."""
     left_seq = neighbour_sequence(network, sequence, "left")
     right_seq = neighbour_sequence(network, sequence, "right")
+    joined = path is not None
     path = reference_path(network, sequence, ds=ds) if path is None else path
-    left_edge, right_edge = lane_edges(network, sequence, path)
+    left_edge, right_edge = lane_edges(network, sequence, path, owned_only=joined)
     return LaneGeometry(
         sequence=sequence, path=path, width=lane_width(network, sequence[0]),
         left_sequence=left_seq, left=reference_path(network, left_seq, ds=ds) if left_seq else None,

@@ -42,6 +42,11 @@ def acceleration_bound(v: float, p: KSParameters) -> float:
     return p.a_max * p.v_switch / v if v > p.v_switch else p.a_max
 
 
+def _along(yaw: float, distance: float) -> np.ndarray:
+    """The vector ``distance`` m along heading ``yaw`` (centre = rear axle + ``_along(yaw, b)``)."""
+    return distance * np.array([math.cos(yaw), math.sin(yaw)])
+
+
 def _step(x: np.ndarray, steer_rate: float, acc: float, dt: float, wheelbase: float) -> np.ndarray:
     h = dt / SUBSTEPS
     for _ in range(SUBSTEPS):
@@ -59,8 +64,8 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
     also holds the inputs that led to it (``steering_rate`` rad/s and ``a`` m/s², constant over the step)."""
     p = bmw320i()
     b = p.rear_to_center
-    x = np.array([ego["x"] - b * math.cos(ego["yaw"]), ego["y"] - b * math.sin(ego["yaw"]),
-                  math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)   # at the rear axle
+    rear = np.array([ego["x"], ego["y"]]) - _along(ego["yaw"], b)
+    x = np.array([rear[0], rear[1], math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)
     out = []
     yaw_plan = np.unwrap(trajectory.yaw)
     for j in range(1, n + 1):
@@ -70,8 +75,7 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
         target = np.array([np.interp(t, trajectory.t, trajectory.x), np.interp(t, trajectory.t, trajectory.y)])
         # Feedforward curvature plus a small heading / lateral correction toward the plan's state.
         yaw_t = float(np.interp(t, trajectory.t, yaw_plan))
-        centre = x[:2] + b * np.array([math.cos(x[4]), math.sin(x[4])])
-        err = target - centre
+        err = target - (x[:2] + _along(x[4], b))
         lateral = -math.sin(yaw_t) * err[0] + math.cos(yaw_t) * err[1]
         heading = (yaw_t - x[4] + math.pi) % (2 * math.pi) - math.pi
         lookahead = max(0.5 * x[3], 2.0)
@@ -85,7 +89,7 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
             acc = -x[3] / dt
         x = _step(x, rate, acc, dt, p.wheelbase)
         x[3] = max(x[3], 0.0)
-        out.append(dict(x=float(x[0] + b * math.cos(x[4])), y=float(x[1] + b * math.sin(x[4])), yaw=float(x[4]),
-                        v=float(x[3]), a=acc,
+        centre = x[:2] + _along(x[4], b)
+        out.append(dict(x=float(centre[0]), y=float(centre[1]), yaw=float(x[4]), v=float(x[3]), a=acc,
                         kappa=math.tan(x[2]) / p.wheelbase, steering_rate=rate))
     return out

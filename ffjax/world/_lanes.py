@@ -158,7 +158,8 @@ def lane_edges(network: LaneletNetwork, sequence: list[int], path: ReferencePath
         if owned_only:
             s, l = _owned_boundary(network, sequence, side, path)
         else:
-            s, l = _projected_boundary(np.concatenate([getattr(_lanelet(network, i), side) for i in sequence]), path)
+            s, l, _ = _projected_boundary(np.concatenate([getattr(_lanelet(network, i), side) for i in sequence]),
+                                          path)
         order = np.argsort(s, kind="stable")
         edges.append(np.interp(path.s, s[order], l[order]))
     return edges[0], edges[1]
@@ -176,7 +177,8 @@ def _owned_boundary(network: LaneletNetwork, sequence: list[int], side: str, pat
         owned.setdefault(int(lanelet_id), []).append((start - EDGE_STEP, end + EDGE_STEP))
     pieces = [np.asarray(getattr(_lanelet(network, i), side), float) for i in sequence]
     labels = np.concatenate([np.full(len(p), i) for p, i in zip(pieces, sequence)])
-    s, l, point_labels = _projected_boundary(np.concatenate(pieces), path, labels)
+    s, l, vertex = _projected_boundary(np.concatenate(pieces), path)
+    point_labels = labels[vertex]
     keep = np.ones(len(s), bool)
     for lanelet_id in set(sequence) & set(owned):
         inside = np.zeros(len(s), bool)
@@ -186,21 +188,17 @@ def _owned_boundary(network: LaneletNetwork, sequence: list[int], side: str, pat
     return (s[keep], l[keep]) if keep.sum() >= 2 else (s, l)
 
 
-def _projected_boundary(xy: np.ndarray, path: ReferencePath, labels: np.ndarray | None = None) -> tuple:
-    """``(s, l)``, each ``[Q]``: the boundary polyline ``xy`` (``[V, 2]``) resampled every ``EDGE_STEP`` m and
-    projected onto ``path`` (before the path's start and past its end the projection extrapolates). With
-    ``labels`` (``[V]``, e.g. each vertex's lanelet) also a third ``[Q]``: the label of the vertex each point
-    follows."""
-    distinct = np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])
+def _projected_boundary(xy: np.ndarray, path: ReferencePath) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(s, l, vertex)``, each ``[Q]``: the boundary polyline ``xy`` (``[V, 2]``) resampled every ``EDGE_STEP`` m
+    and projected onto ``path`` (before the path's start and past its end the projection extrapolates), and the
+    index into ``xy`` of the vertex each point follows."""
+    distinct = np.flatnonzero(np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6]))
     xy = xy[distinct]
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
     dense = np.linspace(0.0, along[-1], max(int(np.ceil(along[-1] / EDGE_STEP)) + 1, 2))
     s, l = project(path, np.interp(dense, along, xy[:, 0]), np.interp(dense, along, xy[:, 1]))
-    s, l = np.asarray(s, float), np.asarray(l, float)
-    if labels is None:
-        return s, l
     follows = np.clip(np.searchsorted(along, dense, side="right") - 1, 0, len(along) - 1)
-    return s, l, np.asarray(labels)[distinct][follows]
+    return np.asarray(s, float), np.asarray(l, float), distinct[follows]
 
 
 def approach_edges(network: LaneletNetwork, lanelet_ids, path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
@@ -218,7 +216,7 @@ def approach_edges(network: LaneletNetwork, lanelet_ids, path: ReferencePath) ->
         for side in ("left", "right"):
             if getattr(lanelet, f"adj_{side}") is not None and getattr(lanelet, f"adj_{side}_same_direction"):
                 continue
-            s, l = _projected_boundary(np.asarray(getattr(lanelet, f"{side}_vertices"), float), path)
+            s, l, _ = _projected_boundary(np.asarray(getattr(lanelet, f"{side}_vertices"), float), path)
             found[side].append(np.stack([s, l], axis=1))
     left, right = (np.concatenate(found[k]) if found[k] else np.zeros((0, 2)) for k in ("left", "right"))
     return left, right

@@ -269,16 +269,15 @@ def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     joined = _joined_lane(network, [i for i in sections[0] if i not in lane], lane, x, y,
                           _goal_span(lanes, problem.goal))
     if joined is not None:
-        goal_s, goal_s_end = _goal_span(joined, problem.goal)
-        return ScenarioRoute(route=tuple(route), lanes=joined, lane_changes=0, conflict_s=_conflict(network, joined),
-                             goal_s=goal_s, goal_s_end=goal_s_end, goal_l=_goal_lateral(joined, problem.goal))
-    # The section the last change onto the route lane starts from (the planner's neighbour lane) may begin where
-    # the route lane does not exist yet: its road edges bound the ego there. Earlier sections (two or more
-    # changes) lie beyond the lanes the planner models.
-    before = [i for i in sections[-2] if i not in lane] if len(sections) > 1 else []
-    if before:
-        left, right = approach_edges(network, before, lanes.path)
-        lanes = replace(lanes, approach_left=left, approach_right=right)
+        lanes, changes = joined, 0          # the connector makes the route's lane changes
+    else:
+        # The section the last change onto the route lane starts from (the planner's neighbour lane) may begin
+        # where the route lane does not exist yet: its road edges bound the ego there. Earlier sections (two or
+        # more changes) lie beyond the lanes the planner models.
+        before = [i for i in sections[-2] if i not in lane] if len(sections) > 1 else []
+        if before:
+            left, right = approach_edges(network, before, lanes.path)
+            lanes = replace(lanes, approach_left=left, approach_right=right)
     goal_s, goal_s_end = _goal_span(lanes, problem.goal)
     return ScenarioRoute(route=tuple(route), lanes=lanes, lane_changes=changes,
                          conflict_s=_conflict(network, lanes), goal_s=goal_s, goal_s_end=goal_s_end,

@@ -181,6 +181,11 @@ class PlannerConfig:
             from t = 0: driven only where every stop at ``emergency_decel`` is predicted to collide sooner. 8 m/s²
             is a full brake on dry asphalt, within the KS model's bound (``bmw320i``, 11.5 m/s²); recorded
             leaders brake at up to 5.9 m/s² (CHN_Tianjin-12_28: from 32 m/s), which a 5 m/s² cap cannot follow.
+        braking_leaders, braking_decel: where ``braking_leaders``, a vehicle ahead in one of the ego's lanes whose
+            speed, tracked over the last cycles, falls faster than ``braking_decel`` (m/s²) is checked as braking
+            on at that rate to a stop, its deceleration capped at ``fallback_full_decel`` (``_braking.py``); False
+            = every obstacle as predicted (the paper's). 1.5 m/s² is a firm brake, well above the noise of
+            recorded speeds' 1 s slopes.
         switch_cost: added to the cost of a first trajectory whose maneuver differs from the first maneuver of
             the previous cycle's plan (``FFStreamsPlanner`` remembers it until ``reset``): a maneuver is kept
             unless another is clearly better (0 = memoryless, the paper's).
@@ -225,6 +230,8 @@ class PlannerConfig:
     fallback_escape_acc: float = 3.0
     fallback_full_decel: float = 8.0
     switch_cost: float = 2.0
+    braking_leaders: bool = True
+    braking_decel: float = 1.5
 
     def __post_init__(self):
         check_streams(self.registry, self.domain)
@@ -238,6 +245,8 @@ class PlannerConfig:
             raise ValueError(f"PlannerConfig.streams: {self.streams!r} must be a non-empty subset of {names}")
         if not self.levels:
             raise ValueError("PlannerConfig.levels: at least one level is needed")
+        if not self.braking_decel > 0.0:
+            raise ValueError(f"PlannerConfig.braking_decel must be > 0 m/s², got {self.braking_decel!r}")
         if not (np.isfinite(self.lane_margin) and self.lane_margin >= 0):
             raise ValueError(f"PlannerConfig.lane_margin must be finite and >= 0, got {self.lane_margin!r}")
         horizon = self.sampling.grid_horizon

@@ -2,7 +2,8 @@
 
 One call of ``FFStreamsPlanner.plan(view, prediction)``:
 
-1. project the ego onto the route path (Frenet start) and read the scene (lanes, leader, targets);
+1. project the ego onto the route path (Frenet start) and read the scene (lanes, leader, targets); a leader
+   whose tracked speed falls fast is checked as braking on to a stop (``_braking.py``);
 2. level 1: sample all the registry's streams from the start in one jit call, mask infeasible candidates, test
    every candidate (plus a braking continuation) against every obstacle's two most probable modes;
 3. certify per stream the cheapest collision-free candidates as configurations (and, where a later
@@ -32,6 +33,7 @@ from ffjax.sampling import FrenetStart, PathTable
 from ffjax.search import ground, solve, write_problem
 from ffjax.world import FrenetState, PredictionError, to_cartesian
 
+from ._braking import SpeedTracker, braking_leaders, with_braking_leaders
 from ._config import LevelGrid, PlannerConfig
 from ._fallback import FallbackLimits, choose_candidate, fallback_candidates, first_collision
 from ._graph import Conf, ConfGraph, Edge
@@ -112,6 +114,7 @@ class FFStreamsPlanner:
         self._path_memo: tuple | None = None
         self._stream_of_action = stream_of_action(self.config.registry, self.config.domain)
         self._last_stream: str | None = None      # the first maneuver of the last cycle's plan (switch_cost)
+        self._speeds = SpeedTracker()             # obstacle speeds of the last cycles (braking_leaders)
 
     # -- helpers ---------------------------------------------------------------------------------
     def _path_table(self, path) -> PathTable:
@@ -329,8 +332,10 @@ class FFStreamsPlanner:
             warm_levels(self, view, placeholder_prediction(prediction.t, count, modes, _FAR))
 
     def reset(self) -> None:
-        """Forget the last cycle's maneuver (a new episode pays no switch cost on its first cycle)."""
+        """Forget the last cycle's maneuver (a new episode pays no switch cost on its first cycle) and the
+        obstacles' tracked speeds."""
         self._last_stream = None
+        self._speeds.clear()
 
     @property
     def timing(self):
@@ -344,6 +349,12 @@ class FFStreamsPlanner:
         stats.t_prediction = time.perf_counter() - t_start
         path = self._path_table(view.lanes.path)
         scene = analyse_scene(view, pred, self.config)
+        if search and self.config.braking_leaders and pred.num_obstacles:
+            self._speeds.update(view.time, pred.ids, scene.obstacle_v)
+            accel = np.clip(self._speeds.acceleration(pred.ids), -self.config.fallback_full_decel, 0.0)
+            braking = braking_leaders(scene, accel, self.config.braking_decel)
+            stats.braking_leaders = int(braking.sum())
+            pred = with_braking_leaders(pred, braking, accel)
         if self.config.conflict_reservation:
             pred = with_conflict_reservation(
                 pred, view.lanes.path, view.conflict_s, float(scene.start.s), scene.ego_half_length,

@@ -21,6 +21,7 @@ class CycleStats:
             certified candidates, grounding and searching, and in the whole cycle.
         expansions: search node expansions over all levels.
         emergency: the emergency level ran.
+        braking_leaders: obstacles checked as braking leaders (``_braking.py``).
         candidates, feasible, collision_free: per stream name, candidates sampled / passing the masks /
             also collision-free over the grid.
         rejected: per sampler mask (``MASK_NAMES``), candidates it rejected.
@@ -35,6 +36,7 @@ class CycleStats:
     t_total: float = 0.0
     expansions: int = 0
     emergency: bool = False
+    braking_leaders: int = 0
     candidates: dict[str, int] = field(init=False)
     feasible: dict[str, int] = field(init=False)
     collision_free: dict[str, int] = field(init=False)
@@ -63,7 +65,8 @@ class CycleStats:
     def diagnostics(self, level: int, *, fallback: bool, cost: float, maneuvers: list[str]) -> dict:
         """The flat ``Plan.diagnostics`` dict (keys ``candidates_<stream>``, ``rejected_<mask>``, ...)."""
         flat = {"level": level, "fallback": fallback, "emergency": self.emergency,
-                "plan_cost": float(cost), "maneuvers": "+".join(maneuvers), "expansions": self.expansions}
+                "plan_cost": float(cost), "maneuvers": "+".join(maneuvers), "expansions": self.expansions,
+                "braking_leaders": self.braking_leaders}
         flat.update({key: getattr(self, key) for key in TIMINGS})
         for group in ("candidates", "feasible", "collision_free", "rejected"):
             for name, value in getattr(self, group).items():

@@ -8,9 +8,10 @@ right after it is in. A driver sees the brake lights and brakes with it.
 
 The planner keeps, per obstacle id, the speeds along the route its cycles saw (``SpeedTracker``). An
 obstacle ahead in one of the ego's lanes, moving along it and slowing at more than ``braking_decel``
-(the least-squares slope over the last ``TRACK_WINDOW`` s, at least ``MIN_SPAN`` s of samples), is a
-braking leader: each of its checked modes is re-timed along its own path so that it covers no more
-than the distance of braking on at that rate to a stop (``with_braking_leaders``). It is never
+(the least-squares slope over the last ``TRACK_WINDOW`` s, at least ``MIN_SPAN`` s of samples, and
+``MIN_T_STAT`` standard errors from 0), is a braking leader: each of its checked modes is re-timed along
+its own path so that it covers no more than the distance of braking on at that rate to a stop
+(``with_braking_leaders``), and the yield streams aim behind where it will stand. It is never
 further ahead than its prediction says, so for the ego behind it the check only gets stricter.
 Only leaders are re-timed: a crossing or oncoming vehicle that brakes may not stop where braking on
 would stop it, and holding it back there would clear its path too early.
@@ -23,12 +24,18 @@ import numpy as np
 
 from ffjax.predict import Prediction
 
-__all__ = ["MIN_SPAN", "TRACK_WINDOW", "SpeedTracker", "braking_leaders", "with_braking_leaders"]
+__all__ = ["MIN_SPAN", "MIN_T_STAT", "TRACK_WINDOW", "SpeedTracker", "braking_leaders", "with_braking_leaders"]
 
 #: s: the tracker fits each obstacle's deceleration over the speeds of this long a past
 TRACK_WINDOW = 1.0
-#: s: an obstacle needs speeds spanning at least this long (three 0.2 s cycles) for a deceleration estimate
-MIN_SPAN = 0.35
+#: s: an obstacle needs speeds spanning at least this long (four 0.2 s cycles) for a deceleration estimate
+MIN_SPAN = 0.55
+#: the estimate counts only where the fitted slope is this many standard errors from 0 (the speeds lie close to a
+#: line). Recorded speeds are noisy: USA_US101-10_1's leaders jump by 1.5 m/s between cycles (10.8, 9.2, 9.8 m/s)
+#: and USA_US101-12_3's by 1 m/s, and a plain slope over a few cycles read that as braking at 3-5 m/s²: the ego
+#: yielded at 3-4 m/s² for one cycle, took it back the next, and was rear-ended. A leader that really brakes
+#: (CHN_Tianjin-12_28: 5.9 m/s² throughout) fits its line within centimetres per second.
+MIN_T_STAT = 4.0
 
 
 class SpeedTracker:
@@ -54,18 +61,30 @@ class SpeedTracker:
                 del self._samples[oid]
 
     def acceleration(self, ids: np.ndarray) -> np.ndarray:
-        """``[M]`` least-squares slope of each id's recorded speeds (m/s²); NaN with less than ``MIN_SPAN`` s."""
+        """``[M]`` least-squares slope of each id's recorded speeds (m/s²); NaN with less than ``MIN_SPAN`` s, 0
+        where the slope is within ``MIN_T_STAT`` standard errors of 0 (noise, not a steady change of speed)."""
         out = np.full(len(ids), np.nan)
         for i, oid in enumerate(np.asarray(ids).tolist()):
             track = self._samples.get(int(oid))
             if not track or track[-1][0] - track[0][0] < MIN_SPAN - 1e-9:
                 continue
             t, v = np.array(track).T
-            out[i] = np.polyfit(t - t[-1], v, 1)[0]
+            out[i] = _significant_slope(t - t[-1], v)
         return out
 
     def clear(self) -> None:
         self._samples.clear()
+
+
+def _significant_slope(t: np.ndarray, v: np.ndarray) -> float:
+    """The least-squares slope of ``v`` over ``t`` ([n >= 3]), or 0 where it is within ``MIN_T_STAT`` standard
+    errors of 0."""
+    centred = t - t.mean()
+    spread = float(centred @ centred)
+    slope = float(centred @ (v - v.mean())) / spread
+    residual = v - v.mean() - slope * centred
+    stderr = np.sqrt(float(residual @ residual) / (len(t) - 2) / spread)
+    return slope if abs(slope) >= MIN_T_STAT * stderr else 0.0
 
 
 def braking_leaders(scene, accel: np.ndarray, braking_decel: float) -> np.ndarray:

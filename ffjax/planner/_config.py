@@ -184,8 +184,10 @@ class PlannerConfig:
         braking_leaders, braking_decel: where ``braking_leaders``, a vehicle ahead in one of the ego's lanes whose
             speed, tracked over the last cycles, falls faster than ``braking_decel`` (m/s²) is checked as braking
             on at that rate to a stop, its deceleration capped at ``fallback_full_decel`` (``_braking.py``); False
-            = every obstacle as predicted (the paper's). 1.5 m/s² is a firm brake, well above the noise of
-            recorded speeds' 1 s slopes.
+            = every obstacle as predicted (the paper's). 4 m/s² is hard braking: recorded stop-and-go traffic slows
+            at 1.5-3.5 m/s² for a second and speeds up again (NGSIM US-101), which re-planning at the present speed
+            follows well, while taking it as braking to a stop made the ego brake at 3-4 m/s² in front of recorded
+            followers (USA_US101-10_1, 12_3 rear-ended at 1.5 m/s²).
         switch_cost: added to the cost of a first trajectory whose maneuver differs from the first maneuver of
             the previous cycle's plan (``FFStreamsPlanner`` remembers it until ``reset``): a maneuver is kept
             unless another is clearly better (0 = memoryless, the paper's).
@@ -231,7 +233,7 @@ class PlannerConfig:
     fallback_full_decel: float = 8.0
     switch_cost: float = 2.0
     braking_leaders: bool = True
-    braking_decel: float = 1.5
+    braking_decel: float = 4.0
 
     def __post_init__(self):
         check_streams(self.registry, self.domain)

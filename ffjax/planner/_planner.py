@@ -355,6 +355,7 @@ class FFStreamsPlanner:
             braking = braking_leaders(scene, accel, self.config.braking_decel)
             stats.braking_leaders = int(braking.sum())
             pred = with_braking_leaders(pred, braking, accel)
+            scene = dataclasses.replace(scene, obstacle_decel=np.where(braking, -accel, 0.0))
         if self.config.conflict_reservation:
             pred = with_conflict_reservation(
                 pred, view.lanes.path, view.conflict_s, float(scene.start.s), scene.ego_half_length,

@@ -27,7 +27,8 @@ class Scene:
     ``followers`` ``[M]``: the obstacles wholly behind the ego in its lane (centre within ``FOLLOWER_LANE_HALF``
     of the lane centre) moving along it (``PlannerConfig.followers_yield``). ``route_lane_l`` (m): the offset the
     streams aim for in the route lane (its centre, 0, except near a goal region that lies off it:
-    ``WorldView.goal_l`` within ``lateral_room``).
+    ``WorldView.goal_l`` within ``lateral_room``). ``obstacle_decel`` ``[M]`` (m/s², >= 0): the braking leaders'
+    deceleration (``_braking.py``), 0 for every other obstacle; empty = none.
     """
 
     start: FrenetState
@@ -49,6 +50,7 @@ class Scene:
     corridor: tuple[float, float] = (-float("inf"), float("inf"))
     followers: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     route_lane_l: float = 0.0
+    obstacle_decel: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def on_init_lane(self) -> bool:
@@ -232,16 +234,28 @@ def _alongside(scene: Scene, lane: str, s0: float, v0: float, t0: float) -> bool
 CREEP_SPEED = 1.0
 
 
+def _leader_state(scene: Scene, i: int, t0: float) -> tuple[float, float, float]:
+    """Obstacle ``i``'s arclength at time t0 (m), and the arclength and speed (m, m/s) the streams follow it at:
+    at its speed, or, for a braking leader, where it will stand (braking on at ``obstacle_decel`` to a stop)."""
+    s_i, v_i = float(scene.obstacle_s[i]), max(float(scene.obstacle_v[i]), 0.0)
+    decel = float(scene.obstacle_decel[i]) if len(scene.obstacle_decel) else 0.0
+    if decel <= 0.0:
+        return s_i + v_i * t0, s_i + v_i * t0, v_i
+    tau = min(t0, v_i / decel)
+    stand = s_i + v_i ** 2 / (2.0 * decel)
+    return s_i + v_i * tau - 0.5 * decel * tau ** 2, stand, 0.0
+
+
 def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0: float = 0.0) -> StreamContext:
     """The streams' context at a configuration (s0, v0, l0, acceleration a0) reached at time t0 (obstacles
-    advanced at their speed)."""
+    advanced at their speed; a braking leader's targets are behind where it will stand)."""
     lane = _lane_of(l0, scene.lanes)
     leader, best = None, np.inf
     for i, lane_i in enumerate(scene.obstacle_lane):
-        s_i = scene.obstacle_s[i] + scene.obstacle_v[i] * t0
+        s_i, s_follow, v_follow = _leader_state(scene, i, t0)
         if lane_i == lane and s0 < s_i < best:
             best = s_i
-            leader = (s_i - scene.obstacle_half_length[i] - scene.ego_half_length, max(scene.obstacle_v[i], 0.0))
+            leader = (s_follow - scene.obstacle_half_length[i] - scene.ego_half_length, v_follow)
     left, right = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
     left_l = scene.lanes[left] if left and not _alongside(scene, left, s0, v0, t0) else None
     right_l = scene.lanes[right] if right and not _alongside(scene, right, s0, v0, t0) else None

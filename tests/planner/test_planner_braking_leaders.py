@@ -32,6 +32,17 @@ def test_the_tracker_fits_the_slope_of_the_speeds_it_saw_and_needs_a_span():
             assert np.isnan(accel[2])      # never seen
 
 
+def test_noisy_speeds_are_no_deceleration_but_a_steady_brake_under_the_same_noise_is():
+    jitter = np.array([0.0, 0.8, -0.7, 0.6, -0.8, 0.7])           # recorded speeds jump by ~1.5 m/s per cycle
+    times = 0.2 * np.arange(len(jitter))
+    noisy, braking = SpeedTracker(), SpeedTracker()
+    for t, e in zip(times, jitter):
+        noisy.update(t, np.array([1]), np.array([12.0 - 3.0 * t + e]))
+        braking.update(t, np.array([1]), np.array([12.0 - 6.0 * t + 0.02 * e]))
+    assert noisy.acceleration(np.array([1]))[0] == 0.0
+    np.testing.assert_allclose(braking.acceleration(np.array([1])), [-6.0], atol=0.1)
+
+
 def test_the_tracker_forgets_old_samples_and_restarts_on_a_time_going_back():
     tracker = SpeedTracker(window=1.0)
     for k in range(11):                    # 0..2 s: speed falls at 2 m/s² until 1 s, then holds

@@ -237,10 +237,10 @@ CREEP_SPEED = 1.0
 def _leader_state(scene: Scene, i: int, t0: float) -> tuple[float, float, float]:
     """Obstacle ``i``'s arclength at time t0 (m), and the arclength and speed (m, m/s) the streams follow it at:
     at its speed, or, for a braking leader, where it will stand (braking on at ``obstacle_decel`` to a stop)."""
-    s_i, v_i = float(scene.obstacle_s[i]), max(float(scene.obstacle_v[i]), 0.0)
+    s_i, v_i = scene.obstacle_s[i], scene.obstacle_v[i]
     decel = float(scene.obstacle_decel[i]) if len(scene.obstacle_decel) else 0.0
-    if decel <= 0.0:
-        return s_i + v_i * t0, s_i + v_i * t0, v_i
+    if decel <= 0.0 or v_i <= 0.0:        # (an oncoming car, v < 0, is advanced backwards, followed at 0 m/s)
+        return s_i + v_i * t0, s_i + v_i * t0, max(v_i, 0.0)
     tau = min(t0, v_i / decel)
     stand = s_i + v_i ** 2 / (2.0 * decel)
     return s_i + v_i * tau - 0.5 * decel * tau ** 2, stand, 0.0

@@ -85,6 +85,7 @@ def check_world_view(view) -> None:
         raise WorldViewError("WorldView", "v_limit", "must be >= 0 m/s or None", float(view.v_limit))
     _not_nan("distance_to_intersection", view.distance_to_intersection)
     _not_nan("goal_s", view.goal_s)
+    _not_nan("goal_deadline", view.goal_deadline)
     if view.goal_l is not None:
         _finite("goal_l", view.goal_l)
     if view.conflict_s is not None:

@@ -61,6 +61,9 @@ class WorldView:
         goal: the CommonRoad ``GoalRegion`` of the episode (used by the baseline's goal test).
         goal_s: arclength on ``lanes.path`` where the goal region starts (for stream targets).
         goal_l: lateral offset on ``lanes.path`` (m) to aim for in the goal region, or None: the lane's centre.
+        goal_deadline: when the goal's time window closes, s (like ``time``; inf: no window). Where driving
+            comfortably would reach ``goal_s`` only later, the FFStreams planner drives at its physical
+            limits (``PlannerConfig.comfort`` waived for the cycle).
         v_desired: desired cruise speed, m/s.
         v_limit: the most the planner may raise its cruise speed to, m/s, to keep pace with faster traffic
             closing up from behind (a speed limit or the goal's top speed); None: ``v_desired``.
@@ -81,6 +84,7 @@ class WorldView:
     goal: Any = None
     goal_s: float = float("inf")
     goal_l: float | None = None
+    goal_deadline: float = float("inf")
     v_desired: float = 13.9
     v_limit: float | None = None
     scenario: Any = None

@@ -119,6 +119,15 @@ class PlannerConfig:
         goal_lane_time: within ``roi`` m or this many seconds (at the ego's speed) of the goal region
             (``WorldView.goal_s``; the paper's set-ups have none) no slower car ahead counts as a front obstacle:
             the route lane is the goal's lane, so the ego stays in it or returns to it (behind that car).
+        goal_lane_cost: there, a candidate from a start off the route lane that does not end in it (its
+            grid's ``l_end`` more than ``HEADWAY_LANE_HALF`` m off the route lane's centre) costs this much more:
+            the way back into the goal's lane is taken where it is free, not only where it is the cheapest
+            trajectory (a lane change's J outweighed a follow's maneuver constant), and a candidate that enters
+            it pays no comfort penalty (the goal's lane outranks comfort). 0 = neither.
+        goal_hurry: where cruising within the ``comfort`` limits would reach the goal region only after its time
+            window closes (``WorldView.goal_deadline``, with ``_scene.HURRY_SLACK`` to spare), the rest of the
+            episode drives at the physical limits only (``Scene.hurry``): a goal's time window outranks comfort.
+            False = the comfort limits hold whatever the window.
         passed_margin: the ego has passed an obstacle when its rear is this far ahead of it, m.
         headway_penalty: added to a candidate's cost per unit of headway shortfall (``LevelResult.headway``,
             the mean relative shortfall of the following distance ``MARGINS.yield_gap`` +
@@ -203,6 +212,8 @@ class PlannerConfig:
     brake_decel: float = 4.0
     roi: float = 80.0
     goal_lane_time: float = 10.0
+    goal_lane_cost: float = 10.0
+    goal_hurry: bool = True
     passed_margin: float = 4.0
     headway_penalty: float = 20.0
     followers_yield: bool = True
@@ -249,6 +260,8 @@ class PlannerConfig:
             raise ValueError("PlannerConfig.levels: at least one level is needed")
         if not self.braking_decel > 0.0:
             raise ValueError(f"PlannerConfig.braking_decel must be > 0 m/s², got {self.braking_decel!r}")
+        if not (np.isfinite(self.goal_lane_cost) and self.goal_lane_cost >= 0):
+            raise ValueError(f"PlannerConfig.goal_lane_cost must be finite and >= 0, got {self.goal_lane_cost!r}")
         if not (np.isfinite(self.lane_margin) and self.lane_margin >= 0):
             raise ValueError(f"PlannerConfig.lane_margin must be finite and >= 0, got {self.lane_margin!r}")
         horizon = self.sampling.grid_horizon

@@ -113,6 +113,7 @@ class LevelResult:
         in_lane: the candidate keeps its centre within ``HEADWAY_LANE_HALF`` of its start's lane centre over
             the grid (and so over the braking tail, which holds l): an obstacle behind it in that lane can
             only run into it from behind.
+        l_end: the lateral offset the candidate's grid ends at (its ``EndGrid.l_end``), m.
         first: ``[B·N, M]`` int32 first colliding step of grid + tail (S+E where none).
         rejected: ``[len(MASK_NAMES)]`` int32, how many candidates each sampler mask rejects.
     """
@@ -124,6 +125,7 @@ class LevelResult:
     discomfort: jax.Array
     headway: jax.Array
     in_lane: jax.Array
+    l_end: jax.Array
     first: jax.Array
     rejected: jax.Array
 
@@ -318,8 +320,8 @@ def evaluate_level(sampling, collision, path, starts: FrenetStart, contexts, roo
         block, (block_start, block_grids))
     flat = lambda a: a.reshape((num_starts * n,) + a.shape[2:])  # noqa: E731
     return LevelResult(cost=flat(cost), T=flat(T), feasible=flat(feasible), zone_ok=flat(zone_ok),
-                       discomfort=flat(discomfort), headway=flat(headway), in_lane=flat(in_lane), first=flat(first),
-                       rejected=jnp.sum(rejected, axis=0))
+                       discomfort=flat(discomfort), headway=flat(headway), in_lane=flat(in_lane),
+                       l_end=grids.l_end.reshape(-1), first=flat(first), rejected=jnp.sum(rejected, axis=0))
 
 
 @functools.partial(jax.jit, static_argnames=("level", "streams"))

@@ -47,7 +47,7 @@ from ._kernels import (
     stopping_distance,
 )
 from ._reservation import with_conflict_reservation
-from ._scene import Scene, analyse_scene, stream_context
+from ._scene import Scene, _lane_of, analyse_scene, stream_context
 from ._stats import CycleStats
 from ._streams import applicable, stream_of_action
 from ._warmup import obstacle_bucket, placeholder_prediction, warm_levels, warm_shapes
@@ -115,6 +115,7 @@ class FFStreamsPlanner:
         self._stream_of_action = stream_of_action(self.config.registry, self.config.domain)
         self._last_stream: str | None = None      # the first maneuver of the last cycle's plan (switch_cost)
         self._speeds = SpeedTracker()             # obstacle speeds of the last cycles (braking_leaders)
+        self._hurry = False                       # a cycle of this episode was in a hurry (Scene.hurry)
 
     # -- helpers ---------------------------------------------------------------------------------
     def _path_table(self, path) -> PathTable:
@@ -195,17 +196,25 @@ class FFStreamsPlanner:
         behind = np.zeros(len(out.cost), bool)
         if cfg.followers_yield:
             out, behind = _followers_yield(out, scene, [float(c.lane_l) for c in contexts], n_window)
+        off_goal_lane, into_goal_lane = _goal_lane_moves(out, scene, [q.frenet[3] for q in starts],
+                                                        cfg.goal_lane_cost > 0)
+        comfort_waived = into_goal_lane | scene.hurry
         stats.t_sampling_collision += time.perf_counter() - t0
         stats.count_level(np.asarray(out.feasible), np.asarray((np.asarray(out.first) >= steps).all(axis=1)),
                           np.asarray(out.rejected), len(starts))
         return self._certify(index, graph, starts, (path, batch_start, batch_ctx), np.array(usable), out, sampling,
-                             stats, warm=warm, hit_from_behind=behind)
+                             stats, warm=warm, hit_from_behind=behind,
+                             off_goal_lane=off_goal_lane, comfort_waived=comfort_waived)
 
     def _certify(self, index, graph, starts, batch, applicable, out: LevelResult, sampling,
-                 stats: CycleStats, *, hit_from_behind: np.ndarray, warm: bool = False) -> list[Conf]:
+                 stats: CycleStats, *, hit_from_behind: np.ndarray, off_goal_lane: np.ndarray,
+                 comfort_waived: np.ndarray, warm: bool = False) -> list[Conf]:
         """Certify per stream the cheapest candidates; ``batch`` = (path, starts, contexts) of the level's call.
         ``warm``: re-sample even when nothing is picked (an all-zero pick buffer), to compile it;
-        ``hit_from_behind`` ``[B·N]``: a follower is predicted to run into the candidate (``follower_penalty``)."""
+        ``hit_from_behind`` ``[B·N]``: a follower is predicted to run into the candidate (``follower_penalty``);
+        ``off_goal_lane`` ``[B·N]``: near the goal it stays out of the goal's lane (``goal_lane_cost``);
+        ``comfort_waived`` ``[B·N]``: it pays no comfort penalty (it moves into the goal's lane near the goal,
+        or ``Scene.hurry``)."""
         cfg, level = self.config, self.config.levels[index]
         streams = cfg.registry
         steps, horizon = cfg.sampling.num_steps, cfg.sampling.grid_horizon
@@ -215,8 +224,9 @@ class FFStreamsPlanner:
         # trajectory of another maneuver than the last cycle's pays switch_cost (no flicker between near ties).
         comfort = cfg.comfort
         extra = 0.0 if comfort is None else comfort.penalty + comfort.penalty_per_excess * out.discomfort
-        cost = out.cost + np.where(out.discomfort > 0, extra, 0.0) + cfg.headway_penalty * out.headway \
-            + np.where(hit_from_behind, cfg.follower_penalty, 0.0)
+        cost = out.cost + np.where((out.discomfort > 0) & ~comfort_waived, extra, 0.0) \
+            + cfg.headway_penalty * out.headway \
+            + np.where(hit_from_behind, cfg.follower_penalty, 0.0) + np.where(off_goal_lane, cfg.goal_lane_cost, 0.0)
         clear = (first >= steps).all(axis=1)
         safe = (first >= steps + cfg.brake_steps).all(axis=1) & out.zone_ok
         n_s = level.size
@@ -333,9 +343,10 @@ class FFStreamsPlanner:
 
     def reset(self) -> None:
         """Forget the last cycle's maneuver (a new episode pays no switch cost on its first cycle) and the
-        obstacles' tracked speeds."""
+        obstacles' tracked speeds and whether the episode is in a hurry."""
         self._last_stream = None
         self._speeds.clear()
+        self._hurry = False
 
     @property
     def timing(self):
@@ -348,7 +359,10 @@ class FFStreamsPlanner:
         pred = self._check_prediction(prediction)
         stats.t_prediction = time.perf_counter() - t_start
         path = self._path_table(view.lanes.path)
-        scene = analyse_scene(view, pred, self.config)
+        scene = analyse_scene(view, pred, self.config, hurry=self._hurry)
+        stats.hurry = scene.hurry
+        if search:
+            self._hurry = scene.hurry
         if search and self.config.braking_leaders and pred.num_obstacles:
             self._speeds.update(view.time, pred.ids, scene.obstacle_v)
             accel = np.clip(self._speeds.acceleration(pred.ids), -self.config.fallback_full_decel, 0.0)
@@ -475,6 +489,18 @@ def _followers_yield(out: LevelResult, scene: Scene, lane_l: list[float], none: 
     ignore = (ego_lane & out.in_lane)[:, None] & rows[None, :]
     hit = np.asarray((ignore & (out.first < none)).any(axis=1))
     return dataclasses.replace(out, first=np.where(ignore, none, out.first)), hit
+
+
+def _goal_lane_moves(out: LevelResult, scene: Scene, start_l: list[float],
+                     enabled: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``[B·N]`` twice: whether a candidate that starts off the route lane (``start_l``: each start's offset,
+    m) near the goal region (``Scene.near_goal``) stays off it, and whether it enters it (by its grid's end
+    offset ``LevelResult.l_end``); all False unless ``enabled`` (``PlannerConfig.goal_lane_cost`` > 0)."""
+    per_start = len(out.cost) // len(start_l)
+    off_lane = np.repeat([_lane_of(l, scene.lanes) != "init" for l in start_l], per_start)
+    off_start = (scene.near_goal and enabled) & off_lane
+    off_end = np.abs(np.asarray(out.l_end) - scene.lanes["init"]) > HEADWAY_LANE_HALF
+    return off_start & off_end, off_start & ~off_end
 
 
 #: m/s²: the decelerations ``_needed_decel`` chooses from (0.05 m/s² apart)

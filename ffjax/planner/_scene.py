@@ -28,7 +28,11 @@ class Scene:
     of the lane centre) moving along it (``PlannerConfig.followers_yield``). ``route_lane_l`` (m): the offset the
     streams aim for in the route lane (its centre, 0, except near a goal region that lies off it:
     ``WorldView.goal_l`` within ``lateral_room``). ``obstacle_decel`` ``[M]`` (m/s², >= 0): the braking leaders'
-    deceleration (``_braking.py``), 0 for every other obstacle; empty = none.
+    deceleration (``_braking.py``), 0 for every other obstacle; empty = none. ``near_goal``: the goal region
+    is within ``PlannerConfig.roi`` or ``goal_lane_time`` ahead (the route lane is the lane to be in).
+    ``hurry``: cruising within the comfort limits would reach the goal region only after its time window
+    closes (``WorldView.goal_deadline``): this cycle the cruise target keeps only the physical curve limit and
+    no candidate pays the comfort penalty.
     """
 
     start: FrenetState
@@ -51,6 +55,8 @@ class Scene:
     followers: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     route_lane_l: float = 0.0
     obstacle_decel: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    near_goal: bool = False
+    hurry: bool = False
 
     @property
     def on_init_lane(self) -> bool:
@@ -79,31 +85,51 @@ def _lane_of(l_value: float, lanes: dict) -> str:
     return min(options, key=lambda k: abs(options[k] - l_value))
 
 
-#: 1/m: the comfort curve speed's jerk term (v³·|dκ/ds|) reads dκ/ds only where |κ| reaches this (a radius of
-#: 500 m): below it the curvature of a recorded map's centre line is the wobble of its vertices. USA_US101-6_1,
-#: straight within |κ| ≤ 0.0017, wobbles at |dκ/ds| ≈ 1.3e-4 /m², which capped the target at 18.4 m/s under a
-#: goal asking ≥ 18.2 m/s and a 24 m/s traffic; the lateral acceleration such a wobble swings is v²·|κ| < 1 m/s².
-CURVE_JERK_KAPPA = 0.002
+#: m: how far into the goal region the ego must get before its window closes (``_late``)
+GOAL_REACH = 1.0
+#: s: the comfortable estimate (``_late``) must arrive this long before the goal's window closes: the comfort
+#: scoring slows for more than the cruise target does (a curve's jerk over the whole grid). DEU_Ffb-1_1 (57 m in
+#: 5 s from 14 m/s, curves in the goal region) arrives 0.9 s late within the comfort limits, in time without.
+HURRY_SLACK = 2.0
 
 
-def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConfig) -> float:
-    """The cruise target's curvature limit over the route ahead of s0: v ≤ sqrt(a_lat/κ), and with comfort
-    limits v ≤ sqrt(lat_acc/κ) and v ≤ cbrt(lat_jerk/|dκ/ds|) (the lateral jerk of a curve entered at
-    constant speed is v³·dκ/ds; read only where |κ| ≥ ``CURVE_JERK_KAPPA``)."""
-    comfort = config.comfort
+def _late(view: WorldView, s0: float, v0: float, v_cruise: float, comfort) -> bool:
+    """Whether from arclength s0 (m) at v0 (m/s) a speed change to ``v_cruise`` (m/s) at the ``comfort``
+    acceleration or deceleration, then cruising, gets ``GOAL_REACH`` m past ``view.goal_s`` only later than
+    ``HURRY_SLACK`` before ``view.goal_deadline``."""
+    left = view.goal_deadline - view.time - HURRY_SLACK
+    need = view.goal_s + GOAL_REACH - s0
+    if not (np.isfinite(left) and np.isfinite(need)) or left <= 0.0 or need <= 0.0:
+        return False
+    rate = comfort.acc if v_cruise > v0 else comfort.dec
+    t_ramp = min(left, abs(v_cruise - v0) / rate)
+    v_ramp_end = v0 + np.sign(v_cruise - v0) * rate * t_ramp
+    return 0.5 * (v0 + v_ramp_end) * t_ramp + v_cruise * (left - t_ramp) < need
+
+
+#: m/s²: the comfort curve speed's jerk term (v³·|dκ/ds|) holds only up to the speed at which the curvature
+#: there swings the lateral acceleration v²·|κ| to this: a centre line's wobble (large |dκ/ds| at small |κ|)
+#: swings less than a curve. USA_US101-6_1, straight within |κ| ≤ 0.0017, wobbles at |dκ/ds| ≈ 1.3e-4 /m²,
+#: which capped the target at 18.4 m/s under a goal asking ≥ 18.2 m/s and a 24 m/s traffic; inD's
+#: DEU_AAH-1_10001, within |κ| ≤ 0.006 for 60 m, wobbles at 0.005 /m² (a 5 m/s cap, its goal window missed).
+WOBBLE_LAT_ACC = 1.0
+
+def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConfig, comfort) -> float:
+    """The cruise target's curvature limit over the route ahead of s0 (m; v0: the start speed, m/s): v ≤
+    sqrt(a_lat/κ), and with comfort limits v ≤ sqrt(lat_acc/κ) and v ≤ cbrt(lat_jerk/|dκ/ds|) (the lateral
+    jerk of a curve entered at constant speed is v³·dκ/ds), at each point raised to sqrt(``WOBBLE_LAT_ACC``/|κ|)
+    where that is more. ``comfort``: the ``ComfortLimits`` (``config.comfort``, or None: only a_lat_max)."""
     lookahead = max(30.0 if comfort is None else comfort.curve_lookahead, 4.0 * v0)
     ahead = (route.s >= s0) & (route.s <= s0 + lookahead)
     if not ahead.any():
         return np.inf
-    kappa = max(float(np.abs(route.kappa[ahead]).max()), 1e-6)
+    kappa = np.maximum(np.abs(route.kappa[ahead]), 1e-6)
     if comfort is None:
-        return float(np.sqrt(config.a_lat_max / kappa))
-    v_acc = float(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa))
-    curved = ahead & (np.abs(route.kappa) >= CURVE_JERK_KAPPA)
-    if not curved.any():
-        return v_acc
-    dkappa = max(float(np.abs(np.gradient(route.kappa, route.s)[curved]).max()), 1e-9)
-    return float(min(v_acc, np.cbrt(comfort.lat_jerk / dkappa)))
+        return float(np.sqrt(config.a_lat_max / kappa.max()))
+    v_acc = float(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa.max()))
+    dkappa = np.maximum(np.abs(np.gradient(route.kappa, route.s)[ahead]), 1e-9)
+    v_jerk = np.maximum(np.cbrt(comfort.lat_jerk / dkappa), np.sqrt(WOBBLE_LAT_ACC / kappa))
+    return float(min(v_acc, v_jerk.min()))
 
 
 #: m: an obstacle behind the ego whose centre is within this of the ego's lane centre follows it in that lane
@@ -151,8 +177,9 @@ START_SLACK, START_RETURN_ACC = 0.01, 1.0
 BLOCKING_SPEED = 1.0
 
 
-def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
-    """Start state, lane centres, obstacles in the route frame, leader and intersection targets."""
+def analyse_scene(view: WorldView, prediction, config: PlannerConfig, hurry: bool = False) -> Scene:
+    """Start state, lane centres, obstacles in the route frame, leader and intersection targets; ``hurry``:
+    an earlier cycle of the episode was in a hurry (``Scene.hurry`` stays on)."""
     route = view.lanes.path
     start = to_frenet(route, view.ego)
     s0 = float(start.s)
@@ -172,7 +199,11 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
     obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
     ego_half = 0.5 * view.ego_length
-    curve_speed = _curve_speed(route, s0, float(start.ds), config)
+    curve_speed = _curve_speed(route, s0, float(start.ds), config, config.comfort)
+    hurry = config.comfort is not None and config.goal_hurry and (hurry or _late(view, s0, float(start.ds),
+                                                          min(view.v_desired, curve_speed), config.comfort))
+    if hurry:
+        curve_speed = _curve_speed(route, s0, float(start.ds), config, comfort=None)
     v_des = min(view.v_desired, curve_speed)
     # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
     ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
@@ -208,7 +239,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
                  conflict=view.conflict_s,
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
                  lateral_room=room, corridor=(min(l_min, l0 - drift_right), max(l_max, l0 + drift_left)),
-                 followers=followers, route_lane_l=route_lane_l)
+                 followers=followers, route_lane_l=route_lane_l, near_goal=bool(near_goal),
+                 hurry=bool(hurry))
 
 
 #: A neighbour lane is closed to lane changes while a vehicle in it is, or within this many seconds will be
@@ -216,6 +248,8 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig) -> Scene:
 #: it pass, or overtakes it, before moving over, even where a slow lateral drift would clear it.
 ALONGSIDE_TIME = 3.0
 ALONGSIDE_GAP = 2.0
+#: m/s²: the slow-down behind a slower car ahead in a neighbour lane that still lets the ego change in behind it.
+DROP_IN_DECEL = 1.5
 
 
 def _alongside(scene: Scene, lane: str, s0: float, v0: float, t0: float) -> bool:
@@ -224,8 +258,12 @@ def _alongside(scene: Scene, lane: str, s0: float, v0: float, t0: float) -> bool
     for i, lane_i in enumerate(scene.obstacle_lane):
         if lane_i != lane:
             continue
-        gap = np.abs(scene.obstacle_s[i] + scene.obstacle_v[i] * (t0 + tau) - (s0 + v0 * tau))
-        if np.any(gap < scene.obstacle_half_length[i] + scene.ego_half_length + ALONGSIDE_GAP):
+        s_i, v_i = scene.obstacle_s[i] + scene.obstacle_v[i] * t0, scene.obstacle_v[i]
+        reach = scene.obstacle_half_length[i] + scene.ego_half_length + ALONGSIDE_GAP
+        # A slower car ahead that a gentle slow-down drops in behind is a leader to be, not a car alongside.
+        if s_i - s0 > reach and 0.0 <= v_i < v0 and s_i - s0 - (v0 - v_i) ** 2 / (2.0 * DROP_IN_DECEL) > reach:
+            continue
+        if np.any(np.abs(s_i + v_i * tau - (s0 + v0 * tau)) < reach):
             return True
     return False
 
@@ -246,19 +284,29 @@ def _leader_state(scene: Scene, i: int, t0: float) -> tuple[float, float, float]
     return s_i + v_i * tau - 0.5 * decel * tau ** 2, stand, 0.0
 
 
-def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0: float = 0.0) -> StreamContext:
-    """The streams' context at a configuration (s0, v0, l0, acceleration a0) reached at time t0 (obstacles
-    advanced at their speed; a braking leader's targets are behind where it will stand)."""
-    lane = _lane_of(l0, scene.lanes)
+def _lane_leader(scene: Scene, lane: str, s0: float, t0: float) -> tuple[float, float] | None:
+    """The nearest obstacle ahead of s0 in ``lane`` at time t0: where the ego centre would be at zero gap behind
+    it and the speed to follow it at (``_leader_state``), m and m/s; None where there is none."""
     leader, best = None, np.inf
     for i, lane_i in enumerate(scene.obstacle_lane):
         s_i, s_follow, v_follow = _leader_state(scene, i, t0)
         if lane_i == lane and s0 < s_i < best:
             best = s_i
             leader = (s_follow - scene.obstacle_half_length[i] - scene.ego_half_length, v_follow)
+    return leader
+
+
+def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0: float = 0.0) -> StreamContext:
+    """The streams' context at a configuration (s0, v0, l0, acceleration a0) reached at time t0 (obstacles
+    advanced at their speed; a braking leader's targets are behind where it will stand)."""
+    lane = _lane_of(l0, scene.lanes)
+    leader = _lane_leader(scene, lane, s0, t0)
     left, right = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
     left_l = scene.lanes[left] if left and not _alongside(scene, left, s0, v0, t0) else None
     right_l = scene.lanes[right] if right and not _alongside(scene, right, s0, v0, t0) else None
+    # A change may slow to the speed of the car it will follow in the new lane.
+    left_v, right_v = ((_lane_leader(scene, side, s0, t0) or (0.0, np.inf))[1] if side else np.inf
+                       for side in (left, right))
     # Creeping, the streams hold the start's lateral offset: a lateral move in time at a walking pace turns the
     # ego on the spot (the path curvature l̈/ṡ² grows without bound as ṡ -> 0, and the move is rejected or,
     # where it passes, swings the ego's corners off the road).
@@ -266,6 +314,7 @@ def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0:
     return StreamContext.create(
         s0=s0, v0=v0, a0=a0, lane_l=lane_l, v_desired=scene.v_desired,
         left_l=left_l or 0.0, has_left=left_l is not None, right_l=right_l or 0.0, has_right=right_l is not None,
+        left_leader_v=left_v, right_leader_v=right_v,
         leader_s=leader[0] if leader else 0.0, leader_v=leader[1] if leader else 0.0, has_leader=leader is not None,
         overtaking=scene.there_is_front_obs and lane != "init",
         stop_s=scene.stop_s or 0.0, has_stop=scene.stop_s is not None,

@@ -22,6 +22,7 @@ class CycleStats:
         expansions: search node expansions over all levels.
         emergency: the emergency level ran.
         braking_leaders: obstacles checked as braking leaders (``_braking.py``).
+        hurry: the goal's time window closes before comfortable driving reaches it (``Scene.hurry``).
         candidates, feasible, collision_free: per stream name, candidates sampled / passing the masks /
             also collision-free over the grid.
         rejected: per sampler mask (``MASK_NAMES``), candidates it rejected.
@@ -37,6 +38,7 @@ class CycleStats:
     expansions: int = 0
     emergency: bool = False
     braking_leaders: int = 0
+    hurry: bool = False
     candidates: dict[str, int] = field(init=False)
     feasible: dict[str, int] = field(init=False)
     collision_free: dict[str, int] = field(init=False)
@@ -66,7 +68,7 @@ class CycleStats:
         """The flat ``Plan.diagnostics`` dict (keys ``candidates_<stream>``, ``rejected_<mask>``, ...)."""
         flat = {"level": level, "fallback": fallback, "emergency": self.emergency,
                 "plan_cost": float(cost), "maneuvers": "+".join(maneuvers), "expansions": self.expansions,
-                "braking_leaders": self.braking_leaders}
+                "braking_leaders": self.braking_leaders, "hurry": self.hurry}
         flat.update({key: getattr(self, key) for key in TIMINGS})
         for group in ("candidates", "feasible", "collision_free", "rejected"):
             for name, value in getattr(self, group).items():

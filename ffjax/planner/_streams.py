@@ -57,6 +57,8 @@ class StreamContext:
         s0, v0, a0: start arclength (m), speed ṡ (m/s) and acceleration s̈ (m/s²).
         lane_l: centre offset l of the lane the start is in, m.
         left_l, right_l: centre offsets of the neighbour lanes, m (``has_left/has_right`` say if they exist).
+        left_leader_v, right_leader_v: the speed of the car ahead in each neighbour lane (inf where none),
+            m/s: a lane change may slow to it.
         v_desired: cruise speed target, m/s (limited by the curvature ahead).
         leader_s, leader_v: where the ego centre would be at zero gap behind the leader in its lane at the
             start (leader centre minus both half lengths), m, and the leader's speed, m/s (``has_leader``).
@@ -76,6 +78,8 @@ class StreamContext:
     right_l: jax.Array
     has_left: jax.Array
     has_right: jax.Array
+    left_leader_v: jax.Array
+    right_leader_v: jax.Array
     v_desired: jax.Array
     leader_s: jax.Array
     leader_v: jax.Array
@@ -89,9 +93,11 @@ class StreamContext:
 
     @classmethod
     def create(cls, **values) -> "StreamContext":
-        """From Python scalars (missing optional values default to 0 / False, ``lateral_room`` to inf)."""
+        """From Python scalars (missing optional values default to 0 / False, ``lateral_room`` and the
+        neighbour lanes' leader speeds to inf)."""
         fields: dict[str, Any] = {k: np.float32(values.get(k, 0.0)) for k in cls.__dataclass_fields__}
-        fields["lateral_room"] = np.float32(values.get("lateral_room", np.inf))
+        for unbounded in ("lateral_room", "left_leader_v", "right_leader_v"):
+            fields[unbounded] = np.float32(values.get(unbounded, np.inf))
         for flag in ("has_left", "has_right", "has_leader", "overtaking", "has_stop", "has_entry"):
             fields[flag] = np.bool_(values.get(flag, False))
         return cls(**fields)
@@ -293,11 +299,13 @@ def yield_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
     return select_grid(ctx.has_leader, behind, select_grid(ctx.has_stop & (ctx.stop_s > ctx.s0), before, brake))
 
 
-def _change_grid(ctx: StreamContext, level: "LevelGrid", target) -> EndGrid:
+def _change_grid(ctx: StreamContext, level: "LevelGrid", target, target_leader_v) -> EndGrid:
     """Lane changes to ``target``: half the end speeds reach the lane at T (quick), half take the longer
-    comfortable lateral duration (``SamplingConfig.lat_jerk_target``; the same as the quick ones without it)."""
+    comfortable lateral duration (``SamplingConfig.lat_jerk_target``; the same as the quick ones without it).
+    The slowest end speeds are below the start's, the target speed's and the new lane's leader's
+    (``target_leader_v``)."""
     m = MARGINS
-    v_lo = jnp.minimum(ctx.v0, ctx.v_desired) - m.change_below
+    v_lo = jnp.minimum(jnp.minimum(ctx.v0, ctx.v_desired), target_leader_v) - m.change_below
     v_hi = jnp.maximum(ctx.v0, ctx.v_desired) + m.change_above
     n_quick = level.n_speeds // 2
     return concat_grids(cruise_grid(ctx, level, target, v_lo, v_hi, n_quick),
@@ -305,11 +313,11 @@ def _change_grid(ctx: StreamContext, level: "LevelGrid", target) -> EndGrid:
 
 
 def left_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
-    return _change_grid(ctx, level, ctx.left_l)
+    return _change_grid(ctx, level, ctx.left_l, ctx.left_leader_v)
 
 
 def right_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:
-    return _change_grid(ctx, level, ctx.right_l)
+    return _change_grid(ctx, level, ctx.right_l, ctx.right_leader_v)
 
 
 def overtake_grid(ctx: StreamContext, level: "LevelGrid") -> EndGrid:

@@ -279,7 +279,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
                          lanes=route.lanes, distance_to_intersection=distance_to_intersection(
                              net, route.lanes.path, float(s_ego)),
                          conflict_s=route.conflict_s, goal=problem.goal, goal_s=route.goal_s, goal_l=route.goal_l,
-                         v_desired=v_now, v_limit=max(v_cap, v_now),
+                         goal_deadline=window[1], v_desired=v_now, v_limit=max(v_cap, v_now),
                          scenario=loaded)
         if warmup and episode.cycles == 0:
             t0 = time.perf_counter()

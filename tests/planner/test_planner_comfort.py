@@ -252,18 +252,25 @@ def _wobbly_then_curving(wobble: float, radius: float) -> ReferencePath:
 def test_a_wobbling_straight_does_not_cap_the_cruise_speed_but_a_curve_entry_does():
     """Centre lines of recorded maps wobble (USA_US101-6_1: |κ| ≤ 0.0017 on a straight): their |dκ/ds| must not
     set the comfort curve speed; a real curve entry must, at cbrt(lat_jerk / |dκ/ds|)."""
-    from ffjax.planner._scene import CURVE_JERK_KAPPA, _curve_speed
+    from ffjax.planner._scene import WOBBLE_LAT_ACC, _curve_speed
 
     config = PlannerConfig()
     comfort = config.comfort
     path = _wobbly_then_curving(wobble=0.015, radius=60.0)
-    straight = path.s < 100.0
-    assert 0.5 * CURVE_JERK_KAPPA < np.abs(path.kappa[straight & (path.s > 10)]).max() < CURVE_JERK_KAPPA
-    # On the straight, far from the curve: only the lateral-acceleration bound of its wobble.
-    v_straight = _curve_speed(path, 10.0, 15.0, config)
-    kappa_max = np.abs(path.kappa[(path.s >= 10.0) & (path.s <= 70.0)]).max()
-    assert v_straight == pytest.approx(np.sqrt(min(config.a_lat_max, comfort.lat_acc) / kappa_max))
-    assert v_straight > 30.0
-    # With the clothoid in view: the jerk of entering it at constant speed, v³/(25 m · 60 m) = lat_jerk.
-    v_curve = _curve_speed(path, 100.0, 10.0, config)
-    assert v_curve == pytest.approx(np.cbrt(comfort.lat_jerk * 25.0 * 60.0), rel=0.1)
+    straight = (path.s > 10.0) & (path.s < 100.0)
+    kappa, dkappa = np.abs(path.kappa), np.abs(np.gradient(path.kappa, path.s))
+    # The wobble alone would cap the target well below the wobble's own lateral-acceleration bound.
+    assert np.cbrt(comfort.lat_jerk / dkappa[straight].max()) < 20.0
+    # On the straight, far from the curve: at least the speed at which the wobble swings WOBBLE_LAT_ACC.
+    v_straight = _curve_speed(path, 10.0, 15.0, config, comfort)
+    kappa_max = kappa[(path.s >= 10.0) & (path.s <= 70.0)].max()
+    assert v_straight >= np.sqrt(WOBBLE_LAT_ACC / kappa_max) * (1 - 1e-6)
+    assert v_straight > 25.0
+    # Where the clothoid's curvature swings more than WOBBLE_LAT_ACC at it: the jerk of entering it at constant
+    # speed, v³/(25 m · 60 m) = lat_jerk.
+    v_entry = np.cbrt(comfort.lat_jerk * 25.0 * 60.0)
+    entry = float(path.s[np.flatnonzero((path.s > 100.0) & (kappa >= WOBBLE_LAT_ACC / v_entry ** 2))[0]])
+    assert _curve_speed(path, entry, 10.0, config, comfort) == pytest.approx(v_entry, rel=0.1)
+    assert _curve_speed(path, entry - 30.0, 10.0, config, comfort) == pytest.approx(v_entry, rel=0.1)
+    # Without comfort limits only the lateral acceleration bound of the arc.
+    assert _curve_speed(path, entry, 10.0, config, None) == pytest.approx(np.sqrt(config.a_lat_max * 60.0), rel=0.02)

@@ -31,8 +31,8 @@ class Scene:
     deceleration (``_braking.py``), 0 for every other obstacle; empty = none. ``near_goal``: the goal region
     is within ``PlannerConfig.roi`` or ``goal_lane_time`` ahead (the route lane is the lane to be in).
     ``hurry``: cruising within the comfort limits would reach the goal region only after its time window
-    closes (``WorldView.goal_deadline``): this cycle the cruise target keeps only the physical curve limit and
-    no candidate pays the comfort penalty.
+    closes (``WorldView.goal_deadline``), in this cycle or (the planner latches it) an earlier one of the episode:
+    the cruise target keeps only the physical curve limit and no candidate pays the comfort penalty.
     """
 
     start: FrenetState
@@ -113,6 +113,7 @@ def _late(view: WorldView, s0: float, v0: float, v_cruise: float, comfort) -> bo
 #: which capped the target at 18.4 m/s under a goal asking ≥ 18.2 m/s and a 24 m/s traffic; inD's
 #: DEU_AAH-1_10001, within |κ| ≤ 0.006 for 60 m, wobbles at 0.005 /m² (a 5 m/s cap, its goal window missed).
 WOBBLE_LAT_ACC = 1.0
+
 
 def _curve_speed(route: ReferencePath, s0: float, v0: float, config: PlannerConfig, comfort) -> float:
     """The cruise target's curvature limit over the route ahead of s0 (m; v0: the start speed, m/s): v ≤

@@ -122,8 +122,9 @@ class PlannerConfig:
         goal_lane_cost: there, a candidate from a start off the route lane that does not end in it (its
             grid's ``l_end`` more than ``HEADWAY_LANE_HALF`` m off the route lane's centre) costs this much more:
             the way back into the goal's lane is taken where it is free, not only where it is the cheapest
-            trajectory (a lane change's J outweighed a follow's maneuver constant), and a candidate that enters
-            it pays no comfort penalty (the goal's lane outranks comfort). 0 = neither.
+            trajectory (a lane change's J outweighed a follow's maneuver constant), and within ``roi`` of the
+            region a candidate that enters it pays no comfort penalty (the goal's lane outranks comfort; farther
+            back, DEU_AachenBrand-1_431579's uncomfortable early merges at 33 m/s ended rear-ended). 0 = neither.
         goal_hurry: where cruising within the ``comfort`` limits would reach the goal region only after its time
             window closes (``WorldView.goal_deadline``, with ``_scene.HURRY_SLACK`` to spare), the rest of the
             episode drives at the physical limits only (``Scene.hurry``): a goal's time window outranks comfort.

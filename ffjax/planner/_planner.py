@@ -494,13 +494,14 @@ def _followers_yield(out: LevelResult, scene: Scene, lane_l: list[float], none: 
 def _goal_lane_moves(out: LevelResult, scene: Scene, start_l: list[float],
                      enabled: bool) -> tuple[np.ndarray, np.ndarray]:
     """``[B·N]`` twice: whether a candidate that starts off the route lane (``start_l``: each start's offset,
-    m) near the goal region (``Scene.near_goal``) stays off it, and whether it enters it (by its grid's end
-    offset ``LevelResult.l_end``); all False unless ``enabled`` (``PlannerConfig.goal_lane_cost`` > 0)."""
+    m) near the goal region (``Scene.near_goal``) stays off it, and whether it enters it close to the region
+    (``Scene.goal_close``; by its grid's end offset ``LevelResult.l_end``); all False unless ``enabled``
+    (``PlannerConfig.goal_lane_cost`` > 0)."""
     per_start = len(out.cost) // len(start_l)
     off_lane = np.repeat([_lane_of(l, scene.lanes) != "init" for l in start_l], per_start)
     off_start = (scene.near_goal and enabled) & off_lane
     off_end = np.abs(np.asarray(out.l_end) - scene.lanes["init"]) > HEADWAY_LANE_HALF
-    return off_start & off_end, off_start & ~off_end
+    return off_start & off_end, off_start & ~off_end & scene.goal_close
 
 
 #: m/s²: the decelerations ``_needed_decel`` chooses from (0.05 m/s² apart)

@@ -29,7 +29,8 @@ class Scene:
     streams aim for in the route lane (its centre, 0, except near a goal region that lies off it:
     ``WorldView.goal_l`` within ``lateral_room``). ``obstacle_decel`` ``[M]`` (m/s², >= 0): the braking leaders'
     deceleration (``_braking.py``), 0 for every other obstacle; empty = none. ``near_goal``: the goal region
-    is within ``PlannerConfig.roi`` or ``goal_lane_time`` ahead (the route lane is the lane to be in).
+    is within ``PlannerConfig.roi`` or ``goal_lane_time`` ahead (the route lane is the lane to be in);
+    ``goal_close``: within ``roi`` (or behind: the ego is beside it), where getting into it outranks comfort.
     ``hurry``: cruising within the comfort limits would reach the goal region only after its time window
     closes (``WorldView.goal_deadline``), in this cycle or (the planner latches it) an earlier one of the episode:
     the cruise target keeps only the physical curve limit and no candidate pays the comfort penalty.
@@ -56,6 +57,7 @@ class Scene:
     route_lane_l: float = 0.0
     obstacle_decel: np.ndarray = field(default_factory=lambda: np.zeros(0))
     near_goal: bool = False
+    goal_close: bool = False
     hurry: bool = False
 
     @property
@@ -241,6 +243,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig, hurry: boo
                  before_intersection=entry_s is not None and -1.0 < view.distance_to_intersection < 40.0,
                  lateral_room=room, corridor=(min(l_min, l0 - drift_right), max(l_max, l0 + drift_left)),
                  followers=followers, route_lane_l=route_lane_l, near_goal=bool(near_goal),
+                 goal_close=bool(view.goal_s - s0 < config.roi),
                  hurry=bool(hurry))
 
 

@@ -136,3 +136,24 @@ def test_a_goal_window_that_comfortable_driving_misses_is_met_at_the_physical_li
     assert episode.outcome == ("goal" if reached else "timeout"), episode.reason
     if reached:
         assert episode.solution_valid, episode.solution_check
+
+
+@pytest.mark.parametrize("near_goal, goal_close, enabled, stays, enters", [
+    (True, True, True, [False, False, True, False], [False, False, False, True]),
+    (True, False, True, [False, False, True, False], [False, False, False, False]),   # far: cost, no waiver
+    (False, False, True, [False] * 4, [False] * 4),
+    (True, True, False, [False] * 4, [False] * 4),                                     # goal_lane_cost = 0
+])
+def test_goal_lane_moves_mark_staying_off_and_entering_by_start_and_end_lane(near_goal, goal_close, enabled,
+                                                                              stays, enters):
+    """Two starts (in the route lane at l = 0.1, in the left lane at l = 3.4), two candidates each ending at
+    l = 3.5 and l = 0.2: only the left-lane start's candidates count, by where they end."""
+    import types
+
+    from ffjax.planner._planner import _goal_lane_moves
+
+    scene = types.SimpleNamespace(lanes={"init": 0.0, "left": 3.6, "right": None}, near_goal=near_goal,
+                                  goal_close=goal_close)
+    out = types.SimpleNamespace(cost=np.zeros(4), l_end=np.array([3.5, 0.2, 3.5, 0.2]))
+    off, into = _goal_lane_moves(out, scene, [0.1, 3.4], enabled)
+    assert off.tolist() == stays and into.tolist() == enters

@@ -67,7 +67,10 @@ def test_retries_lose_and_duplicate_nothing(kind, tmp_path):
     report = experiment.make_executor(kind, 2, retries=2, fn=fake_episode).run(tasks + tasks[:2], table)
     assert report.written == 5 and report.skipped == 2
     assert [t.seed for t, _ in report.failed] == [4]
-    assert len(list(marks.glob("4_*"))) == 3             # 1 try + 2 retries, then given up
+    # 1 try + 2 retries, then given up. With worker processes, seed 2's crash takes the in-flight tasks with it
+    # and each of them spends an attempt: seed 4 may have been one of them before its function ran (no mark).
+    tries = len(list(marks.glob("4_*")))
+    assert (tries == 3) if kind == "inline" else (2 <= tries <= 3)
     keys = [ResultsStore.key(r) for r in ResultsStore(tmp_path / "rows.sqlite").rows]
     assert sorted(int(k[KEY_FIELDS.index("seed")]) for k in keys) == [0, 1, 2, 3, 5]
     again = experiment.make_executor(kind, 2, retries=0, fn=fake_episode).run(tasks, table)

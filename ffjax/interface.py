@@ -63,7 +63,7 @@ class WorldView:
         goal_l: lateral offset on ``lanes.path`` (m) to aim for in the goal region, or None: the lane's centre.
         goal_deadline: when the goal's time window closes, s (like ``time``; inf: no window). Where driving
             comfortably would reach ``goal_s`` only later, the FFStreams planner drives at its physical
-            limits (``PlannerConfig.comfort`` waived for the cycle).
+            limits (``PlannerConfig.comfort`` waived for the rest of the episode; ``goal_hurry``).
         v_desired: desired cruise speed, m/s.
         v_limit: the most the planner may raise its cruise speed to, m/s, to keep pace with faster traffic
             closing up from behind (a speed limit or the goal's top speed); None: ``v_desired``.

@@ -88,6 +88,59 @@ def _adjacent(lanelet: Lanelet, side: str) -> int | None:
     return None
 
 
+#: m: two lanelet bounds are one (a shared lane marking) when their ends and midpoints lie this close
+SHARED_BOUND_TOL = 0.05
+
+
+def _bound_key(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A bound's first, middle (by arclength) and last point, ``[2]`` each, m."""
+    seg = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    mid = np.array([np.interp(0.5 * s[-1], s, vertices[:, k]) for k in range(2)])
+    return vertices[0], mid, vertices[-1]
+
+
+def missing_neighbours(network: LaneletNetwork) -> list[tuple[int, int]]:
+    """``(left, right)`` pairs of lanelets whose bounds are one line (the left lanelet's right bound is the right
+    one's left bound, in the same direction: ends and arclength midpoints within ``SHARED_BOUND_TOL``) but
+    whose adjacency the map leaves out on both sides. DEU_Muc-2_1 has two such parallel lanelets, the ego
+    on one and the goal on the other: without the link no route reaches the goal."""
+    lefts: dict[tuple[int, int], list[tuple[int, tuple]]] = {}
+    for lanelet in network.lanelets:
+        key = _bound_key(np.asarray(lanelet.left_vertices, float))
+        lefts.setdefault(tuple(np.round(key[0] / 1.0).astype(int)), []).append((lanelet.lanelet_id, key))
+    pairs = []
+    for lanelet in network.lanelets:
+        if lanelet.adj_right is not None:
+            continue
+        key = _bound_key(np.asarray(lanelet.right_vertices, float))
+        cell = np.round(key[0] / 1.0).astype(int)
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                for other_id, other in lefts.get((int(cell[0]) + dx, int(cell[1]) + dy), ()):
+                    if other_id == lanelet.lanelet_id or _lanelet(network, other_id).adj_left is not None:
+                        continue
+                    if all(np.linalg.norm(a - b) <= SHARED_BOUND_TOL for a, b in zip(key, other)):
+                        pairs.append((lanelet.lanelet_id, other_id))
+    return pairs
+
+
+def with_missing_neighbours(network: LaneletNetwork) -> tuple[LaneletNetwork, list[tuple[int, int]]]:
+    """``network`` with the same-direction adjacency of ``missing_neighbours`` filled in (a copy; ``network``
+    itself when none is missing) and the pairs it filled in."""
+    pairs = missing_neighbours(network)
+    if not pairs:
+        return network, []
+    import copy  # noqa: PLC0415
+
+    linked = copy.deepcopy(network)
+    for left_id, right_id in pairs:
+        left, right = _lanelet(linked, left_id), _lanelet(linked, right_id)
+        left.adj_right, left.adj_right_same_direction = right_id, True
+        right.adj_left, right.adj_left_same_direction = left_id, True
+    return linked, pairs
+
+
 def neighbour_sequence(network: LaneletNetwork, sequence: list[int], side: str) -> list[int]:
     """The same-direction neighbour lane of ``sequence`` on ``side`` ("left"/"right"), as a lanelet
     sequence starting beside the first lanelet that has such a neighbour; [] if there is none."""

@@ -37,6 +37,7 @@ from ._lanes import (
     locate_lanelet,
     path_crossing,
     reference_path,
+    with_missing_neighbours,
 )
 from ._reference import ReferencePath, reference_path_from_polyline
 
@@ -257,8 +258,11 @@ def _joined_lane(network: LaneletNetwork, start_ids: list[int], lane: list[int],
 def scenario_route(network: LaneletNetwork, problem) -> ScenarioRoute:
     """The route of ``problem`` (a CommonRoad ``PlanningProblem``) on ``network`` (see the module docstring).
 
-    Raises ``ScenarioError`` when the initial state is on no lanelet or no route reaches the goal.
+    Lanelets whose bounds are one line but which the map leaves unlinked are neighbours here
+    (``with_missing_neighbours``). Raises ``ScenarioError`` when the initial state is on no lanelet or no route
+    reaches the goal.
     """
+    network, _ = with_missing_neighbours(network)
     init = problem.initial_state
     x, y = (float(v) for v in init.position)
     start_id = locate_lanelet(network, x, y, float(getattr(init, "orientation", 0.0)))

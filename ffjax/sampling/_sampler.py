@@ -181,7 +181,7 @@ def _spatial_lateral(config: SamplingConfig, start: FrenetStart, l_end, lon: dic
     """
     travel = s_T - start.s
     span = jnp.maximum(travel, SPATIAL_MIN_TRAVEL)
-    moving = jnp.asarray(start.ds) > SPATIAL_SLOPE_SPEED
+    moving = start.ds > SPATIAL_SLOPE_SPEED
     speed = jnp.maximum(start.ds, SPATIAL_SLOPE_SPEED)
     slope = jnp.where(moving, jnp.clip(start.dl / speed, -SPATIAL_MAX_SLOPE, SPATIAL_MAX_SLOPE), 0.0)
     bend = jnp.where(moving, jnp.clip((start.ddl - slope * start.dds) / (speed * speed),
@@ -255,7 +255,7 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     # Below lat_spatial_speed the lateral motion follows the distance driven (SamplingConfig).
     # A cond, not a select: one start's candidates share the branch (the start is not batched in the level
     # kernel), so only one lateral form is computed there.
-    spatial = jnp.asarray(start.ds) < config.lat_spatial_speed
+    spatial = start.ds < config.lat_spatial_speed
     timed = dict(l=fr["l"], dl=fr["dl"], ddl=fr["ddl"], dddl=fr["dddl"], coeff=c_lat, end=tuple(e_lat[:3]),
                  travel=jnp.full((), jnp.inf, fr["s"].dtype), jerk=jerk_integral(c_lat, T_lat))
     low = jax.lax.cond(spatial, lambda: _spatial_lateral(config, start, end.l_end, fr, e_lon[0],

@@ -253,16 +253,11 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
     e_lon = tuple(jnp.where(end.ramp_lon, r, p) for r, p in zip(ramp_state(ramp, start.s, end.T), e_lon))
     # Below lat_spatial_speed the lateral motion follows the distance driven (SamplingConfig).
-    # A cond, not a select: one start's candidates share the branch (the start is not batched in the level
-    # kernel), so only one lateral form is computed there.
     spatial = start.ds < config.lat_spatial_speed
-    timed = dict(l=fr["l"], dl=fr["dl"], ddl=fr["ddl"], dddl=fr["dddl"], coeff=c_lat, end=tuple(e_lat[:3]),
-                 travel=jnp.full((), jnp.inf, fr["s"].dtype), jerk=jerk_integral(c_lat, T_lat))
-    low = jax.lax.cond(spatial, lambda: _spatial_lateral(config, start, end.l_end, fr, e_lon[0],
-                                                         (e_lon[1], e_lon[2])), lambda: timed)
+    low = _spatial_lateral(config, start, end.l_end, fr, e_lon[0], (e_lon[1], e_lon[2]))
     for key in ("l", "dl", "ddl", "dddl"):
-        fr[key] = low[key]
-    e_lat = low["end"]
+        fr[key] = jnp.where(spatial, low[key], fr[key])
+    e_lat = tuple(jnp.where(spatial, a, b) for a, b in zip(low["end"], e_lat[:3]))
     cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])
     e_cart = frenet_to_cartesian(lookup(path, table, e_fr["s"]), e_fr, config.v_stopped)
@@ -289,7 +284,7 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     spatial_jerk = costs["cost_jerk"] + config.w_jerk * (low["jerk"] - jerk_integral(c_lat, T_lat))
     costs["cost_jerk"] = jnp.where(spatial, spatial_jerk, costs["cost_jerk"])
     costs["cost"] = jnp.where(spatial, costs["cost_jerk"] + costs["cost_time"] + costs["cost_err"], costs["cost"])
-    out = dict(coeff_lon=c_lon, coeff_lat=low["coeff"], T=end.T,
+    out = dict(coeff_lon=c_lon, coeff_lat=jnp.where(spatial, low["coeff"], c_lat), T=end.T,
                T_lat=jnp.where(spatial, end.T, T_lat), **costs,
                feasible=functools.reduce(jnp.logical_and, (masks[k] for k in MASK_NAMES)), **masks)
     out.update({k: fr[k] for k in _FRENET})

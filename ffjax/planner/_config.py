@@ -26,6 +26,11 @@ KAPPA_MIN_SPEED = 0.0
 #: fallback's 5 m/s² cap to 2 m/s² that is 3 m/s³). With 0 no nominal candidate was feasible from such a start:
 #: the emergency level's stop streams, or the fallback again, braked on to a standstill.
 A_RELEASE_TIME = 1.0
+#: m/s: below this start speed a candidate's lateral motion follows the distance it drives, not time
+#: (``SamplingConfig.lat_spatial_speed``). With the time quintic no candidate drove off from a standstill with a
+#: lateral correction or a heading 0.24 rad off the lane: κ of 4-300 1/m in the first step (USA_Peach-3_3,
+#: DEU_AAH-3_320011: FOLLOW from rest, then the fallback, for the whole time window).
+LAT_SPATIAL_SPEED = 1.0
 
 
 @dataclass(frozen=True)
@@ -203,8 +208,8 @@ class PlannerConfig:
             unless another is clearly better (0 = memoryless, the paper's).
     """
 
-    sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig(kappa_min_speed=KAPPA_MIN_SPEED,
-                                                                            a_release_time=A_RELEASE_TIME))
+    sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig(
+        kappa_min_speed=KAPPA_MIN_SPEED, a_release_time=A_RELEASE_TIME, lat_spatial_speed=LAT_SPATIAL_SPEED))
     collision: CollisionConfig = field(default_factory=lambda: CollisionConfig(
         margin_lon=0.5, margin_lat=0.25, num_modes=2))
     levels: tuple[LevelGrid, ...] = DEFAULT_LEVELS

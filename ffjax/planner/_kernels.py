@@ -333,7 +333,11 @@ def resample_picks(sampling, path, starts: FrenetStart, contexts, flat_index, *,
     start = jax.tree.map(lambda a: a[b], starts)
     grid = jax.tree.map(lambda a: a[b, i], grids)
     one = lambda st, g: sample_candidates(sampling, path, st, jax.tree.map(lambda a: a[None], g), check=False)  # noqa: E731
-    cand = jax.vmap(one)(start, grid)
+    # One pick after the other, not vmapped: each pick's start stays unbatched, so the sampler's per-start
+    # lax.cond (the low-speed lateral form) stays a conditional. Under vmap it became a select whose two forms
+    # XLA fused into every consumer: this kernel's compilation grew from 16-18 s to 23-24 s (DEU_A9-2_1's
+    # six levels); the loop costs ~0.1-0.2 ms a call.
+    cand = jax.lax.map(lambda pick: one(*pick), (start, grid))
     out = {k: getattr(cand, k)[:, 0] for k in TRAJECTORY_FIELDS + END_FIELDS}
     return out
 

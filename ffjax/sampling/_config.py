@@ -50,6 +50,14 @@ class SamplingConfig:
         t is a_max + e0·max(0, 1 − t/a_release_time), e0 = the start's excess. 0
         (the paper's): every sample within a_max, so no candidate from such a
         start is feasible.
+      lat_spatial_speed: below this start speed ṡ0 (m/s) the lateral motion is a quintic in
+        the distance driven, not in time (Werling et al. 2010's low-speed mode): l = L(σ),
+        σ = (s(t) − s0)/(s(T) − s0) ∈ [0, 1], L(0) = l0 with the start's slope dl/ds and
+        bend d²l/ds² (|bend| ≤ kappa_max), L(1) = l_end at rest. Its heading and curvature then stay
+        bounded as ṡ → 0, where a time quintic's lateral motion outruns the longitudinal one
+        (κ of 4–300 1/m in the first step from 0.01 m/s: no candidate that drives off from a standstill
+        with a lateral correction was feasible). T_lat = T; the lateral jerk cost is the grid's
+        Σ l‴²·dt up to T; ``coeff_lat`` holds L's coefficients in σ. 0 (the paper's): never.
       lat_duration_max: upper bound of T_lat from the jerk target, s (> 0), so a
         tiny target or a far l_end never stretches a change absurdly (T_lat
         still ≥ T); a clamped change exceeds the jerk target.
@@ -71,6 +79,7 @@ class SamplingConfig:
     lat_jerk_target: float = float("inf")
     lat_duration_max: float = 8.0
     a_release_time: float = 0.0
+    lat_spatial_speed: float = 0.0
 
     def __post_init__(self) -> None:
         # Only static fields are checked: traced fields may be tracers here.

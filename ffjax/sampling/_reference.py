@@ -130,6 +130,38 @@ def _lateral_duration(cfg: SamplingConfig, T: float, dist: float) -> float:
     return max(T, min(stretch, float(cfg.lat_duration_max)))
 
 
+def _spatial_lateral(cfg: SamplingConfig, st: dict, l_end: float, fr: dict, e_fr: dict, t) -> tuple:
+    """The low-speed lateral motion (``SamplingConfig.lat_spatial_speed``): L(σ) on [0, 1] from a 6 × 6
+    linear solve, σ = (s − s0)/(s(T) − s0); the time derivatives by the chain rule. Returns (samples, end
+    state at T, L's coefficients, travel s(T) − s0, Σ l‴²·dt)."""
+    from ffjax.sampling._sampler import SPATIAL_MAX_SLOPE, SPATIAL_MIN_TRAVEL, SPATIAL_SLOPE_SPEED  # noqa: PLC0415
+
+    travel = float(e_fr["s"] - st["s"])
+    span = max(travel, SPATIAL_MIN_TRAVEL)
+    moving = st["ds"] > SPATIAL_SLOPE_SPEED
+    speed = max(st["ds"], SPATIAL_SLOPE_SPEED)
+    slope = float(np.clip(st["dl"] / speed, -SPATIAL_MAX_SLOPE, SPATIAL_MAX_SLOPE)) if moving else 0.0
+    bend = float(np.clip((st["ddl"] - slope * st["dds"]) / speed**2, -cfg.kappa_max, cfg.kappa_max)) \
+        if moving else 0.0
+    rows = [[npoly.polyval(x, npoly.polyder(np.eye(6)[k], m)) for k in range(6)]
+            for x, m in ((0.0, 0), (0.0, 1), (0.0, 2), (1.0, 0), (1.0, 1), (1.0, 2))]
+    coeff = np.linalg.solve(np.array(rows), [st["l"], slope * span, bend * span**2, l_end, 0.0, 0.0])
+
+    def chain(s, ds, dds, ddds):
+        raw = (np.asarray(s, float) - st["s"]) / span
+        sigma = np.clip(raw, 0.0, 1.0)
+        d = [npoly.polyval(sigma, npoly.polyder(coeff, m)) for m in range(4)]
+        r1, r2, r3 = (np.asarray(x, float) / span for x in (ds, dds, ddds))
+        inside = raw < 1.0
+        return (d[0], np.where(inside, d[1] * r1, 0.0), np.where(inside, d[2] * r1**2 + d[1] * r2, 0.0),
+                np.where(inside, d[3] * r1**3 + 3 * d[2] * r1 * r2 + d[1] * r3, 0.0))
+
+    l, dl, ddl, dddl = chain(fr["s"], fr["ds"], fr["dds"], fr["ddds"])
+    end = chain(e_fr["s"], e_fr["ds"], e_fr["dds"], 0.0)
+    return (dict(l=l, dl=dl, ddl=ddl, dddl=dddl), dict(l=float(end[0]), dl=float(end[1]), ddl=float(end[2])),
+            coeff, travel, float(cfg.dt) * float(np.sum(dddl**2)))
+
+
 def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> dict:
     T = end["T"]
     ends = [end["s_end"], end["v_end"], end["a_end"]] if end["quintic_lon"] else [end["v_end"],
@@ -155,6 +187,14 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
                        zip(phases, np.concatenate([[0.0], np.cumsum([d for d, _ in phases[:-1]])])))
         jerk = jerk_lon + 0.5 * T_lat * np.sum(weights * npoly.polyval(0.5 * T_lat * (nodes + 1),
                                                                        npoly.polyder(c_lat, 3)) ** 2)
+    lat_jerk = 0.5 * T_lat * np.sum(weights * npoly.polyval(0.5 * T_lat * (nodes + 1), npoly.polyder(c_lat, 3)) ** 2)
+    spatial = st["ds"] < float(cfg.lat_spatial_speed)
+    travel = np.inf
+    if spatial:
+        low, low_end, c_lat, travel, low_jerk = _spatial_lateral(cfg, st, end["l_end"], fr, e_fr, t)
+        fr.update(low)
+        e_fr.update(low_end)
+        jerk, T_lat = jerk - lat_jerk + low_jerk, T
     cart = _werling(_path_lookup(path, fr["s"]), fr, cfg.v_stopped)
     e_cart = _werling(_path_lookup(path, np.array([e_fr["s"]])),
                       {k: np.array([v]) for k, v in e_fr.items()}, cfg.v_stopped)
@@ -172,7 +212,8 @@ def _one_candidate(cfg: SamplingConfig, path: dict, st: dict, end: dict, t) -> d
                            and np.all(np.abs(cart["a"]) <= bound)),
                ok_speed=bool(np.all(cart["v"] <= cfg.v_max)),
                ok_curvature=bool(np.all((np.abs(cart["kappa"]) <= cfg.kappa_max)
-                                        | (cart["v"] < cfg.kappa_min_speed))),
+                                        | (cart["v"] < cfg.kappa_min_speed))
+                                 and not (travel < 1e-3 and abs(end["l_end"] - st["l"]) > 1e-3)),
                ok_forward=bool(np.all(fr["ds"] >= -cfg.reverse_tol)),
                ok_corridor=bool(np.all((fr["l"] >= cfg.l_min) & (fr["l"] <= cfg.l_max))),
                ok_frame=bool(np.all(cart["one_m"] > 0)))

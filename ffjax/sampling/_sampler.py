@@ -21,9 +21,17 @@ _FRENET = ("s", "ds", "dds", "ddds", "l", "dl", "ddl", "dddl")
 _CARTESIAN = ("x", "y", "yaw", "v", "a", "kappa")
 _TRACED_FIELDS = ("w_jerk", "w_time", "w_err", "a_max", "v_max", "kappa_max", "l_min", "l_max",
                   "reverse_tol", "v_stopped", "lat_jerk_target", "lat_duration_max", "kappa_min_speed",
-                  "a_release_time")
+                  "a_release_time", "lat_spatial_speed")
 #: m/s²: how far inside ``a_max`` a ramp candidate's acceleration limit stays (``EndGrid.ramp_acc``)
 RAMP_ACC_ROOM = 1e-3
+#: m: a low-speed candidate (``SamplingConfig.lat_spatial_speed``) that drives less than this far moves no
+#: further sideways than this much of its lateral change; one whose change is larger is infeasible (a sideways
+#: move without forward motion has an unbounded curvature)
+SPATIAL_MIN_TRAVEL = 1e-3
+#: m/s: below this start speed the start's lateral slope dl/ds counts as 0 (the heading is lost in the noise)
+SPATIAL_SLOPE_SPEED = 1e-3
+#: largest |dl/ds| of a low-speed start (45°)
+SPATIAL_MAX_SLOPE = 1.0
 #: The constraint masks of `Candidates`, in the order reports list them; ``feasible`` is their AND.
 MASK_NAMES = ("ok_acc", "ok_speed", "ok_curvature", "ok_forward", "ok_corridor", "ok_frame")
 
@@ -164,6 +172,38 @@ def _frenet_samples(c_lon, c_lat, start: FrenetStart, end: EndGrid, T_lat,
                 dddl=jnp.where(past_lat, zero, part(lat, 3)))
 
 
+def _spatial_lateral(config: SamplingConfig, start: FrenetStart, l_end, lon: dict, s_T, lon_T: tuple) -> dict:
+    """The low-speed lateral motion (``SamplingConfig.lat_spatial_speed``) of one candidate.
+
+    ``lon``: its longitudinal samples ``[S]`` (s, ds, dds, ddds); ``s_T``: s at T; ``lon_T``: (ṡ, s̈) at T.
+    Returns the lateral samples l, dl, ddl, dddl ``[S]`` (chain rule through σ(t)), L's coefficients ``[6]``
+    (in σ), the end state (l, l̇, l̈) at T, the travel s(T) − s0 (m) and Σ l‴²·dt up to T.
+    """
+    travel = s_T - start.s
+    span = jnp.maximum(travel, SPATIAL_MIN_TRAVEL)
+    moving = jnp.asarray(start.ds) > SPATIAL_SLOPE_SPEED
+    speed = jnp.maximum(start.ds, SPATIAL_SLOPE_SPEED)
+    slope = jnp.where(moving, jnp.clip(start.dl / speed, -SPATIAL_MAX_SLOPE, SPATIAL_MAX_SLOPE), 0.0)
+    bend = jnp.where(moving, jnp.clip((start.ddl - slope * start.dds) / (speed * speed),
+                                      -config.kappa_max, config.kappa_max), 0.0)
+    coeff = quintic_coefficients((start.l, slope * span, bend * span * span), (l_end, 0.0, 0.0), 1.0)
+
+    def chain(s, ds, dds, ddds):
+        raw = (s - start.s) / span
+        inside = raw < 1.0
+        big_l, d1, d2, d3 = evaluate(coeff, jnp.clip(raw, 0.0, 1.0))
+        rate, rate2, rate3 = ds / span, dds / span, ddds / span
+        zero = jnp.zeros_like(big_l)
+        return (big_l, jnp.where(inside, d1 * rate, zero), jnp.where(inside, d2 * rate * rate + d1 * rate2, zero),
+                jnp.where(inside, d3 * rate ** 3 + 3.0 * d2 * rate * rate2 + d1 * rate3, zero))
+
+    l, dl, ddl, dddl = chain(lon["s"], lon["ds"], lon["dds"], lon["ddds"])
+    end_l, end_dl, end_ddl, _ = chain(s_T, lon_T[0], lon_T[1], 0.0)
+    jerk = config.dt * jnp.sum(dddl * dddl)      # l‴ = 0 past σ = 1 (past T)
+    return dict(l=l, dl=dl, ddl=ddl, dddl=dddl, coeff=coeff, end=(end_l, end_dl, end_ddl), travel=travel,
+                jerk=jerk)
+
+
 def _lateral_duration(config: SamplingConfig, T, l0, l_end, stretch_allowed: jax.Array | bool = True):
     """T_lat = max(T, min(cbrt(60·|l_end − l0| / lat_jerk_target), lat_duration_max)) where
     ``stretch_allowed`` (``EndGrid.lat_stretch``), else T, s.
@@ -210,16 +250,28 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
                         jnp.minimum(end.ramp_acc, config.a_max - RAMP_ACC_ROOM))
     for key, value in zip(("s", "ds", "dds", "ddds"), ramp_state(ramp, start.s, jnp.asarray(t))):
         fr[key] = jnp.where(end.ramp_lon, value, fr[key])
-    cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_lon, e_lat = evaluate(c_lon, end.T), evaluate(c_lat, end.T)
     e_lon = tuple(jnp.where(end.ramp_lon, r, p) for r, p in zip(ramp_state(ramp, start.s, end.T), e_lon))
+    # Below lat_spatial_speed the lateral motion follows the distance driven (SamplingConfig).
+    # A cond, not a select: one start's candidates share the branch (the start is not batched in the level
+    # kernel), so only one lateral form is computed there.
+    spatial = jnp.asarray(start.ds) < config.lat_spatial_speed
+    timed = dict(l=fr["l"], dl=fr["dl"], ddl=fr["ddl"], dddl=fr["dddl"], coeff=c_lat, end=tuple(e_lat[:3]),
+                 travel=jnp.full((), jnp.inf, fr["s"].dtype), jerk=jerk_integral(c_lat, T_lat))
+    low = jax.lax.cond(spatial, lambda: _spatial_lateral(config, start, end.l_end, fr, e_lon[0],
+                                                         (e_lon[1], e_lon[2])), lambda: timed)
+    for key in ("l", "dl", "ddl", "dddl"):
+        fr[key] = low[key]
+    e_lat = low["end"]
+    cart = frenet_to_cartesian(lookup(path, table, fr["s"]), fr, config.v_stopped)
     e_fr = dict(s=e_lon[0], ds=e_lon[1], dds=e_lon[2], l=e_lat[0], dl=e_lat[1], ddl=e_lat[2])
     e_cart = frenet_to_cartesian(lookup(path, table, e_fr["s"]), e_fr, config.v_stopped)
     a_bound = _acceleration_bound(config, jnp.maximum(jnp.abs(fr["dds"][0]), jnp.abs(cart["a"][0])), t)
     masks = dict(
         ok_acc=jnp.all((jnp.abs(fr["dds"]) <= a_bound) & (jnp.abs(cart["a"]) <= a_bound)),
         ok_speed=jnp.all(cart["v"] <= config.v_max),
-        ok_curvature=jnp.all((jnp.abs(cart["kappa"]) <= config.kappa_max) | (cart["v"] < config.kappa_min_speed)),
+        ok_curvature=jnp.all((jnp.abs(cart["kappa"]) <= config.kappa_max) | (cart["v"] < config.kappa_min_speed))
+        & ~(spatial & (low["travel"] < SPATIAL_MIN_TRAVEL) & (jnp.abs(end.l_end - start.l) > SPATIAL_MIN_TRAVEL)),
         ok_forward=jnp.all(fr["ds"] >= -config.reverse_tol),
         ok_corridor=jnp.all((fr["l"] >= config.l_min) & (fr["l"] <= config.l_max)),
         ok_frame=jnp.all(cart["one_m"] > 0))
@@ -234,7 +286,11 @@ def _candidate(config: SamplingConfig, path: PathTable, table, start: FrenetStar
     costs["cost_jerk"] = jnp.where(end.ramp_lon, ramp_jerk_cost, costs["cost_jerk"])
     costs["cost"] = jnp.where(end.ramp_lon, costs["cost_jerk"] + costs["cost_time"] + costs["cost_err"],
                               costs["cost"])
-    out = dict(coeff_lon=c_lon, coeff_lat=c_lat, T=end.T, T_lat=T_lat, **costs,
+    spatial_jerk = costs["cost_jerk"] + config.w_jerk * (low["jerk"] - jerk_integral(c_lat, T_lat))
+    costs["cost_jerk"] = jnp.where(spatial, spatial_jerk, costs["cost_jerk"])
+    costs["cost"] = jnp.where(spatial, costs["cost_jerk"] + costs["cost_time"] + costs["cost_err"], costs["cost"])
+    out = dict(coeff_lon=c_lon, coeff_lat=low["coeff"], T=end.T,
+               T_lat=jnp.where(spatial, end.T, T_lat), **costs,
                feasible=functools.reduce(jnp.logical_and, (masks[k] for k in MASK_NAMES)), **masks)
     out.update({k: fr[k] for k in _FRENET})
     out.update({k: cart[k] for k in _CARTESIAN})

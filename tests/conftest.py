@@ -75,3 +75,15 @@ def shared_dir() -> Path:
 @pytest.fixture(scope="session")
 def scenarios_dir(shared_dir: Path) -> Path:
     return shared_dir / "scenarios"
+
+
+@pytest.fixture(scope="session")
+def shared_scenario(scenarios_dir: Path):
+    """``shared_scenario(name)``: the path of the shared scenario file ``name``; skips the test with a clear
+    message where the folder lacks it."""
+    def find(name: str) -> Path:
+        path = scenarios_dir / name
+        if not path.is_file():
+            pytest.skip(f"{name} not in the shared scenarios folder {scenarios_dir}")
+        return path
+    return find

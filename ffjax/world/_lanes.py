@@ -5,6 +5,7 @@ numbers, lanelet ids and ``ReferencePath`` objects.
 """
 from __future__ import annotations
 
+import copy
 from collections import deque
 from dataclasses import dataclass
 from typing import Literal
@@ -90,6 +91,9 @@ def _adjacent(lanelet: Lanelet, side: str) -> int | None:
 
 #: m: two lanelet bounds are one (a shared lane marking) when their ends and midpoints lie this close
 SHARED_BOUND_TOL = 0.05
+#: m: the grid cell bound start points are hashed into; ≥ SHARED_BOUND_TOL, so two points within it are in the
+#: same or neighbouring cells
+_BOUND_CELL = 1.0
 
 
 def _bound_key(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -108,13 +112,13 @@ def missing_neighbours(network: LaneletNetwork) -> list[tuple[int, int]]:
     lefts: dict[tuple[int, int], list[tuple[int, tuple]]] = {}
     for lanelet in network.lanelets:
         key = _bound_key(np.asarray(lanelet.left_vertices, float))
-        lefts.setdefault(tuple(np.round(key[0] / 1.0).astype(int)), []).append((lanelet.lanelet_id, key))
+        lefts.setdefault(tuple(np.round(key[0] / _BOUND_CELL).astype(int)), []).append((lanelet.lanelet_id, key))
     pairs = []
     for lanelet in network.lanelets:
         if lanelet.adj_right is not None:
             continue
         key = _bound_key(np.asarray(lanelet.right_vertices, float))
-        cell = np.round(key[0] / 1.0).astype(int)
+        cell = np.round(key[0] / _BOUND_CELL).astype(int)
         for dx in (-1, 0, 1):
             for dy in (-1, 0, 1):
                 for other_id, other in lefts.get((int(cell[0]) + dx, int(cell[1]) + dy), ()):
@@ -131,8 +135,6 @@ def with_missing_neighbours(network: LaneletNetwork) -> tuple[LaneletNetwork, li
     pairs = missing_neighbours(network)
     if not pairs:
         return network, []
-    import copy  # noqa: PLC0415
-
     linked = copy.deepcopy(network)
     for left_id, right_id in pairs:
         left, right = _lanelet(linked, left_id), _lanelet(linked, right_id)

@@ -137,10 +137,8 @@ def _braking_leader(route, problem, dt: float, *, ahead: float, speed: float, de
 
 
 @pytest.fixture(scope="module")
-def braking_scenario(scenarios_dir):
-    path = scenarios_dir / BASE_FILE
-    if not path.is_file():
-        pytest.skip(f"{BASE_FILE} not in the shared scenarios folder {scenarios_dir}")
+def braking_scenario(shared_scenario):
+    path = shared_scenario(BASE_FILE)
     loaded = copy.deepcopy(load_scenario(path))
     loaded.scenario.remove_obstacle(list(loaded.scenario.dynamic_obstacles) + list(loaded.scenario.static_obstacles))
     problem = loaded.planning_problem()

@@ -84,11 +84,8 @@ def test_the_planner_drives_into_a_goal_region_beside_the_centre_line():
     assert -1.79 < float(l_end) < -0.06 - 0.5 * 0.3           # inside the region, clear of its edge
 
 
-def test_a_real_goal_region_beside_the_centre_line_gets_its_middle(scenarios_dir):
-    name = "USA_US101-6_1_T-1.xml"
-    if not (scenarios_dir / name).is_file():
-        pytest.skip(f"{name} not in the shared scenarios folder {scenarios_dir}")
-    loaded = load_scenario(scenarios_dir / name)
+def test_a_real_goal_region_beside_the_centre_line_gets_its_middle(shared_scenario):
+    loaded = load_scenario(shared_scenario("USA_US101-6_1_T-1.xml"))
     problem = loaded.planning_problem()
     route = scenario_route(loaded.scenario.lanelet_network, problem)
     # Independently: the region's lateral extent from its shapely outline, projected onto the route.

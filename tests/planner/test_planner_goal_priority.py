@@ -63,10 +63,8 @@ def test_without_a_car_in_the_neighbour_lane_a_change_keeps_its_usual_speeds():
 
 
 @pytest.fixture(scope="module")
-def a9(scenarios_dir):
-    path = scenarios_dir / A9
-    if not path.is_file():
-        pytest.skip(f"{A9} not in the shared scenarios folder {scenarios_dir}")
+def a9(shared_scenario):
+    path = shared_scenario(A9)
     return load_scenario(path)
 
 
@@ -125,14 +123,12 @@ FFB = "DEU_Ffb-1_1_T-1.xml"
 
 
 @pytest.mark.parametrize("goal_hurry, reached", [(True, True), (False, False)])
-def test_a_goal_window_that_comfortable_driving_misses_is_met_at_the_physical_limits(scenarios_dir, goal_hurry,
+def test_a_goal_window_that_comfortable_driving_misses_is_met_at_the_physical_limits(shared_scenario, goal_hurry,
                                                                                      reached):
     """DEU_Ffb-1_1: 57 m to the goal region in 5 s from 14 m/s, with curves in the region; the comfort scoring
     slows for them to 6.7 m/s and the window closes 0.9 s early. In a hurry (from the first cycle) the ego drives
     through at a_lat_max and arrives in time, with a valid solution."""
-    path = scenarios_dir / FFB
-    if not path.is_file():
-        pytest.skip(f"{FFB} not in the shared scenarios folder {scenarios_dir}")
+    path = shared_scenario(FFB)
     episode = run_scenario(load_scenario(path), FFStreamsPlanner(PlannerConfig(goal_hurry=goal_hurry)),
                            ConstantVelocityPredictor())
     assert episode.outcome == ("goal" if reached else "timeout"), episode.reason

@@ -16,7 +16,7 @@ BASE_FILE = "USA_US101-9_3_T-1.xml"      # goal: be on the map at step 80 (8 s),
 
 
 @pytest.fixture(scope="module")
-def two_problem_folder(scenarios_dir, tmp_path_factory):
+def two_problem_folder(shared_scenario, tmp_path_factory):
     """A copy of a real file (its traffic removed, so that the two runs stay short) with a second planning
     problem: the same goal and start position, 4 m/s slower (a solution checked against the other problem
     fails its initial state)."""
@@ -24,9 +24,7 @@ def two_problem_folder(scenarios_dir, tmp_path_factory):
     from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
     from commonroad.scenario.state import InitialState
 
-    path = scenarios_dir / BASE_FILE
-    if not path.is_file():
-        pytest.skip(f"{BASE_FILE} not in the shared scenarios folder {scenarios_dir}")
+    path = shared_scenario(BASE_FILE)
     loaded = copy.deepcopy(load_scenario(path))
     scenario = loaded.scenario
     scenario.remove_obstacle(list(scenario.dynamic_obstacles) + list(scenario.static_obstacles))

@@ -26,13 +26,6 @@ def planner():
     return FFStreamsPlanner()
 
 
-def _file(scenarios_dir, name):
-    path = scenarios_dir / name
-    if not path.is_file():
-        pytest.skip(f"{name} not in the shared scenarios folder {scenarios_dir}")
-    return path
-
-
 class RecordingPredictor(ConstantVelocityPredictor):
     """Constant velocity, remembering (time, obstacle ids, last history time) of every call."""
 
@@ -45,12 +38,12 @@ class RecordingPredictor(ConstantVelocityPredictor):
         return super().predict(history, map_features, dt=dt, num_steps=num_steps)
 
 
-def test_a_real_scenario_reaches_its_goal_with_a_solution_the_checker_accepts(planner, scenarios_dir, tmp_path):
+def test_a_real_scenario_reaches_its_goal_with_a_solution_the_checker_accepts(planner, shared_scenario, tmp_path):
     from commonroad.common.solution import CommonRoadSolutionReader
 
     from ffjax.sim._solution import check_solution
 
-    path = _file(scenarios_dir, GOAL_FILE)
+    path = shared_scenario(GOAL_FILE)
     episode = run_scenario(path, planner, ConstantVelocityPredictor(), solution_dir=tmp_path)
     assert episode.outcome == "goal", episode.reason
     assert episode.solution_valid, episode.solution_check
@@ -70,8 +63,8 @@ def test_a_real_scenario_reaches_its_goal_with_a_solution_the_checker_accepts(pl
 
 
 def test_obstacles_appear_and_vanish_with_their_recorded_spans_and_predictors_see_only_the_past(planner,
-                                                                                                 scenarios_dir):
-    path = _file(scenarios_dir, SPANS_FILE)
+                                                                                                 shared_scenario):
+    path = shared_scenario(SPANS_FILE)
     loaded = load_scenario(path)
     spans = {tr.obstacle_id: (tr.t[0], tr.t[-1]) for tr in obstacle_tracks(loaded.scenario)}
     late = {i for i, (t0, t1) in spans.items() if t0 > 0.3}
@@ -90,9 +83,9 @@ def test_obstacles_appear_and_vanish_with_their_recorded_spans_and_predictors_se
 
 
 @pytest.mark.parametrize("name, dt, replan", [(FILE_02, 0.2, 1), (FILE_004, 0.04, 5)])
-def test_time_steps_of_02_and_004_s_run_at_the_file_step_and_replan_every_02_s(planner, scenarios_dir, name, dt,
+def test_time_steps_of_02_and_004_s_run_at_the_file_step_and_replan_every_02_s(planner, shared_scenario, name, dt,
                                                                                replan):
-    episode = run_scenario(_file(scenarios_dir, name), planner, ConstantVelocityPredictor())
+    episode = run_scenario(shared_scenario(name), planner, ConstantVelocityPredictor())
     assert episode.outcome not in ("error", "skipped"), episode.reason
     assert episode.dt == pytest.approx(dt) and episode.replan_steps == replan
     t = np.array([s["t"] for s in episode.states])
@@ -101,9 +94,9 @@ def test_time_steps_of_02_and_004_s_run_at_the_file_step_and_replan_every_02_s(p
     assert episode.solution_valid is not None
 
 
-def test_a_file_without_a_planning_problem_is_skipped_and_an_unreadable_one_is_an_error(planner, scenarios_dir,
+def test_a_file_without_a_planning_problem_is_skipped_and_an_unreadable_one_is_an_error(planner, shared_scenario,
                                                                                       tmp_path):
-    skipped = run_scenario(_file(scenarios_dir, NO_PROBLEM), planner, ConstantVelocityPredictor())
+    skipped = run_scenario(shared_scenario(NO_PROBLEM), planner, ConstantVelocityPredictor())
     assert skipped.outcome == "skipped" and skipped.reason == "no planning problem"
     bad = tmp_path / "broken.xml"
     bad.write_text("<commonRoad><lanelet id='1'>")
@@ -111,12 +104,12 @@ def test_a_file_without_a_planning_problem_is_skipped_and_an_unreadable_one_is_a
     assert error.outcome == "error" and "broken.xml" in error.reason
 
 
-def test_an_obstacle_on_the_ego_start_is_dropped_and_reported(planner, scenarios_dir):
+def test_an_obstacle_on_the_ego_start_is_dropped_and_reported(planner, shared_scenario):
     from commonroad.geometry.shape import Rectangle
     from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType
     from commonroad.scenario.state import InitialState
 
-    loaded = load_scenario(_file(scenarios_dir, GOAL_FILE))
+    loaded = load_scenario(shared_scenario(GOAL_FILE))
     loaded = copy.deepcopy(loaded)
     init = loaded.planning_problem().initial_state
     twin = DynamicObstacle(999999, ObstacleType.CAR, Rectangle(4.5, 1.8),
@@ -128,10 +121,10 @@ def test_an_obstacle_on_the_ego_start_is_dropped_and_reported(planner, scenarios
     assert episode.outcome == "goal", episode.reason
 
 
-def test_a_resumed_benchmark_adds_no_duplicate_rows(scenarios_dir, tmp_path):
+def test_a_resumed_benchmark_adds_no_duplicate_rows(shared_scenario, tmp_path):
     folder = tmp_path / "scenarios"
     folder.mkdir()
-    shutil.copy(_file(scenarios_dir, NO_PROBLEM), folder / NO_PROBLEM)
+    shutil.copy(shared_scenario(NO_PROBLEM), folder / NO_PROBLEM)
     (folder / "broken.xml").write_text("not xml")
     out = tmp_path / "out"
     args = ["--scenarios", str(folder), "--out", str(out)]

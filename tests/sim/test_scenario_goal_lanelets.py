@@ -13,10 +13,8 @@ FILE = "ZAM_Intersection-1_1_T-1.xml"     # goal: lanelet 7 within time steps 0-
 
 
 @pytest.fixture(scope="module")
-def loaded(scenarios_dir):
-    path = scenarios_dir / FILE
-    if not path.is_file():
-        pytest.skip(f"{FILE} not in the shared scenarios folder {scenarios_dir}")
+def loaded(shared_scenario):
+    path = shared_scenario(FILE)
     return load_scenario(path)
 
 

@@ -23,13 +23,11 @@ CROSSING = "CHN_SIND-834_1203_T-1278.cr.xml"   # SinD: the route crosses another
 class _Runs:
     """One closed-loop run per file for the whole module (each takes a while on a shared machine)."""
 
-    def __init__(self, scenarios_dir):
-        self.dir, self.planner, self.done = scenarios_dir, None, {}
+    def __init__(self, shared_scenario):
+        self.find, self.planner, self.done = shared_scenario, None, {}
 
     def __call__(self, name):
-        path = self.dir / name
-        if not path.is_file():
-            pytest.skip(f"{name} not in the shared scenarios folder {self.dir}")
+        path = self.find(name)
         if name not in self.done:
             # The paper's scoring (comfort=None): the comfort scoring does not know a goal's time window, and
             # these recorded NGSIM goals close 8 s after the start (issue 16's note: a known regression).
@@ -40,8 +38,8 @@ class _Runs:
 
 
 @pytest.fixture(scope="module")
-def runs(scenarios_dir):
-    return _Runs(scenarios_dir)
+def runs(shared_scenario):
+    return _Runs(shared_scenario)
 
 
 def _goal_lanelets(loaded, problem) -> set[int]:
@@ -102,10 +100,8 @@ def _crossers(loaded, problem, route):
     return out
 
 
-def test_the_conflict_zone_where_the_route_crosses_recorded_cross_traffic_is_identified(scenarios_dir):
-    path = scenarios_dir / CROSSING
-    if not path.is_file():
-        pytest.skip(f"{CROSSING} not in the shared scenarios folder {scenarios_dir}")
+def test_the_conflict_zone_where_the_route_crosses_recorded_cross_traffic_is_identified(shared_scenario):
+    path = shared_scenario(CROSSING)
     loaded = load_scenario(path)
     problem = loaded.planning_problem()
     route = scenario_route(loaded.scenario.lanelet_network, problem)

@@ -28,13 +28,6 @@ def _needs_rp():
         pytest.skip("commonroad_rp (the peers extra: commonroad-reactive-planner==2025.1) is not installed")
 
 
-def _file(scenarios_dir, name):
-    path = scenarios_dir / name
-    if not path.is_file():
-        pytest.skip(f"{name} not in the shared scenarios folder {scenarios_dir}")
-    return path
-
-
 class _FirstView:
     """A Planner that records the runner's first view and prediction, then stops the run."""
 
@@ -67,7 +60,7 @@ def test_without_the_peers_extra_the_peer_names_it(monkeypatch):
         ReactivePeer()
 
 
-def test_the_peer_runs_a_real_scenario_closed_loop_and_is_judged_like_ffjax(scenarios_dir, tmp_path):
+def test_the_peer_runs_a_real_scenario_closed_loop_and_is_judged_like_ffjax(shared_scenario, tmp_path):
     from commonroad.common.solution import CommonRoadSolutionReader
     from commonroad.scenario.state import KSState
 
@@ -75,7 +68,7 @@ def test_the_peer_runs_a_real_scenario_closed_loop_and_is_judged_like_ffjax(scen
     from ffjax.sim._solution import check_solution
 
     _needs_rp()
-    path = _file(scenarios_dir, FILE)
+    path = shared_scenario(FILE)
     episode = run_scenario(path, ReactivePeer(), ConstantVelocityPredictor(), solution_dir=tmp_path)
     assert episode.outcome in SCENARIO_OUTCOMES and episode.outcome not in ("error", "skipped"), episode.reason
     assert episode.replan_steps == 2 and episode.cycles > 1       # every 0.2 s on the file's 0.1 s steps
@@ -97,13 +90,13 @@ def test_the_peer_runs_a_real_scenario_closed_loop_and_is_judged_like_ffjax(scen
     assert row["success"] == int(episode.outcome == "goal" and bool(episode.solution_valid))
 
 
-def test_benchmark_takes_the_reactive_planner(scenarios_dir, tmp_path):
+def test_benchmark_takes_the_reactive_planner(shared_scenario, tmp_path):
     from ffjax.experiment import BenchmarkStore, run_benchmark
 
     _needs_rp()
     folder = tmp_path / "scenarios"
     folder.mkdir()
-    (folder / "T_intersection.xml").symlink_to(_file(scenarios_dir, "T_intersection.xml"))   # no planning problem
+    (folder / "T_intersection.xml").symlink_to(shared_scenario("T_intersection.xml"))   # no planning problem
     out = tmp_path / "out"
     assert run_benchmark(["--scenarios", str(folder), "--planner", "reactive", "--out", str(out)]) == 0
     store = BenchmarkStore(out / "scenario_runs.sqlite")
@@ -112,9 +105,9 @@ def test_benchmark_takes_the_reactive_planner(scenarios_dir, tmp_path):
     assert [(r["planner"], r["outcome"], r["reason"]) for r in rows] == [("reactive", "skipped", "no planning problem")]
 
 
-def test_a_plan_starts_at_the_ego_centre_and_clears_a_car_stopped_ahead(scenarios_dir):
+def test_a_plan_starts_at_the_ego_centre_and_clears_a_car_stopped_ahead(shared_scenario):
     _needs_rp()
-    view, _ = _first_view(_file(scenarios_dir, FILE))
+    view, _ = _first_view(shared_scenario(FILE))
     peer = ReactivePeer(ReactiveConfig())
     peer.warmup(view, None)
     free = peer.plan(view, None)

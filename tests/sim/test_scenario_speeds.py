@@ -13,10 +13,8 @@ CONSISTENT = "USA_US101-9_3_T-1.xml"                      # NGSIM: speeds match 
 HALVED = "DEU_LocationALower36-1_36376_T-451.cr.xml"       # highD window: states half its positions' speed
 
 
-def _loaded(scenarios_dir, name):
-    path = scenarios_dir / name
-    if not path.is_file():
-        pytest.skip(f"{name} not in the shared scenarios folder {scenarios_dir}")
+def _loaded(shared_scenario, name):
+    path = shared_scenario(name)
     return load_scenario(path)
 
 
@@ -28,8 +26,8 @@ def _moving(tracks):
     return [tr for tr in tracks if len(tr.t) > 5 and np.median(tr.v) > 2.0]
 
 
-def test_a_consistent_file_keeps_its_recorded_speeds(scenarios_dir):
-    loaded = _loaded(scenarios_dir, CONSISTENT)
+def test_a_consistent_file_keeps_its_recorded_speeds(shared_scenario):
+    loaded = _loaded(shared_scenario, CONSISTENT)
     obstacles = scenario_obstacles(loaded.scenario, loaded.planning_problem(), 10.0)
     assert obstacles.speed_ratio == pytest.approx(1.0, abs=SPEED_TOLERANCE)
     recorded = {tr.obstacle_id: tr for tr in obstacle_tracks(loaded.scenario)}
@@ -38,10 +36,10 @@ def test_a_consistent_file_keeps_its_recorded_speeds(scenarios_dir):
             assert np.array_equal(track.v, recorded[track.obstacle_id].v)
 
 
-def test_speeds_halved_in_memory_are_derived_back_from_the_positions(scenarios_dir):
+def test_speeds_halved_in_memory_are_derived_back_from_the_positions(shared_scenario):
     # Cross-check: derived from positions, the halved speeds come back to the recorded ones (within the
     # central differences' error on a 0.1 s grid).
-    loaded = _loaded(scenarios_dir, CONSISTENT)
+    loaded = _loaded(shared_scenario, CONSISTENT)
     recorded = {tr.obstacle_id: tr for tr in _moving(obstacle_tracks(loaded.scenario))}
     halved = copy.deepcopy(loaded.scenario)
     for obstacle in halved.dynamic_obstacles:
@@ -56,8 +54,8 @@ def test_speeds_halved_in_memory_are_derived_back_from_the_positions(scenarios_d
         assert np.median(np.abs(track.v - truth)) < 0.05 * np.median(truth), track.obstacle_id
 
 
-def test_a_shipped_file_stating_half_its_speed_gets_its_positions_speed(scenarios_dir):
-    loaded = _loaded(scenarios_dir, HALVED)
+def test_a_shipped_file_stating_half_its_speed_gets_its_positions_speed(shared_scenario):
+    loaded = _loaded(shared_scenario, HALVED)
     stated = _moving(obstacle_tracks(loaded.scenario))
     assert np.median([np.median(tr.v / np.maximum(_position_speed(tr), 1e-6)) for tr in stated]) \
         == pytest.approx(0.5, abs=0.02)

@@ -19,10 +19,8 @@ BASE_FILE = "USA_US101-9_3_T-1.xml"      # 0.1 s, goal: be on the map at step 80
 
 
 @pytest.fixture(scope="module")
-def base(scenarios_dir):
-    path = scenarios_dir / BASE_FILE
-    if not path.is_file():
-        pytest.skip(f"{BASE_FILE} not in the shared scenarios folder {scenarios_dir}")
+def base(shared_scenario):
+    path = shared_scenario(BASE_FILE)
     loaded = copy.deepcopy(load_scenario(path))
     loaded.scenario.remove_obstacle(list(loaded.scenario.dynamic_obstacles) + list(loaded.scenario.static_obstacles))
     problem = loaded.planning_problem()

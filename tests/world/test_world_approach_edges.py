@@ -95,13 +95,11 @@ def test_the_lane_change_waits_for_the_route_lane():
     assert lowest_l_before_the_route_lane(bare) < 0.5 * W + keep - 0.3
 
 
-def test_a_real_route_that_starts_beside_a_gore_stays_on_the_road(scenarios_dir):
+def test_a_real_route_that_starts_beside_a_gore_stays_on_the_road(shared_scenario):
     """USA_US101-17_1 (one change right, the route lane begins 32 m ahead, an on-ramp beyond a gore on the
     start lane's right): off-road at 1.1 s before; now it stays on the road (the goal, 131 m ahead within 8 s,
     is still missed: the comfort-limited acceleration, see the closing notes)."""
-    path = scenarios_dir / "USA_US101-17_1_T-1.xml"
-    if not path.is_file():
-        pytest.skip(f"{path.name} not in the shared scenarios folder {scenarios_dir}")
+    path = shared_scenario("USA_US101-17_1_T-1.xml")
     from ffjax.sim import run_scenario
     loaded = load_scenario(path)
     route = scenario_route(loaded.scenario.lanelet_network, loaded.planning_problem())

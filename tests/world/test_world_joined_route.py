@@ -6,7 +6,6 @@ connector across, then the route lane (``ffjax.world._routes._joined_lane``). A 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from shapely.geometry import Point
 
 from ffjax.world import load_scenario, project, scenario_route
@@ -16,10 +15,8 @@ TURNING = "USA_Peach-3_1_T-1.xml"
 STRAIGHT = "USA_US101-17_1_T-1.xml"
 
 
-def _route(scenarios_dir, name):
-    path = scenarios_dir / name
-    if not path.is_file():
-        pytest.skip(f"{name} not in the shared scenarios folder {scenarios_dir}")
+def _route(shared_scenario, name):
+    path = shared_scenario(name)
     loaded = load_scenario(path)
     problem = loaded.planning_problem()
     return loaded.scenario.lanelet_network, problem, scenario_route(loaded.scenario.lanelet_network, problem)
@@ -30,8 +27,8 @@ def _heading_error(path, s, yaw) -> float:
     return abs((float(theta) - yaw + np.pi) % (2 * np.pi) - np.pi)
 
 
-def test_a_start_turning_into_the_lane_beside_the_route_lane_gets_a_joined_path(scenarios_dir):
-    network, problem, route = _route(scenarios_dir, TURNING)
+def test_a_start_turning_into_the_lane_beside_the_route_lane_gets_a_joined_path(shared_scenario):
+    network, problem, route = _route(shared_scenario, TURNING)
     init = problem.initial_state
     x, y, yaw = float(init.position[0]), float(init.position[1]), float(init.orientation)
     path, lanes = route.lanes.path, route.lanes
@@ -57,8 +54,8 @@ def test_a_start_turning_into_the_lane_beside_the_route_lane_gets_a_joined_path(
     assert lanes.right_sequence and lanes.right_sequence[0] == 43203
 
 
-def test_a_start_that_does_not_turn_away_keeps_the_route_lanes_own_path(scenarios_dir):
-    network, problem, route = _route(scenarios_dir, STRAIGHT)
+def test_a_start_that_does_not_turn_away_keeps_the_route_lanes_own_path(shared_scenario):
+    network, problem, route = _route(shared_scenario, STRAIGHT)
     init = problem.initial_state
     s, _ = (float(v) for v in project(route.lanes.path, float(init.position[0]), float(init.position[1])))
     assert s < 0.0                                 # the route lane begins ahead of the ego ...

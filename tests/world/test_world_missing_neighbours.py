@@ -4,7 +4,6 @@ lanelets, the goal on the other, neither lists the other as adjacent) are neighb
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from commonroad.scenario.lanelet import Lanelet, LaneletNetwork
 
 from ffjax.world import load_scenario, scenario_route
@@ -53,10 +52,8 @@ def test_the_filled_in_network_is_a_copy_and_a_network_without_gaps_is_returned_
     assert again is linked and none == []
 
 
-def test_a_goal_on_an_unlinked_parallel_lanelet_gets_a_route_with_a_lane_change(scenarios_dir):
-    path = scenarios_dir / MUC
-    if not path.is_file():
-        pytest.skip(f"{MUC} not in the shared scenarios folder {scenarios_dir}")
+def test_a_goal_on_an_unlinked_parallel_lanelet_gets_a_route_with_a_lane_change(shared_scenario):
+    path = shared_scenario(MUC)
     loaded = load_scenario(path)
     network = loaded.scenario.lanelet_network
     assert missing_neighbours(network) == [(34782, 34784)]

@@ -44,15 +44,16 @@ class SpeedTracker:
     def __init__(self, window: float = TRACK_WINDOW):
         self.window = window
         self._samples: dict[int, deque] = {}
+        self._last = -np.inf          # s: the latest time a sample was recorded at
 
     def update(self, time: float, ids: np.ndarray, speed: np.ndarray) -> None:
         """Record ``speed [M]`` (m/s) of obstacles ``ids [M]`` at ``time`` (s); forget ids not seen for a window.
         A time at or before the last one recorded (a repeated or restarted cycle) starts every track afresh."""
-        last = max((q[-1][0] for q in self._samples.values() if q), default=-np.inf)
-        if time <= last:
-            self._samples.clear()
+        if time <= self._last:
+            self.clear()
         for oid, v in zip(np.asarray(ids).tolist(), np.asarray(speed, float).tolist()):
             self._samples.setdefault(int(oid), deque()).append((float(time), v))
+            self._last = float(time)
         for oid in list(self._samples):
             track = self._samples[oid]
             while track and track[0][0] < time - self.window - 1e-9:
@@ -74,6 +75,7 @@ class SpeedTracker:
 
     def clear(self) -> None:
         self._samples.clear()
+        self._last = -np.inf
 
 
 def _significant_slope(t: np.ndarray, v: np.ndarray) -> float:

@@ -47,7 +47,7 @@ from ._kernels import (
     stopping_distance,
 )
 from ._reservation import with_conflict_reservation
-from ._scene import Scene, _lane_of, analyse_scene, stream_context
+from ._scene import Scene, analyse_scene, lane_of, stream_context
 from ._stats import CycleStats
 from ._streams import applicable, stream_of_action
 from ._warmup import obstacle_bucket, placeholder_prediction, warm_levels, warm_shapes
@@ -498,7 +498,7 @@ def _goal_lane_moves(out: LevelResult, scene: Scene, start_l: list[float],
     (``Scene.goal_close``; by its grid's end offset ``LevelResult.l_end``); all False unless ``enabled``
     (``PlannerConfig.goal_lane_cost`` > 0)."""
     per_start = len(out.cost) // len(start_l)
-    off_lane = np.repeat([_lane_of(l, scene.lanes) != "init" for l in start_l], per_start)
+    off_lane = np.repeat([lane_of(l, scene.lanes) != "init" for l in start_l], per_start)
     off_start = (scene.near_goal and enabled) & off_lane
     off_end = np.abs(np.asarray(out.l_end) - scene.lanes["init"]) > HEADWAY_LANE_HALF
     return off_start & off_end, off_start & ~off_end & scene.goal_close

@@ -11,7 +11,7 @@ from ffjax.world import FrenetState, ReferencePath, project, to_frenet
 from ._config import PlannerConfig
 from ._streams import StreamContext
 
-__all__ = ["Scene", "analyse_scene", "stream_context"]
+__all__ = ["Scene", "analyse_scene", "lane_of", "stream_context"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,9 @@ def _lane_offset(route: ReferencePath, neighbour: ReferencePath | None, s0: floa
     return float(l)
 
 
-def _lane_of(l_value: float, lanes: dict) -> str:
+def lane_of(l_value: float, lanes: dict) -> str:
+    """The lane ("init", "left", "right") whose centre offset in ``lanes`` (m; None where it has none) is nearest
+    to the offset ``l_value`` (m)."""
     options = {k: v for k, v in lanes.items() if v is not None}
     return min(options, key=lambda k: abs(options[k] - l_value))
 
@@ -188,7 +190,7 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig, hurry: boo
     s0 = float(start.s)
     lanes = {"init": 0.0, "left": _lane_offset(route, view.lanes.left, s0),
              "right": _lane_offset(route, view.lanes.right, s0)}
-    current = _lane_of(float(start.l), lanes)
+    current = lane_of(float(start.l), lanes)
     m = prediction.num_obstacles
     if m:
         xy0 = prediction.xy[:, 0, :2, :].astype(np.float64)          # [M,2 steps,2], most probable mode
@@ -198,15 +200,15 @@ def analyse_scene(view: WorldView, prediction, config: PlannerConfig, hurry: boo
         s_o, l_o = s_o[:, 0], l_o[:, 0]
     else:
         s_o = l_o = speed = lateral = np.zeros(0)
-    nearest = [_lane_of(l, lanes) for l in l_o]
+    nearest = [lane_of(l, lanes) for l in l_o]
     obstacle_lane = [lane if abs(l - lanes[lane]) < 2.5 else "off" for l, lane in zip(l_o, nearest)]
     half = 0.5 * np.asarray(prediction.length, float)
     ego_half = 0.5 * view.ego_length
-    curve_speed = _curve_speed(route, s0, float(start.ds), config, config.comfort)
-    hurry = config.comfort is not None and config.goal_hurry and (hurry or _late(view, s0, float(start.ds),
-                                                          min(view.v_desired, curve_speed), config.comfort))
-    if hurry:
-        curve_speed = _curve_speed(route, s0, float(start.ds), config, comfort=None)
+    hurry = config.comfort is not None and config.goal_hurry and (hurry or _late(
+        view, s0, float(start.ds), min(view.v_desired, _curve_speed(route, s0, float(start.ds), config,
+                                                                    config.comfort)), config.comfort))
+    # In a hurry the curves are taken at a_lat_max, not at the comfort bound.
+    curve_speed = _curve_speed(route, s0, float(start.ds), config, comfort=None if hurry else config.comfort)
     v_des = min(view.v_desired, curve_speed)
     # A slower obstacle in the route lane that the ego has not yet passed (any lane), within the ROI.
     ahead = [(s_o[i] + half[i] > s0 - ego_half - config.passed_margin) and (s_o[i] - s0 < config.roi)
@@ -288,29 +290,31 @@ def _leader_state(scene: Scene, i: int, t0: float) -> tuple[float, float, float]
     return s_i + v_i * tau - 0.5 * decel * tau ** 2, stand, 0.0
 
 
-def _lane_leader(scene: Scene, lane: str, s0: float, t0: float) -> tuple[float, float] | None:
-    """The nearest obstacle ahead of s0 in ``lane`` at time t0: where the ego centre would be at zero gap behind
-    it and the speed to follow it at (``_leader_state``), m and m/s; None where there is none."""
-    leader, best = None, np.inf
+def _lane_leaders(scene: Scene, s0: float, t0: float) -> dict[str, tuple[float, float]]:
+    """The nearest obstacle ahead of s0 in each lane at time t0, in one pass over the obstacles: where the ego
+    centre would be at zero gap behind it and the speed to follow it at (``_leader_state``), m and m/s, keyed by
+    ``Scene.obstacle_lane``; a lane without one is absent."""
+    leaders: dict[str, tuple[float, float]] = {}
+    nearest: dict[str, float] = {}
     for i, lane_i in enumerate(scene.obstacle_lane):
         s_i, s_follow, v_follow = _leader_state(scene, i, t0)
-        if lane_i == lane and s0 < s_i < best:
-            best = s_i
-            leader = (s_follow - scene.obstacle_half_length[i] - scene.ego_half_length, v_follow)
-    return leader
+        if s0 < s_i < nearest.get(lane_i, np.inf):
+            nearest[lane_i] = s_i
+            leaders[lane_i] = (s_follow - scene.obstacle_half_length[i] - scene.ego_half_length, v_follow)
+    return leaders
 
 
 def stream_context(scene: Scene, s0: float, v0: float, l0: float, t0: float, a0: float = 0.0) -> StreamContext:
     """The streams' context at a configuration (s0, v0, l0, acceleration a0) reached at time t0 (obstacles
     advanced at their speed; a braking leader's targets are behind where it will stand)."""
-    lane = _lane_of(l0, scene.lanes)
-    leader = _lane_leader(scene, lane, s0, t0)
+    lane = lane_of(l0, scene.lanes)
+    leaders = _lane_leaders(scene, s0, t0)
+    leader = leaders.get(lane)
     left, right = {"init": ("left", "right"), "left": (None, "init"), "right": ("init", None)}[lane]
     left_l = scene.lanes[left] if left and not _alongside(scene, left, s0, v0, t0) else None
     right_l = scene.lanes[right] if right and not _alongside(scene, right, s0, v0, t0) else None
     # A change may slow to the speed of the car it will follow in the new lane.
-    left_v, right_v = ((_lane_leader(scene, side, s0, t0) or (0.0, np.inf))[1] if side else np.inf
-                       for side in (left, right))
+    left_v, right_v = (leaders.get(side, (0.0, np.inf))[1] if side else np.inf for side in (left, right))
     # Creeping, the streams hold the start's lateral offset: a lateral move in time at a walking pace turns the
     # ego on the spot (the path curvature l̈/ṡ² grows without bound as ṡ -> 0, and the move is rejected or,
     # where it passes, swings the ego's corners off the road).

@@ -3,16 +3,15 @@ closed forms, and closed loop on a real map: a recorded leader braking hard in f
 velocity prediction alone runs into."""
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import pytest
+from recorded_traffic import emptied_scenario, recorded_car
 
 from ffjax.planner import FFStreamsPlanner, PlannerConfig
 from ffjax.planner._braking import MIN_SPAN, SpeedTracker, braking_leaders, with_braking_leaders
 from ffjax.predict import ConstantVelocityPredictor, Prediction
 from ffjax.sim import run_scenario
-from ffjax.world import FrenetState, load_scenario, project, scenario_route
+from ffjax.world import FrenetState, project, scenario_route
 
 BASE_FILE = "USA_US101-9_3_T-1.xml"      # 0.1 s, goal: be on the map at step 80; 15.1 m/s start, straight lanes
 
@@ -112,35 +111,18 @@ def _braking_leader(route, problem, dt: float, *, ahead: float, speed: float, de
                     steps: int = 100):
     """A car ``ahead`` m in front of the ego's start in its lane at ``speed`` m/s that brakes at ``decel`` m/s²
     to a stop from ``brake_at`` s on (recorded: it does not react)."""
-    from commonroad.geometry.shape import Rectangle
-    from commonroad.prediction.prediction import TrajectoryPrediction
-    from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType
-    from commonroad.scenario.state import InitialState, KSState
-    from commonroad.scenario.trajectory import Trajectory
-
     path = route.lanes.path
     s0, l0 = project(path, *(float(c) for c in problem.initial_state.position))
-    step0 = int(problem.initial_state.time_step)
     t = dt * np.arange(steps + 1)
     tau = np.clip(t - brake_at, 0.0, speed / decel)
     v = np.where(t < brake_at, speed, np.maximum(speed - decel * (t - brake_at), 0.0))
     s = float(s0) + ahead + speed * np.minimum(t, brake_at) + speed * tau - 0.5 * decel * tau ** 2
-    rx, ry, theta, _, _ = path.interpolate(s)
-    x, y = rx - float(l0) * np.sin(theta), ry + float(l0) * np.cos(theta)
-    states = [KSState(time_step=step0 + k, position=np.array([x[k], y[k]]), orientation=float(theta[k]),
-                      velocity=float(v[k]), steering_angle=0.0) for k in range(1, steps + 1)]
-    shape = Rectangle(4.5, 1.8)
-    return DynamicObstacle(950, ObstacleType.CAR, shape,
-                           InitialState(time_step=step0, position=np.array([x[0], y[0]]), orientation=float(theta[0]),
-                                        velocity=speed, acceleration=0.0, yaw_rate=0.0, slip_angle=0.0),
-                           TrajectoryPrediction(Trajectory(step0 + 1, states), shape))
+    return recorded_car(950, path, int(problem.initial_state.time_step), s, v, float(l0))
 
 
 @pytest.fixture(scope="module")
 def braking_scenario(shared_scenario):
-    path = shared_scenario(BASE_FILE)
-    loaded = copy.deepcopy(load_scenario(path))
-    loaded.scenario.remove_obstacle(list(loaded.scenario.dynamic_obstacles) + list(loaded.scenario.static_obstacles))
+    loaded = emptied_scenario(shared_scenario(BASE_FILE))
     problem = loaded.planning_problem()
     route = scenario_route(loaded.scenario.lanelet_network, problem)
     v0 = float(problem.initial_state.velocity)

@@ -8,9 +8,9 @@ import json
 
 import numpy as np
 import pytest
+from recorded_traffic import emptied_scenario
 
 from ffjax.experiment import BenchmarkStore, run_benchmark
-from ffjax.world import load_scenario
 
 BASE_FILE = "USA_US101-9_3_T-1.xml"      # goal: be on the map at step 80 (8 s), free lane ahead
 
@@ -24,10 +24,8 @@ def two_problem_folder(shared_scenario, tmp_path_factory):
     from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
     from commonroad.scenario.state import InitialState
 
-    path = shared_scenario(BASE_FILE)
-    loaded = copy.deepcopy(load_scenario(path))
+    loaded = emptied_scenario(shared_scenario(BASE_FILE))
     scenario = loaded.scenario
-    scenario.remove_obstacle(list(scenario.dynamic_obstacles) + list(scenario.static_obstacles))
     first = loaded.planning_problem()
     init = first.initial_state
     start = InitialState(time_step=init.time_step, position=np.array(init.position, float),

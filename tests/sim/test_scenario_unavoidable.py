@@ -7,22 +7,21 @@ import copy
 
 import numpy as np
 import pytest
+from recorded_traffic import emptied_scenario, recorded_car
 
 from ffjax.experiment import benchmark_row, failures_table, family_table
 from ffjax.planner import FFStreamsPlanner
 from ffjax.predict import ConstantVelocityPredictor
 from ffjax.sim import _scenario_world as world
 from ffjax.sim import run_scenario
-from ffjax.world import load_scenario, obstacle_tracks, project, scenario_route
+from ffjax.world import obstacle_tracks, project, scenario_route
 
 BASE_FILE = "USA_US101-9_3_T-1.xml"      # 0.1 s, goal: be on the map at step 80; lanes left and right of the ego
 
 
 @pytest.fixture(scope="module")
 def base(shared_scenario):
-    path = shared_scenario(BASE_FILE)
-    loaded = copy.deepcopy(load_scenario(path))
-    loaded.scenario.remove_obstacle(list(loaded.scenario.dynamic_obstacles) + list(loaded.scenario.static_obstacles))
+    loaded = emptied_scenario(shared_scenario(BASE_FILE))
     problem = loaded.planning_problem()
     route = scenario_route(loaded.scenario.lanelet_network, problem)
     assert route.lanes.left is not None and route.lanes.right is not None, "the base needs lanes on both sides"
@@ -33,25 +32,11 @@ def _chaser(obstacle_id: int, route, problem, *, behind: float, lateral: float, 
             steps: int = 120):
     """A car ``behind`` m behind the ego's start at ``lateral`` m from the route lane, driving ``speed`` m/s
     along it, recorded (it does not react)."""
-    from commonroad.geometry.shape import Rectangle
-    from commonroad.prediction.prediction import TrajectoryPrediction
-    from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType
-    from commonroad.scenario.state import InitialState, KSState
-    from commonroad.scenario.trajectory import Trajectory
-
     path = route.lanes.path
     s0, _ = project(path, *(float(c) for c in problem.initial_state.position))
-    step0 = int(problem.initial_state.time_step)
     s = float(s0) - behind + speed * dt * np.arange(steps + 1)
-    rx, ry, theta, _, _ = path.interpolate(s)
-    x, y = rx - lateral * np.sin(theta), ry + lateral * np.cos(theta)
-    states = [KSState(time_step=step0 + k, position=np.array([x[k], y[k]]), orientation=float(theta[k]),
-                      velocity=speed, steering_angle=0.0) for k in range(1, steps + 1)]
-    shape = Rectangle(4.5, 1.8)
-    return DynamicObstacle(obstacle_id, ObstacleType.CAR, shape,
-                           InitialState(time_step=step0, position=np.array([x[0], y[0]]), orientation=float(theta[0]),
-                                        velocity=speed, acceleration=0.0, yaw_rate=0.0, slip_angle=0.0),
-                           TrajectoryPrediction(Trajectory(step0 + 1, states), shape))
+    return recorded_car(obstacle_id, path, int(problem.initial_state.time_step), s, np.full(steps + 1, speed),
+                        lateral)
 
 
 def _with(base, *chasers):

@@ -55,7 +55,7 @@ class _Obstacles(NamedTuple):
 
 
 def fusion_barrier(fn, token, *operands):
-    """``fn(*operands)`` as a separate XLA computation (both branches of a conditional).
+    """``fn(*operands)`` as a separate XLA computation (the taken branch of a conditional).
 
     XLA CPU fuses cheap-looking producers into consumers: left alone it
     recomputes each pose's cos/sin inside the per-pair loops (M*K resp. N
@@ -63,9 +63,25 @@ def fusion_barrier(fn, token, *operands):
     loops (measured 1.5-2.5x). A conditional's branches are compiled as their
     own computations and its results cannot be fused into consumers, so this
     is a fusion barrier that XLA keeps (``optimization_barrier`` is dropped
-    on CPU). ``token`` is any traced bool; both branches are ``fn``.
+    on CPU). ``token`` is a traced bool that is true for every valid input
+    (``x == x`` of a validated scalar: false only for NaN). The other branch
+    fills ``fn``'s outputs with poison (NaN, False, 0: no candidate is feasible
+    or collision-free) instead of calling ``fn`` again, so ``fn`` is compiled
+    once, not once per branch (with ``fn`` in both, the sampler was compiled
+    twice into every level kernel).
     """
-    return jax.lax.cond(token, fn, fn, *operands)
+    shapes = jax.eval_shape(fn, *operands)
+
+    def poison(*_):
+        return jax.tree.map(lambda out: jnp.full(out.shape, _poison_value(out.dtype), out.dtype), shapes)
+
+    return jax.lax.cond(token, fn, poison, *operands)
+
+
+def _poison_value(dtype):
+    if jnp.issubdtype(dtype, jnp.floating):
+        return jnp.nan
+    return False if dtype == jnp.bool_ else 0
 
 
 def _trig(ego_yaw, pred_yaw):

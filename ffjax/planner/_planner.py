@@ -375,7 +375,7 @@ class FFStreamsPlanner:
                 pred, view.lanes.path, view.conflict_s, float(scene.start.s), scene.ego_half_length,
                 lane_width=view.lanes.width, extra_radius=self.config.reservation_radius,
                 margin_steps=int(round(self.config.reservation_margin / self.config.sampling.dt)),
-                all_modes=prediction)
+                all_modes=prediction, ignore=scene.followers if self.config.followers_yield else None)
         # The lane's edges bound every candidate's l (traced: a new corridor each cycle compiles nothing).
         nominal = dataclasses.replace(self.config.nominal_sampling, l_min=float(max(scene.corridor[0], -1e3)),
                                       l_max=float(min(scene.corridor[1], 1e3)))

@@ -24,7 +24,8 @@ _OVERLAP = 0.5                  # m each box reaches past the next one's start (
 
 def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, ego_half: float, *,
                               lane_width: float, extra_radius: float, margin_steps: int,
-                              pieces: int = RESERVATION_PIECES, all_modes: Prediction | None = None) -> Prediction:
+                              pieces: int = RESERVATION_PIECES, all_modes: Prediction | None = None,
+                              ignore: np.ndarray | None = None) -> Prediction:
     """``prediction`` plus ``pieces`` virtual rows (``ids`` = -1 - piece) that together reserve ``zone``
     while any mode of any obstacle is near it.
 
@@ -44,6 +45,10 @@ def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, 
             any of its modes near the zone reserves it. A reservation that only the two most probable modes set
             is as wrong as they are: a learned predictor's top modes miss often enough (issue 17: top-1 FDE
             above constant velocity) to send the ego into the zone when the oncoming car arrives.
+        ignore: ``[M]`` bool, obstacles that reserve nothing: the followers behind the ego in its own lane
+            (``Scene.followers``) cross the zone after it on its own path, and their collisions are the
+            follower's to avoid (``PlannerConfig.followers_yield``). A follower reserving the zone stopped the
+            ego before it at 3.5 m/s² with that follower 13 m behind (BEL_Zwevegem-1_5: rear-ended at 2.7 s).
     """
     m = prediction.num_obstacles
     if zone is None or m == 0 or ego_s + ego_half > zone[0]:
@@ -55,7 +60,19 @@ def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, 
         raise ValueError(f"with_conflict_reservation: all_modes has {source.xy.shape[0]} obstacles and "
                          f"{source.xy.shape[2]} steps, the prediction {m} and {prediction.xy.shape[2]}")
     d = np.hypot(source.xy[..., 0] - x, source.xy[..., 1] - y)                      # [M,K',S]
-    near = (d < (half_len + 0.5 * source.length[:, None, None] + extra_radius)).any(axis=(0, 1))   # [S]
+    inside = half_len + 0.5 * source.length[:, None, None]                              # [M,1,1]
+    # A mode beyond the zone and moving away from it has crossed, or passes it by: it reserves nothing. Only
+    # the ones coming nearer or still over the zone do (two motorcycles 5.4 m from the zone's centre, leaving
+    # it at 12 m/s, held it 1.2 s and braked the ego at 8 m/s² to a stop where a follower ran into it:
+    # CHN_SIND-834_1203).
+    change = np.diff(d, axis=-1)                                                       # [M,K',S-1]
+    receding = np.concatenate([change[..., :1], change], axis=-1) > 0.0 if d.shape[-1] > 1 else np.zeros_like(d, bool)
+    near = (d < inside + extra_radius) & ~(receding & (d >= inside))                    # [M,K',S]
+    if ignore is not None:
+        if np.shape(ignore) != (m,):
+            raise ValueError(f"with_conflict_reservation: ignore has shape {np.shape(ignore)}, expected ({m},)")
+        near = near & ~np.asarray(ignore, bool)[:, None, None]
+    near = near.any(axis=(0, 1))                                                       # [S]
     if margin_steps:
         padded = np.pad(near, (margin_steps, margin_steps))
         near = np.asarray(np.lib.stride_tricks.sliding_window_view(padded, 2 * margin_steps + 1).any(axis=-1))

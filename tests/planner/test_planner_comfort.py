@@ -237,6 +237,50 @@ def test_a_less_probable_mode_through_the_zone_reserves_it():
         with_conflict_reservation(top, path, zone, zone[0] - 20.0, half, all_modes=short, **kwargs)
 
 
+def _reserved_steps(prediction, ignore=None):
+    """``[S]`` bool: the steps at which ``prediction`` reserves the left turn's conflict zone (no margin)."""
+    from ffjax.planner._reservation import with_conflict_reservation
+    _, episode = view_of("left_turn", 0.0)
+    reserved = with_conflict_reservation(prediction, episode.lanes.path, episode.conflict_s,
+                                         episode.conflict_s[0] - 20.0, 0.5 * EGO_VEHICLE.length,
+                                         lane_width=episode.lanes.width, extra_radius=3.0, margin_steps=0,
+                                         ignore=ignore)
+    return (np.abs(reserved.xy[reserved.ids < 0, 0, :, 0]) < 1e4).any(axis=0)
+
+
+def _crossing(t, speed, t_mid):
+    """A one-mode prediction of a car crossing the left turn's zone square to the route at ``speed`` m/s,
+    at the zone's middle at ``t_mid`` s."""
+    from ffjax.predict import Prediction
+    _, episode = view_of("left_turn", 0.0)
+    zone = episode.conflict_s
+    mx, my, mth, _, _ = episode.lanes.path.interpolate(0.5 * (zone[0] + zone[1]))
+    xy = np.stack([mx - np.sin(mth) * speed * (t - t_mid), my + np.cos(mth) * speed * (t - t_mid)], -1)
+    return Prediction(t, xy[None, None], np.zeros((1, 1, len(t))), np.ones((1, 1)), np.array([4.5]),
+                      np.array([1.9]), np.array([0]))
+
+
+def test_a_car_leaving_the_zone_reserves_it_only_while_over_it():
+    """A car that has crossed reserves the zone while its footprint can still be over it (centre within half
+    the zone length + its half length of the zone's centre), not for the ``reservation_radius`` beyond that
+    on its way out; on its way in the radius counts (time reversal: the same path driven towards the zone
+    reserves it ``radius / speed`` s earlier than it releases it leaving). A follower passed as ``ignore``
+    reserves nothing."""
+    t = 0.2 * np.arange(26)
+    _, episode = view_of("left_turn", 0.0)
+    inner = 0.5 * (episode.conflict_s[1] - episode.conflict_s[0]) + 0.5 * 4.5
+    speed = 5.0
+    leaving = _reserved_steps(_crossing(t, speed, 0.0))              # in the middle now, driving away
+    centre_distance = speed * t
+    assert leaving[0] and np.array_equal(leaving, centre_distance < inner)
+    coming = _reserved_steps(_crossing(t, -speed, t[-1]))            # the same path backwards, arriving at the end
+    assert np.array_equal(coming, (speed * (t[-1] - t) < inner + 3.0))
+    assert coming.sum() > leaving.sum()
+    assert not _reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([True])).any()
+    with pytest.raises(ValueError, match="ignore"):
+        _reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([True, False]))
+
+
 def _wobbly_then_curving(wobble: float, radius: float) -> ReferencePath:
     """A 120 m straight whose centre line wobbles ``wobble`` m (20 m wavelength), then a circular arc of
     ``radius`` m entered through a 25 m clothoid."""

@@ -60,14 +60,10 @@ def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, 
         raise ValueError(f"with_conflict_reservation: all_modes has {source.xy.shape[0]} obstacles and "
                          f"{source.xy.shape[2]} steps, the prediction {m} and {prediction.xy.shape[2]}")
     d = np.hypot(source.xy[..., 0] - x, source.xy[..., 1] - y)                      # [M,K',S]
-    inside = half_len + 0.5 * source.length[:, None, None]                              # [M,1,1]
-    # A mode beyond the zone and moving away from it has crossed, or passes it by: it reserves nothing. Only
-    # the ones coming nearer or still over the zone do (two motorcycles 5.4 m from the zone's centre, leaving
-    # it at 12 m/s, held it 1.2 s and braked the ego at 8 m/s² to a stop where a follower ran into it:
-    # CHN_SIND-834_1203).
-    change = np.diff(d, axis=-1)                                                       # [M,K',S-1]
-    receding = np.concatenate([change[..., :1], change], axis=-1) > 0.0 if d.shape[-1] > 1 else np.zeros_like(d, bool)
-    near = (d < inside + extra_radius) & ~(receding & (d >= inside))                    # [M,K',S]
+    near = d < (half_len + 0.5 * source.length[:, None, None] + extra_radius)         # [M,K',S]
+    # A mode leaving the zone keeps it for the whole radius too: releasing it once a mode moves away (code
+    # 22b4043) let the ego into CHN_SIND-834_1203's zone, where a car first seen 0.7 s before hit it (the
+    # folder's at-fault collisions 3 -> 4, no success gained).
     if ignore is not None:
         if np.shape(ignore) != (m,):
             raise ValueError(f"with_conflict_reservation: ignore has shape {np.shape(ignore)}, expected ({m},)")

@@ -260,23 +260,23 @@ def _crossing(t, speed, t_mid):
                       np.array([1.9]), np.array([0]))
 
 
-def test_a_car_leaving_the_zone_reserves_it_only_while_over_it():
-    """A car that has crossed reserves the zone while its footprint can still be over it (centre within half
-    the zone length + its half length of the zone's centre), not for the ``reservation_radius`` beyond that
-    on its way out; on its way in the radius counts (time reversal: the same path driven towards the zone
-    reserves it ``radius / speed`` s earlier than it releases it leaving). A follower passed as ``ignore``
-    reserves nothing."""
+def test_a_car_reserves_the_zone_within_its_radius_coming_and_leaving_unless_ignored():
+    """A car crossing the zone reserves it while its centre is within half the zone length + its half length +
+    ``extra_radius`` of the zone's centre, on its way in and on its way out alike (time reversal: the same path
+    driven backwards reserves the mirrored steps; releasing the zone to a car moving away let the ego in where
+    an unseen car hit it, CHN_SIND-834_1203). An obstacle passed as ``ignore`` (a follower) reserves nothing;
+    an ``ignore`` of the wrong shape is an error naming it."""
     t = 0.2 * np.arange(26)
     _, episode = view_of("left_turn", 0.0)
-    inner = 0.5 * (episode.conflict_s[1] - episode.conflict_s[0]) + 0.5 * 4.5
+    radius = 0.5 * (episode.conflict_s[1] - episode.conflict_s[0]) + 0.5 * 4.5 + 3.0
     speed = 5.0
     leaving = _reserved_steps(_crossing(t, speed, 0.0))              # in the middle now, driving away
-    centre_distance = speed * t
-    assert leaving[0] and np.array_equal(leaving, centre_distance < inner)
+    assert leaving[0] and np.array_equal(leaving, speed * t < radius)
     coming = _reserved_steps(_crossing(t, -speed, t[-1]))            # the same path backwards, arriving at the end
-    assert np.array_equal(coming, (speed * (t[-1] - t) < inner + 3.0))
-    assert coming.sum() > leaving.sum()
+    assert np.array_equal(coming, leaving[::-1])
+    assert not leaving[-1] and not coming[0]
     assert not _reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([True])).any()
+    assert np.array_equal(_reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([False])), leaving)
     with pytest.raises(ValueError, match="ignore"):
         _reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([True, False]))
 

@@ -10,7 +10,11 @@ configuration so a resumed run skips what is stored.
 The dataset family comes from the file name (``scenario_family``), never from a manifest. A collision or
 rear-end that no escape from the initial state avoids (``ScenarioEpisode.unavoidable_at_start``) is a
 property of the recorded scenario: the tables count it in its own "unavoidable" column, apart from the
-planner's collisions and rear-ends. A store written before that column existed gets it added (NULL).
+planner's collisions and rear-ends. So is a file whose recorded speeds are not its positions'
+(``speeds_disagree``: the highD windows state half, the SinD ones a fifth): the run derives the obstacles'
+speeds from their positions, but the ego starts at its recorded speed among traffic driving 2-5 times as fast.
+The family table counts such runs, and the failures table gives their ratio. A store written before a column
+existed gets it added (NULL).
 """
 from __future__ import annotations
 
@@ -22,6 +26,7 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from ffjax.sim import SCENARIO_OUTCOMES, ScenarioEpisode
+from ffjax.world import speeds_disagree
 
 from ._results import write_transaction
 
@@ -152,17 +157,23 @@ def _unavoidable(row: dict) -> bool:
     return row["outcome"] in ("collision", "rear_ended") and bool(row.get("unavoidable_at_start"))
 
 
+def _speeds_from_positions(row: dict) -> bool:
+    ratio = row.get("speed_ratio")
+    return ratio is not None and math.isfinite(ratio) and speeds_disagree(ratio)
+
+
 def family_table(rows: list[dict]) -> str:
     """Markdown table per family: runs (skipped apart), goal / success (valid solution) / collision /
-    rear-ended / unavoidable at start / off-road / timeout / error shares, latency median and max (ms).
+    rear-ended / unavoidable at start / off-road / timeout / error shares, latency median and max (ms), and
+    the number of runs whose file's recorded speeds disagree with its positions (with their successes).
     The collision and rear-ended columns count only those some escape from the initial state avoided; the
     unavoidable column the others (of both kinds)."""
     groups = defaultdict(list)
     for row in rows:
         groups[row["family"]].append(row)
     head = ("| family | runs | skipped | goal | success | collision | rear-ended | unavoidable at start | off-road "
-            "| timeout | error | latency median ms | latency max ms |\n"
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+            "| timeout | error | latency median ms | latency max ms | speeds from positions (successes) |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     lines = [head]
     for family in sorted(groups) + ["all"]:
         group = rows if family == "all" else groups[family]
@@ -171,17 +182,20 @@ def family_table(rows: list[dict]) -> str:
         share = lambda n: f"{100.0 * n / len(run):.0f}%" if run else "-"  # noqa: E731
         lat = [r["latency_median_ms"] for r in run]
         lat_max = [r["latency_max_ms"] for r in run if r["latency_max_ms"] is not None]
+        retimed = [r for r in run if _speeds_from_positions(r)]
         lines.append(f"| {family} | {len(run)} | {len(group) - len(run)} | {share(count['goal'])} "
                      f"| {share(sum(r['success'] for r in run))} | {share(count['collision'])} "
                      f"| {share(count['rear_ended'])} | {share(count['unavoidable'])} | {share(count['offroad'])} "
                      f"| {share(count['timeout'])} "
-                     f"| {share(count['error'])} | {_median(lat):.1f} | {max(lat_max, default=math.nan):.1f} |")
+                     f"| {share(count['error'])} | {_median(lat):.1f} | {max(lat_max, default=math.nan):.1f} "
+                     f"| {len(retimed)} ({sum(r['success'] for r in retimed)}) |")
     return "\n".join(lines)
 
 
 def failures_table(rows: list[dict]) -> str:
     """Markdown table of every run that is not a success: scenario, problem, outcome ("… (unavoidable at
-    start)" where no escape existed), reason, failing solution check."""
+    start)" where no escape existed), reason (with the file's recorded-to-position speed ratio where they
+    disagree), failing solution check."""
     lines = ["| scenario | problem | outcome | reason | solution check |", "|---|---:|---|---|---|"]
     for row in rows:
         if row["success"]:
@@ -189,6 +203,8 @@ def failures_table(rows: list[dict]) -> str:
         check = (row["solution_check"] or "").split(":")[0]
         outcome = row["outcome"] + (" (unavoidable at start)" if _unavoidable(row) else "")
         reason = (row["reason"] or "").replace("|", "/")
+        if _speeds_from_positions(row):
+            reason += f" (recorded speeds {row['speed_ratio']:.2f} x the positions')"
         lines.append(f"| {row['scenario']} | {row['problem_id']} | {outcome} | {reason} "
                      f"| {check} |")
     return "\n".join(lines)

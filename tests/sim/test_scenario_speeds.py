@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import pytest
@@ -63,3 +64,28 @@ def test_a_shipped_file_stating_half_its_speed_gets_its_positions_speed(shared_s
     assert obstacles.speed_ratio == pytest.approx(0.5, abs=0.02)
     for track in _moving(obstacles.tracks):
         assert np.allclose(track.v, _position_speed(track))
+
+
+def test_the_tables_count_the_runs_whose_speeds_came_from_positions(shared_scenario):
+    # The ratio the run reports for the shipped highD window, through the row into both tables; a consistent
+    # file and a row without a ratio (a file that could not be read) count as neither.
+    from ffjax.experiment import benchmark_row, failures_table, family_table
+    from ffjax.sim import ScenarioEpisode
+
+    loaded = _loaded(shared_scenario, HALVED)
+    ratio = scenario_obstacles(loaded.scenario, loaded.planning_problem(), 10.0).speed_ratio
+    episodes = [ScenarioEpisode(HALVED, 1, "rear_ended", reason="rear-ended by obstacle 7", speed_ratio=ratio),
+                ScenarioEpisode(HALVED, 2, "goal", speed_ratio=ratio, solution_valid=True),
+                ScenarioEpisode(CONSISTENT, 1, "timeout", reason="late", speed_ratio=1.0),
+                ScenarioEpisode("broken.xml", None, "error", reason="unreadable", speed_ratio=math.nan)]
+    rows = [benchmark_row(e, planner="ffstreams", predictor="cv", config_hash="h", code_version="c", wall_s=1.0)
+            for e in episodes]
+    table = family_table(rows).splitlines()
+    header = [c.strip() for c in table[0].split("|")]
+    cells = {line.split("|")[1].strip(): dict(zip(header, (c.strip() for c in line.split("|")))) for line in table[2:]}
+    assert cells["highD"]["speeds from positions (successes)"] == "2 (1)"
+    assert cells["NGSIM US-101"]["speeds from positions (successes)"] == "0 (0)"
+    assert cells["all"]["speeds from positions (successes)"] == "2 (1)"
+    failures = failures_table(rows)
+    assert f"rear-ended by obstacle 7 (recorded speeds {ratio:.2f} x the positions')" in failures
+    assert "late |" in failures and "unreadable |" in failures

@@ -47,8 +47,8 @@ def with_conflict_reservation(prediction: Prediction, path, zone, ego_s: float, 
             above constant velocity) to send the ego into the zone when the oncoming car arrives.
         ignore: ``[M]`` bool, obstacles that reserve nothing: the followers behind the ego in its own lane
             (``Scene.followers``) cross the zone after it on its own path, and their collisions are the
-            follower's to avoid (``PlannerConfig.followers_yield``). A follower reserving the zone stopped the
-            ego before it at 3.5 m/s² with that follower 13 m behind (BEL_Zwevegem-1_5: rear-ended at 2.7 s).
+            follower's to avoid (``PlannerConfig.followers_yield``). Without this mask a follower reserving the
+            zone stopped the ego before it at 3.5 m/s² with that follower 13 m behind (BEL_Zwevegem-1_5).
     """
     m = prediction.num_obstacles
     if zone is None or m == 0 or ego_s + ego_half > zone[0]:

@@ -248,7 +248,7 @@ def _reserved_steps(prediction, ignore=None):
     return (np.abs(reserved.xy[reserved.ids < 0, 0, :, 0]) < 1e4).any(axis=0)
 
 
-def _crossing(t, speed, t_mid):
+def _square_crossing(t, speed, t_mid):
     """A one-mode prediction of a car crossing the left turn's zone square to the route at ``speed`` m/s,
     at the zone's middle at ``t_mid`` s."""
     from ffjax.predict import Prediction
@@ -270,15 +270,15 @@ def test_a_car_reserves_the_zone_within_its_radius_coming_and_leaving_unless_ign
     _, episode = view_of("left_turn", 0.0)
     radius = 0.5 * (episode.conflict_s[1] - episode.conflict_s[0]) + 0.5 * 4.5 + 3.0
     speed = 5.0
-    leaving = _reserved_steps(_crossing(t, speed, 0.0))              # in the middle now, driving away
+    leaving = _reserved_steps(_square_crossing(t, speed, 0.0))          # in the middle now, driving away
     assert leaving[0] and np.array_equal(leaving, speed * t < radius)
-    coming = _reserved_steps(_crossing(t, -speed, t[-1]))            # the same path backwards, arriving at the end
+    coming = _reserved_steps(_square_crossing(t, -speed, t[-1]))        # the same path backwards, arriving last
     assert np.array_equal(coming, leaving[::-1])
     assert not leaving[-1] and not coming[0]
-    assert not _reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([True])).any()
-    assert np.array_equal(_reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([False])), leaving)
+    assert not _reserved_steps(_square_crossing(t, speed, 0.0), ignore=np.array([True])).any()
+    assert np.array_equal(_reserved_steps(_square_crossing(t, speed, 0.0), ignore=np.array([False])), leaving)
     with pytest.raises(ValueError, match="ignore"):
-        _reserved_steps(_crossing(t, speed, 0.0), ignore=np.array([True, False]))
+        _reserved_steps(_square_crossing(t, speed, 0.0), ignore=np.array([True, False]))
 
 
 def _wobbly_then_curving(wobble: float, radius: float) -> ReferencePath:

@@ -3,7 +3,9 @@ problem.
 
 ``run_benchmark(argv)`` runs ``ffjax.sim.run_scenario`` on the folder's ``*.xml`` files in name order (the
 first ``--limit``), one planner (``--planner``: ffstreams, the motion-primitive baseline, or the reactive
-planner peer ``ffjax.baselines.ReactivePeer``, all through the same runner and judge) and predictor: every
+planner peer ``ffjax.baselines.ReactivePeer``, all through the same runner and judge) and predictor
+(``--predictor``: cv, ca, qcnet, or gt, each file's recorded future: an oracle that bounds what a better
+prediction could fix): every
 planning problem of a file (one ``ScenarioTask``, its own row,
 keyed by the problem id, its solution checked against that problem), or with ``--problem ID`` only that one
 (a file without it is an error row naming the ids it has). A file without a planning problem, or one that
@@ -44,7 +46,7 @@ from ._workerenv import use_jax_cache
 
 __all__ = ["ScenarioRunner", "ScenarioTask", "run_benchmark", "run_scenario_tasks", "scenario_files"]
 
-BENCH_PREDICTORS = ("cv", "ca", "qcnet")
+BENCH_PREDICTORS = ("cv", "ca", "gt", "qcnet")
 BENCH_PLANNERS = ("ffstreams", "baseline", "reactive")
 
 
@@ -58,12 +60,19 @@ def scenario_files(folder: str | Path, limit: int | None = None) -> list[Path]:
 
 
 def _predictor(name: str):
-    from ffjax.predict import ConstantAccelerationPredictor, ConstantVelocityPredictor, QCNetPredictor  # noqa: PLC0415
+    from ffjax.predict import (  # noqa: PLC0415
+        ConstantAccelerationPredictor,
+        ConstantVelocityPredictor,
+        GroundTruthPredictor,
+        QCNetPredictor,
+    )
 
     if name == "cv":
         return ConstantVelocityPredictor()
     if name == "ca":
         return ConstantAccelerationPredictor()
+    if name == "gt":
+        return GroundTruthPredictor    # bound to each file's recorded tracks by run_scenario
     return QCNetPredictor.from_checkpoint()
 
 

@@ -178,6 +178,9 @@ def run_scenario(scenario: str | Path | LoadedScenario, planner: Planner, predic
     """Run one planning problem of ``scenario`` (a file or a loaded scenario) closed loop; never raises for
     the scenario's or the planner's faults (they become ``error`` episodes, see the module docstring).
 
+    ``predictor``: a predictor, or a predictor class that takes the scenario's obstacle tracks
+    (``ffjax.predict.GroundTruthPredictor``: the recorded future, an oracle that tells which failures a perfect
+    prediction would remove; every other predictor sees only the past).
     ``problem_id``: the planning problem to plan (default: the lowest id). ``solution_dir``: where the
     CommonRoad solution XML goes (not written when None); ``check``: run the solution checker.
     ``tracking``: ``"ks"`` drives each plan with the BMW 320i's KS model (``_ks_follow``: states the solution
@@ -247,6 +250,8 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
     replan = max(int(round(timing.cycle_dt / dt)), 1)
     episode.replan_steps = replan
     tracks = obstacles.tracks
+    if isinstance(predictor, type):
+        predictor = predictor(tracks)
     lengths = np.array([tr.length for tr in tracks])
     widths = np.array([tr.width for tr in tracks])
     features = map_features(net)

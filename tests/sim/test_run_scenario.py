@@ -10,7 +10,7 @@ import pytest
 
 from ffjax.experiment import BenchmarkStore, run_benchmark, scenario_family
 from ffjax.planner import FFStreamsPlanner
-from ffjax.predict import ConstantVelocityPredictor
+from ffjax.predict import ConstantVelocityPredictor, GroundTruthPredictor
 from ffjax.sim import SCENARIO_OUTCOMES, run_scenario
 from ffjax.world import load_scenario, obstacle_tracks
 
@@ -80,6 +80,39 @@ def test_obstacles_appear_and_vanish_with_their_recorded_spans_and_predictors_se
             assert spans[i][0] <= now + 1e-9 <= spans[i][1] + 1e-6, f"obstacle {i} handed over outside its span"
         seen_late |= ids & late
     assert seen_late, "an obstacle entering after the start was never handed to the predictor"
+
+
+class RecordingTruth(GroundTruthPredictor):
+    """The recorded future, remembering (time, prediction) of every call (run_scenario makes the instance)."""
+
+    calls: list = []
+
+    def predict(self, history, map_features=None, *, dt, num_steps):
+        prediction = super().predict(history, map_features, dt=dt, num_steps=num_steps)
+        type(self).calls.append((float(history.t[-1]), prediction))
+        return prediction
+
+
+def test_a_predictor_class_is_bound_to_the_files_tracks_and_predicts_their_recorded_future(planner,
+                                                                                            shared_scenario):
+    path = shared_scenario(GOAL_FILE)
+    loaded = load_scenario(path)
+    RecordingTruth.calls = []
+    episode = run_scenario(loaded, planner, RecordingTruth, check=False)
+    assert episode.outcome != "error", episode.reason
+    assert RecordingTruth.calls, "the bound predictor was never asked"
+    compared = 0
+    for now, prediction in RecordingTruth.calls:
+        for i, oid in enumerate(prediction.ids):
+            obstacle = loaded.scenario.obstacle_by_id(int(oid))
+            for k in range(0, len(prediction.t), 5):
+                step = round((now + float(prediction.t[k])) / loaded.dt)
+                state = obstacle.state_at_time(step)      # CommonRoad's own record, not ours
+                if state is None or abs(step * loaded.dt - now - prediction.t[k]) > 1e-6:
+                    continue
+                assert np.allclose(prediction.xy[i, 0, k], state.position, atol=1e-6), (oid, now, k)
+                compared += 1
+    assert compared > 50
 
 
 @pytest.mark.parametrize("name, dt, replan", [(FILE_02, 0.2, 1), (FILE_004, 0.04, 5)])

@@ -31,6 +31,9 @@ ahead, "keep": the speed kept in the nearest lane, for where every stop is predi
 non-reacting vehicle closing in from behind or the side: USA_US101-22_1, the ego crossing lanes in dense
 traffic, stopped at 8 m/s² on the motorway and was rear-ended); ties go to the stops. Last, "full": the
 stepped stop at ``full_decel`` (a full brake), driven only where every gentler candidate collides sooner.
+A candidate that takes a bend of the route faster than the lateral bound allows (``first_overdriven``: v²|κ|
+above max(``a_lat_max``, ``emergency_decel``)) counts as colliding from that step on (``with_overdriven``),
+unless every candidate does: a plan the car cannot drive is no way out (DEU_Ffb-2_2).
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -47,7 +50,7 @@ from ffjax.world import FrenetState
 from ._streams import FIRM_JERK
 
 __all__ = ["FallbackLimits", "braking_segments", "choose_candidate", "fallback_candidates", "first_collision",
-           "integrate_jerk", "lane_return", "nearest_lane_centre"]
+           "first_overdriven", "integrate_jerk", "lane_return", "nearest_lane_centre", "with_overdriven"]
 
 _V_EPS = 1e-6           # m/s: below this the ego is at rest
 #: the lane return ends by this share of the time to the stop, so that the ego stops straight (l̇ = 0 while it
@@ -373,6 +376,25 @@ def first_collision(xy: np.ndarray, yaw: np.ndarray, half: tuple[float, float], 
     hit = ~separated
     steps_hit = np.where(hit.any(axis=(0, 1)))[0]
     return int(steps_hit[0]) if len(steps_hit) else steps
+
+
+def first_overdriven(v: np.ndarray, kappa: np.ndarray, lat_acc: float) -> int:
+    """The first grid step at which a motion (speed ``v [S]`` m/s along a path of curvature ``kappa [S]`` 1/m)
+    asks more lateral acceleration v²|κ| than ``lat_acc`` (m/s²); S if it never does. A fallback through a
+    bend at such a speed is a plan the car cannot drive: it leaves its path there (DEU_Ffb-2_2: the "gentle"
+    stop entered a κ = 0.14 /m left turn at 8 m/s, 6.7 m/s², and the KS car drifted 2 m off it into a
+    crossing car)."""
+    over = np.abs(np.asarray(v) ** 2 * np.asarray(kappa)) > lat_acc
+    return int(np.argmax(over)) if over.any() else len(over)
+
+
+def with_overdriven(first: list[int], overdriven: list[int], steps: int) -> list[int]:
+    """Each candidate's first collision step ``first``, brought forward to its ``first_overdriven`` step where
+    some candidate (``overdriven`` = ``steps``) keeps within the bound: a motion the car can drive outranks one
+    it cannot. Unchanged where every candidate overdrives (a start already beyond the bound in a bend)."""
+    if steps not in overdriven:
+        return list(first)
+    return [min(f, o) for f, o in zip(first, overdriven)]
 
 
 def choose_candidate(names: list[str], first: list[int], steps: int, first_bare: list[int] | None = None) -> int:

@@ -15,11 +15,13 @@ from ffjax.planner._fallback import (
     choose_candidate,
     fallback_candidates,
     first_collision,
+    first_overdriven,
     integrate_jerk,
+    with_overdriven,
 )
 from ffjax.planner._scene import analyse_scene
 from ffjax.planner._stats import CycleStats
-from ffjax.world import FrenetState, project
+from ffjax.world import FrenetState, project, to_cartesian
 
 LIMITS = FallbackLimits.of(PlannerConfig())
 J, D = LIMITS.jerk, LIMITS.decel
@@ -285,10 +287,12 @@ def test_zone_rule_adds_a_continue_through_candidate_only_where_braking_stops_in
 
 
 def test_planner_fallback_picks_the_candidate_that_collides_later_at_the_conflict_zone():
-    view, episode = view_of("left_turn", 10.0)
+    # The straight crossing: the left turn's zone lies in its bend, where going on through it at 10 m/s asks
+    # 7.6 m/s² (gentle) to 11 m/s² (continue) of the car (see the overdriven tests below).
+    view, episode = view_of("straight", 10.0)
     z0, z1 = episode.conflict_s
     s0 = float(project(episode.lanes.path, view.ego.x, view.ego.y)[0])
-    view, _ = view_of("left_turn", 10.0, s_offset=(z0 + 4.0) - (s0 + 14.17))      # braking stops 4 m in
+    view, _ = view_of("straight", 10.0, s_offset=(z0 + 4.0) - (s0 + 14.17))      # braking stops 4 m in
     planner = FFStreamsPlanner()
     scene = analyse_scene(view, straight_prediction([], []), planner.config)
     stats = CycleStats(tuple(s.name for s in planner.config.registry))
@@ -381,3 +385,37 @@ def test_where_every_stop_is_hit_from_behind_the_speed_is_kept_back_in_the_lane(
     assert names[choose_candidate(names, first, len(T))] == "keep"
     # With nothing around, a stop is preferred (the tie goes to the earlier candidate).
     assert names[choose_candidate(names, [len(T)] * 5, len(T))] == "gentle"
+
+
+def test_overdriven_counts_from_the_first_step_beyond_the_lateral_bound():
+    v = np.full(6, 10.0)
+    kappa = np.array([0.0, 0.01, 0.05, -0.0501, 0.2, 0.0])          # v²|κ|: 0, 1, 5 (the bound: kept), 5.01, 20
+    assert first_overdriven(v, kappa, 5.0) == 3
+    assert first_overdriven(v, kappa, 20.0) == 6                     # never beyond: the window's length
+    assert first_overdriven(np.zeros(6), kappa, 0.5) == 6            # at rest no bend is too sharp
+    # Brought forward where some candidate keeps within the bound; unchanged where none does.
+    assert with_overdriven([26, 14, 26], [5, 26, 26], 26) == [5, 14, 26]
+    assert with_overdriven([26, 14, 26], [5, 9, 3], 26) == [26, 14, 26]
+
+
+@pytest.mark.parametrize("v0, old, overdriven", [(12.0, "gentle", True), (10.0, "gentle", False)])
+def test_the_fallback_brakes_harder_only_where_the_gentle_stop_would_take_the_turn_too_fast(v0, old, overdriven):
+    """At the left turn's start (κ up to 0.114 /m ahead) with nothing around, the gentle stop from 12 m/s enters
+    the turn at 8.8 m/s² (a plan the car cannot follow: DEU_Ffb-2_2's drift into a crossing car): the fallback
+    takes the first candidate within max(a_lat_max, emergency_decel). From 10 m/s the gentle stop asks 3.3 m/s²
+    and stays the choice."""
+    config = PlannerConfig()
+    bound = max(config.a_lat_max, config.emergency_decel)
+    view, _ = view_of("left_turn", v0)
+    pred = straight_prediction([], [])
+    scene = analyse_scene(view, pred, config)
+    candidates = fallback_candidates(T, scene.start, scene.lanes, LIMITS, scene.conflict, scene.ego_half_length)
+    lateral = {c.name: np.abs(np.asarray(cart.v) ** 2 * np.asarray(cart.kappa)).max()
+               for c in candidates for cart in [to_cartesian(view.lanes.path, c.frenet)]}
+    assert candidates[0].name == old and (lateral[old] > bound) == overdriven
+    planner = FFStreamsPlanner(config)
+    plan = planner._fallback(view, scene, 3, CycleStats(tuple(s.name for s in config.registry)), pred)
+    chosen = plan.diagnostics["fallback_motion"]
+    assert (chosen != old) == overdriven
+    assert np.abs(np.asarray(plan.trajectory.v) ** 2 * np.asarray(plan.trajectory.kappa)).max() <= bound
+    assert lateral[chosen] <= bound

@@ -31,9 +31,9 @@ ahead, "keep": the speed kept in the nearest lane, for where every stop is predi
 non-reacting vehicle closing in from behind or the side: USA_US101-22_1, the ego crossing lanes in dense
 traffic, stopped at 8 m/s² on the motorway and was rear-ended); ties go to the stops. Last, "full": the
 stepped stop at ``full_decel`` (a full brake), driven only where every gentler candidate collides sooner.
-A candidate that takes a bend of the route faster than the lateral bound allows (``first_overdriven``: v²|κ|
-above max(``a_lat_max``, ``emergency_decel``)) counts as colliding from that step on (``with_overdriven``),
-unless every candidate does: a plan the car cannot drive is no way out (DEU_Ffb-2_2).
+A candidate that takes a bend of the route faster than the lateral bound allows (``first_overdriven``:
+v²|κ| above ``bend_acc`` = max(``a_lat_max``, ``emergency_decel``)) counts as colliding from that step on
+(``with_overdriven``), unless every candidate does: a plan the car cannot drive is no way out (DEU_Ffb-2_2).
 
 All arrays are on the planner grid ``t [S]`` (s); s, l in m, speeds m/s, accelerations m/s², jerks m/s³.
 Pure numpy: nothing here compiles.
@@ -66,7 +66,8 @@ class FallbackLimits:
     ``steer_time`` s to return to the lane centre, ``lat_acc`` m/s² bound on |l̈|, ``kappa_max`` 1/m bound on
     |d²l/ds²| of the return, ``escape_acc`` m/s² the acceleration that leaves a conflict zone ("escape"),
     ``full_decel`` m/s² (>= ``decel``) the last resort's braking ("full"), ``gentle_jerk`` m/s³ (<= ``jerk``) the
-    jerk of the preferred stop ("gentle")."""
+    jerk of the preferred stop ("gentle"), ``bend_acc`` m/s² the lateral acceleration v²|κ| beyond which a
+    candidate takes a bend faster than the car can (``first_overdriven``; inf: no bound)."""
 
     jerk: float
     decel: float
@@ -76,8 +77,11 @@ class FallbackLimits:
     escape_acc: float
     full_decel: float
     gentle_jerk: float = FIRM_JERK
+    bend_acc: float = np.inf
 
     def __post_init__(self):
+        if not self.bend_acc > 0:
+            raise ValueError(f"FallbackLimits.bend_acc must be positive, got {self.bend_acc!r}")
         if not self.full_decel >= self.decel:
             raise ValueError(f"FallbackLimits.full_decel must be >= decel ({self.decel}), got {self.full_decel!r}")
         if not self.gentle_jerk <= self.jerk:
@@ -92,8 +96,9 @@ class FallbackLimits:
     def of(cls, config) -> FallbackLimits:
         """The limits a ``PlannerConfig`` sets: ``fallback_jerk``, the cap max(``emergency_decel``,
         ``sampling.a_max``), ``fallback_steer_time``, ``fallback_lat_acc``, ``sampling.kappa_max``,
-        ``fallback_escape_acc``, max(``fallback_full_decel``, the cap) and min(``fallback_gentle_jerk``,
-        ``fallback_jerk``)."""
+        ``fallback_escape_acc``, max(``fallback_full_decel``, the cap), min(``fallback_gentle_jerk``,
+        ``fallback_jerk``) and max(``a_lat_max``, ``emergency_decel``): the emergency bound, laterally as along
+        the path."""
         fields = {"fallback_jerk": config.fallback_jerk, "fallback_gentle_jerk": config.fallback_gentle_jerk,
                   "fallback_steer_time": config.fallback_steer_time,
                   "fallback_lat_acc": config.fallback_lat_acc, "emergency_decel": config.emergency_decel,
@@ -105,7 +110,8 @@ class FallbackLimits:
         return cls(float(config.fallback_jerk), decel, float(config.fallback_steer_time),
                    float(config.fallback_lat_acc), float(config.sampling.kappa_max),
                    float(config.fallback_escape_acc), max(float(config.fallback_full_decel), decel),
-                   min(float(config.fallback_gentle_jerk), float(config.fallback_jerk)))
+                   min(float(config.fallback_gentle_jerk), float(config.fallback_jerk)),
+                   float(max(config.a_lat_max, config.emergency_decel)))
 
 
 def braking_segments(v0: float, a0: float, jerk: float, decel: float) -> list[tuple[float, float]]:

@@ -454,12 +454,7 @@ class FFStreamsPlanner:
         candidates = fallback_candidates(t, st, scene.lanes, limits, scene.conflict, scene.ego_half_length,
                                          _curve_speed(view.lanes.path, scene.conflict, limits.lat_acc))
         carts = [to_cartesian(view.lanes.path, c.frenet) for c in candidates]
-        # A motion faster through a bend than the emergency allows (emergency_decel, laterally as along the
-        # path) is lost from there on, as if it collided: the car cannot drive it.
-        lat_bound = max(cfg.a_lat_max, cfg.emergency_decel)
-        overdriven = [first_overdriven(np.asarray(c.v), np.asarray(c.kappa), lat_bound) for c in carts]
-        choice = choose_candidate([c.name for c in candidates], with_overdriven([len(t)] * len(candidates),
-                                                                                 overdriven, len(t)), len(t))
+        firsts = [[len(t)] * len(candidates)] * 2          # first collision steps, with and without margins
         if len(candidates) > 1 and pred is not None and pred.num_obstacles:
             # The reservation rows count: a gentle stop that ends inside a reserved zone is the collision the
             # reservation exists to prevent (fast left-turn starts ran into the turning oncoming car that way).
@@ -476,8 +471,10 @@ class FFStreamsPlanner:
             firsts = [[first_collision(np.stack([c.x, c.y], -1), np.asarray(c.yaw), h, xy[k], yaw[k], length[k],
                                        width[k]) for c, k in zip(carts, counted)]
                       for h in (half, bare)]
-            firsts = [with_overdriven(f, overdriven, len(t)) for f in firsts]
-            choice = choose_candidate([c.name for c in candidates], firsts[0], len(t), firsts[1])
+        # A motion faster through a bend than the car can take it is lost from there on, as if it collided.
+        overdriven = [first_overdriven(np.asarray(c.v), np.asarray(c.kappa), limits.bend_acc) for c in carts]
+        firsts = [with_overdriven(f, overdriven, len(t)) for f in firsts]
+        choice = choose_candidate([c.name for c in candidates], firsts[0], len(t), firsts[1])
         fr, cart = candidates[choice].frenet, carts[choice]
         arrays = {k: np.asarray(getattr(cart, k)) for k in ("x", "y", "yaw", "v", "a", "kappa")}
         traj = PlannedTrajectory(t=t, **arrays, s=np.asarray(fr.s), ds=np.asarray(fr.ds), dds=np.asarray(fr.dds),

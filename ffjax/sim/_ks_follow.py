@@ -16,6 +16,15 @@ The KS equations move the *rear axle* (x, y there; v its speed), as in ``commonr
 behind it and back: integrating them at the centre instead drove another vehicle, whose centre in a curve
 drifts from the one the checker simulates from the same inputs (DEU_AachenBrand-1_431353: a goal reached
 in the run, missed by the checker's trajectory). States and plans stay at the footprint centre.
+
+The footprint centre, b m ahead of the rear axle, does not move along the body's heading: in a curve of
+rear-axle curvature k it slips sideways by ``atan(b k)`` (0.27 rad at k = 0.2 /m) and runs on a wider circle,
+faster. A plan is a path of the centre (its yaw the centre's direction of motion, its curvature the centre
+path's), so the follower steers to the body heading and rear-axle curvature that move the centre along it
+(``rear_axle_motion``), and the planner re-plans from the centre's motion, not the body's (``centre_motion``):
+comparing the plan's yaw with the body's, the follower turned 0.13 /m tighter than planned in a 5 m-radius right
+turn and re-planned each cycle from a lateral speed of the wrong sign (USA_Peach-2_1: planned l rising from
+-0.5 m, driven l falling to -0.62 m, off the road's corner at 4.0 s).
 """
 from __future__ import annotations
 
@@ -25,7 +34,7 @@ import numpy as np
 
 from ffjax.vehicle import KSParameters, bmw320i
 
-__all__ = ["acceleration_bound", "follow_plan"]
+__all__ = ["acceleration_bound", "centre_motion", "follow_plan", "rear_axle_motion"]
 
 SUBSTEPS = 10
 RATE_MARGIN = 0.98                # stay a little inside the limits: the checker reconstructs the inputs
@@ -40,6 +49,25 @@ def acceleration_bound(v: float, p: KSParameters) -> float:
     """The KS model's largest acceleration at speed ``v`` (m/s²): a_max, falling as a_max * v_switch / v above
     v_switch."""
     return p.a_max * p.v_switch / v if v > p.v_switch else p.a_max
+
+
+def centre_motion(yaw: float, v: float, kappa: float, b: float) -> tuple[float, float, float]:
+    """The footprint centre's motion ``(heading rad, speed m/s, path curvature 1/m)`` of a KS vehicle with body
+    heading ``yaw`` (rad), rear-axle speed ``v`` (m/s) and rear-axle curvature ``kappa`` (1/m), its centre ``b`` m
+    ahead of the rear axle: the centre runs on the radius sqrt(R² + b²) of the rear axle's R, slipped by atan(b k)."""
+    bk = b * kappa
+    stretch = math.sqrt(1.0 + bk * bk)
+    return yaw + math.atan(bk), v * stretch, kappa / stretch
+
+
+def rear_axle_motion(heading: float, speed: float, kappa: float, b: float) -> tuple[float, float, float]:
+    """``centre_motion``'s inverse: the body heading (rad), rear-axle speed (m/s) and rear-axle curvature (1/m)
+    that move the centre at ``heading``, ``speed`` along a path of curvature ``kappa``; a centre path tighter than
+    radius b (no rear-axle circle gives it) is taken at the tightest curvature bounded below that."""
+    bk = min(abs(b * kappa), 0.95)
+    k_rear = math.copysign(bk / math.sqrt(1.0 - bk * bk), kappa) / b if b > 0 else kappa
+    stretch = math.sqrt(1.0 + (b * k_rear) ** 2)
+    return heading - math.atan(b * k_rear), speed / stretch, k_rear
 
 
 def _along(yaw: float, distance: float) -> np.ndarray:
@@ -68,16 +96,24 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
     x = np.array([rear[0], rear[1], math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)
     out = []
     yaw_plan = np.unwrap(trajectory.yaw)
+    def plan_at(t: float) -> tuple[float, float, float, float, float]:
+        """The plan's centre (x, y), direction of motion, speed and path curvature at t."""
+        return (float(np.interp(t, trajectory.t, trajectory.x)), float(np.interp(t, trajectory.t, trajectory.y)),
+                float(np.interp(t, trajectory.t, yaw_plan)), max(float(np.interp(t, trajectory.t, trajectory.v)), 0.0),
+                float(np.interp(t, trajectory.t, trajectory.kappa)))
+
     for j in range(1, n + 1):
-        t = j * dt
-        kappa = float(np.interp(t, trajectory.t, trajectory.kappa))
-        v_target = max(float(np.interp(t, trajectory.t, trajectory.v)), 0.0)
-        target = np.array([np.interp(t, trajectory.t, trajectory.x), np.interp(t, trajectory.t, trajectory.y)])
-        # Feedforward curvature plus a small heading / lateral correction toward the plan's state.
-        yaw_t = float(np.interp(t, trajectory.t, yaw_plan))
-        err = target - (x[:2] + _along(x[4], b))
-        lateral = -math.sin(yaw_t) * err[0] + math.cos(yaw_t) * err[1]
-        heading = (yaw_t - x[4] + math.pi) % (2 * math.pi) - math.pi
+        # Feedforward: the rear-axle speed and curvature that move the centre as the plan does at the step's end
+        # (the steering ramps to it over the step).
+        _, _, yaw_end, v_end, kappa_end = plan_at(j * dt)
+        _, v_target, kappa = rear_axle_motion(yaw_end, v_end, kappa_end, b)
+        # Feedback: the state now against the plan's state now (against the plan a step later, the follower
+        # steered v dt / lookahead too tight in every curve: 15 % in a 5 m turn at 3 m/s).
+        x_now, y_now, yaw_now, v_now, kappa_now = plan_at((j - 1) * dt)
+        yaw_body, _, _ = rear_axle_motion(yaw_now, v_now, kappa_now, b)
+        err = np.array([x_now, y_now]) - (x[:2] + _along(x[4], b))
+        lateral = -math.sin(yaw_now) * err[0] + math.cos(yaw_now) * err[1]
+        heading = (yaw_body - x[4] + math.pi) % (2 * math.pi) - math.pi
         lookahead = max(0.5 * x[3], 2.0)
         kappa += heading / lookahead + lateral / lookahead ** 2
         delta_target = float(np.clip(math.atan(kappa * p.wheelbase), -p.steer_max, p.steer_max))

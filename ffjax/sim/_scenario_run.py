@@ -30,7 +30,7 @@ import numpy as np
 
 from ffjax.collision import RoadBoundaryChecker, boxes_collide_dc
 from ffjax.interface import Planner, WorldView
-from ffjax.vehicle import EGO_VEHICLE
+from ffjax.vehicle import EGO_VEHICLE, bmw320i
 from ffjax.world import (
     CartesianState,
     LoadedScenario,
@@ -43,7 +43,7 @@ from ffjax.world import (
     scenario_route,
 )
 
-from ._ks_follow import follow_plan
+from ._ks_follow import centre_motion, follow_plan
 from ._scenario_world import (
     UNAVOIDABLE_HORIZON,
     desired_speed,
@@ -159,10 +159,20 @@ def _replan_acceleration(ego: dict, trajectory, t: float, tracking: str) -> floa
     jerk and missed its goal by 0.1 m)."""
     if tracking != "ks":
         return ego["a"]
-    v_plan = float(np.interp(t, trajectory.t, trajectory.v))
-    if abs(v_plan - ego["v"]) > ON_PLAN_SPEED:
+    v_plan = float(np.interp(t, trajectory.t, trajectory.v))              # the centre's, as the plan's
+    if abs(v_plan - _planner_state(ego, ego["a"], tracking).v) > ON_PLAN_SPEED:
         return ego["a"]
     return float(np.interp(t, trajectory.t, trajectory.a))
+
+
+def _planner_state(ego: dict, a: float, tracking: str) -> CartesianState:
+    """The ego as the planner sees it, at ``a`` m/s²: its footprint centre's position, direction of motion, speed
+    and path curvature. A KS state holds the body's heading and the rear axle's speed and curvature, from which
+    the centre's motion differs in curves (``_ks_follow.centre_motion``); perfect tracking holds the plan's."""
+    if tracking != "ks":
+        return CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], a, ego["kappa"])
+    heading, speed, kappa = centre_motion(ego["yaw"], ego["v"], ego["kappa"], bmw320i().rear_to_center)
+    return CartesianState(ego["x"], ego["y"], heading, speed, a, kappa)
 
 
 def _ks_state(st: dict, step: int):
@@ -280,7 +290,7 @@ def _drive(loaded: LoadedScenario, problem, planner: Planner, predictor, episode
         s_ego, _ = project(route.lanes.path, ego["x"], ego["y"])
         v_now = timed_speed(episode.v_desired, v_cap, float(s_ego), ego["v"], now, window,
                             (route.goal_s, route.goal_s_end))
-        view = WorldView(time=now, ego=CartesianState(ego["x"], ego["y"], ego["yaw"], ego["v"], a_start, ego["kappa"]),
+        view = WorldView(time=now, ego=_planner_state(ego, a_start, tracking),
                          lanes=route.lanes, distance_to_intersection=distance_to_intersection(
                              net, route.lanes.path, float(s_ego)),
                          conflict_s=route.conflict_s, goal=problem.goal, goal_s=route.goal_s, goal_l=route.goal_l,

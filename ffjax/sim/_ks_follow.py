@@ -95,23 +95,20 @@ def follow_plan(ego: dict, trajectory, dt: float, n: int) -> list[dict]:
     rear = np.array([ego["x"], ego["y"]]) - _along(ego["yaw"], b)
     x = np.array([rear[0], rear[1], math.atan(ego["kappa"] * p.wheelbase), ego["v"], ego["yaw"]], float)
     out = []
-    yaw_plan = np.unwrap(trajectory.yaw)
-    def plan_at(t: float) -> tuple[float, float, float, float, float]:
-        """The plan's centre (x, y), direction of motion, speed and path curvature at t."""
-        return (float(np.interp(t, trajectory.t, trajectory.x)), float(np.interp(t, trajectory.t, trajectory.y)),
-                float(np.interp(t, trajectory.t, yaw_plan)), max(float(np.interp(t, trajectory.t, trajectory.v)), 0.0),
-                float(np.interp(t, trajectory.t, trajectory.kappa)))
-
+    # The plan at every step boundary j·dt, j = 0..n: centre (x, y), direction of motion, speed, path curvature.
+    times = dt * np.arange(n + 1)
+    px, py, pyaw, pv, pk = (np.interp(times, trajectory.t, f) for f in (
+        trajectory.x, trajectory.y, np.unwrap(trajectory.yaw), trajectory.v, trajectory.kappa))
+    pv = np.maximum(pv, 0.0)
     for j in range(1, n + 1):
         # Feedforward: the rear-axle speed and curvature that move the centre as the plan does at the step's end
         # (the steering ramps to it over the step).
-        _, _, yaw_end, v_end, kappa_end = plan_at(j * dt)
-        _, v_target, kappa = rear_axle_motion(yaw_end, v_end, kappa_end, b)
+        _, v_target, kappa = rear_axle_motion(float(pyaw[j]), float(pv[j]), float(pk[j]), b)
         # Feedback: the state now against the plan's state now (against the plan a step later, the follower
         # steered v dt / lookahead too tight in every curve: 15 % in a 5 m turn at 3 m/s).
-        x_now, y_now, yaw_now, v_now, kappa_now = plan_at((j - 1) * dt)
-        yaw_body, _, _ = rear_axle_motion(yaw_now, v_now, kappa_now, b)
-        err = np.array([x_now, y_now]) - (x[:2] + _along(x[4], b))
+        yaw_now = float(pyaw[j - 1])
+        yaw_body, _, _ = rear_axle_motion(yaw_now, float(pv[j - 1]), float(pk[j - 1]), b)
+        err = np.array([px[j - 1], py[j - 1]]) - (x[:2] + _along(x[4], b))
         lateral = -math.sin(yaw_now) * err[0] + math.cos(yaw_now) * err[1]
         heading = (yaw_body - x[4] + math.pi) % (2 * math.pi) - math.pi
         lookahead = max(0.5 * x[3], 2.0)
